@@ -1,0 +1,70 @@
+"""Operators: the domain errors become Blender reports, never exceptions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+from bpy.props import FloatProperty, StringProperty
+
+from .errors import EcoatError
+
+
+class ECOAT_OT_assign_coating(bpy.types.Operator):
+    """Assign a measured coating to the selected meshes"""
+
+    bl_idname = "ecoat.assign_coating"
+    bl_label = "Assign Effect Coating"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(name="Dataset", description="ecoat dataset (.exr)", subtype="FILE_PATH")
+    tiles_per_uv: FloatProperty(
+        name="Tiles per UV unit",
+        description="How many coating tiles span one unit of the mesh's UV map",
+        default=1.0,
+        min=1e-4,
+    )
+
+    def execute(self, context):
+        from . import material, packing
+
+        try:
+            targets = [o for o in context.selected_objects if o.type == "MESH"]
+            if not targets:
+                raise EcoatError("select at least one mesh to assign the coating to")
+            dataset = Path(bpy.path.abspath(self.filepath))
+            pack = packing.ensure_pack(dataset)
+            material.use_cycles_osl(context.scene)
+            mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv)
+            material.assign(targets, mat)
+            count = material.sync_scene(context.scene)
+        except EcoatError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        except Exception as e:  # never let an exception reach Blender
+            self.report({"ERROR"}, f"ecoat: unexpected failure: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"ecoat: {dataset.name} on {len(targets)} mesh(es), {count} light(s) driven")
+        return {"FINISHED"}
+
+
+class ECOAT_OT_refresh_lights(bpy.types.Operator):
+    """Drive the coating materials from the scene's current point lights"""
+
+    bl_idname = "ecoat.refresh_lights"
+    bl_label = "Refresh Coating Lights"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        from . import material
+
+        try:
+            count = material.sync_scene(context.scene)
+        except Exception as e:
+            self.report({"ERROR"}, f"ecoat: {e}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"ecoat: {count} light(s) driven")
+        return {"FINISHED"}
+
+
+classes = (ECOAT_OT_assign_coating, ECOAT_OT_refresh_lights)

@@ -1,0 +1,119 @@
+"""Packing a dataset into the textures the OSL shader reads, with a cache.
+
+No bpy here. A pack is made by ``ecoat pack`` (the C++ side) into a folder of
+the cache named by the SHA-256 of the dataset's bytes, so a changed file gets a
+new pack and an unchanged one is reused. ``ecoat pack`` writes the manifest
+``ecoat_pack.json`` last, so a pack without a valid manifest is incomplete and
+is made again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import paths
+from .errors import EcoatError
+
+PACK_FORMAT_VERSION = 1
+MANIFEST = "ecoat_pack.json"
+# Representations the shader's lookup handles (axes theta_h and theta_d only).
+SHADER_REPRESENTATIONS = ("bivariate-isotropic",)
+
+
+@dataclass(frozen=True)
+class Pack:
+    folder: Path
+    manifest: dict
+
+    @property
+    def atlas(self) -> Path:
+        return self.folder / self.manifest["atlas"]
+
+    @property
+    def cells(self) -> Path:
+        return self.folder / self.manifest["cells"]
+
+
+def file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def read_pack(folder: Path) -> Pack | None:
+    """The pack in `folder`, or None when it is missing, partial or stale."""
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(manifest, dict) or manifest.get("format_version") != PACK_FORMAT_VERSION:
+        return None
+    pack = Pack(folder, manifest)
+    try:
+        if not (pack.atlas.is_file() and pack.cells.is_file()):
+            return None
+    except (KeyError, TypeError):
+        return None
+    return pack
+
+
+def ensure_pack(dataset: str | Path, cache: Path | None = None) -> Pack:
+    """Packs `dataset` unless an up-to-date pack is cached; raises EcoatError."""
+    dataset = Path(dataset)
+    if not dataset.is_file():
+        raise EcoatError(f"dataset '{dataset}': file not found")
+    folder = (cache or paths.cache_root()) / file_digest(dataset)
+    pack = read_pack(folder)
+    if pack is None:
+        binary = paths.ecoat_binary()
+        result = subprocess.run(
+            [str(binary), "--log-level", "error", "pack", str(dataset), "--out", str(folder)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        if result.returncode != 0:
+            message = result.stderr.strip().removeprefix("ecoat: error: ")
+            raise EcoatError(message or f"dataset '{dataset}': ecoat pack failed ({result.returncode})")
+        pack = read_pack(folder)
+        if pack is None:
+            raise EcoatError(f"dataset '{dataset}': ecoat pack left no valid pack in '{folder}'")
+    representation = pack.manifest.get("representation")
+    if representation not in SHADER_REPRESENTATIONS:
+        raise EcoatError(
+            f"dataset '{dataset}': representation '{representation}' cannot be rendered yet "
+            f"(supported: {', '.join(SHADER_REPRESENTATIONS)})"
+        )
+    return pack
+
+
+def shader_inputs(pack: Pack) -> dict:
+    """Values for the Script node's inputs that address the pack."""
+    m = pack.manifest
+    axes = m["axes"]
+    return {
+        "atlas": str(pack.atlas),
+        "cells": str(pack.cells),
+        "tile_width": m["tile_width"],
+        "tile_height": m["tile_height"],
+        "atlas_columns": m["atlas_columns"],
+        "atlas_width": m["atlas_width"],
+        "atlas_height": m["atlas_height"],
+        "theta_h_count": axes["theta_h"]["count"],
+        "theta_h_square_root": 1 if axes["theta_h"]["kind"] == "square_root" else 0,
+        "theta_h_step": axes["theta_h"]["step"],
+        "theta_d_count": axes["theta_d"]["count"],
+        "theta_d_step": axes["theta_d"]["step"] or 1.0,
+        "cells_width": m["cells_width"],
+        "cells_height": m["cells_height"],
+        "base_albedo": tuple(m["base_albedo"]) + (1.0,),
+        "coat_weight": m["clear_coat"]["weight"],
+        "coat_ior": m["clear_coat"]["ior"],
+        "coat_roughness": m["clear_coat"]["roughness"],
+    }

@@ -1,0 +1,16 @@
+add_library(ecoat_core STATIC
+  src/log.cpp
+  src/plan.cpp
+  src/coating_model.cpp
+  src/dataset.cpp
+  src/lookup.cpp
+  src/pack.cpp
+)
+target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ecoat_core PUBLIC PkgConfig::OIIO nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
+set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+add_executable(ecoat cli/main.cpp)
+target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
+target_compile_options(ecoat PRIVATE -Wall -Wextra)

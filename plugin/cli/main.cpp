@@ -1,0 +1,246 @@
+// The `ecoat` command line: plan, synth, lookup, pack.
+// Failures become a message on standard error and a non-zero exit code:
+// 1 for a failed operation (bad file, write error), 2 for a bad option.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "ecoat/dataset.h"
+#include "ecoat/log.h"
+#include "ecoat/lookup.h"
+#include "ecoat/pack.h"
+#include "ecoat/plan.h"
+
+using namespace ecoat;
+
+namespace {
+
+struct PlanArgs {
+    std::string representation = "bivariate-isotropic";
+    double step_theta_h = -1, step_theta_d = -1, step_phi_d = -1, step_phi_h = -1;
+    double max_elevation = 75.0, azimuth_separation = 0.0;
+
+    void add_to(CLI::App* cmd, bool representation_required)
+    {
+        auto* r = cmd->add_option("--representation", representation,
+                                  "btf, isotropic, bivariate-isotropic, anisotropic, bivariate-anisotropic");
+        if (representation_required) r->required();
+        cmd->add_option("--step-theta-h", step_theta_h, "theta_h step, degrees (paper: 5)");
+        cmd->add_option("--step-theta-d", step_theta_d, "theta_d step, degrees (paper: 15; isotropic 5)");
+        cmd->add_option("--step-phi-d", step_phi_d, "phi_d step, degrees (paper: 5)");
+        cmd->add_option("--step-phi-h", step_phi_h, "phi_h step, degrees (paper: 15)");
+        cmd->add_option("--max-elevation", max_elevation, "device's maximum elevation, degrees (paper: 75)");
+        cmd->add_option("--azimuth-separation", azimuth_separation,
+                        "bivariate anisotropic: azimuth between light and camera, degrees (0: coaxial)");
+    }
+
+    Result<PlanOptions> options() const
+    {
+        auto rep = parse_representation(representation);
+        if (!rep) return Result<PlanOptions>::failure("option --representation: " + rep.error());
+        PlanOptions o = PlanOptions::paper_defaults(*rep);
+        if (step_theta_h >= 0) o.step_theta_h = step_theta_h;
+        if (step_theta_d >= 0) o.step_theta_d = step_theta_d;
+        if (step_phi_d >= 0) o.step_phi_d = step_phi_d;
+        if (step_phi_h >= 0) o.step_phi_h = step_phi_h;
+        o.max_elevation = max_elevation;
+        o.azimuth_separation = azimuth_separation;
+        return o;
+    }
+};
+
+int fail(const std::string& message, int code = 1)
+{
+    log_error(message);
+    return code;
+}
+
+int run_plan(const PlanArgs& args, const std::string& format)
+{
+    auto o = args.options();
+    if (!o) return fail(o.error(), 2);
+    auto plan = make_sampling_plan(*o);
+    if (!plan) return fail(plan.error(), 2);
+    if (format == "csv") {
+        std::printf("theta_i,phi_i,theta_v,phi_v,theta_h,theta_d,phi_h,phi_d\n");
+        for (const auto& s : plan->samples)
+            std::printf("%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n", s.theta_i, s.phi_i, s.theta_v, s.phi_v,
+                        s.theta_h, s.theta_d, s.phi_h, s.phi_d);
+        return 0;
+    }
+    nlohmann::json samples = nlohmann::json::array();
+    for (const auto& s : plan->samples)
+        samples.push_back({{"theta_i", s.theta_i}, {"phi_i", s.phi_i}, {"theta_v", s.theta_v},
+                           {"phi_v", s.phi_v}, {"theta_h", s.theta_h}, {"theta_d", s.theta_d},
+                           {"phi_h", s.phi_h}, {"phi_d", s.phi_d}});
+    nlohmann::json j = {{"representation", representation_name(o->representation)},
+                        {"count", plan->samples.size()},
+                        {"grid_count", plan->grid_count},
+                        {"valid_count", plan->valid_count},
+                        {"samples", samples}};
+    std::cout << j.dump() << "\n";
+    return 0;
+}
+
+int run_synth(const PlanArgs& args, const std::string& preset, int tile_size, std::uint64_t seed,
+              const std::string& out)
+{
+    auto o = args.options();
+    if (!o) return fail(o.error(), 2);
+    auto model = make_coating_model(preset, seed);
+    if (!model) return fail("option --preset: " + model.error(), 2);
+    DatasetHeader h;
+    h.plan = *o;
+    h.tile_width = h.tile_height = tile_size;
+    h.tile_size_mm = (*model)->tile_size_mm();
+    h.source = "synth:" + preset + " seed=" + std::to_string(seed);
+    auto d = make_empty_dataset(h);
+    if (!d) return fail(d.error(), 2);
+    if (Status st = fill_from_model(*d, **model); !st) return fail(st.error());
+    if (Status st = write_dataset(*d, out); !st) return fail(st.error());
+    log_info("wrote " + out + " (" + std::to_string(d->slot_count()) + " images of " +
+             std::to_string(tile_size) + "x" + std::to_string(tile_size) + " px)");
+    return 0;
+}
+
+Result<std::pair<double, double>> parse_pair(const std::string& text, const std::string& option)
+{
+    double a = 0, b = 0;
+    char comma = 0, extra = 0;
+    std::istringstream in(text);
+    if (!(in >> a >> comma >> b) || comma != ',' || (in >> extra))
+        return Result<std::pair<double, double>>::failure("option " + option + ": expected two numbers 'A,B', got '" +
+                                                          text + "'");
+    if (!std::isfinite(a) || !std::isfinite(b))
+        return Result<std::pair<double, double>>::failure("option " + option + ": values must be finite");
+    return std::make_pair(a, b);
+}
+
+int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv, const std::string& uv,
+               std::uint64_t seed, int threads)
+{
+    auto ev = open_evaluator(dataset, seed);
+    if (!ev) return fail(ev.error());
+    if (!wi.empty()) {
+        auto i = parse_pair(wi, "--wi");
+        auto v = parse_pair(wv, "--wv");
+        auto t = parse_pair(uv.empty() ? "0.5,0.5" : uv, "--uv");
+        if (!i) return fail(i.error(), 2);
+        if (!v) return fail(v.error(), 2);
+        if (!t) return fail(t.error(), 2);
+        LookupQuery q{direction_deg(i->first, i->second), direction_deg(v->first, v->second), t->first, t->second};
+        Rgb c = (*ev)->evaluate(q);
+        std::printf("%.9g %.9g %.9g\n", c.r, c.g, c.b);
+        return 0;
+    }
+    std::vector<LookupQuery> queries;
+    std::string line;
+    long number = 0;
+    while (std::getline(std::cin, line)) {
+        ++number;
+        if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+        std::istringstream in(line);
+        double ti, pi, tv, pv, u, v;
+        std::string extra;
+        if (!(in >> ti >> pi >> tv >> pv >> u >> v) || (in >> extra))
+            return fail("standard input line " + std::to_string(number) +
+                            ": expected 'theta_i phi_i theta_v phi_v u v', got '" + line + "'",
+                        2);
+        queries.push_back({direction_deg(ti, pi), direction_deg(tv, pv), u, v});
+    }
+    std::vector<Rgb> results(queries.size());
+    evaluate_batch(**ev, queries, results, threads);
+    std::string out;
+    char buf[96];
+    for (const Rgb& c : results) {
+        std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g\n", c.r, c.g, c.b);
+        out += buf;
+    }
+    std::fwrite(out.data(), 1, out.size(), stdout);
+    return 0;
+}
+
+int run_pack(const std::string& dataset, const std::string& out_dir)
+{
+    auto d = read_dataset(dataset);
+    if (!d) return fail(d.error());
+    if (Status st = pack_dataset(*d, out_dir, dataset); !st) return fail(st.error());
+    log_info("packed " + dataset + " into " + out_dir);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv)
+{
+    CLI::App app{"ecoat: measured effect coatings for Cycles"};
+    app.require_subcommand(1);
+    std::string log_level;
+    app.add_option("--log-level", log_level, "debug, info, warning, error, quiet");
+
+    PlanArgs plan_args;
+    std::string format = "json";
+    auto* plan = app.add_subcommand("plan", "print a sampling plan (capture recipe)");
+    plan_args.add_to(plan, true);
+    plan->add_option("--format", format, "json or csv")->check(CLI::IsMember({"json", "csv"}));
+
+    PlanArgs synth_args;
+    std::string preset, out;
+    int tile_size = 64;
+    std::uint64_t seed = 1;
+    auto* synth = app.add_subcommand("synth", "sample a procedural coating into a dataset");
+    synth->add_option("--preset", preset, "lambert, metallic")->required();
+    synth_args.add_to(synth, false);
+    synth->add_option("--tile-size", tile_size, "tile edge in pixels (default 64)")->check(CLI::Range(1, 4096));
+    synth->add_option("--seed", seed, "random seed (default 1)");
+    synth->add_option("--out", out, "dataset file to write (.exr)")->required();
+
+    std::string dataset, wi, wv, uv;
+    int threads = 0;
+    std::uint64_t lookup_seed = 1;
+    auto* lookup = app.add_subcommand("lookup", "interpolated BRDF (r g b, 1/sr); queries on stdin without --wi");
+    lookup->add_option("--dataset", dataset, "dataset file, or synth:NAME for the exact model")->required();
+    auto* wi_opt = lookup->add_option("--wi", wi, "light direction THETA,PHI (degrees)");
+    lookup->add_option("--wv", wv, "camera direction THETA,PHI (degrees)")->needs(wi_opt);
+    wi_opt->needs(lookup->get_option("--wv"));
+    lookup->add_option("--uv", uv, "tile position U,V in [0,1), wrapping (default 0.5,0.5)");
+    lookup->add_option("--seed", lookup_seed, "seed for synth:NAME (default 1)");
+    lookup->add_option("--threads", threads, "threads for batch queries (0: all cores)");
+
+    std::string pack_in, pack_out;
+    auto* pack = app.add_subcommand("pack", "write the textures the OSL shader reads");
+    pack->add_option("dataset", pack_in, "dataset file")->required();
+    pack->add_option("--out", pack_out, "output folder")->required();
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e) == 0 ? 0 : 2;
+    }
+    if (!log_level.empty()) {
+        static const std::pair<const char*, LogLevel> levels[] = {{"debug", LogLevel::debug},
+                                                                  {"info", LogLevel::info},
+                                                                  {"warning", LogLevel::warning},
+                                                                  {"error", LogLevel::error},
+                                                                  {"quiet", LogLevel::quiet}};
+        bool found = false;
+        for (auto& [name, level] : levels)
+            if (log_level == name) set_log_level(level), found = true;
+        if (!found) return fail("option --log-level: unknown level '" + log_level + "'", 2);
+    }
+
+    try {
+        if (*plan) return run_plan(plan_args, format);
+        if (*synth) return run_synth(synth_args, preset, tile_size, seed, out);
+        if (*lookup) return run_lookup(dataset, wi, wv, uv, lookup_seed, threads);
+        if (*pack) return run_pack(pack_in, pack_out);
+    } catch (const std::exception& e) {
+        return fail(std::string("unexpected failure: ") + e.what());
+    }
+    return 2;
+}

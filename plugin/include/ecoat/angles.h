@@ -1,0 +1,126 @@
+// ecoat/angles.h — directions and Rusinkiewicz half-difference angles.
+//
+// Conventions, stated once for the whole library (SPEC §1):
+//   * Local shading frame: normal N = +z, tangent T = +x, bitangent B = +y.
+//   * A direction with elevation theta and azimuth phi is
+//     (sin(theta) cos(phi), sin(theta) sin(phi), cos(theta)).
+//   * Functions whose names end in `_deg` take and return degrees; all other
+//     angle arguments are radians. Elevations lie in [0, 90] degrees above the
+//     surface; azimuths are returned in [0, 360) degrees.
+//   * wi points from the surface towards the light, wv towards the camera.
+#pragma once
+
+#include <cmath>
+
+namespace ecoat {
+
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double kDegToRad = kPi / 180.0;
+inline constexpr double kRadToDeg = 180.0 / kPi;
+
+struct Vec3 {
+    double x = 0.0, y = 0.0, z = 0.0;
+};
+
+inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline Vec3 operator*(double s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
+inline double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline double length(Vec3 a) { return std::sqrt(dot(a, a)); }
+inline Vec3 normalize(Vec3 a) { return (1.0 / length(a)) * a; }
+inline Vec3 cross(Vec3 a, Vec3 b)
+{
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+
+/// Unit direction of elevation `theta` and azimuth `phi` (radians).
+inline Vec3 spherical_direction(double theta, double phi)
+{
+    return {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)};
+}
+
+/// Elevation/azimuth of a direction, both in degrees, elevation in [0, 180],
+/// azimuth in [0, 360). A direction on the pole has azimuth 0.
+struct SphericalDeg {
+    double theta = 0.0, phi = 0.0;
+};
+
+/// Wraps an angle in degrees into [0, 360).
+inline double wrap_degrees(double a)
+{
+    double r = std::fmod(a, 360.0);
+    if (r < 0.0) r += 360.0;
+    return r >= 360.0 ? 0.0 : r;
+}
+
+inline SphericalDeg spherical_angles_deg(Vec3 w)
+{
+    w = normalize(w);
+    double z = std::fmax(-1.0, std::fmin(1.0, w.z));
+    double rho = std::hypot(w.x, w.y);
+    double phi = rho < 1e-12 ? 0.0 : std::atan2(w.y, w.x) * kRadToDeg;
+    return {std::acos(z) * kRadToDeg, wrap_degrees(phi)};
+}
+
+inline Vec3 direction_deg(double theta_deg, double phi_deg)
+{
+    return spherical_direction(theta_deg * kDegToRad, phi_deg * kDegToRad);
+}
+
+/// Half-difference angles in degrees (Rusinkiewicz 1998).
+struct HalfDiffDeg {
+    double theta_h = 0.0;  ///< elevation of the half vector H, [0, 90]
+    double phi_h = 0.0;    ///< azimuth of H in the tangent frame, [0, 360)
+    double theta_d = 0.0;  ///< angle between wi and H, [0, 90]
+    double phi_d = 0.0;    ///< azimuth of wi about H, [0, 360)
+};
+
+// Rotations about z and y by angle a (radians), applied to v.
+inline Vec3 rotate_z(Vec3 v, double a)
+{
+    double c = std::cos(a), s = std::sin(a);
+    return {c * v.x - s * v.y, s * v.x + c * v.y, v.z};
+}
+inline Vec3 rotate_y(Vec3 v, double a)
+{
+    double c = std::cos(a), s = std::sin(a);
+    return {c * v.x + s * v.z, v.y, -s * v.x + c * v.z};
+}
+
+/// H = normalize(wi + wv); D = Ry(-theta_h) Rz(-phi_h) wi. The directions need
+/// not be normalised but must not be opposite.
+inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv)
+{
+    wi = normalize(wi);
+    wv = normalize(wv);
+    Vec3 h = normalize(wi + wv);
+    SphericalDeg hs = spherical_angles_deg(h);
+    Vec3 d = rotate_y(rotate_z(wi, -hs.phi * kDegToRad), -hs.theta * kDegToRad);
+    SphericalDeg ds = spherical_angles_deg(d);
+    return {hs.theta, hs.phi, ds.theta, ds.phi};
+}
+
+struct DirectionPair {
+    Vec3 wi, wv;
+};
+
+/// Inverse: wi = Rz(phi_h) Ry(theta_h) D(theta_d, phi_d), wv = 2 (H.wi) H - wi.
+inline DirectionPair directions_from_half_diff(const HalfDiffDeg& a)
+{
+    Vec3 d = direction_deg(a.theta_d, a.phi_d);
+    Vec3 wi = rotate_z(rotate_y(d, a.theta_h * kDegToRad), a.phi_h * kDegToRad);
+    Vec3 h = direction_deg(a.theta_h, a.phi_h);
+    Vec3 wv = 2.0 * dot(h, wi) * h - wi;
+    return {wi, wv};
+}
+
+/// Folds phi_d (degrees) into [0, 90] using reciprocity (phi_d -> phi_d + 180)
+/// and bilateral symmetry (phi_d -> 180 - phi_d).
+inline double fold_phi_d_deg(double phi_d)
+{
+    double p = std::fmod(wrap_degrees(phi_d), 180.0);  // reciprocity
+    if (p > 90.0) p = 180.0 - p;                        // bilateral symmetry
+    return p;
+}
+
+}  // namespace ecoat

@@ -1,0 +1,34 @@
+// ecoat/log.h — levelled logging to standard error.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+namespace ecoat {
+
+enum class LogLevel { debug = 0, info = 1, warning = 2, error = 3, quiet = 4 };
+
+/// Messages below this level are dropped. Default: info; ECOAT_LOG_LEVEL
+/// (debug, info, warning, error, quiet) in the environment overrides it.
+void set_log_level(LogLevel level);
+LogLevel log_level();
+void log(LogLevel level, std::string_view message);
+
+inline void log_debug(std::string_view m) { log(LogLevel::debug, m); }
+inline void log_info(std::string_view m) { log(LogLevel::info, m); }
+inline void log_warning(std::string_view m) { log(LogLevel::warning, m); }
+inline void log_error(std::string_view m) { log(LogLevel::error, m); }
+
+/// Reports progress of a long job at most every few percent, at info level.
+class Progress {
+public:
+    Progress(std::string_view what, long total);
+    void step(long done);
+
+private:
+    std::string what_;
+    long total_;
+    int last_percent_ = -1;
+};
+
+}  // namespace ecoat

@@ -1,0 +1,66 @@
+// ecoat/lookup.h — the paper's interpolation over a dataset (SPEC §4), and the
+// same interface over a procedural model (`synth:NAME`, the ground truth).
+//
+// Queries take wi (towards the light) and wv (towards the camera) in the local
+// frame of angles.h, and a tile position (u, v) that wraps. Texel (x, y) of a
+// W x H tile has its centre at ((x + 0.5) / W, (y + 0.5) / H); the OSL shader
+// osl/ecoat_coating.osl follows exactly the same rules.
+#pragma once
+
+#include <memory>
+#include <span>
+#include <string>
+
+#include "ecoat/coating_model.h"
+#include "ecoat/dataset.h"
+
+namespace ecoat {
+
+struct LookupQuery {
+    Vec3 wi, wv;
+    double u = 0.0, v = 0.0;
+};
+
+class Evaluator {
+public:
+    virtual ~Evaluator() = default;
+    /// BRDF (1/sr); zero when either direction lies below the surface.
+    virtual Rgb evaluate(const LookupQuery& q) const = 0;
+};
+
+/// Interpolates a dataset: multilinear over the varying half-difference axes
+/// (theta_h in its square-root index), renormalised over captured cells, the
+/// nearest captured cell where none is near; bilinear and wrapping in space.
+class DatasetEvaluator final : public Evaluator {
+public:
+    explicit DatasetEvaluator(std::shared_ptr<const Dataset> dataset);
+    Rgb evaluate(const LookupQuery& q) const override;
+    /// The same, at given half-difference angles (degrees).
+    Rgb evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const;
+    const Dataset& dataset() const { return *dataset_; }
+
+private:
+    Rgb spatial(int slot, double u, double v) const;
+    std::shared_ptr<const Dataset> dataset_;
+};
+
+class ModelEvaluator final : public Evaluator {
+public:
+    explicit ModelEvaluator(std::shared_ptr<const CoatingModel> model) : model_(std::move(model)) {}
+    Rgb evaluate(const LookupQuery& q) const override
+    {
+        return model_->brdf(q.u, q.v, q.wi, q.wv);
+    }
+
+private:
+    std::shared_ptr<const CoatingModel> model_;
+};
+
+/// Opens "synth:NAME" (a preset, exact) or a dataset file.
+Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed = 1);
+
+/// Evaluates many queries, spread over `threads` threads (0: all cores).
+void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries,
+                    std::span<Rgb> results, int threads = 0);
+
+}  // namespace ecoat

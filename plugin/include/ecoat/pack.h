@@ -1,0 +1,26 @@
+// ecoat/pack.h — textures for the OSL shader (osl/ecoat_coating.osl).
+//
+// A pack is a folder with a fixed set of files (OptiX needs constant paths):
+//   ecoat_atlas.exr  tiled, MIP-mapped half-float RGB: the dataset's tile atlas
+//   ecoat_cells.exr  tiled float: per grid cell, R = its slot (-1: not
+//                    captured), G = the slot of the nearest captured cell;
+//                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened
+//   ecoat_pack.json  what the shader and the add-on need to address them,
+//                    written last, so its presence marks a complete pack.
+#pragma once
+
+#include <string>
+
+#include "ecoat/dataset.h"
+#include "ecoat/result.h"
+
+namespace ecoat {
+
+inline constexpr int kPackFormatVersion = 1;
+
+/// Writes the pack for `dataset` into `out_dir` (created if needed). Each file
+/// is written under a temporary name and renamed into place.
+/// `source_path` is recorded in the manifest (may be empty).
+Status pack_dataset(const Dataset& dataset, const std::string& out_dir, const std::string& source_path);
+
+}  // namespace ecoat

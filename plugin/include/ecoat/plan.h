@@ -1,0 +1,93 @@
+// ecoat/plan.h — the five representations and their sampling plans.
+//
+// A sampling plan is also a capture recipe: every sample names the light and
+// camera directions (theta_i, phi_i, theta_v, phi_v) a gonioreflectometer must
+// reach, and its half-difference angles. All angles here are in degrees, in
+// the local frame of angles.h. The counts reproduce SPEC §3.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ecoat/result.h"
+
+namespace ecoat {
+
+enum class Representation { btf, isotropic, bivariate_isotropic, anisotropic, bivariate_anisotropic };
+
+/// "btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic".
+std::string_view representation_name(Representation r);
+/// Decodes a name (dashes or underscores); fails with the allowed set.
+Result<Representation> parse_representation(std::string_view name);
+bool is_half_difference(Representation r);
+
+struct PlanOptions {
+    Representation representation = Representation::bivariate_isotropic;
+    double step_theta_h = 5.0;   ///< sets n = 90 / step samples along theta_h
+    double step_theta_d = 15.0;  ///< uniform step along theta_d
+    double step_phi_d = 5.0;     ///< uniform step over the folded [0, 90]
+    double step_phi_h = 15.0;    ///< uniform step over [0, 360)
+    double max_elevation = 75.0; ///< the device's limit, bound included
+    /// Bivariate anisotropic only: azimuth between light and camera, which
+    /// share one elevation (0 = coaxial, the paper's layout).
+    double azimuth_separation = 0.0;
+
+    /// The paper's steps for a representation.
+    static PlanOptions paper_defaults(Representation r);
+};
+
+/// How the samples lie along one axis of the half-difference grid.
+enum class AxisKind {
+    fixed,        ///< one sample at `fixed_value`
+    square_root,  ///< theta_k = 90 (k / n)^2, k = 0 .. n-1 (dense near the highlight)
+    uniform,      ///< theta_k = k step, k = 0 .. count-1
+    periodic,     ///< phi_k = k step over [0, 360), neighbours wrap
+};
+
+struct Axis {
+    AxisKind kind = AxisKind::fixed;
+    int count = 1;
+    double step = 0.0;         ///< degrees (for square_root: 90 / n)
+    double fixed_value = 0.0;  ///< degrees, for `fixed`
+
+    double value(int k) const;
+    /// Continuous sample index of an angle; the caller clamps or wraps.
+    double continuous_index(double angle_deg) const;
+};
+
+/// The half-difference grid: cells indexed (theta_h, theta_d, phi_d, phi_h).
+struct AngularGrid {
+    Axis theta_h, theta_d, phi_d, phi_h;
+    int cell_count() const { return theta_h.count * theta_d.count * phi_d.count * phi_h.count; }
+    int cell_index(int ih, int id, int ipd, int iph) const
+    {
+        return ((ih * theta_d.count + id) * phi_d.count + ipd) * phi_h.count + iph;
+    }
+};
+
+struct Sample {
+    double theta_i = 0, phi_i = 0, theta_v = 0, phi_v = 0;
+    double theta_h = 0, theta_d = 0, phi_h = 0, phi_d = 0;
+};
+
+/// The 81 BTF directions: elevations 0..75 step 15 with 1, 6, 12, 18, 20, 24 azimuths.
+struct RingDirection {
+    double theta = 0, phi = 0;
+};
+const std::vector<RingDirection>& btf_ring_directions();
+
+struct SamplingPlan {
+    PlanOptions options;
+    AngularGrid grid;              ///< half-difference representations only
+    std::vector<Sample> samples;   ///< the captured, unique samples; index = slot
+    std::vector<int> cell_slot;    ///< per grid cell: its slot, or -1 (not captured)
+    std::vector<int> nearest_slot; ///< per grid cell: slot of the nearest captured cell
+    int grid_count = 0;            ///< cells (or pairs) before any restriction
+    int valid_count = 0;           ///< cells with both directions on or above the horizon
+};
+
+/// Builds the plan, or says which option is wrong and why.
+Result<SamplingPlan> make_sampling_plan(const PlanOptions& options);
+
+}  // namespace ecoat

@@ -1,0 +1,185 @@
+// Procedural coatings. The metallic preset is a first physically motivated
+// model: a clear coat (GGX reflection with Schlick's Fresnel, transmission
+// losses on the way in and out) over a binder holding one layer of mirror-like
+// metallic flakes. Flakes are the cells of a wrapping Worley pattern, each with
+// its own normal, tilted from the surface normal by a half-normal angle, and
+// its own reflectance. Each flake reflects in a narrow lobe about its normal.
+#include "ecoat/coating_model.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ecoat {
+
+namespace {
+
+// SplitMix64: a stateless hash, so a flake's parameters depend only on the
+// seed and its cell, never on evaluation order (threads, tiles).
+std::uint64_t mix64(std::uint64_t x)
+{
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+double unit_random(std::uint64_t seed, int ix, int iy, int stream)
+{
+    std::uint64_t h = mix64(seed ^ mix64((std::uint64_t(std::uint32_t(ix)) << 32) ^
+                                         std::uint32_t(iy) ^ (std::uint64_t(stream) << 56)));
+    return double(h >> 11) * (1.0 / 9007199254740992.0);
+}
+
+double schlick_fresnel(double cos_theta, double f0)
+{
+    double m = std::clamp(1.0 - cos_theta, 0.0, 1.0);
+    double m2 = m * m;
+    return f0 + (1.0 - f0) * m2 * m2 * m;
+}
+
+// GGX normal distribution (per projected area) for the half-vector cosine.
+double ggx_d(double cos_h, double alpha)
+{
+    if (cos_h <= 0.0) return 0.0;
+    double a2 = alpha * alpha;
+    double t = cos_h * cos_h * (a2 - 1.0) + 1.0;
+    return a2 / (kPi * t * t);
+}
+
+double smith_g1(double cos_theta, double alpha)
+{
+    double c2 = cos_theta * cos_theta;
+    double tan2 = (1.0 - c2) / std::max(c2, 1e-12);
+    return 2.0 / (1.0 + std::sqrt(1.0 + alpha * alpha * tan2));
+}
+
+class LambertModel final : public CoatingModel {
+public:
+    Rgb brdf(double, double, Vec3 wi, Vec3 wv) const override
+    {
+        if (wi.z <= 0.0 || wv.z <= 0.0) return {};
+        const float f = static_cast<float>(1.0 / kPi);
+        return {f, f, f};
+    }
+    double tile_size_mm() const override { return 5.0; }
+};
+
+struct MetallicParams {
+    double coat_f0 = 0.04;          // clear coat, n = 1.5
+    double coat_alpha = 0.05;       // clear coat roughness (GGX)
+    Rgb binder = {0.03f, 0.035f, 0.045f};  // diffuse albedo between flakes
+    int flakes_per_side = 24;       // Worley cells along one tile edge
+    double coverage = 0.75;         // fraction of cells holding a flake
+    double tilt_sigma_deg = 12.0;   // spread of flake normals about N
+    double lobe_sigma_deg = 1.5;    // angular width of a flake's reflection
+    Rgb flake = {0.85f, 0.86f, 0.9f};  // flake reflectance (aluminium)
+    double tile_mm = 5.0;
+};
+
+class MetallicModel final : public CoatingModel {
+public:
+    MetallicModel(MetallicParams p, std::uint64_t seed) : p_(p), seed_(seed) {}
+
+    Rgb brdf(double u, double v, Vec3 wi, Vec3 wv) const override
+    {
+        if (wi.z <= 0.0 || wv.z <= 0.0) return {};
+        wi = normalize(wi);
+        wv = normalize(wv);
+        Vec3 h = normalize(wi + wv);
+        double cos_d = dot(wi, h);
+        double coat = schlick_fresnel(cos_d, p_.coat_f0) * ggx_d(h.z, p_.coat_alpha) *
+                      smith_g1(wi.z, p_.coat_alpha) * smith_g1(wv.z, p_.coat_alpha) /
+                      (4.0 * wi.z * wv.z);
+        double transmit = (1.0 - schlick_fresnel(wi.z, p_.coat_f0)) *
+                          (1.0 - schlick_fresnel(wv.z, p_.coat_f0));
+
+        Flake f = flake_at(u, v);
+        Rgb base = p_.binder;
+        double scale = 1.0 / kPi;
+        Rgb out;
+        if (f.present) {
+            // Narrow lobe about the flake normal, normalised over the sphere
+            // of half vectors (small-angle Gaussian), as a microfacet BRDF.
+            double cos_f = std::clamp(dot(h, f.normal), -1.0, 1.0);
+            double delta = std::acos(cos_f);
+            double sigma = p_.lobe_sigma_deg * kDegToRad;
+            double lobe = std::exp(-0.5 * delta * delta / (sigma * sigma)) /
+                          (2.0 * kPi * sigma * sigma);
+            double glint = f.brightness * lobe * std::max(cos_f, 0.0) / (4.0 * wi.z * wv.z);
+            double metal_f = schlick_fresnel(cos_d, 0.0);  // metal's grazing brightening
+            double g = glint * (1.0 + metal_f);
+            out = {float(transmit * (g * p_.flake.r + 0.1 * p_.flake.r * scale)),
+                   float(transmit * (g * p_.flake.g + 0.1 * p_.flake.g * scale)),
+                   float(transmit * (g * p_.flake.b + 0.1 * p_.flake.b * scale))};
+        } else {
+            out = {float(transmit * base.r * scale), float(transmit * base.g * scale),
+                   float(transmit * base.b * scale)};
+        }
+        out.r += float(coat);
+        out.g += float(coat);
+        out.b += float(coat);
+        return out;
+    }
+    double tile_size_mm() const override { return p_.tile_mm; }
+
+private:
+    struct Flake {
+        bool present = false;
+        Vec3 normal;
+        double brightness = 1.0;
+    };
+
+    // The nearest jittered feature point, over the 3 x 3 neighbouring cells,
+    // with the tile wrapping so that the tiled coating has no seams.
+    Flake flake_at(double u, double v) const
+    {
+        const int n = p_.flakes_per_side;
+        double x = (u - std::floor(u)) * n, y = (v - std::floor(v)) * n;
+        int cx = static_cast<int>(std::floor(x)), cy = static_cast<int>(std::floor(y));
+        double best = 1e30;
+        int bx = 0, by = 0;
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                int gx = cx + dx, gy = cy + dy;
+                int wx = ((gx % n) + n) % n, wy = ((gy % n) + n) % n;
+                double px = gx + unit_random(seed_, wx, wy, 0);
+                double py = gy + unit_random(seed_, wx, wy, 1);
+                double d2 = (px - x) * (px - x) + (py - y) * (py - y);
+                if (d2 < best) {
+                    best = d2;
+                    bx = wx;
+                    by = wy;
+                }
+            }
+        Flake f;
+        f.present = unit_random(seed_, bx, by, 2) < p_.coverage;
+        // Tilt: half-normal angle (Box-Muller), azimuth uniform.
+        double r1 = std::max(unit_random(seed_, bx, by, 3), 1e-12), r2 = unit_random(seed_, bx, by, 4);
+        double tilt = std::fabs(std::sqrt(-2.0 * std::log(r1)) * std::cos(2.0 * kPi * r2)) *
+                      p_.tilt_sigma_deg * kDegToRad;
+        double azimuth = 2.0 * kPi * unit_random(seed_, bx, by, 5);
+        f.normal = spherical_direction(std::min(tilt, 80.0 * kDegToRad), azimuth);
+        f.brightness = 0.6 + 0.4 * unit_random(seed_, bx, by, 6);
+        return f;
+    }
+
+    MetallicParams p_;
+    std::uint64_t seed_;
+};
+
+}  // namespace
+
+std::vector<std::string> coating_preset_names() { return {"lambert", "metallic"}; }
+
+Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view preset,
+                                                               std::uint64_t seed)
+{
+    using R = Result<std::shared_ptr<const CoatingModel>>;
+    if (preset == "lambert") return R(std::make_shared<LambertModel>());
+    if (preset == "metallic") return R(std::make_shared<MetallicModel>(MetallicParams{}, seed));
+    std::string allowed;
+    for (const auto& n : coating_preset_names()) allowed += (allowed.empty() ? "" : ", ") + n;
+    return R::failure("unknown coating preset '" + std::string(preset) + "' (allowed: " + allowed + ")");
+}
+
+}  // namespace ecoat

@@ -1,0 +1,262 @@
+#include "ecoat/dataset.h"
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imageio.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "ecoat/log.h"
+
+namespace ecoat {
+
+namespace fs = std::filesystem;
+using OIIO::ImageSpec;
+using OIIO::TypeDesc;
+
+namespace {
+
+int columns_for(int slots) { return std::max(1, static_cast<int>(std::ceil(std::sqrt(double(slots))))); }
+
+std::string bad(const std::string& path, const std::string& what)
+{
+    return "dataset '" + path + "': " + what;
+}
+
+}  // namespace
+
+int Dataset::atlas_columns() const { return columns_for(slot_count()); }
+
+Result<Dataset> make_empty_dataset(const DatasetHeader& header)
+{
+    if (header.tile_width < 1 || header.tile_height < 1 || header.tile_width > 4096 ||
+        header.tile_height > 4096)
+        return Result<Dataset>::failure("tile size " + std::to_string(header.tile_width) + "x" +
+                                        std::to_string(header.tile_height) +
+                                        " px must lie in 1..4096");
+    if (!(header.tile_size_mm > 0.0) || !std::isfinite(header.tile_size_mm))
+        return Result<Dataset>::failure("tile size in mm must be positive");
+    auto plan = make_sampling_plan(header.plan);
+    if (!plan) return Result<Dataset>::failure(plan.error());
+    Dataset d;
+    d.header = header;
+    d.plan = plan.take();
+    d.texels.assign(size_t(d.slot_count()) * header.tile_width * header.tile_height * 3, 0.f);
+    return d;
+}
+
+Status fill_from_model(Dataset& d, const CoatingModel& model, int threads)
+{
+    const int slots = d.slot_count();
+    if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());
+    std::atomic<int> next{0}, done{0};
+    Progress progress("sampling " + std::to_string(slots) + " images", slots);
+    std::mutex progress_mutex;
+    auto worker = [&] {
+        for (int s; (s = next.fetch_add(1)) < slots;) {
+            const Sample& smp = d.plan.samples[s];
+            Vec3 wi = direction_deg(smp.theta_i, smp.phi_i);
+            Vec3 wv = direction_deg(smp.theta_v, smp.phi_v);
+            for (int y = 0; y < d.header.tile_height; ++y)
+                for (int x = 0; x < d.header.tile_width; ++x) {
+                    Rgb c = model.brdf((x + 0.5) / d.header.tile_width,
+                                       (y + 0.5) / d.header.tile_height, wi, wv);
+                    float* t = d.texel(s, x, y);
+                    t[0] = c.r;
+                    t[1] = c.g;
+                    t[2] = c.b;
+                }
+            int n = done.fetch_add(1) + 1;
+            std::lock_guard<std::mutex> lock(progress_mutex);
+            progress.step(n);
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+    worker();
+    for (auto& t : pool) t.join();
+    return {};
+}
+
+Status write_dataset(const Dataset& d, const std::string& path)
+{
+    const int cols = d.atlas_columns();
+    const int rows = (d.slot_count() + cols - 1) / cols;
+    const int tw = d.header.tile_width, th = d.header.tile_height;
+    ImageSpec spec(cols * tw, rows * th, 3, TypeDesc::HALF);
+    spec.attribute("compression", "zip");
+    spec.attribute("oiio:ColorSpace", "Linear");
+    spec.attribute("ecoat:format_version", kDatasetFormatVersion);
+    spec.attribute("ecoat:representation", std::string(representation_name(d.header.plan.representation)));
+    spec.attribute("ecoat:step_theta_h", float(d.header.plan.step_theta_h));
+    spec.attribute("ecoat:step_theta_d", float(d.header.plan.step_theta_d));
+    spec.attribute("ecoat:step_phi_d", float(d.header.plan.step_phi_d));
+    spec.attribute("ecoat:step_phi_h", float(d.header.plan.step_phi_h));
+    spec.attribute("ecoat:max_elevation", float(d.header.plan.max_elevation));
+    spec.attribute("ecoat:azimuth_separation", float(d.header.plan.azimuth_separation));
+    spec.attribute("ecoat:slot_count", d.slot_count());
+    spec.attribute("ecoat:tile_width", tw);
+    spec.attribute("ecoat:tile_height", th);
+    spec.attribute("ecoat:atlas_columns", cols);
+    spec.attribute("ecoat:tile_size_mm", float(d.header.tile_size_mm));
+    spec.attribute("ecoat:colorspace", kDatasetColorspace);
+    spec.attribute("ecoat:quantity", kDatasetQuantity);
+    spec.attribute("ecoat:units", kDatasetUnits);
+    spec.attribute("ecoat:source", d.header.source);
+
+    // Assemble the atlas one row of tiles at a time.
+    std::vector<float> scan(size_t(cols) * tw * th * 3);
+    fs::path target(path);
+    fs::path tmp = target.parent_path() / ("." + target.filename().string() + ".partial.exr");
+    auto out = OIIO::ImageOutput::create("openexr");
+    if (!out) return Status::failure("cannot write '" + path + "': OpenEXR output unavailable");
+    if (!out->open(tmp.string(), spec))
+        return Status::failure("cannot write '" + path + "': " + out->geterror());
+    for (int r = 0; r < rows; ++r) {
+        std::fill(scan.begin(), scan.end(), 0.f);
+        for (int c = 0; c < cols; ++c) {
+            int s = r * cols + c;
+            if (s >= d.slot_count()) break;
+            for (int y = 0; y < th; ++y)
+                std::copy_n(d.texel(s, 0, y), size_t(tw) * 3,
+                            scan.data() + (size_t(y) * cols * tw + size_t(c) * tw) * 3);
+        }
+        if (!out->write_scanlines(r * th, (r + 1) * th, 0, TypeDesc::FLOAT, scan.data())) {
+            std::string err = out->geterror();
+            out->close();
+            std::error_code ec;
+            fs::remove(tmp, ec);
+            return Status::failure("cannot write '" + path + "': " + err);
+        }
+    }
+    if (!out->close()) {
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        return Status::failure("cannot write '" + path + "': " + out->geterror());
+    }
+    std::error_code ec;
+    fs::rename(tmp, target, ec);
+    if (ec) return Status::failure("cannot write '" + path + "': " + ec.message());
+    return {};
+}
+
+Result<Dataset> read_dataset(const std::string& path)
+{
+    using R = Result<Dataset>;
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return R::failure(bad(path, "file not found"));
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) return R::failure(bad(path, "not a readable OpenEXR image: " + OIIO::geterror()));
+    const ImageSpec spec = in->spec();
+    if (std::string(in->format_name()) != "openexr")
+        return R::failure(bad(path, std::string("is a ") + in->format_name() + " image, not OpenEXR"));
+
+    std::string missing;
+    auto get_int = [&](const char* name, int& v) {
+        const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::INT);
+        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
+        else v = p->get_int();
+    };
+    auto get_float = [&](const char* name, double& v) {
+        const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::FLOAT);
+        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
+        else v = p->get_float();
+    };
+    auto get_string = [&](const char* name, std::string& v) {
+        const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::STRING);
+        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
+        else v = p->get_string();
+    };
+
+    int version = 0;
+    get_int("ecoat:format_version", version);
+    if (!missing.empty()) return R::failure(bad(path, "not an ecoat dataset (no ecoat:format_version)"));
+    if (version != kDatasetFormatVersion)
+        return R::failure(bad(path, "format version " + std::to_string(version) +
+                                        " is not supported (this build reads version " +
+                                        std::to_string(kDatasetFormatVersion) + ")"));
+
+    DatasetHeader h;
+    std::string rep, colorspace, quantity, units;
+    int slots = 0, cols = 0;
+    get_string("ecoat:representation", rep);
+    get_float("ecoat:step_theta_h", h.plan.step_theta_h);
+    get_float("ecoat:step_theta_d", h.plan.step_theta_d);
+    get_float("ecoat:step_phi_d", h.plan.step_phi_d);
+    get_float("ecoat:step_phi_h", h.plan.step_phi_h);
+    get_float("ecoat:max_elevation", h.plan.max_elevation);
+    get_float("ecoat:azimuth_separation", h.plan.azimuth_separation);
+    get_int("ecoat:slot_count", slots);
+    get_int("ecoat:tile_width", h.tile_width);
+    get_int("ecoat:tile_height", h.tile_height);
+    get_int("ecoat:atlas_columns", cols);
+    get_float("ecoat:tile_size_mm", h.tile_size_mm);
+    get_string("ecoat:colorspace", colorspace);
+    get_string("ecoat:quantity", quantity);
+    get_string("ecoat:units", units);
+    get_string("ecoat:source", h.source);
+    if (!missing.empty()) return R::failure(bad(path, "header lacks " + missing));
+
+    auto r = parse_representation(rep);
+    if (!r) return R::failure(bad(path, r.error()));
+    h.plan.representation = *r;
+    if (colorspace != kDatasetColorspace)
+        return R::failure(bad(path, "colour space '" + colorspace + "' is not supported (expected " +
+                                        kDatasetColorspace + ")"));
+    if (quantity != kDatasetQuantity || units != kDatasetUnits)
+        return R::failure(bad(path, "stores '" + quantity + "' in '" + units + "', expected " +
+                                        kDatasetQuantity + " in " + kDatasetUnits));
+    if (spec.nchannels < 3)
+        return R::failure(bad(path, "has " + std::to_string(spec.nchannels) + " channels, needs RGB"));
+
+    auto made = make_empty_dataset(h);
+    if (!made) return R::failure(bad(path, made.error()));
+    Dataset d = made.take();
+    if (slots != d.slot_count())
+        return R::failure(bad(path, "header says " + std::to_string(slots) + " images but its grid (" +
+                                        rep + ") captures " + std::to_string(d.slot_count())));
+    if (cols != d.atlas_columns())
+        return R::failure(bad(path, "atlas has " + std::to_string(cols) + " columns, expected " +
+                                        std::to_string(d.atlas_columns())));
+    const int rows = (slots + cols - 1) / cols;
+    if (spec.width != cols * h.tile_width || spec.height != rows * h.tile_height)
+        return R::failure(bad(path, "image is " + std::to_string(spec.width) + "x" +
+                                        std::to_string(spec.height) + " px, expected " +
+                                        std::to_string(cols * h.tile_width) + "x" +
+                                        std::to_string(rows * h.tile_height) + " for " +
+                                        std::to_string(slots) + " tiles"));
+
+    std::vector<float> pixels(size_t(spec.width) * spec.height * 3);
+    if (!in->read_image(0, 0, 0, 3, TypeDesc::FLOAT, pixels.data()))
+        return R::failure(bad(path, "pixel data unreadable (truncated or corrupt): " + in->geterror()));
+    in->close();
+
+    const int tw = h.tile_width, th = h.tile_height;
+    for (int s = 0; s < slots; ++s) {
+        int c = s % cols, rr = s / cols;
+        for (int y = 0; y < th; ++y) {
+            const float* src = pixels.data() + ((size_t(rr) * th + y) * spec.width + size_t(c) * tw) * 3;
+            std::copy_n(src, size_t(tw) * 3, d.texel(s, 0, y));
+        }
+    }
+    for (size_t k = 0; k < d.texels.size(); ++k) {
+        float v = d.texels[k];
+        if (!std::isfinite(v) || v < 0.f) {
+            size_t px = k / 3;
+            int s = int(px / (size_t(tw) * th));
+            int y = int(px / tw % th), x = int(px % tw);
+            std::ostringstream m;
+            m << "image " << s << " pixel (" << x << ", " << y << ") holds " << v
+              << "; BRDF values must be finite and non-negative";
+            return R::failure(bad(path, m.str()));
+        }
+    }
+    return d;
+}
+
+}  // namespace ecoat

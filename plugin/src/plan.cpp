@@ -1,0 +1,320 @@
+// Sampling plans for the five representations (SPEC §2, §3).
+#include "ecoat/plan.h"
+
+#include <array>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "ecoat/angles.h"
+
+namespace ecoat {
+
+namespace {
+
+constexpr double kAngleEps = 1e-9;
+
+struct NamedRepresentation {
+    Representation value;
+    std::string_view name;
+};
+constexpr NamedRepresentation kRepresentations[] = {
+    {Representation::btf, "btf"},
+    {Representation::isotropic, "isotropic"},
+    {Representation::bivariate_isotropic, "bivariate-isotropic"},
+    {Representation::anisotropic, "anisotropic"},
+    {Representation::bivariate_anisotropic, "bivariate-anisotropic"},
+};
+
+// Number of steps of `step` in `range`, if the step divides it evenly.
+Result<int> steps_in(double range, double step, std::string_view option)
+{
+    std::ostringstream msg;
+    if (!(step > 0.0) || !std::isfinite(step)) {
+        msg << "option " << option << ": step " << step << " must be a positive number of degrees";
+        return Result<int>::failure(msg.str());
+    }
+    double n = range / step;
+    double rounded = std::round(n);
+    if (std::fabs(n - rounded) > 1e-6 || rounded < 1.0) {
+        msg << "option " << option << ": step " << step << " degrees must divide " << range
+            << " degrees into a whole number of steps";
+        return Result<int>::failure(msg.str());
+    }
+    return static_cast<int>(rounded);
+}
+
+Sample sample_from_directions(Vec3 wi, Vec3 wv)
+{
+    Sample s;
+    SphericalDeg i = spherical_angles_deg(wi), v = spherical_angles_deg(wv);
+    HalfDiffDeg hd = half_diff_from_directions(wi, wv);
+    s.theta_i = i.theta;
+    s.phi_i = i.phi;
+    s.theta_v = v.theta;
+    s.phi_v = v.phi;
+    s.theta_h = hd.theta_h;
+    s.theta_d = hd.theta_d;
+    s.phi_h = hd.phi_h;
+    s.phi_d = hd.phi_d;
+    return s;
+}
+
+bool on_or_above_horizon(const Sample& s)
+{
+    return s.theta_i <= 90.0 + kAngleEps && s.theta_v <= 90.0 + kAngleEps;
+}
+
+bool within_device(const Sample& s, double max_elevation)
+{
+    return s.theta_i <= max_elevation + kAngleEps && s.theta_v <= max_elevation + kAngleEps;
+}
+
+// Index distance between two cells, with phi_h wrapping.
+double cell_distance2(const AngularGrid& g, const int a[4], const int b[4])
+{
+    double d2 = 0.0;
+    for (int k = 0; k < 3; ++k) d2 += double(a[k] - b[k]) * double(a[k] - b[k]);
+    int dp = std::abs(a[3] - b[3]);
+    if (g.phi_h.kind == AxisKind::periodic) dp = std::min(dp, g.phi_h.count - dp);
+    return d2 + double(dp) * double(dp);
+}
+
+void fill_nearest_slots(SamplingPlan& plan)
+{
+    const AngularGrid& g = plan.grid;
+    std::vector<std::array<int, 4>> captured;  // indices of captured cells
+    std::vector<int> captured_slot;
+    auto decode = [&](int cell, int out[4]) {
+        out[3] = cell % g.phi_h.count;
+        cell /= g.phi_h.count;
+        out[2] = cell % g.phi_d.count;
+        cell /= g.phi_d.count;
+        out[1] = cell % g.theta_d.count;
+        out[0] = cell / g.theta_d.count;
+    };
+    for (int c = 0; c < g.cell_count(); ++c) {
+        if (plan.cell_slot[c] < 0) continue;
+        std::array<int, 4> idx{};
+        decode(c, idx.data());
+        captured.push_back(idx);
+        captured_slot.push_back(plan.cell_slot[c]);
+    }
+    plan.nearest_slot.assign(g.cell_count(), -1);
+    for (int c = 0; c < g.cell_count(); ++c) {
+        if (plan.cell_slot[c] >= 0) {
+            plan.nearest_slot[c] = plan.cell_slot[c];
+            continue;
+        }
+        int idx[4];
+        decode(c, idx);
+        double best = std::numeric_limits<double>::infinity();
+        int best_slot = -1;
+        for (size_t k = 0; k < captured.size(); ++k) {
+            double d2 = cell_distance2(g, idx, captured[k].data());
+            if (d2 < best || (d2 == best && captured_slot[k] < best_slot)) {
+                best = d2;
+                best_slot = captured_slot[k];
+            }
+        }
+        plan.nearest_slot[c] = best_slot;
+    }
+}
+
+Result<AngularGrid> make_grid(const PlanOptions& o)
+{
+    AngularGrid g;
+    auto fail = [](const std::string& m) { return Result<AngularGrid>::failure(m); };
+    auto nh = steps_in(90.0, o.step_theta_h, "--step-theta-h");
+    if (!nh) return fail(nh.error());
+    auto nd = steps_in(90.0, o.step_theta_d, "--step-theta-d");
+    if (!nd) return fail(nd.error());
+    auto npd = steps_in(90.0, o.step_phi_d, "--step-phi-d");
+    if (!npd) return fail(npd.error());
+    auto nph = steps_in(360.0, o.step_phi_h, "--step-phi-h");
+    if (!nph) return fail(nph.error());
+
+    Axis sqrt_theta_h{AxisKind::square_root, *nh, o.step_theta_h, 0.0};
+    Axis uniform_theta_d{AxisKind::uniform, *nd, o.step_theta_d, 0.0};
+    Axis fixed_phi_d_90{AxisKind::fixed, 1, 0.0, 90.0};
+    Axis fixed_zero{AxisKind::fixed, 1, 0.0, 0.0};
+    Axis periodic_phi_h{AxisKind::periodic, *nph, o.step_phi_h, 0.0};
+
+    switch (o.representation) {
+    case Representation::isotropic:
+        g = {sqrt_theta_h, uniform_theta_d, Axis{AxisKind::uniform, *npd + 1, o.step_phi_d, 0.0},
+             fixed_zero};
+        break;
+    case Representation::bivariate_isotropic:
+        g = {sqrt_theta_h, uniform_theta_d, fixed_phi_d_90, fixed_zero};
+        break;
+    case Representation::anisotropic:
+        g = {sqrt_theta_h, uniform_theta_d, fixed_phi_d_90, periodic_phi_h};
+        break;
+    case Representation::bivariate_anisotropic: {
+        // Light and camera together: theta_h is sampled uniformly over the
+        // half-open range [0, max_elevation), the reading that gives the
+        // paper's 15 x 24 = 360 images at 5 / 15 degrees.
+        int count = static_cast<int>(std::ceil(o.max_elevation / o.step_theta_h - 1e-9));
+        g = {Axis{AxisKind::uniform, std::max(count, 1), o.step_theta_h, 0.0}, fixed_zero,
+             fixed_phi_d_90, periodic_phi_h};
+        break;
+    }
+    case Representation::btf:
+        break;
+    }
+    return g;
+}
+
+Sample half_diff_sample(const PlanOptions& o, const AngularGrid& g, int ih, int id, int ipd, int iph)
+{
+    double theta_h = g.theta_h.value(ih), phi_h = g.phi_h.value(iph);
+    if (o.representation == Representation::bivariate_anisotropic) {
+        // Light and camera at one elevation, `azimuth_separation` apart about
+        // the half vector's azimuth: tan(theta_h) = tan(theta) cos(sep / 2).
+        double half_sep = 0.5 * o.azimuth_separation * kDegToRad;
+        double theta = std::atan(std::tan(theta_h * kDegToRad) / std::cos(half_sep));
+        Vec3 wi = spherical_direction(theta, phi_h * kDegToRad + half_sep);
+        Vec3 wv = spherical_direction(theta, phi_h * kDegToRad - half_sep);
+        return sample_from_directions(wi, wv);
+    }
+    HalfDiffDeg a{theta_h, phi_h, g.theta_d.value(id), g.phi_d.value(ipd)};
+    DirectionPair p = directions_from_half_diff(a);
+    Sample s = sample_from_directions(p.wi, p.wv);
+    // Keep the grid's own angles (exact) rather than the recomputed ones.
+    s.theta_h = a.theta_h;
+    s.phi_h = a.phi_h;
+    s.theta_d = a.theta_d;
+    s.phi_d = a.phi_d;
+    return s;
+}
+
+}  // namespace
+
+std::string_view representation_name(Representation r)
+{
+    for (const auto& n : kRepresentations)
+        if (n.value == r) return n.name;
+    return "unknown";
+}
+
+Result<Representation> parse_representation(std::string_view name)
+{
+    std::string key(name);
+    for (char& c : key)
+        if (c == '_') c = '-';
+    for (const auto& n : kRepresentations)
+        if (n.name == key) return n.value;
+    std::string allowed;
+    for (const auto& n : kRepresentations) allowed += (allowed.empty() ? "" : ", ") + std::string(n.name);
+    return Result<Representation>::failure("unknown representation '" + std::string(name) +
+                                           "' (allowed: " + allowed + ")");
+}
+
+bool is_half_difference(Representation r) { return r != Representation::btf; }
+
+PlanOptions PlanOptions::paper_defaults(Representation r)
+{
+    PlanOptions o;
+    o.representation = r;
+    o.step_theta_h = 5.0;
+    o.step_theta_d = r == Representation::isotropic ? 5.0 : 15.0;
+    o.step_phi_d = 5.0;
+    o.step_phi_h = 15.0;
+    o.max_elevation = 75.0;
+    return o;
+}
+
+double Axis::value(int k) const
+{
+    switch (kind) {
+    case AxisKind::fixed: return fixed_value;
+    case AxisKind::square_root: {
+        double t = double(k) / double(count);
+        return 90.0 * t * t;
+    }
+    case AxisKind::uniform:
+    case AxisKind::periodic: return double(k) * step;
+    }
+    return 0.0;
+}
+
+double Axis::continuous_index(double angle_deg) const
+{
+    switch (kind) {
+    case AxisKind::fixed: return 0.0;
+    case AxisKind::square_root: return double(count) * std::sqrt(std::fmax(angle_deg, 0.0) / 90.0);
+    case AxisKind::uniform:
+    case AxisKind::periodic: return angle_deg / step;
+    }
+    return 0.0;
+}
+
+const std::vector<RingDirection>& btf_ring_directions()
+{
+    static const std::vector<RingDirection> dirs = [] {
+        std::vector<RingDirection> d;
+        const int azimuths[] = {1, 6, 12, 18, 20, 24};
+        for (int ring = 0; ring < 6; ++ring)
+            for (int k = 0; k < azimuths[ring]; ++k)
+                d.push_back({15.0 * ring, 360.0 * k / azimuths[ring]});
+        return d;
+    }();
+    return dirs;
+}
+
+Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
+{
+    auto fail = [](const std::string& m) { return Result<SamplingPlan>::failure(m); };
+    if (!(o.max_elevation > 0.0 && o.max_elevation <= 90.0))
+        return fail("option --max-elevation: " + std::to_string(o.max_elevation) +
+                    " degrees must lie in (0, 90]");
+    if (!(o.azimuth_separation >= 0.0 && o.azimuth_separation < 180.0))
+        return fail("option --azimuth-separation: must lie in [0, 180) degrees");
+
+    SamplingPlan plan;
+    plan.options = o;
+
+    if (o.representation == Representation::btf) {
+        const auto& dirs = btf_ring_directions();
+        for (const auto& di : dirs)
+            for (const auto& dv : dirs)
+                plan.samples.push_back(sample_from_directions(direction_deg(di.theta, di.phi),
+                                                              direction_deg(dv.theta, dv.phi)));
+        plan.grid_count = plan.valid_count = static_cast<int>(plan.samples.size());
+        plan.cell_slot.resize(plan.samples.size());
+        for (size_t k = 0; k < plan.cell_slot.size(); ++k) plan.cell_slot[k] = static_cast<int>(k);
+        plan.nearest_slot = plan.cell_slot;
+        return plan;
+    }
+
+    auto grid = make_grid(o);
+    if (!grid) return fail(grid.error());
+    plan.grid = *grid;
+    const AngularGrid& g = plan.grid;
+    plan.grid_count = g.cell_count();
+    plan.cell_slot.assign(g.cell_count(), -1);
+
+    for (int ih = 0; ih < g.theta_h.count; ++ih)
+        for (int id = 0; id < g.theta_d.count; ++id)
+            for (int ipd = 0; ipd < g.phi_d.count; ++ipd)
+                for (int iph = 0; iph < g.phi_h.count; ++iph) {
+                    Sample s = half_diff_sample(o, g, ih, id, ipd, iph);
+                    if (!on_or_above_horizon(s)) continue;
+                    ++plan.valid_count;
+                    if (!within_device(s, o.max_elevation)) continue;
+                    int cell = g.cell_index(ih, id, ipd, iph);
+                    // theta_d = 0: wi = wv = H whatever phi_d is; one image serves all.
+                    if (g.theta_d.value(id) == 0.0 && ipd > 0) {
+                        plan.cell_slot[cell] = plan.cell_slot[g.cell_index(ih, id, 0, iph)];
+                        continue;
+                    }
+                    plan.cell_slot[cell] = static_cast<int>(plan.samples.size());
+                    plan.samples.push_back(s);
+                }
+    if (plan.samples.empty()) return fail("the plan captures no sample: raise --max-elevation");
+    fill_nearest_slots(plan);
+    return plan;
+}
+
+}  // namespace ecoat
