@@ -1,0 +1,15 @@
+find_package(GTest REQUIRED)
+find_package(Imath CONFIG REQUIRED)
+include(GoogleTest)
+
+add_executable(ecoat_tests
+  angles_test.cpp
+  plan_test.cpp
+  coating_model_test.cpp
+  dataset_test.cpp
+  lookup_test.cpp
+  pack_test.cpp
+)
+target_link_libraries(ecoat_tests PRIVATE ecoat_core GTest::gtest GTest::gtest_main Imath::Imath)
+target_compile_definitions(ecoat_tests PRIVATE ECOAT_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+gtest_discover_tests(ecoat_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,79 @@
+#include "ecoat/pack.h"
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_util.h"
+
+using namespace ecoat;
+namespace fs = std::filesystem;
+
+TEST(Pack, WritesTexturesTheShaderCanAddress)
+{
+    fs::path dir = test::temp_dir("pack_basic");
+    Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 8);
+    // Round through the file so the texels are the half-float values the pack sees.
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    Dataset r = read_dataset((dir / "d.exr").string()).take();
+    ASSERT_TRUE(pack_dataset(r, (dir / "pack").string(), (dir / "d.exr").string()).ok());
+
+    std::ifstream f(dir / "pack" / "ecoat_pack.json");
+    nlohmann::json j = nlohmann::json::parse(f);
+    EXPECT_EQ(j["slot_count"], 83);
+    EXPECT_EQ(j["atlas_columns"], 10);
+    EXPECT_EQ(j["axes"]["theta_h"]["kind"], "square_root");
+    EXPECT_EQ(j["cells_width"], 18);
+    EXPECT_EQ(j["cells_height"], 6);
+
+    // The atlas is a tiled, MIP-mapped texture whose top level holds the texels.
+    auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas.exr").string());
+    ASSERT_TRUE(atlas);
+    EXPECT_GT(atlas->spec().tile_width, 0);
+    EXPECT_EQ(atlas->spec().width, 80);
+    std::vector<float> px(size_t(atlas->spec().width) * atlas->spec().height * 3);
+    ASSERT_TRUE(atlas->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
+    int slot = 37, x = 3, y = 6;
+    int ax = (slot % 10) * 8 + x, ay = (slot / 10) * 8 + y;
+    EXPECT_EQ(px[(size_t(ay) * 80 + ax) * 3 + 1], r.texel(slot, x, y)[1]);
+
+    auto cells = OIIO::ImageInput::open((dir / "pack" / "ecoat_cells.exr").string());
+    ASSERT_TRUE(cells);
+    std::vector<float> c(18 * 6 * 3);
+    ASSERT_TRUE(cells->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, c.data()));
+    for (int ih = 0; ih < 18; ++ih)
+        for (int id = 0; id < 6; ++id) {
+            int cell = r.plan.grid.cell_index(ih, id, 0, 0);
+            EXPECT_EQ(c[(id * 18 + ih) * 3 + 0], float(r.plan.cell_slot[cell]));
+            EXPECT_EQ(c[(id * 18 + ih) * 3 + 1], float(r.plan.nearest_slot[cell]));
+        }
+    // No temporary files are left behind.
+    for (const auto& e : fs::directory_iterator(dir / "pack"))
+        EXPECT_EQ(e.path().filename().string().rfind(".partial", 0), std::string::npos) << e.path();
+}
+
+TEST(Pack, LambertHasFullAlbedoAndNoClearCoat)
+{
+    fs::path dir = test::temp_dir("pack_lambert");
+    DatasetHeader h;
+    h.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    h.tile_width = h.tile_height = 4;
+    Dataset d = make_empty_dataset(h).take();
+    ASSERT_TRUE(fill_from_model(d, **make_coating_model("lambert")).ok());
+    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    std::ifstream f(dir / "pack" / "ecoat_pack.json");
+    nlohmann::json j = nlohmann::json::parse(f);
+    EXPECT_NEAR(j["base_albedo"][0].get<double>(), 1.0, 1e-6);
+    EXPECT_EQ(j["clear_coat"]["weight"].get<double>(), 0.0);
+}
+
+TEST(Pack, UnwritableFolderIsReported)
+{
+    Dataset d = test::numbered_dataset();
+    Status s = pack_dataset(d, "/proc/ecoat-cannot-be-here", "");
+    ASSERT_FALSE(s.ok());
+    EXPECT_NE(s.error().find("/proc/ecoat-cannot-be-here"), std::string::npos) << s.error();
+}

@@ -1,0 +1,155 @@
+#include "ecoat/plan.h"
+
+#include <gtest/gtest.h>
+
+#include "ecoat/angles.h"
+
+using namespace ecoat;
+
+namespace {
+
+SamplingPlan plan_for(Representation r, double h, double d, double pd = 5.0, double ph = 15.0)
+{
+    PlanOptions o = PlanOptions::paper_defaults(r);
+    o.step_theta_h = h;
+    o.step_theta_d = d;
+    o.step_phi_d = pd;
+    o.step_phi_h = ph;
+    auto p = make_sampling_plan(o);
+    EXPECT_TRUE(p.ok()) << p.error();
+    return p.take();
+}
+
+}  // namespace
+
+// SPEC §3: every count in the paper.
+TEST(Plan, IsotropicCounts)
+{
+    SamplingPlan p = plan_for(Representation::isotropic, 5, 5, 5);
+    EXPECT_EQ(p.grid_count, 18 * 18 * 19);
+    EXPECT_EQ(p.grid_count, 6156);
+    EXPECT_EQ(p.valid_count, 4951);
+    EXPECT_EQ(p.samples.size(), 3485u);
+}
+
+TEST(Plan, BivariateIsotropicCounts)
+{
+    SamplingPlan a = plan_for(Representation::bivariate_isotropic, 5, 5);
+    EXPECT_EQ(a.grid_count, 324);
+    EXPECT_EQ(a.valid_count, 324);
+    EXPECT_EQ(a.samples.size(), 243u);
+    SamplingPlan b = plan_for(Representation::bivariate_isotropic, 5, 15);
+    EXPECT_EQ(b.grid_count, 108);
+    EXPECT_EQ(b.valid_count, 108);
+    EXPECT_EQ(b.samples.size(), 83u);
+    SamplingPlan c = plan_for(Representation::bivariate_isotropic, 2, 2);
+    EXPECT_EQ(c.grid_count, 2025);
+    EXPECT_EQ(c.valid_count, 2025);
+    EXPECT_EQ(c.samples.size(), 1471u);
+}
+
+TEST(Plan, AnisotropicCounts)
+{
+    SamplingPlan p = plan_for(Representation::anisotropic, 5, 15, 5, 15);
+    EXPECT_EQ(p.samples.size(), 83u * 24u);
+    EXPECT_EQ(p.samples.size(), 1992u);
+}
+
+TEST(Plan, BivariateAnisotropicCounts)
+{
+    SamplingPlan p = plan_for(Representation::bivariate_anisotropic, 5, 15, 5, 15);
+    EXPECT_EQ(p.samples.size(), 360u);
+    double max_theta_h = 0.0;
+    for (const auto& s : p.samples) {
+        max_theta_h = std::max(max_theta_h, s.theta_h);
+        EXPECT_NEAR(s.theta_d, 0.0, 1e-6);  // coaxial: light and camera together
+        EXPECT_NEAR(s.theta_i, s.theta_h, 1e-6);
+    }
+    EXPECT_NEAR(max_theta_h, 70.0, 1e-9);
+
+    PlanOptions o = PlanOptions::paper_defaults(Representation::bivariate_anisotropic);
+    o.azimuth_separation = 15.0;
+    auto sep = make_sampling_plan(o);
+    ASSERT_TRUE(sep.ok()) << sep.error();
+    for (const auto& s : sep->samples) {
+        EXPECT_NEAR(s.theta_i, s.theta_v, 1e-9);
+        if (s.theta_h > 1.0) EXPECT_NEAR(std::remainder(s.phi_i - s.phi_v, 360.0), 15.0, 1e-6);
+    }
+}
+
+TEST(Plan, BtfCounts)
+{
+    EXPECT_EQ(btf_ring_directions().size(), 81u);
+    SamplingPlan p = plan_for(Representation::btf, 5, 15);
+    EXPECT_EQ(p.samples.size(), 6561u);
+}
+
+TEST(Plan, SquareRootThetaH)
+{
+    SamplingPlan p = plan_for(Representation::bivariate_isotropic, 5, 15);
+    const Axis& a = p.grid.theta_h;
+    ASSERT_EQ(a.count, 18);
+    const double expected[] = {0.0, 0.2778, 1.1111, 2.5, 4.4444};
+    for (int k = 0; k < 5; ++k) EXPECT_NEAR(a.value(k), expected[k], 1e-4);
+    EXPECT_NEAR(a.value(17), 80.2778, 1e-4);
+    for (int k = 0; k < a.count; ++k) EXPECT_NEAR(a.continuous_index(a.value(k)), k, 1e-9);
+}
+
+TEST(Plan, SamplesAreCaptureRecipes)
+{
+    for (Representation r : {Representation::isotropic, Representation::bivariate_isotropic,
+                             Representation::anisotropic, Representation::bivariate_anisotropic,
+                             Representation::btf}) {
+        SamplingPlan p = plan_for(r, 5, r == Representation::isotropic ? 5 : 15);
+        for (const auto& s : p.samples) {
+            EXPECT_LE(s.theta_i, 75.0 + 1e-6);
+            EXPECT_LE(s.theta_v, 75.0 + 1e-6);
+            // The light/camera directions reproduce the sample's half-difference angles.
+            HalfDiffDeg a = half_diff_from_directions(direction_deg(s.theta_i, s.phi_i),
+                                                      direction_deg(s.theta_v, s.phi_v));
+            EXPECT_NEAR(a.theta_h, s.theta_h, 1e-6);
+            EXPECT_NEAR(a.theta_d, s.theta_d, 1e-6);
+        }
+        if (r == Representation::bivariate_isotropic)
+            for (const auto& s : p.samples) EXPECT_DOUBLE_EQ(s.phi_d, 90.0);
+    }
+}
+
+TEST(Plan, CellTablesAreConsistent)
+{
+    SamplingPlan p = plan_for(Representation::isotropic, 5, 5, 5);
+    ASSERT_EQ(static_cast<int>(p.cell_slot.size()), p.grid.cell_count());
+    int captured = 0;
+    for (int c = 0; c < p.grid.cell_count(); ++c) {
+        EXPECT_GE(p.nearest_slot[c], 0);
+        if (p.cell_slot[c] >= 0) {
+            ++captured;
+            EXPECT_EQ(p.nearest_slot[c], p.cell_slot[c]);
+        }
+    }
+    // theta_d = 0 cells share one image across phi_d.
+    EXPECT_GT(captured, static_cast<int>(p.samples.size()));
+    int s0 = p.cell_slot[p.grid.cell_index(3, 0, 0, 0)];
+    for (int ipd = 0; ipd < p.grid.phi_d.count; ++ipd) EXPECT_EQ(p.cell_slot[p.grid.cell_index(3, 0, ipd, 0)], s0);
+}
+
+TEST(Plan, BadOptionsAreRefusedWithTheirName)
+{
+    PlanOptions o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.step_theta_h = 7.0;
+    auto p = make_sampling_plan(o);
+    ASSERT_FALSE(p.ok());
+    EXPECT_NE(p.error().find("--step-theta-h"), std::string::npos) << p.error();
+    o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.step_theta_d = -1.0;
+    EXPECT_FALSE(make_sampling_plan(o).ok());
+    o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.max_elevation = 95.0;
+    auto q = make_sampling_plan(o);
+    ASSERT_FALSE(q.ok());
+    EXPECT_NE(q.error().find("--max-elevation"), std::string::npos);
+    auto r = parse_representation("spherical");
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().find("bivariate-isotropic"), std::string::npos);
+    EXPECT_TRUE(parse_representation("bivariate_anisotropic").ok());
+}

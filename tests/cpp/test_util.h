@@ -1,0 +1,35 @@
+// Helpers shared by the C++ tests.
+#pragma once
+
+#include <filesystem>
+#include <random>
+#include <string>
+
+#include "ecoat/dataset.h"
+
+namespace ecoat::test {
+
+/// A fresh, empty folder for one test.
+inline std::filesystem::path temp_dir(const std::string& name)
+{
+    std::filesystem::path p = std::filesystem::path(ECOAT_TEST_TMP) / name;
+    std::filesystem::remove_all(p);
+    std::filesystem::create_directories(p);
+    return p;
+}
+
+/// A small dataset whose every texel holds a distinct, known value.
+inline Dataset numbered_dataset(Representation r = Representation::bivariate_isotropic, int tile = 4)
+{
+    DatasetHeader h;
+    h.plan = PlanOptions::paper_defaults(r);
+    h.tile_width = h.tile_height = tile;
+    h.source = "test";
+    Dataset d = make_empty_dataset(h).take();
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> uni(0.0f, 2.0f);
+    for (float& v : d.texels) v = uni(rng);
+    return d;
+}
+
+}  // namespace ecoat::test
