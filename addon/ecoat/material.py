@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import packing, paths
+from . import packing, paths, render
 
 MAX_LIGHTS = 8
 MATERIAL_TAG = "ecoat_dataset"  # custom property: the dataset a material shows
@@ -21,8 +21,7 @@ EXCLUDE_COLLECTION = "ecoat: coated objects"
 
 def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: float) -> bpy.types.Material:
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
-    mat.use_nodes = True
-    tree = mat.node_tree
+    tree = render.node_tree(mat)
     tree.nodes.clear()
     coords = tree.nodes.new("ShaderNodeTexCoord")
     coords.location = (-400, 0)

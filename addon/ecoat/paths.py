@@ -27,8 +27,7 @@ def ecoat_binary() -> Path:
     path = Path(override) if override else repository_root() / "build" / "bin" / "ecoat"
     if not path.is_file() or not os.access(path, os.X_OK):
         raise EcoatError(
-            f"the ecoat command line was not found at '{path}': build it with './run build' "
-            "or set ECOAT_BIN"
+            f"the ecoat command line was not found at '{path}': build it with './run build' or set ECOAT_BIN"
         )
     return path
 

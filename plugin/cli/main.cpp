@@ -75,9 +75,14 @@ int run_plan(const PlanArgs& args, const std::string& format)
     }
     nlohmann::json samples = nlohmann::json::array();
     for (const auto& s : plan->samples)
-        samples.push_back({{"theta_i", s.theta_i}, {"phi_i", s.phi_i}, {"theta_v", s.theta_v},
-                           {"phi_v", s.phi_v}, {"theta_h", s.theta_h}, {"theta_d", s.theta_d},
-                           {"phi_h", s.phi_h}, {"phi_d", s.phi_d}});
+        samples.push_back({{"theta_i", s.theta_i},
+                           {"phi_i", s.phi_i},
+                           {"theta_v", s.theta_v},
+                           {"phi_v", s.phi_v},
+                           {"theta_h", s.theta_h},
+                           {"theta_d", s.theta_d},
+                           {"phi_h", s.phi_h},
+                           {"phi_d", s.phi_d}});
     nlohmann::json j = {{"representation", representation_name(o->representation)},
                         {"count", plan->samples.size()},
                         {"grid_count", plan->grid_count},
@@ -114,15 +119,15 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
     char comma = 0, extra = 0;
     std::istringstream in(text);
     if (!(in >> a >> comma >> b) || comma != ',' || (in >> extra))
-        return Result<std::pair<double, double>>::failure("option " + option + ": expected two numbers 'A,B', got '" +
-                                                          text + "'");
+        return Result<std::pair<double, double>>::failure("option " + option +
+                                                          ": expected two numbers 'A,B', got '" + text + "'");
     if (!std::isfinite(a) || !std::isfinite(b))
         return Result<std::pair<double, double>>::failure("option " + option + ": values must be finite");
     return std::make_pair(a, b);
 }
 
-int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv, const std::string& uv,
-               std::uint64_t seed, int threads)
+int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv,
+               const std::string& uv, std::uint64_t seed, int threads)
 {
     auto ev = open_evaluator(dataset, seed);
     if (!ev) return fail(ev.error());
@@ -133,7 +138,8 @@ int run_lookup(const std::string& dataset, const std::string& wi, const std::str
         if (!i) return fail(i.error(), 2);
         if (!v) return fail(v.error(), 2);
         if (!t) return fail(t.error(), 2);
-        LookupQuery q{direction_deg(i->first, i->second), direction_deg(v->first, v->second), t->first, t->second};
+        LookupQuery q{direction_deg(i->first, i->second), direction_deg(v->first, v->second), t->first,
+                      t->second};
         Rgb c = (*ev)->evaluate(q);
         std::printf("%.9g %.9g %.9g\n", c.r, c.g, c.b);
         return 0;
@@ -196,14 +202,16 @@ int main(int argc, char** argv)
     auto* synth = app.add_subcommand("synth", "sample a procedural coating into a dataset");
     synth->add_option("--preset", preset, "lambert, metallic")->required();
     synth_args.add_to(synth, false);
-    synth->add_option("--tile-size", tile_size, "tile edge in pixels (default 64)")->check(CLI::Range(1, 4096));
+    synth->add_option("--tile-size", tile_size, "tile edge in pixels (default 64)")
+        ->check(CLI::Range(1, 4096));
     synth->add_option("--seed", seed, "random seed (default 1)");
     synth->add_option("--out", out, "dataset file to write (.exr)")->required();
 
     std::string dataset, wi, wv, uv;
     int threads = 0;
     std::uint64_t lookup_seed = 1;
-    auto* lookup = app.add_subcommand("lookup", "interpolated BRDF (r g b, 1/sr); queries on stdin without --wi");
+    auto* lookup =
+        app.add_subcommand("lookup", "interpolated BRDF (r g b, 1/sr); queries on stdin without --wi");
     lookup->add_option("--dataset", dataset, "dataset file, or synth:NAME for the exact model")->required();
     auto* wi_opt = lookup->add_option("--wi", wi, "light direction THETA,PHI (degrees)");
     lookup->add_option("--wv", wv, "camera direction THETA,PHI (degrees)")->needs(wi_opt);

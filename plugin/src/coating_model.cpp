@@ -25,8 +25,8 @@ std::uint64_t mix64(std::uint64_t x)
 
 double unit_random(std::uint64_t seed, int ix, int iy, int stream)
 {
-    std::uint64_t h = mix64(seed ^ mix64((std::uint64_t(std::uint32_t(ix)) << 32) ^
-                                         std::uint32_t(iy) ^ (std::uint64_t(stream) << 56)));
+    std::uint64_t h = mix64(seed ^ mix64((std::uint64_t(std::uint32_t(ix)) << 32) ^ std::uint32_t(iy) ^
+                                         (std::uint64_t(stream) << 56)));
     return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
@@ -65,14 +65,14 @@ public:
 };
 
 struct MetallicParams {
-    double coat_f0 = 0.04;          // clear coat, n = 1.5
-    double coat_alpha = 0.05;       // clear coat roughness (GGX)
+    double coat_f0 = 0.04;                 // clear coat, n = 1.5
+    double coat_alpha = 0.05;              // clear coat roughness (GGX)
     Rgb binder = {0.03f, 0.035f, 0.045f};  // diffuse albedo between flakes
-    int flakes_per_side = 24;       // Worley cells along one tile edge
-    double coverage = 0.75;         // fraction of cells holding a flake
-    double tilt_sigma_deg = 12.0;   // spread of flake normals about N
-    double lobe_sigma_deg = 1.5;    // angular width of a flake's reflection
-    Rgb flake = {0.85f, 0.86f, 0.9f};  // flake reflectance (aluminium)
+    int flakes_per_side = 24;              // Worley cells along one tile edge
+    double coverage = 0.75;                // fraction of cells holding a flake
+    double tilt_sigma_deg = 12.0;          // spread of flake normals about N
+    double lobe_sigma_deg = 1.5;           // angular width of a flake's reflection
+    Rgb flake = {0.85f, 0.86f, 0.9f};      // flake reflectance (aluminium)
     double tile_mm = 5.0;
 };
 
@@ -88,10 +88,9 @@ public:
         Vec3 h = normalize(wi + wv);
         double cos_d = dot(wi, h);
         double coat = schlick_fresnel(cos_d, p_.coat_f0) * ggx_d(h.z, p_.coat_alpha) *
-                      smith_g1(wi.z, p_.coat_alpha) * smith_g1(wv.z, p_.coat_alpha) /
-                      (4.0 * wi.z * wv.z);
-        double transmit = (1.0 - schlick_fresnel(wi.z, p_.coat_f0)) *
-                          (1.0 - schlick_fresnel(wv.z, p_.coat_f0));
+                      smith_g1(wi.z, p_.coat_alpha) * smith_g1(wv.z, p_.coat_alpha) / (4.0 * wi.z * wv.z);
+        double transmit =
+            (1.0 - schlick_fresnel(wi.z, p_.coat_f0)) * (1.0 - schlick_fresnel(wv.z, p_.coat_f0));
 
         Flake f = flake_at(u, v);
         Rgb base = p_.binder;
@@ -103,8 +102,7 @@ public:
             double cos_f = std::clamp(dot(h, f.normal), -1.0, 1.0);
             double delta = std::acos(cos_f);
             double sigma = p_.lobe_sigma_deg * kDegToRad;
-            double lobe = std::exp(-0.5 * delta * delta / (sigma * sigma)) /
-                          (2.0 * kPi * sigma * sigma);
+            double lobe = std::exp(-0.5 * delta * delta / (sigma * sigma)) / (2.0 * kPi * sigma * sigma);
             double glint = f.brightness * lobe * std::max(cos_f, 0.0) / (4.0 * wi.z * wv.z);
             double metal_f = schlick_fresnel(cos_d, 0.0);  // metal's grazing brightening
             double g = glint * (1.0 + metal_f);
@@ -169,10 +167,12 @@ private:
 
 }  // namespace
 
-std::vector<std::string> coating_preset_names() { return {"lambert", "metallic"}; }
+std::vector<std::string> coating_preset_names()
+{
+    return {"lambert", "metallic"};
+}
 
-Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view preset,
-                                                               std::uint64_t seed)
+Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view preset, std::uint64_t seed)
 {
     using R = Result<std::shared_ptr<const CoatingModel>>;
     if (preset == "lambert") return R(std::make_shared<LambertModel>());

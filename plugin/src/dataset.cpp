@@ -21,7 +21,10 @@ using OIIO::TypeDesc;
 
 namespace {
 
-int columns_for(int slots) { return std::max(1, static_cast<int>(std::ceil(std::sqrt(double(slots))))); }
+int columns_for(int slots)
+{
+    return std::max(1, static_cast<int>(std::ceil(std::sqrt(double(slots)))));
+}
 
 std::string bad(const std::string& path, const std::string& what)
 {
@@ -30,15 +33,17 @@ std::string bad(const std::string& path, const std::string& what)
 
 }  // namespace
 
-int Dataset::atlas_columns() const { return columns_for(slot_count()); }
+int Dataset::atlas_columns() const
+{
+    return columns_for(slot_count());
+}
 
 Result<Dataset> make_empty_dataset(const DatasetHeader& header)
 {
     if (header.tile_width < 1 || header.tile_height < 1 || header.tile_width > 4096 ||
         header.tile_height > 4096)
         return Result<Dataset>::failure("tile size " + std::to_string(header.tile_width) + "x" +
-                                        std::to_string(header.tile_height) +
-                                        " px must lie in 1..4096");
+                                        std::to_string(header.tile_height) + " px must lie in 1..4096");
     if (!(header.tile_size_mm > 0.0) || !std::isfinite(header.tile_size_mm))
         return Result<Dataset>::failure("tile size in mm must be positive");
     auto plan = make_sampling_plan(header.plan);
@@ -64,8 +69,8 @@ Status fill_from_model(Dataset& d, const CoatingModel& model, int threads)
             Vec3 wv = direction_deg(smp.theta_v, smp.phi_v);
             for (int y = 0; y < d.header.tile_height; ++y)
                 for (int x = 0; x < d.header.tile_width; ++x) {
-                    Rgb c = model.brdf((x + 0.5) / d.header.tile_width,
-                                       (y + 0.5) / d.header.tile_height, wi, wv);
+                    Rgb c =
+                        model.brdf((x + 0.5) / d.header.tile_width, (y + 0.5) / d.header.tile_height, wi, wv);
                     float* t = d.texel(s, x, y);
                     t[0] = c.r;
                     t[1] = c.g;
@@ -159,18 +164,24 @@ Result<Dataset> read_dataset(const std::string& path)
     std::string missing;
     auto get_int = [&](const char* name, int& v) {
         const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::INT);
-        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
-        else v = p->get_int();
+        if (!p)
+            missing += (missing.empty() ? "" : ", ") + std::string(name);
+        else
+            v = p->get_int();
     };
     auto get_float = [&](const char* name, double& v) {
         const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::FLOAT);
-        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
-        else v = p->get_float();
+        if (!p)
+            missing += (missing.empty() ? "" : ", ") + std::string(name);
+        else
+            v = p->get_float();
     };
     auto get_string = [&](const char* name, std::string& v) {
         const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::STRING);
-        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
-        else v = p->get_string();
+        if (!p)
+            missing += (missing.empty() ? "" : ", ") + std::string(name);
+        else
+            v = p->get_string();
     };
 
     int version = 0;
@@ -218,18 +229,17 @@ Result<Dataset> read_dataset(const std::string& path)
     if (!made) return R::failure(bad(path, made.error()));
     Dataset d = made.take();
     if (slots != d.slot_count())
-        return R::failure(bad(path, "header says " + std::to_string(slots) + " images but its grid (" +
-                                        rep + ") captures " + std::to_string(d.slot_count())));
+        return R::failure(bad(path, "header says " + std::to_string(slots) + " images but its grid (" + rep +
+                                        ") captures " + std::to_string(d.slot_count())));
     if (cols != d.atlas_columns())
         return R::failure(bad(path, "atlas has " + std::to_string(cols) + " columns, expected " +
                                         std::to_string(d.atlas_columns())));
     const int rows = (slots + cols - 1) / cols;
     if (spec.width != cols * h.tile_width || spec.height != rows * h.tile_height)
-        return R::failure(bad(path, "image is " + std::to_string(spec.width) + "x" +
-                                        std::to_string(spec.height) + " px, expected " +
-                                        std::to_string(cols * h.tile_width) + "x" +
-                                        std::to_string(rows * h.tile_height) + " for " +
-                                        std::to_string(slots) + " tiles"));
+        return R::failure(
+            bad(path, "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                          " px, expected " + std::to_string(cols * h.tile_width) + "x" +
+                          std::to_string(rows * h.tile_height) + " for " + std::to_string(slots) + " tiles"));
 
     std::vector<float> pixels(size_t(spec.width) * spec.height * 3);
     if (!in->read_image(0, 0, 0, 3, TypeDesc::FLOAT, pixels.data()))

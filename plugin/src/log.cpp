@@ -37,19 +37,30 @@ std::mutex& log_mutex()
 const char* level_tag(LogLevel l)
 {
     switch (l) {
-    case LogLevel::debug: return "debug";
-    case LogLevel::info: return "info";
-    case LogLevel::warning: return "warning";
-    case LogLevel::error: return "error";
-    case LogLevel::quiet: return "";
+        case LogLevel::debug:
+            return "debug";
+        case LogLevel::info:
+            return "info";
+        case LogLevel::warning:
+            return "warning";
+        case LogLevel::error:
+            return "error";
+        case LogLevel::quiet:
+            return "";
     }
     return "";
 }
 
 }  // namespace
 
-void set_log_level(LogLevel level) { current_level().store(static_cast<int>(level)); }
-LogLevel log_level() { return static_cast<LogLevel>(current_level().load()); }
+void set_log_level(LogLevel level)
+{
+    current_level().store(static_cast<int>(level));
+}
+LogLevel log_level()
+{
+    return static_cast<LogLevel>(current_level().load());
+}
 
 void log(LogLevel level, std::string_view message)
 {

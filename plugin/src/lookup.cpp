@@ -125,8 +125,8 @@ Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec,
     return R(std::make_shared<DatasetEvaluator>(std::make_shared<const Dataset>(d.take())));
 }
 
-void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries,
-                    std::span<Rgb> results, int threads)
+void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries, std::span<Rgb> results,
+                    int threads)
 {
     const size_t n = std::min(queries.size(), results.size());
     if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());

@@ -5,10 +5,10 @@
 
 #include <array>
 #include <cmath>
-#include <sstream>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "ecoat/log.h"
 
@@ -24,17 +24,24 @@ namespace {
 std::string_view axis_kind_name(AxisKind k)
 {
     switch (k) {
-    case AxisKind::fixed: return "fixed";
-    case AxisKind::square_root: return "square_root";
-    case AxisKind::uniform: return "uniform";
-    case AxisKind::periodic: return "periodic";
+        case AxisKind::fixed:
+            return "fixed";
+        case AxisKind::square_root:
+            return "square_root";
+        case AxisKind::uniform:
+            return "uniform";
+        case AxisKind::periodic:
+            return "periodic";
     }
     return "fixed";
 }
 
 nlohmann::json axis_json(const Axis& a)
 {
-    return {{"kind", axis_kind_name(a.kind)}, {"count", a.count}, {"step", a.step}, {"fixed_value", a.fixed_value}};
+    return {{"kind", axis_kind_name(a.kind)},
+            {"count", a.count},
+            {"step", a.step},
+            {"fixed_value", a.fixed_value}};
 }
 
 Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)

@@ -141,27 +141,27 @@ Result<AngularGrid> make_grid(const PlanOptions& o)
     Axis periodic_phi_h{AxisKind::periodic, *nph, o.step_phi_h, 0.0};
 
     switch (o.representation) {
-    case Representation::isotropic:
-        g = {sqrt_theta_h, uniform_theta_d, Axis{AxisKind::uniform, *npd + 1, o.step_phi_d, 0.0},
-             fixed_zero};
-        break;
-    case Representation::bivariate_isotropic:
-        g = {sqrt_theta_h, uniform_theta_d, fixed_phi_d_90, fixed_zero};
-        break;
-    case Representation::anisotropic:
-        g = {sqrt_theta_h, uniform_theta_d, fixed_phi_d_90, periodic_phi_h};
-        break;
-    case Representation::bivariate_anisotropic: {
-        // Light and camera together: theta_h is sampled uniformly over the
-        // half-open range [0, max_elevation), the reading that gives the
-        // paper's 15 x 24 = 360 images at 5 / 15 degrees.
-        int count = static_cast<int>(std::ceil(o.max_elevation / o.step_theta_h - 1e-9));
-        g = {Axis{AxisKind::uniform, std::max(count, 1), o.step_theta_h, 0.0}, fixed_zero,
-             fixed_phi_d_90, periodic_phi_h};
-        break;
-    }
-    case Representation::btf:
-        break;
+        case Representation::isotropic:
+            g = {sqrt_theta_h, uniform_theta_d, Axis{AxisKind::uniform, *npd + 1, o.step_phi_d, 0.0},
+                 fixed_zero};
+            break;
+        case Representation::bivariate_isotropic:
+            g = {sqrt_theta_h, uniform_theta_d, fixed_phi_d_90, fixed_zero};
+            break;
+        case Representation::anisotropic:
+            g = {sqrt_theta_h, uniform_theta_d, fixed_phi_d_90, periodic_phi_h};
+            break;
+        case Representation::bivariate_anisotropic: {
+            // Light and camera together: theta_h is sampled uniformly over the
+            // half-open range [0, max_elevation), the reading that gives the
+            // paper's 15 x 24 = 360 images at 5 / 15 degrees.
+            int count = static_cast<int>(std::ceil(o.max_elevation / o.step_theta_h - 1e-9));
+            g = {Axis{AxisKind::uniform, std::max(count, 1), o.step_theta_h, 0.0}, fixed_zero, fixed_phi_d_90,
+                 periodic_phi_h};
+            break;
+        }
+        case Representation::btf:
+            break;
     }
     return g;
 }
@@ -211,7 +211,10 @@ Result<Representation> parse_representation(std::string_view name)
                                            "' (allowed: " + allowed + ")");
 }
 
-bool is_half_difference(Representation r) { return r != Representation::btf; }
+bool is_half_difference(Representation r)
+{
+    return r != Representation::btf;
+}
 
 PlanOptions PlanOptions::paper_defaults(Representation r)
 {
@@ -228,13 +231,15 @@ PlanOptions PlanOptions::paper_defaults(Representation r)
 double Axis::value(int k) const
 {
     switch (kind) {
-    case AxisKind::fixed: return fixed_value;
-    case AxisKind::square_root: {
-        double t = double(k) / double(count);
-        return 90.0 * t * t;
-    }
-    case AxisKind::uniform:
-    case AxisKind::periodic: return double(k) * step;
+        case AxisKind::fixed:
+            return fixed_value;
+        case AxisKind::square_root: {
+            double t = double(k) / double(count);
+            return 90.0 * t * t;
+        }
+        case AxisKind::uniform:
+        case AxisKind::periodic:
+            return double(k) * step;
     }
     return 0.0;
 }
@@ -242,10 +247,13 @@ double Axis::value(int k) const
 double Axis::continuous_index(double angle_deg) const
 {
     switch (kind) {
-    case AxisKind::fixed: return 0.0;
-    case AxisKind::square_root: return double(count) * std::sqrt(std::fmax(angle_deg, 0.0) / 90.0);
-    case AxisKind::uniform:
-    case AxisKind::periodic: return angle_deg / step;
+        case AxisKind::fixed:
+            return 0.0;
+        case AxisKind::square_root:
+            return double(count) * std::sqrt(std::fmax(angle_deg, 0.0) / 90.0);
+        case AxisKind::uniform:
+        case AxisKind::periodic:
+            return angle_deg / step;
     }
     return 0.0;
 }
@@ -256,8 +264,7 @@ const std::vector<RingDirection>& btf_ring_directions()
         std::vector<RingDirection> d;
         const int azimuths[] = {1, 6, 12, 18, 20, 24};
         for (int ring = 0; ring < 6; ++ring)
-            for (int k = 0; k < azimuths[ring]; ++k)
-                d.push_back({15.0 * ring, 360.0 * k / azimuths[ring]});
+            for (int k = 0; k < azimuths[ring]; ++k) d.push_back({15.0 * ring, 360.0 * k / azimuths[ring]});
         return d;
     }();
     return dirs;
@@ -279,8 +286,8 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
         const auto& dirs = btf_ring_directions();
         for (const auto& di : dirs)
             for (const auto& dv : dirs)
-                plan.samples.push_back(sample_from_directions(direction_deg(di.theta, di.phi),
-                                                              direction_deg(dv.theta, dv.phi)));
+                plan.samples.push_back(
+                    sample_from_directions(direction_deg(di.theta, di.phi), direction_deg(dv.theta, dv.phi)));
         plan.grid_count = plan.valid_count = static_cast<int>(plan.samples.size());
         plan.cell_slot.resize(plan.samples.size());
         for (size_t k = 0; k < plan.cell_slot.size(); ++k) plan.cell_slot[k] = static_cast<int>(k);

@@ -17,7 +17,10 @@ Vec3 random_upper_direction(std::mt19937& rng)
     return {r * std::cos(phi), r * std::sin(phi), z};
 }
 
-double angle_between(Vec3 a, Vec3 b) { return std::acos(std::clamp(dot(normalize(a), normalize(b)), -1.0, 1.0)); }
+double angle_between(Vec3 a, Vec3 b)
+{
+    return std::acos(std::clamp(dot(normalize(a), normalize(b)), -1.0, 1.0));
+}
 
 }  // namespace
 

@@ -15,7 +15,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+bool contains(const std::string& s, const std::string& part)
+{
+    return s.find(part) != std::string::npos;
+}
 
 // Rewrites a dataset's header through OpenImageIO with one attribute changed.
 void rewrite_with(const fs::path& from, const fs::path& to, const std::string& name, int value)

@@ -13,10 +13,16 @@ using namespace ecoat;
 
 namespace {
 
-std::shared_ptr<const Dataset> shared(Dataset d) { return std::make_shared<const Dataset>(std::move(d)); }
+std::shared_ptr<const Dataset> shared(Dataset d)
+{
+    return std::make_shared<const Dataset>(std::move(d));
+}
 
 // Tile position of texel (x, y)'s centre.
-double centre(int i, int n) { return (i + 0.5) / n; }
+double centre(int i, int n)
+{
+    return (i + 0.5) / n;
+}
 
 }  // namespace
 
@@ -122,8 +128,8 @@ TEST(Lookup, BatchMatchesSingleLookups)
     std::mt19937 rng(1);
     std::uniform_real_distribution<double> uni(0.0, 1.0);
     for (int k = 0; k < 5000; ++k)
-        q.push_back({direction_deg(80 * uni(rng), 360 * uni(rng)), direction_deg(80 * uni(rng), 360 * uni(rng)),
-                     uni(rng), uni(rng)});
+        q.push_back({direction_deg(80 * uni(rng), 360 * uni(rng)),
+                     direction_deg(80 * uni(rng), 360 * uni(rng)), uni(rng), uni(rng)});
     std::vector<Rgb> out(q.size());
     evaluate_batch(**ev, q, out, 4);
     for (size_t k = 0; k < q.size(); k += 97) EXPECT_EQ(out[k].g, (*ev)->evaluate(q[k]).g);

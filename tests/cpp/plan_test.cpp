@@ -97,9 +97,9 @@ TEST(Plan, SquareRootThetaH)
 
 TEST(Plan, SamplesAreCaptureRecipes)
 {
-    for (Representation r : {Representation::isotropic, Representation::bivariate_isotropic,
-                             Representation::anisotropic, Representation::bivariate_anisotropic,
-                             Representation::btf}) {
+    for (Representation r :
+         {Representation::isotropic, Representation::bivariate_isotropic, Representation::anisotropic,
+          Representation::bivariate_anisotropic, Representation::btf}) {
         SamplingPlan p = plan_for(r, 5, r == Representation::isotropic ? 5 : 15);
         for (const auto& s : p.samples) {
             EXPECT_LE(s.theta_i, 75.0 + 1e-6);
@@ -130,7 +130,8 @@ TEST(Plan, CellTablesAreConsistent)
     // theta_d = 0 cells share one image across phi_d.
     EXPECT_GT(captured, static_cast<int>(p.samples.size()));
     int s0 = p.cell_slot[p.grid.cell_index(3, 0, 0, 0)];
-    for (int ipd = 0; ipd < p.grid.phi_d.count; ++ipd) EXPECT_EQ(p.cell_slot[p.grid.cell_index(3, 0, ipd, 0)], s0);
+    for (int ipd = 0; ipd < p.grid.phi_d.count; ++ipd)
+        EXPECT_EQ(p.cell_slot[p.grid.cell_index(3, 0, ipd, 0)], s0);
 }
 
 TEST(Plan, BadOptionsAreRefusedWithTheirName)

@@ -22,12 +22,30 @@ struct Vec3 {
     double x = 0.0, y = 0.0, z = 0.0;
 };
 
-inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
-inline Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
-inline Vec3 operator*(double s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
-inline double dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline double length(Vec3 a) { return std::sqrt(dot(a, a)); }
-inline Vec3 normalize(Vec3 a) { return (1.0 / length(a)) * a; }
+inline Vec3 operator+(Vec3 a, Vec3 b)
+{
+    return {a.x + b.x, a.y + b.y, a.z + b.z};
+}
+inline Vec3 operator-(Vec3 a, Vec3 b)
+{
+    return {a.x - b.x, a.y - b.y, a.z - b.z};
+}
+inline Vec3 operator*(double s, Vec3 a)
+{
+    return {s * a.x, s * a.y, s * a.z};
+}
+inline double dot(Vec3 a, Vec3 b)
+{
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
+inline double length(Vec3 a)
+{
+    return std::sqrt(dot(a, a));
+}
+inline Vec3 normalize(Vec3 a)
+{
+    return (1.0 / length(a)) * a;
+}
 inline Vec3 cross(Vec3 a, Vec3 b)
 {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
@@ -119,7 +137,7 @@ inline DirectionPair directions_from_half_diff(const HalfDiffDeg& a)
 inline double fold_phi_d_deg(double phi_d)
 {
     double p = std::fmod(wrap_degrees(phi_d), 180.0);  // reciprocity
-    if (p > 90.0) p = 180.0 - p;                        // bilateral symmetry
+    if (p > 90.0) p = 180.0 - p;                       // bilateral symmetry
     return p;
 }
 

@@ -46,13 +46,11 @@ struct Dataset {
     int atlas_columns() const;
     const float* texel(int slot, int x, int y) const
     {
-        return texels.data() +
-               ((size_t(slot) * header.tile_height + y) * header.tile_width + x) * 3;
+        return texels.data() + ((size_t(slot) * header.tile_height + y) * header.tile_width + x) * 3;
     }
     float* texel(int slot, int x, int y)
     {
-        return texels.data() +
-               ((size_t(slot) * header.tile_height + y) * header.tile_width + x) * 3;
+        return texels.data() + ((size_t(slot) * header.tile_height + y) * header.tile_width + x) * 3;
     }
 };
 

@@ -47,10 +47,7 @@ private:
 class ModelEvaluator final : public Evaluator {
 public:
     explicit ModelEvaluator(std::shared_ptr<const CoatingModel> model) : model_(std::move(model)) {}
-    Rgb evaluate(const LookupQuery& q) const override
-    {
-        return model_->brdf(q.u, q.v, q.wi, q.wv);
-    }
+    Rgb evaluate(const LookupQuery& q) const override { return model_->brdf(q.u, q.v, q.wi, q.wv); }
 
 private:
     std::shared_ptr<const CoatingModel> model_;
@@ -60,7 +57,7 @@ private:
 Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed = 1);
 
 /// Evaluates many queries, spread over `threads` threads (0: all cores).
-void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries,
-                    std::span<Rgb> results, int threads = 0);
+void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries, std::span<Rgb> results,
+                    int threads = 0);
 
 }  // namespace ecoat

@@ -24,11 +24,11 @@ bool is_half_difference(Representation r);
 
 struct PlanOptions {
     Representation representation = Representation::bivariate_isotropic;
-    double step_theta_h = 5.0;   ///< sets n = 90 / step samples along theta_h
-    double step_theta_d = 15.0;  ///< uniform step along theta_d
-    double step_phi_d = 5.0;     ///< uniform step over the folded [0, 90]
-    double step_phi_h = 15.0;    ///< uniform step over [0, 360)
-    double max_elevation = 75.0; ///< the device's limit, bound included
+    double step_theta_h = 5.0;    ///< sets n = 90 / step samples along theta_h
+    double step_theta_d = 15.0;   ///< uniform step along theta_d
+    double step_phi_d = 5.0;      ///< uniform step over the folded [0, 90]
+    double step_phi_h = 15.0;     ///< uniform step over [0, 360)
+    double max_elevation = 75.0;  ///< the device's limit, bound included
     /// Bivariate anisotropic only: azimuth between light and camera, which
     /// share one elevation (0 = coaxial, the paper's layout).
     double azimuth_separation = 0.0;
@@ -79,12 +79,12 @@ const std::vector<RingDirection>& btf_ring_directions();
 
 struct SamplingPlan {
     PlanOptions options;
-    AngularGrid grid;              ///< half-difference representations only
-    std::vector<Sample> samples;   ///< the captured, unique samples; index = slot
-    std::vector<int> cell_slot;    ///< per grid cell: its slot, or -1 (not captured)
-    std::vector<int> nearest_slot; ///< per grid cell: slot of the nearest captured cell
-    int grid_count = 0;            ///< cells (or pairs) before any restriction
-    int valid_count = 0;           ///< cells with both directions on or above the horizon
+    AngularGrid grid;               ///< half-difference representations only
+    std::vector<Sample> samples;    ///< the captured, unique samples; index = slot
+    std::vector<int> cell_slot;     ///< per grid cell: its slot, or -1 (not captured)
+    std::vector<int> nearest_slot;  ///< per grid cell: slot of the nearest captured cell
+    int grid_count = 0;             ///< cells (or pairs) before any restriction
+    int valid_count = 0;            ///< cells with both directions on or above the horizon
 };
 
 /// Builds the plan, or says which option is wrong and why.

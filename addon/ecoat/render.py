@@ -1,0 +1,106 @@
+"""Render helpers shared by the demo, the benchmark and the tests (bpy layer).
+
+Outputs are written under a temporary name in the target folder and renamed
+into place, so an interrupted render never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import bpy
+
+
+def node_tree(idblock):
+    """The node tree of a material or world, created on Blender versions that
+    still need ``use_nodes`` (before 5.0); 5.0 deprecates setting it."""
+    if idblock.node_tree is None:
+        idblock.use_nodes = True
+    return idblock.node_tree
+
+
+def configure_cycles(
+    scene: bpy.types.Scene,
+    resolution: tuple[int, int],
+    samples: int,
+    point_samples: bool = False,
+) -> None:
+    """Cycles on the CPU with OSL, linear output, no denoiser.
+
+    `point_samples` narrows the pixel filter so that every sample of a pixel
+    lands on its centre: renders then compare pixel by pixel with lookups.
+    """
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.shading_system = True
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    if point_samples:
+        scene.cycles.filter_width = 0.01
+
+
+def black_world(scene: bpy.types.Scene) -> None:
+    world = bpy.data.worlds.new("ecoat black world")
+    node_tree(world).nodes["Background"].inputs["Strength"].default_value = 0.0
+    scene.world = world
+
+
+def add_point_light(scene, name: str, location, power: float, color=(1.0, 1.0, 1.0)) -> bpy.types.Object:
+    data = bpy.data.lights.new(name, "POINT")
+    data.energy = power
+    data.color = color
+    data.shadow_soft_size = 0.0
+    obj = bpy.data.objects.new(name, data)
+    obj.location = location
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def add_camera(scene, location, rotation=(0.0, 0.0, 0.0), ortho_scale: float | None = None, lens: float = 50.0):
+    cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    cam.location = location
+    cam.rotation_euler = rotation
+    if ortho_scale is not None:
+        cam.data.type = "ORTHO"
+        cam.data.ortho_scale = ortho_scale
+    else:
+        cam.data.lens = lens
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    return cam
+
+
+def _atomic_target(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path.with_name(f".partial-{os.getpid()}-{path.name}")
+
+
+def render_still(scene: bpy.types.Scene, exr: Path, png: Path | None = None) -> Path:
+    """Renders the current frame to a linear OpenEXR (and an 8-bit PNG through
+    the scene's view transform, if asked)."""
+    exr = Path(exr)
+    settings = scene.render.image_settings
+    settings.file_format = "OPEN_EXR"
+    settings.color_depth = "32"
+    settings.exr_codec = "ZIP"
+    tmp = _atomic_target(exr)
+    scene.render.filepath = str(tmp)
+    scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    os.replace(tmp, exr)
+    if png is not None:
+        png = Path(png)
+        tmp_png = _atomic_target(png)
+        settings.file_format = "PNG"
+        settings.color_depth = "8"
+        bpy.data.images["Render Result"].save_render(str(tmp_png), scene=scene)
+        os.replace(tmp_png, png)
+    return exr

@@ -1,0 +1,50 @@
+"""Benchmark: Cycles render time of the demo scene with the measured coating
+against the same scene with a Principled BSDF (metallic, with clear coat), at
+the same resolution and samples. Prints both times and their ratio.
+
+    ./run bench [--resolution 320x180] [--samples 16] [--repeats 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bpy  # noqa: E402
+
+import demo_scene  # noqa: E402
+
+
+def time_render(dataset: str, material: str, resolution: tuple[int, int], samples: int, repeats: int) -> float:
+    demo_scene.build_scene(dataset, material, resolution, samples)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        bpy.ops.render.render(write_still=False)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", required=True)
+    parser.add_argument("--resolution", default="320x180")
+    parser.add_argument("--samples", type=int, default=16)
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args(argv)
+    width, height = (int(v) for v in args.resolution.lower().split("x"))
+    coating = time_render(args.dataset, "coating", (width, height), args.samples, args.repeats)
+    principled = time_render(args.dataset, "principled", (width, height), args.samples, args.repeats)
+    print(f"bench: demo scene {width}x{height}, {args.samples} samples, best of {args.repeats}, CPU")
+    print(f"bench: ecoat coating (OSL)      {coating:8.2f} s")
+    print(f"bench: Principled BSDF (OSL)    {principled:8.2f} s")
+    print(f"bench: ratio coating/principled {coating / principled:8.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

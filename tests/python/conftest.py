@@ -1,0 +1,93 @@
+"""Shared fixtures: the built command line, sample datasets and a fresh bpy scene.
+
+The render tests use the real bpy module (Cycles on the CPU, OSL on); nothing
+of Blender or Cycles is mocked.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+ECOAT = ROOT / "build" / "bin" / "ecoat"
+sys.path.insert(0, str(ROOT / "addon"))
+
+
+def run_ecoat(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(ECOAT), *args], input=stdin, capture_output=True, text=True, check=False, timeout=300)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _isolated_cache(tmp_path_factory):
+    """Packs go to a cache of the test session's own, never the user's."""
+    os.environ["ECOAT_CACHE_DIR"] = str(tmp_path_factory.mktemp("pack-cache"))
+    assert ECOAT.is_file(), f"{ECOAT} is missing: run ./run build"
+
+
+def synth(out: Path, preset: str, tile: int = 32, seed: int = 1) -> Path:
+    r = run_ecoat(
+        "--log-level", "warning", "synth", "--preset", preset, "--representation", "bivariate-isotropic",
+        "--tile-size", str(tile), "--seed", str(seed), "--out", str(out),
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
+def lambert_dataset(tmp_path_factory) -> Path:
+    return synth(tmp_path_factory.mktemp("data") / "lambert.exr", "lambert", tile=8)
+
+
+@pytest.fixture(scope="session")
+def metallic_dataset(tmp_path_factory) -> Path:
+    return synth(tmp_path_factory.mktemp("data") / "metallic.exr", "metallic", tile=32, seed=3)
+
+
+@pytest.fixture
+def scene():
+    """A fresh, empty scene with the add-on registered."""
+    import bpy
+
+    import ecoat
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not hasattr(bpy.types, "ECOAT_OT_assign_coating"):
+        ecoat.register()
+    return bpy.context.scene
+
+
+def read_exr(path: Path) -> np.ndarray:
+    """Linear RGB of an OpenEXR file as (rows, columns, 3), row 0 at the bottom
+    (Blender's order: world +y is up in a camera without roll)."""
+    import bpy
+
+    img = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[:, :, :3].astype(np.float64)
+
+
+def psnr(image: np.ndarray, reference: np.ndarray) -> float:
+    """PSNR in dB with the reference's maximum as the peak."""
+    mse = float(np.mean((image - reference) ** 2))
+    peak = float(np.max(reference))
+    return math.inf if mse == 0 else 10.0 * math.log10(peak * peak / mse)
+
+
+def select_only(obj) -> None:
+    import bpy
+
+    bpy.ops.object.select_all(action="DESELECT")
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj

@@ -1,0 +1,150 @@
+"""The ecoat command line: plans, lookups, packing and its error handling."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import struct
+
+import pytest
+
+from conftest import run_ecoat, synth
+
+PAPER_COUNTS = [
+    (["--representation", "btf"], 6561),
+    (["--representation", "isotropic"], 3485),
+    (["--representation", "bivariate-isotropic"], 83),
+    (["--representation", "bivariate-isotropic", "--step-theta-d", "5"], 243),
+    (["--representation", "bivariate-isotropic", "--step-theta-h", "2", "--step-theta-d", "2"], 1471),
+    (["--representation", "anisotropic"], 1992),
+    (["--representation", "bivariate-anisotropic"], 360),
+]
+
+
+@pytest.mark.parametrize(("args", "count"), PAPER_COUNTS)
+def test_plan_json_counts(args, count):
+    r = run_ecoat("plan", *args)
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(r.stdout)
+    assert plan["count"] == count
+    assert len(plan["samples"]) == count
+    keys = {"theta_i", "phi_i", "theta_v", "phi_v", "theta_h", "theta_d", "phi_h", "phi_d"}
+    assert set(plan["samples"][0]) == keys
+    assert max(max(s["theta_i"], s["theta_v"]) for s in plan["samples"]) <= 75.0 + 1e-6
+
+
+def test_plan_csv_matches_json():
+    j = json.loads(run_ecoat("plan", "--representation", "bivariate-isotropic").stdout)
+    rows = list(
+        csv.DictReader(
+            io.StringIO(run_ecoat("plan", "--representation", "bivariate-isotropic", "--format", "csv").stdout)
+        )
+    )
+    assert len(rows) == j["count"] == 83
+    for row, sample in zip(rows, j["samples"], strict=True):
+        assert float(row["theta_h"]) == pytest.approx(sample["theta_h"], abs=1e-5)
+        assert float(row["phi_v"]) == pytest.approx(sample["phi_v"], abs=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--representation", "bivariate-isotropic", "--step-theta-h", "7"], "--step-theta-h"),
+        (["--representation", "spherical"], "allowed"),
+        (["--representation", "isotropic", "--max-elevation", "100"], "--max-elevation"),
+        (["--representation", "isotropic", "--format", "xml"], "--format"),
+    ],
+)
+def test_plan_bad_options_exit_2(args, message):
+    r = run_ecoat("plan", *args)
+    assert r.returncode == 2
+    assert message in r.stderr
+
+
+def test_lookup_single_and_batch_agree(metallic_dataset):
+    one = run_ecoat("lookup", "--dataset", str(metallic_dataset), "--wi", "30,10", "--wv", "20,200", "--uv", "0.3,0.6")
+    assert one.returncode == 0, one.stderr
+    batch = run_ecoat(
+        "lookup", "--dataset", str(metallic_dataset), stdin="30 10 20 200 0.3 0.6\n\n45 0 45 180 0.1 0.1\n"
+    )
+    assert batch.returncode == 0, batch.stderr
+    lines = batch.stdout.strip().splitlines()
+    assert len(lines) == 2
+    assert lines[0] == one.stdout.strip()
+
+
+def test_lookup_lambert_is_one_over_pi(lambert_dataset):
+    r = run_ecoat("lookup", "--dataset", str(lambert_dataset), "--wi", "60,0", "--wv", "10,90")
+    values = [float(v) for v in r.stdout.split()]
+    assert values == pytest.approx([1 / math.pi] * 3, rel=1e-3)  # half-float storage
+
+
+def test_lookup_synth_is_the_exact_model():
+    queries = "".join(f"35 0 10 180 {k / 20} {k / 40}\n" for k in range(20))
+    a = run_ecoat("lookup", "--dataset", "synth:metallic", stdin=queries)
+    a2 = run_ecoat("lookup", "--dataset", "synth:metallic", stdin=queries)
+    b = run_ecoat("lookup", "--dataset", "synth:metallic", "--seed", "2", stdin=queries)
+    assert a.returncode == b.returncode == 0
+    assert a.stdout == a2.stdout  # deterministic for a seed
+    differing = sum(x != y for x, y in zip(a.stdout.splitlines(), b.stdout.splitlines(), strict=True))
+    assert differing >= 5  # another seed places other flakes
+
+
+def test_lookup_bad_stdin_line_is_named(metallic_dataset):
+    r = run_ecoat("lookup", "--dataset", str(metallic_dataset), stdin="30 0 30 180 0.5 0.5\n1 2 three\n")
+    assert r.returncode == 2
+    assert "line 2" in r.stderr
+
+
+def test_missing_dataset(tmp_path):
+    missing = tmp_path / "none.exr"
+    for args in (
+        ["lookup", "--dataset", str(missing), "--wi", "0,0", "--wv", "0,0"],
+        ["pack", str(missing), "--out", str(tmp_path / "p")],
+    ):
+        r = run_ecoat(*args)
+        assert r.returncode == 1
+        assert str(missing) in r.stderr and "not found" in r.stderr
+    assert not (tmp_path / "p").exists()
+
+
+def test_truncated_dataset(tmp_path, metallic_dataset):
+    data = metallic_dataset.read_bytes()
+    cut = tmp_path / "cut.exr"
+    cut.write_bytes(data[: len(data) // 3])
+    r = run_ecoat("pack", str(cut), "--out", str(tmp_path / "p"))
+    assert r.returncode == 1
+    assert str(cut) in r.stderr
+    assert not (tmp_path / "p" / "ecoat_pack.json").exists()
+
+
+def test_inconsistent_dataset(tmp_path):
+    # A 5/5 grid's header with the pixels of a 5/15 one: the image is too small.
+    small = synth(tmp_path / "small.exr", "lambert", tile=4)
+    data = bytearray(small.read_bytes())
+    marker = b"ecoat:step_theta_d\x00float\x00\x04\x00\x00\x00"
+    at = data.find(marker)
+    assert at > 0
+    data[at + len(marker) : at + len(marker) + 4] = struct.pack("<f", 5.0)
+    bad = tmp_path / "bad.exr"
+    bad.write_bytes(bytes(data))
+    r = run_ecoat("lookup", "--dataset", str(bad), "--wi", "0,0", "--wv", "0,0")
+    assert r.returncode == 1
+    assert str(bad) in r.stderr and "243" in r.stderr
+
+
+def test_pack_writes_the_fixed_files(tmp_path, metallic_dataset):
+    r = run_ecoat("pack", str(metallic_dataset), "--out", str(tmp_path / "pack"))
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in (tmp_path / "pack").iterdir())
+    assert names == ["ecoat_atlas.exr", "ecoat_cells.exr", "ecoat_pack.json"]
+    manifest = json.loads((tmp_path / "pack" / "ecoat_pack.json").read_text())
+    assert manifest["slot_count"] == 83 and manifest["tile_width"] == 32
+
+
+def test_synth_wrong_option(tmp_path):
+    r = run_ecoat("synth", "--preset", "chrome", "--out", str(tmp_path / "x.exr"))
+    assert r.returncode == 2 and "chrome" in r.stderr
+    assert not list(tmp_path.iterdir())

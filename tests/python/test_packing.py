@@ -1,0 +1,56 @@
+"""The pack cache (no bpy): reuse, and rebuilding partial or stale packs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ecoat import packing
+from ecoat.errors import EcoatError
+
+
+def test_pack_is_cached_by_content(tmp_path, metallic_dataset):
+    cache = tmp_path / "cache"
+    first = packing.ensure_pack(metallic_dataset, cache)
+    stamp = first.atlas.stat().st_mtime_ns
+    again = packing.ensure_pack(metallic_dataset, cache)
+    assert again.folder == first.folder
+    assert again.atlas.stat().st_mtime_ns == stamp  # reused, not packed again
+    assert first.folder.name == packing.file_digest(metallic_dataset)
+
+
+@pytest.mark.parametrize("damage", ["delete_manifest", "corrupt_manifest", "delete_atlas", "old_version"])
+def test_partial_or_stale_pack_is_rebuilt(tmp_path, metallic_dataset, damage):
+    cache = tmp_path / "cache"
+    pack = packing.ensure_pack(metallic_dataset, cache)
+    manifest = pack.folder / packing.MANIFEST
+    if damage == "delete_manifest":
+        manifest.unlink()
+    elif damage == "corrupt_manifest":
+        manifest.write_text('{"format_version": 1, "atl')
+    elif damage == "delete_atlas":
+        pack.atlas.unlink()
+    else:
+        manifest.write_text(json.dumps(dict(pack.manifest, format_version=0)))
+    assert packing.read_pack(pack.folder) is None
+    rebuilt = packing.ensure_pack(metallic_dataset, cache)
+    assert rebuilt.atlas.is_file() and rebuilt.manifest == pack.manifest
+
+
+def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
+    inputs = packing.shader_inputs(packing.ensure_pack(metallic_dataset, tmp_path))
+    assert inputs["theta_h_count"] == 18 and inputs["theta_h_square_root"] == 1
+    assert inputs["theta_d_count"] == 6 and inputs["theta_d_step"] == 15.0
+    assert inputs["atlas_width"] == inputs["atlas_columns"] * inputs["tile_width"]
+
+
+def test_unsupported_representation_is_refused(tmp_path):
+    from conftest import run_ecoat
+
+    data = tmp_path / "iso.exr"
+    r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", "isotropic",
+                  "--tile-size", "2", "--out", str(data))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    with pytest.raises(EcoatError, match="isotropic"):
+        packing.ensure_pack(data, tmp_path / "cache")
