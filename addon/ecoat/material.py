@@ -86,6 +86,24 @@ def scene_point_lights(scene: bpy.types.Scene) -> list[bpy.types.Object]:
     return sorted(lights, key=lambda o: o.name)[:MAX_LIGHTS]
 
 
+def light_warnings(scene: bpy.types.Scene) -> list[str]:
+    """What the coating does not render of the scene's lights, for a report."""
+    lights = [o for o in scene.objects if o.type == "LIGHT"]
+    notes = []
+    other = sorted(o.name for o in lights if o.data.type != "POINT")
+    if other:
+        notes.append(f"only point lights reach the coating; not driven: {', '.join(other)}")
+    points = sorted((o for o in lights if o.data.type == "POINT"), key=lambda o: o.name)
+    if len(points) > MAX_LIGHTS:
+        notes.append(
+            f"at most {MAX_LIGHTS} point lights are driven; left out: {', '.join(o.name for o in points[MAX_LIGHTS:])}"
+        )
+    soft = sorted(o.name for o in points[:MAX_LIGHTS] if o.data.shadow_soft_size > 0.0)
+    if soft:
+        notes.append(f"light radius is ignored (lit as a point) for: {', '.join(soft)}")
+    return notes
+
+
 def drive_lights(mat: bpy.types.Material, lights: list[bpy.types.Object]) -> None:
     script = mat.node_tree.nodes["ecoat_coating"]
     _clear_light_inputs(script)

@@ -38,12 +38,15 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv)
             material.assign(targets, mat)
             count = material.sync_scene(context.scene)
+            warnings = material.light_warnings(context.scene)
         except EcoatError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         except Exception as e:  # never let an exception reach Blender
             self.report({"ERROR"}, f"ecoat: unexpected failure: {e}")
             return {"CANCELLED"}
+        for warning in warnings:
+            self.report({"WARNING"}, f"ecoat: {warning}")
         self.report({"INFO"}, f"ecoat: {dataset.name} on {len(targets)} mesh(es), {count} light(s) driven")
         return {"FINISHED"}
 
@@ -60,9 +63,12 @@ class ECOAT_OT_refresh_lights(bpy.types.Operator):
 
         try:
             count = material.sync_scene(context.scene)
-        except Exception as e:
+            warnings = material.light_warnings(context.scene)
+        except Exception as e:  # never let an exception reach Blender
             self.report({"ERROR"}, f"ecoat: {e}")
             return {"CANCELLED"}
+        for warning in warnings:
+            self.report({"WARNING"}, f"ecoat: {warning}")
         self.report({"INFO"}, f"ecoat: {count} light(s) driven")
         return {"FINISHED"}
 

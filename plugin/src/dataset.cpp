@@ -161,27 +161,22 @@ Result<Dataset> read_dataset(const std::string& path)
     if (std::string(in->format_name()) != "openexr")
         return R::failure(bad(path, std::string("is a ") + in->format_name() + " image, not OpenEXR"));
 
+    // Every header attribute is required; the names of all missing ones are
+    // collected so that one message lists them.
     std::string missing;
+    auto find = [&](const char* name, TypeDesc type) {
+        const OIIO::ParamValue* p = spec.find_attribute(name, type);
+        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
+        return p;
+    };
     auto get_int = [&](const char* name, int& v) {
-        const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::INT);
-        if (!p)
-            missing += (missing.empty() ? "" : ", ") + std::string(name);
-        else
-            v = p->get_int();
+        if (auto* p = find(name, TypeDesc::INT)) v = p->get_int();
     };
     auto get_float = [&](const char* name, double& v) {
-        const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::FLOAT);
-        if (!p)
-            missing += (missing.empty() ? "" : ", ") + std::string(name);
-        else
-            v = p->get_float();
+        if (auto* p = find(name, TypeDesc::FLOAT)) v = p->get_float();
     };
     auto get_string = [&](const char* name, std::string& v) {
-        const OIIO::ParamValue* p = spec.find_attribute(name, TypeDesc::STRING);
-        if (!p)
-            missing += (missing.empty() ? "" : ", ") + std::string(name);
-        else
-            v = p->get_string();
+        if (auto* p = find(name, TypeDesc::STRING)) v = p->get_string();
     };
 
     int version = 0;

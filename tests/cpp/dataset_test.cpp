@@ -126,12 +126,8 @@ TEST(Dataset, FailedWriteLeavesNothing)
 
 TEST(Dataset, FillFromModelSamplesTexelCentres)
 {
-    DatasetHeader h;
-    h.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
-    h.tile_width = h.tile_height = 8;
-    Dataset d = make_empty_dataset(h).take();
+    Dataset d = test::synth_dataset("metallic", 4, 8);
     auto m = make_coating_model("metallic", 4);
-    ASSERT_TRUE(fill_from_model(d, **m, 2).ok());
     for (int s : {0, 17, 82}) {
         const Sample& smp = d.plan.samples[s];
         Rgb c = (*m)->brdf((3 + 0.5) / 8, (5 + 0.5) / 8, direction_deg(smp.theta_i, smp.phi_i),

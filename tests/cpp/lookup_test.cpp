@@ -147,13 +147,8 @@ TEST(Lookup, OpenEvaluatorReportsBadSpecs)
 
 TEST(Lookup, DatasetFromSynthApproachesTheModelAtCapturedDirections)
 {
-    DatasetHeader h;
-    h.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
-    h.tile_width = h.tile_height = 16;
-    Dataset d = make_empty_dataset(h).take();
+    auto shared_d = shared(test::synth_dataset("metallic", 5, 16));
     auto m = make_coating_model("metallic", 5);
-    ASSERT_TRUE(fill_from_model(d, **m).ok());
-    auto shared_d = shared(std::move(d));
     DatasetEvaluator ev(shared_d);
     for (int s = 0; s < shared_d->slot_count(); s += 7) {
         const Sample& smp = shared_d->plan.samples[s];

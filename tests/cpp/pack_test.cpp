@@ -58,11 +58,7 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
 TEST(Pack, LambertHasFullAlbedoAndNoClearCoat)
 {
     fs::path dir = test::temp_dir("pack_lambert");
-    DatasetHeader h;
-    h.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
-    h.tile_width = h.tile_height = 4;
-    Dataset d = make_empty_dataset(h).take();
-    ASSERT_TRUE(fill_from_model(d, **make_coating_model("lambert")).ok());
+    Dataset d = test::synth_dataset("lambert", 1, 4);
     ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
