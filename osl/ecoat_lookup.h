@@ -1,7 +1,14 @@
 // ecoat_lookup.h — the paper's interpolation in OSL, mirroring
-// plugin/src/lookup.cpp (DatasetEvaluator) for the bivariate representations
-// indexed by theta_h and theta_d. Angles in degrees; tile coordinates (u, v)
-// wrap, texel (x, y) has its centre at ((x + 0.5) / W, (y + 0.5) / H).
+// plugin/src/lookup.cpp (DatasetEvaluator) for every half-difference
+// representation. Angles in degrees; directions in world space, turned into
+// the tangent frame (T, B, N) here. Tile coordinates (u, v) wrap; texel
+// (x, y) has its centre at ((x + 0.5) / W, (y + 0.5) / H).
+
+// Axis kinds, as in plugin/include/ecoat/plan.h (AxisKind).
+#define ECOAT_AXIS_FIXED 0
+#define ECOAT_AXIS_SQUARE_ROOT 1
+#define ECOAT_AXIS_UNIFORM 2
+#define ECOAT_AXIS_PERIODIC 3
 
 struct EcoatGrid {
     int tile_width;
@@ -9,13 +16,12 @@ struct EcoatGrid {
     int atlas_columns;
     int atlas_width;
     int atlas_height;
-    int theta_h_count;
-    int theta_h_square_root;
-    float theta_h_step;
-    int theta_d_count;
-    float theta_d_step;
     int cells_width;
     int cells_height;
+    // Axes in the order of the cell index: theta_h, theta_d, phi_d, phi_h.
+    int kind[4];
+    int count[4];
+    float step[4];
 };
 
 // Integer modulo that stays in [0, n) for negative i.
@@ -55,52 +61,114 @@ color ecoat_spatial(string atlas, EcoatGrid g, int slot, float u, float v)
 }
 
 // R: the cell's slot (-1: not captured); G: the nearest captured slot.
-color ecoat_cell(string cells, EcoatGrid g, int ih, int id)
+// x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
+color ecoat_cell(string cells, EcoatGrid g, int idx[4])
 {
-    return texture(cells, (ih + 0.5) / g.cells_width, (id + 0.5) / g.cells_height, 0, 0, 0, 0,
+    int y = (idx[1] * g.count[2] + idx[2]) * g.count[3] + idx[3];
+    return texture(cells, (idx[0] + 0.5) / g.cells_width, (y + 0.5) / g.cells_height, 0, 0, 0, 0,
                    "interp", "closest", "wrap", "clamp");
 }
 
-// Position along an axis of `count` samples: lower index, fraction, nearest.
-void ecoat_locate(float t_in, int count, output int lo, output float frac, output int nearest)
+// Position along one axis: lower and upper neighbour, fraction, nearest.
+void ecoat_locate(EcoatGrid g, int axis, float angle, output int lo, output int hi,
+                  output float frac, output int nearest)
 {
-    if (count <= 1) {
-        lo = 0;
-        frac = 0.0;
-        nearest = 0;
+    int n = g.count[axis];
+    int kind = g.kind[axis];
+    lo = 0;
+    hi = 0;
+    frac = 0.0;
+    nearest = 0;
+    if (kind == ECOAT_AXIS_FIXED || n <= 1)
+        return;
+    float t = kind == ECOAT_AXIS_SQUARE_ROOT ? n * sqrt(max(angle, 0.0) / 90.0)
+                                             : angle / g.step[axis];
+    if (kind == ECOAT_AXIS_PERIODIC) {
+        t = fmod(t, (float)n);
+        if (t < 0.0)
+            t += n;
+        lo = ecoat_wrap((int)floor(t), n);
+        hi = ecoat_wrap(lo + 1, n);
+        frac = t - floor(t);
+        nearest = ecoat_wrap((int)floor(t + 0.5), n);
         return;
     }
-    float t = clamp(t_in, 0.0, (float)(count - 1));
-    lo = min((int)floor(t), count - 2);
+    t = clamp(t, 0.0, (float)(n - 1));
+    lo = min((int)floor(t), n - 2);
+    hi = lo + 1;
     frac = t - lo;
     nearest = (int)floor(t + 0.5);
 }
 
-color ecoat_lookup(vector wi, vector wv, normal n, float u, float v, string atlas, string cells,
-                   EcoatGrid g)
+// Wraps degrees into [0, 360).
+float ecoat_wrap_degrees(float a)
+{
+    float r = fmod(a, 360.0);
+    return r < 0.0 ? r + 360.0 : r;
+}
+
+// Folds phi_d into [0, 90]: reciprocity (+180) and bilateral symmetry (180 - phi_d).
+float ecoat_fold_phi_d(float phi_d)
+{
+    float p = fmod(ecoat_wrap_degrees(phi_d), 180.0);
+    return p > 90.0 ? 180.0 - p : p;
+}
+
+// Half-difference angles (degrees) of wi, wv in the frame (t, b, n).
+void ecoat_half_diff(vector wi, vector wv, vector t, vector b, normal n, output float theta_h,
+                     output float phi_h, output float theta_d, output float phi_d)
 {
     vector h = normalize(wi + wv);
-    float theta_h = degrees(acos(clamp(dot(n, h), -1.0, 1.0)));
-    float theta_d = degrees(acos(clamp(dot(wi, h), -1.0, 1.0)));
-    float th = g.theta_h_square_root ? g.theta_h_count * sqrt(max(theta_h, 0.0) / 90.0)
-                                     : theta_h / g.theta_h_step;
-    float td = theta_d / g.theta_d_step;
-    int h0, d0, hn, dn;
-    float hf, df;
-    ecoat_locate(th, g.theta_h_count, h0, hf, hn);
-    ecoat_locate(td, g.theta_d_count, d0, df, dn);
+    vector hl = vector(dot(h, t), dot(h, b), dot(h, n));
+    vector il = vector(dot(wi, t), dot(wi, b), dot(wi, n));
+    theta_h = acos(clamp(hl[2], -1.0, 1.0));
+    float rho = hypot(hl[0], hl[1]);
+    float ph = rho < 1e-12 ? 0.0 : atan2(hl[1], hl[0]);
+    // D = Ry(-theta_h) Rz(-phi_h) wi
+    float cz = cos(-ph), sz = sin(-ph);
+    vector r1 = vector(cz * il[0] - sz * il[1], sz * il[0] + cz * il[1], il[2]);
+    float cy = cos(-theta_h), sy = sin(-theta_h);
+    vector d = vector(cy * r1[0] + sy * r1[2], r1[1], -sy * r1[0] + cy * r1[2]);
+    theta_d = degrees(acos(clamp(d[2], -1.0, 1.0)));
+    float drho = hypot(d[0], d[1]);
+    phi_d = ecoat_wrap_degrees(drho < 1e-12 ? 0.0 : degrees(atan2(d[1], d[0])));
+    phi_h = ecoat_wrap_degrees(degrees(ph));
+    theta_h = degrees(theta_h);
+}
 
+color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, float v,
+                   string atlas, string cells, EcoatGrid g)
+{
+    float angle[4];
+    ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);
+    angle[2] = ecoat_fold_phi_d(angle[2]);
+
+    int lo[4], hi[4], nearest[4];
+    float frac[4];
+    for (int k = 0; k < 4; ++k)
+        ecoat_locate(g, k, angle[k], lo[k], hi[k], frac[k], nearest[k]);
+
+    // Weights of the 2^k corners over captured cells only, renormalised.
     color acc = color(0);
     float wsum = 0.0;
-    for (int corner = 0; corner < 4; ++corner) {
-        int upper_h = corner & 1;
-        int upper_d = (corner >> 1) & 1;
-        if ((upper_h && g.theta_h_count == 1) || (upper_d && g.theta_d_count == 1))
+    for (int corner = 0; corner < 16; ++corner) {
+        float w = 1.0;
+        int idx[4];
+        int skip = 0;
+        for (int k = 0; k < 4; ++k) {
+            int upper = (corner >> k) & 1;
+            if (g.count[k] == 1) {
+                if (upper)
+                    skip = 1;
+                idx[k] = 0;
+            } else {
+                idx[k] = upper ? hi[k] : lo[k];
+                w *= upper ? frac[k] : 1.0 - frac[k];
+            }
+        }
+        if (skip || w <= 0.0)
             continue;
-        float w = (upper_h ? hf : 1.0 - hf) * (upper_d ? df : 1.0 - df);
-        if (w <= 0.0)
-            continue;
-        color cell = ecoat_cell(cells, g, h0 + upper_h, d0 + upper_d);
+        color cell = ecoat_cell(cells, g, idx);
         int slot = (int)cell[0];
         if (slot < 0)
             continue;
@@ -108,9 +176,8 @@ color ecoat_lookup(vector wi, vector wv, normal n, float u, float v, string atla
         wsum += w;
     }
     if (wsum <= 0.0) {
-        color nearest_cell = ecoat_cell(cells, g, hn, dn);
-        int nearest_slot = (int)nearest_cell[1];
-        return ecoat_spatial(atlas, g, nearest_slot, u, v);
+        color nearest_cell = ecoat_cell(cells, g, nearest);
+        return ecoat_spatial(atlas, g, (int)nearest_cell[1], u, v);
     }
     return acc / wsum;
 }

@@ -1,11 +1,13 @@
 """The coating material and the scene wiring it needs (the thin bpy layer).
 
-The material is a Texture Coordinate node feeding UVs into the ecoat OSL Script
-node, whose closure goes to the output. Each point light of the scene drives
+The material is a Texture Coordinate node (UVs) and a Tangent node (along the
+UV map's U) feeding the ecoat OSL Script node, whose closure goes to the
+output. Each light of the scene (point, sun, spot, area; up to eight) drives
 one set of the shader's light inputs through drivers of type SUM with one
-variable each (no Python expressions, so they run without auto-exec). Light
-linking keeps those lights off the coated objects' built-in closures, so no
-light is counted twice.
+variable each (no Python expressions, so they run without auto-exec); the
+light's type and shape are set when the lights are synced (on assignment and
+by the refresh operator). Light linking keeps those lights off the coated
+objects' built-in closures, so no light is counted twice.
 """
 
 from __future__ import annotations
@@ -25,6 +27,9 @@ def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: fl
     tree.nodes.clear()
     coords = tree.nodes.new("ShaderNodeTexCoord")
     coords.location = (-400, 0)
+    tangent = tree.nodes.new("ShaderNodeTangent")
+    tangent.direction_type = "UV_MAP"
+    tangent.location = (-400, -250)
     script = tree.nodes.new("ShaderNodeScript")
     script.name = "ecoat_coating"
     script.mode = "EXTERNAL"
@@ -41,6 +46,7 @@ def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: fl
         script.inputs[key].default_value = value
     script.inputs["tiles_per_uv"].default_value = tiles_per_uv
     tree.links.new(coords.outputs["UV"], script.inputs["uv"])
+    tree.links.new(tangent.outputs["Tangent"], script.inputs["tangent"])
     tree.links.new(script.outputs["BSDF"], output.inputs["Surface"])
     mat.cycles.emission_sampling = "NONE"
     mat[MATERIAL_TAG] = str(dataset)
@@ -51,6 +57,14 @@ def coating_materials() -> list[bpy.types.Material]:
     return [m for m in bpy.data.materials if MATERIAL_TAG in m and m.node_tree]
 
 
+LIGHT_TYPES = {"POINT": 1, "SUN": 2, "SPOT": 3, "AREA": 4}
+AREA_SHAPES = {"SQUARE": 0, "RECTANGLE": 1, "DISK": 2, "ELLIPSE": 3}
+# Shader input suffix -> light data property driving it, per light type.
+_SIZE_PROPERTY = {"POINT": "shadow_soft_size", "SPOT": "shadow_soft_size", "SUN": "angle", "AREA": "size"}
+LIGHT_INPUTS = ("type", "position", "rotation", "scale", "color", "power", "size", "size_y", "sphere", "shape",
+                "spot_size", "spot_blend")  # fmt: skip
+
+
 def _driver(socket, index: int | None, light_obj, kind: str, path: str) -> None:
     fcurve = socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
     driver = fcurve.driver
@@ -59,15 +73,15 @@ def _driver(socket, index: int | None, light_obj, kind: str, path: str) -> None:
         driver.variables.remove(driver.variables[0])
     var = driver.variables.new()
     var.name = "v"
-    if kind == "location":
+    target = var.targets[0]
+    if kind == "transform":
         var.type = "TRANSFORMS"
-        target = var.targets[0]
         target.id = light_obj
         target.transform_type = path
         target.transform_space = "WORLD_SPACE"
+        target.rotation_mode = "XYZ"
     else:
         var.type = "SINGLE_PROP"
-        target = var.targets[0]
         target.id_type = "LIGHT"
         target.id = light_obj.data
         target.data_path = path
@@ -75,32 +89,34 @@ def _driver(socket, index: int | None, light_obj, kind: str, path: str) -> None:
 
 def _clear_light_inputs(script) -> None:
     for i in range(MAX_LIGHTS):
-        for name in (f"light{i}_position", f"light{i}_color", f"light{i}_power"):
-            socket = script.inputs[name]
+        for name in LIGHT_INPUTS:
+            socket = script.inputs[f"light{i}_{name}"]
             socket.driver_remove("default_value")
+        script.inputs[f"light{i}_type"].default_value = 0
         script.inputs[f"light{i}_power"].default_value = 0.0
 
 
-def scene_point_lights(scene: bpy.types.Scene) -> list[bpy.types.Object]:
-    lights = [o for o in scene.objects if o.type == "LIGHT" and o.data.type == "POINT"]
+def scene_lights(scene: bpy.types.Scene) -> list[bpy.types.Object]:
+    """The lights the coating is driven from, in name order."""
+    lights = [o for o in scene.objects if o.type == "LIGHT" and o.data.type in LIGHT_TYPES]
     return sorted(lights, key=lambda o: o.name)[:MAX_LIGHTS]
 
 
 def light_warnings(scene: bpy.types.Scene) -> list[str]:
     """What the coating does not render of the scene's lights, for a report."""
-    lights = [o for o in scene.objects if o.type == "LIGHT"]
+    lights = sorted((o for o in scene.objects if o.type == "LIGHT"), key=lambda o: o.name)
     notes = []
-    other = sorted(o.name for o in lights if o.data.type != "POINT")
+    other = [o.name for o in lights if o.data.type not in LIGHT_TYPES]
     if other:
-        notes.append(f"only point lights reach the coating; not driven: {', '.join(other)}")
-    points = sorted((o for o in lights if o.data.type == "POINT"), key=lambda o: o.name)
-    if len(points) > MAX_LIGHTS:
+        notes.append(f"light type not supported; not driven: {', '.join(other)}")
+    known = [o for o in lights if o.data.type in LIGHT_TYPES]
+    if len(known) > MAX_LIGHTS:
         notes.append(
-            f"at most {MAX_LIGHTS} point lights are driven; left out: {', '.join(o.name for o in points[MAX_LIGHTS:])}"
+            f"at most {MAX_LIGHTS} lights are driven; left out: {', '.join(o.name for o in known[MAX_LIGHTS:])}"
         )
-    soft = sorted(o.name for o in points[:MAX_LIGHTS] if o.data.shadow_soft_size > 0.0)
-    if soft:
-        notes.append(f"light radius is ignored (lit as a point) for: {', '.join(soft)}")
+    spread = [o.name for o in known[:MAX_LIGHTS] if o.data.type == "AREA" and o.data.spread < 3.14159]
+    if spread:
+        notes.append(f"area light spread is taken as 180 degrees for: {', '.join(spread)}")
     return notes
 
 
@@ -108,13 +124,25 @@ def drive_lights(mat: bpy.types.Material, lights: list[bpy.types.Object]) -> Non
     script = mat.node_tree.nodes["ecoat_coating"]
     _clear_light_inputs(script)
     for i, light in enumerate(lights):
-        position = script.inputs[f"light{i}_position"]
-        for axis, transform in enumerate(("LOC_X", "LOC_Y", "LOC_Z")):
-            _driver(position, axis, light, "location", transform)
-        color = script.inputs[f"light{i}_color"]
+        kind = light.data.type
+        inputs = {name: script.inputs[f"light{i}_{name}"] for name in LIGHT_INPUTS}
+        inputs["type"].default_value = LIGHT_TYPES[kind]
+        for axis, letter in enumerate("XYZ"):
+            _driver(inputs["position"], axis, light, "transform", f"LOC_{letter}")
+            _driver(inputs["rotation"], axis, light, "transform", f"ROT_{letter}")
+            _driver(inputs["scale"], axis, light, "transform", f"SCALE_{letter}")
         for k in range(3):
-            _driver(color, k, light, "property", f"color[{k}]")
-        _driver(script.inputs[f"light{i}_power"], None, light, "property", "energy")
+            _driver(inputs["color"], k, light, "property", f"color[{k}]")
+        _driver(inputs["power"], None, light, "property", "energy")
+        _driver(inputs["size"], None, light, "property", _SIZE_PROPERTY[kind])
+        if kind == "AREA":
+            _driver(inputs["size_y"], None, light, "property", "size_y")
+            inputs["shape"].default_value = AREA_SHAPES[light.data.shape]
+        if kind in ("POINT", "SPOT"):
+            inputs["sphere"].default_value = 0 if getattr(light.data, "use_soft_falloff", True) else 1
+        if kind == "SPOT":
+            _driver(inputs["spot_size"], None, light, "property", "spot_size")
+            _driver(inputs["spot_blend"], None, light, "property", "spot_blend")
 
 
 def exclude_from_lights(objects, lights) -> None:
@@ -143,8 +171,8 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 
 
 def sync_scene(scene: bpy.types.Scene) -> int:
-    """Drives every coating material from the scene's point lights; returns their count."""
-    lights = scene_point_lights(scene)
+    """Drives every coating material from the scene's lights; returns their count."""
+    lights = scene_lights(scene)
     for mat in coating_materials():
         drive_lights(mat, lights)
     exclude_from_lights(coated_objects(scene), lights)

@@ -20,8 +20,11 @@ from .errors import EcoatError
 
 PACK_FORMAT_VERSION = 1
 MANIFEST = "ecoat_pack.json"
-# Representations the shader's lookup handles (axes theta_h and theta_d only).
-SHADER_REPRESENTATIONS = ("bivariate-isotropic",)
+# Representations the shader's lookup handles: all half-difference ones.
+SHADER_REPRESENTATIONS = ("isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+# Axis kinds as the shader numbers them (osl/ecoat_lookup.h, ECOAT_AXIS_*).
+AXIS_KINDS = {"fixed": 0, "square_root": 1, "uniform": 2, "periodic": 3}
+AXES = ("theta_h", "theta_d", "phi_d", "phi_h")
 
 
 @dataclass(frozen=True)
@@ -96,8 +99,7 @@ def ensure_pack(dataset: str | Path, cache: Path | None = None) -> Pack:
 def shader_inputs(pack: Pack) -> dict:
     """Values for the Script node's inputs that address the pack."""
     m = pack.manifest
-    axes = m["axes"]
-    return {
+    inputs = {
         "atlas": str(pack.atlas),
         "cells": str(pack.cells),
         "tile_width": m["tile_width"],
@@ -105,15 +107,16 @@ def shader_inputs(pack: Pack) -> dict:
         "atlas_columns": m["atlas_columns"],
         "atlas_width": m["atlas_width"],
         "atlas_height": m["atlas_height"],
-        "theta_h_count": axes["theta_h"]["count"],
-        "theta_h_square_root": 1 if axes["theta_h"]["kind"] == "square_root" else 0,
-        "theta_h_step": axes["theta_h"]["step"],
-        "theta_d_count": axes["theta_d"]["count"],
-        "theta_d_step": axes["theta_d"]["step"] or 1.0,
         "cells_width": m["cells_width"],
         "cells_height": m["cells_height"],
-        "base_albedo": tuple(m["base_albedo"]) + (1.0,),
+        "base_albedo": (*m["base_albedo"], 1.0),
         "coat_weight": m["clear_coat"]["weight"],
         "coat_ior": m["clear_coat"]["ior"],
         "coat_roughness": m["clear_coat"]["roughness"],
     }
+    for name in AXES:
+        axis = m["axes"][name]
+        inputs[f"{name}_kind"] = AXIS_KINDS[axis["kind"]]
+        inputs[f"{name}_count"] = axis["count"]
+        inputs[f"{name}_step"] = axis["step"] or 1.0
+    return inputs

@@ -129,11 +129,12 @@ def test_register_and_unregister_twice(scene):
 def test_lights_the_coating_cannot_use_are_named(scene):
     for k in range(10):
         render.add_point_light(scene, f"l{k:02d}", (0, 0, 1), 1.0)
-    bpy.data.objects["l00"].data.shadow_soft_size = 0.1
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
-    scene.collection.objects.link(sun)
-    assert len(material.scene_point_lights(scene)) == material.MAX_LIGHTS
+    area = bpy.data.objects.new("area", bpy.data.lights.new("area", "AREA"))
+    area.data.spread = 1.0
+    scene.collection.objects.link(area)
+    assert len(material.scene_lights(scene)) == material.MAX_LIGHTS
     notes = " | ".join(material.light_warnings(scene))
-    assert "not driven: sun" in notes
-    assert "left out: l08, l09" in notes
-    assert "ignored (lit as a point) for: l00" in notes
+    assert "left out: l07, l08, l09" in notes
+    area.name = "a-area"
+    notes = " | ".join(material.light_warnings(scene))
+    assert "spread is taken as 180 degrees for: a-area" in notes

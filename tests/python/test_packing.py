@@ -40,17 +40,12 @@ def test_partial_or_stale_pack_is_rebuilt(tmp_path, metallic_dataset, damage):
 
 def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
     inputs = packing.shader_inputs(packing.ensure_pack(metallic_dataset, tmp_path))
-    assert inputs["theta_h_count"] == 18 and inputs["theta_h_square_root"] == 1
+    assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == packing.AXIS_KINDS["square_root"]
+    assert inputs["phi_d_count"] == inputs["phi_h_count"] == 1
     assert inputs["theta_d_count"] == 6 and inputs["theta_d_step"] == 15.0
     assert inputs["atlas_width"] == inputs["atlas_columns"] * inputs["tile_width"]
 
 
-def test_unsupported_representation_is_refused(tmp_path):
-    from conftest import run_ecoat
-
-    data = tmp_path / "iso.exr"
-    r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", "isotropic",
-                  "--tile-size", "2", "--out", str(data))  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    with pytest.raises(EcoatError, match="isotropic"):
-        packing.ensure_pack(data, tmp_path / "cache")
+def test_missing_dataset_is_named(tmp_path):
+    with pytest.raises(EcoatError, match="none.exr': file not found"):
+        packing.ensure_pack(tmp_path / "none.exr", tmp_path / "cache")
