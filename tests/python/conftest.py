@@ -63,9 +63,9 @@ def scene():
     return bpy.context.scene
 
 
-def read_exr(path: Path) -> np.ndarray:
-    """Linear RGB of an OpenEXR file as (rows, columns, 3), row 0 at the bottom
-    (Blender's order: world +y is up in a camera without roll)."""
+def read_exr(path: Path, alpha: bool = False) -> np.ndarray:
+    """Linear RGB (or RGBA) of an OpenEXR file as (rows, columns, channels),
+    row 0 at the bottom (Blender's order: world +y is up in a camera without roll)."""
     import bpy
 
     img = bpy.data.images.load(str(path), check_existing=False)
@@ -75,7 +75,7 @@ def read_exr(path: Path) -> np.ndarray:
         img.pixels.foreach_get(px)
     finally:
         bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[:, :, :3].astype(np.float64)
+    return px.reshape(h, w, 4)[:, :, : 4 if alpha else 3].astype(np.float64)
 
 
 def psnr(image: np.ndarray, reference: np.ndarray) -> float:
