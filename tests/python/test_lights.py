@@ -1,0 +1,140 @@
+"""Calibration for every light type: the white Lambertian dataset through the
+add-on renders as Cycles' own Diffuse BSDF (white) under the same light,
+PSNR >= 40 dB. The reference is path traced by Cycles (many samples); the
+coating integrates lights with extent over a stratified set of points."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import pytest
+
+from ecoat import render
+
+import scenes
+from conftest import psnr, read_exr
+
+REFERENCE_SAMPLES = 256
+STRATA = 8
+
+
+def _light(scene, kind: str, **settings):
+    data = bpy.data.lights.new(kind.lower(), kind)
+    obj = bpy.data.objects.new(kind.lower(), data)
+    for key, value in settings.items():
+        target = obj if key in ("location", "rotation_euler", "scale") else data
+        setattr(target, key, value)
+    scene.collection.objects.link(obj)
+    return obj
+
+
+DOWN_TILTED = (math.radians(20), 0.0, math.radians(10))
+LIGHTS = {
+    "point": ("POINT", {"location": (0.7, 0.4, 1.5), "energy": 50.0, "shadow_soft_size": 0.0}),
+    "point-soft-radius": ("POINT", {"location": (0.7, 0.4, 1.2), "energy": 50.0, "shadow_soft_size": 0.3}),
+    "point-sphere": (
+        "POINT",
+        {"location": (0.7, 0.4, 1.2), "energy": 50.0, "shadow_soft_size": 0.3, "use_soft_falloff": False},
+    ),
+    "sun": (
+        "SUN",
+        {"rotation_euler": (math.radians(30), 0.0, math.radians(40)), "energy": 2.0, "angle": math.radians(8)},
+    ),
+    "spot": (
+        "SPOT",
+        {
+            "location": (0.0, 0.3, 1.6),
+            "rotation_euler": DOWN_TILTED,
+            "energy": 150.0,
+            "shadow_soft_size": 0.0,
+            "spot_size": math.radians(50),
+            "spot_blend": 0.4,
+        },
+    ),  # fmt: skip
+    "area-square": (
+        "AREA",
+        {"location": (0.3, 0.2, 1.3), "rotation_euler": DOWN_TILTED, "energy": 60.0, "shape": "SQUARE", "size": 0.6},
+    ),
+    "area-rectangle": (
+        "AREA",
+        {
+            "location": (0.3, 0.2, 1.3),
+            "rotation_euler": DOWN_TILTED,
+            "energy": 60.0,
+            "shape": "RECTANGLE",
+            "size": 0.9,
+            "size_y": 0.3,
+        },
+    ),  # fmt: skip
+    "area-disk": (
+        "AREA",
+        {"location": (0.3, 0.2, 1.3), "rotation_euler": DOWN_TILTED, "energy": 60.0, "shape": "DISK", "size": 0.6},
+    ),
+    "area-ellipse": (
+        "AREA",
+        {
+            "location": (0.3, 0.2, 1.3),
+            "rotation_euler": DOWN_TILTED,
+            "energy": 60.0,
+            "shape": "ELLIPSE",
+            "size": 0.9,
+            "size_y": 0.4,
+            "scale": (1.0, 1.5, 1.0),
+        },
+    ),  # fmt: skip
+}
+
+
+def _diffuse_white(obj) -> None:
+    mat = bpy.data.materials.new("diffuse")
+    tree = render.node_tree(mat)
+    tree.nodes.clear()
+    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    obj.data.materials.append(mat)
+
+
+@pytest.mark.parametrize("name", list(LIGHTS))
+def test_lambert_matches_diffuse_bsdf(scene, tmp_path, lambert_dataset, name):
+    obj = scenes.oblique_scene(scene, resolution=32, samples=REFERENCE_SAMPLES)
+    kind, settings = LIGHTS[name]
+    _light(scene, kind, **settings)
+    _diffuse_white(obj)
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+
+    scene.cycles.samples = 1  # the coating's light integration is deterministic
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    obj.material_slots[0].material.node_tree.nodes["ecoat_coating"].inputs["light_strata"].default_value = STRATA
+    coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
+    assert reference.max() > 0.02, "the light does not reach the plane"
+    value = psnr(coating, reference)
+    print(f"calibration {name}: {value:.1f} dB")
+    assert value >= 40.0, f"{name}: PSNR {value:.1f} dB against Cycles' Diffuse BSDF"
+
+
+def test_animated_light_and_object_frame_by_frame(scene, tmp_path, lambert_dataset):
+    """Keyframed light and plane: every frame still matches the Diffuse BSDF,
+    and the frames differ (the drivers follow the animation)."""
+    obj = scenes.oblique_scene(scene, resolution=24, samples=1)
+    light = render.add_point_light(scene, "moving", (0.8, 0.0, 1.2), 40.0)
+    for frame, light_x, plane_z in ((1, 0.8, 0.0), (8, -0.6, -0.3)):
+        light.location = (light_x, 0.2, 1.4)
+        light.keyframe_insert("location", frame=frame)
+        obj.location = (0.0, 0.0, plane_z)
+        obj.keyframe_insert("location", frame=frame)
+    _diffuse_white(obj)
+    references = {}
+    for frame in (1, 8):
+        scene.frame_set(frame)
+        references[frame] = read_exr(render.render_still(scene, tmp_path / f"diffuse-{frame}.exr"))
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    for frame in (1, 8):
+        scene.frame_set(frame)
+        coating = read_exr(render.render_still(scene, tmp_path / f"coating-{frame}.exr"))
+        value = psnr(coating, references[frame])
+        print(f"animated frame {frame}: {value:.1f} dB")
+        assert value >= 40.0, f"frame {frame}: {value:.1f} dB"
+    assert psnr(references[8], references[1]) < 30.0
