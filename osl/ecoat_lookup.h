@@ -22,6 +22,7 @@ struct EcoatGrid {
     int kind[4];
     int count[4];
     float step[4];
+    float phi_d_fixed;  // phi_d of grids that fix it, degrees
 };
 
 // Integer modulo that stays in [0, n) for negative i.
@@ -122,8 +123,10 @@ void ecoat_half_diff(vector wi, vector wv, vector t, vector b, normal n, output 
     vector hl = vector(dot(h, t), dot(h, b), dot(h, n));
     vector il = vector(dot(wi, t), dot(wi, b), dot(wi, n));
     theta_h = acos(clamp(hl[2], -1.0, 1.0));
+    // With H on the normal only phi_h + phi_d is defined; phi_h is then 0
+    // (ecoat_lookup adjusts it for the anisotropic grids).
     float rho = hypot(hl[0], hl[1]);
-    float ph = rho < 1e-12 ? 0.0 : atan2(hl[1], hl[0]);
+    float ph = rho < 1e-9 ? 0.0 : atan2(hl[1], hl[0]);
     // D = Ry(-theta_h) Rz(-phi_h) wi
     float cz = cos(-ph), sz = sin(-ph);
     vector r1 = vector(cz * il[0] - sz * il[1], sz * il[0] + cz * il[1], il[2]);
@@ -141,6 +144,18 @@ color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, 
 {
     float angle[4];
     ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);
+    // With H on the normal, a grid that fixes phi_d and varies phi_h keeps the
+    // fixed phi_d and gives the pair's rotation about N to phi_h (as
+    // DatasetEvaluator::evaluate does).
+    vector h = normalize(wi + wv);
+    if (hypot(dot(h, t), dot(h, b)) < 1e-9 && g.kind[2] == ECOAT_AXIS_FIXED &&
+        g.kind[3] != ECOAT_AXIS_FIXED) {
+        float wi_t = dot(wi, t), wi_b = dot(wi, b);
+        angle[2] = g.phi_d_fixed;
+        // wi on the normal too (wi = wv = N): one configuration; phi_h = 0.
+        angle[3] = hypot(wi_t, wi_b) < 1e-9 ? 0.0
+                                            : ecoat_wrap_degrees(degrees(atan2(wi_b, wi_t)) - g.phi_d_fixed);
+    }
     angle[2] = ecoat_fold_phi_d(angle[2]);
 
     int lo[4], hi[4], nearest[4];

@@ -119,4 +119,5 @@ def shader_inputs(pack: Pack) -> dict:
         inputs[f"{name}_kind"] = AXIS_KINDS[axis["kind"]]
         inputs[f"{name}_count"] = axis["count"]
         inputs[f"{name}_step"] = axis["step"] or 1.0
+    inputs["phi_d_fixed"] = m["axes"]["phi_d"]["fixed_value"]
     return inputs

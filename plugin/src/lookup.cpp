@@ -105,7 +105,23 @@ Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double 
 Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
 {
     if (q.wi.z <= 0.0 || q.wv.z <= 0.0) return {};
-    return evaluate_half_diff(half_diff_from_directions(q.wi, q.wv), q.u, q.v);
+    HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv);
+    // With H on the normal only phi_h + phi_d is defined. Where the grid fixes
+    // phi_d and varies phi_h (the anisotropic representations), keep the fixed
+    // phi_d and give the rotation of the pair about N to phi_h, as the plan's
+    // own samples at theta_h = 0 do.
+    const AngularGrid& g = dataset_->plan.grid;
+    Vec3 h = normalize(normalize(q.wi) + normalize(q.wv));
+    if (std::hypot(h.x, h.y) < kPoleEpsilon && g.phi_d.kind == AxisKind::fixed &&
+        g.phi_h.kind != AxisKind::fixed) {
+        Vec3 wi = normalize(q.wi);
+        a.phi_d = g.phi_d.fixed_value;
+        // wi on the normal too (wi = wv = N): one configuration; phi_h = 0.
+        a.phi_h = std::hypot(wi.x, wi.y) < kPoleEpsilon
+                      ? 0.0
+                      : wrap_degrees(spherical_angles_deg(wi).phi - g.phi_d.fixed_value);
+    }
+    return evaluate_half_diff(a, q.u, q.v);
 }
 
 Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed)

@@ -3,6 +3,7 @@
 #include <Imath/half.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
@@ -26,21 +27,85 @@ double centre(int i, int n)
 
 }  // namespace
 
-TEST(Lookup, CapturedDirectionsReturnTheStoredSample)
+class EveryRepresentation : public ::testing::TestWithParam<Representation> {};
+
+INSTANTIATE_TEST_SUITE_P(HalfDifference, EveryRepresentation,
+                         ::testing::Values(Representation::isotropic, Representation::bivariate_isotropic,
+                                           Representation::anisotropic,
+                                           Representation::bivariate_anisotropic),
+                         [](const auto& info) {
+                             std::string name(representation_name(info.param));
+                             std::replace(name.begin(), name.end(), '-', '_');
+                             return name;
+                         });
+
+TEST_P(EveryRepresentation, CapturedDirectionsReturnTheStoredSample)
 {
-    auto d = shared(test::numbered_dataset());
+    auto d = shared(test::numbered_dataset(GetParam(), 2));
     DatasetEvaluator ev(d);
     const int n = d->header.tile_width;
+    int checked = 0;
     for (int s = 0; s < d->slot_count(); ++s) {
         const Sample& smp = d->plan.samples[s];
+        // Light and camera both on the normal is one configuration, whatever
+        // phi_h the anisotropic plans give it (they capture it 24 times).
+        if (smp.theta_i < 1e-9 && smp.theta_v < 1e-9 && s > 0) continue;
+        ++checked;
         LookupQuery q{direction_deg(smp.theta_i, smp.phi_i), direction_deg(smp.theta_v, smp.phi_v),
-                      centre(1, n), centre(2, n)};
+                      centre(1, n), centre(0, n)};
         Rgb c = ev.evaluate(q);
-        const float* t = d->texel(s, 1, 2);
-        ASSERT_NEAR(c.r, t[0], 1e-4 * (1 + t[0])) << "slot " << s;
+        const float* t = d->texel(s, 1, 0);
+        ASSERT_NEAR(c.r, t[0], 1e-4 * (1 + t[0])) << "slot " << s << " theta_h " << smp.theta_h;
         ASSERT_NEAR(c.g, t[1], 1e-4 * (1 + t[1])) << "slot " << s;
         ASSERT_NEAR(c.b, t[2], 1e-4 * (1 + t[2])) << "slot " << s;
     }
+    EXPECT_GT(checked, d->slot_count() - 24);
+}
+
+TEST_P(EveryRepresentation, EdgesBlendOnlyCapturedCellsAndNeverGoBlack)
+{
+    // Every captured slot holds 1: a lookup anywhere, beyond the captured range
+    // included, must give 1 (a black, uncaptured neighbour would pull it down).
+    Dataset base = test::numbered_dataset(GetParam(), 2);
+    std::fill(base.texels.begin(), base.texels.end(), 1.0f);
+    DatasetEvaluator ev(shared(std::move(base)));
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    for (int k = 0; k < 5000; ++k) {
+        HalfDiffDeg a{90.0 * uni(rng), 360.0 * uni(rng), 90.0 * uni(rng), 360.0 * uni(rng)};
+        Rgb c = ev.evaluate_half_diff(a, uni(rng), uni(rng));
+        ASSERT_TRUE(std::isfinite(c.r));
+        ASSERT_NEAR(c.r, 1.0f, 1e-5) << a.theta_h << " " << a.theta_d;
+    }
+}
+
+TEST(Lookup, HalfwayAlongPhiDIsTheMean)
+{
+    auto d = shared(test::numbered_dataset(Representation::isotropic, 2));
+    DatasetEvaluator ev(d);
+    const auto& g = d->plan.grid;
+    int s0 = d->plan.cell_slot[g.cell_index(5, 3, 7, 0)], s1 = d->plan.cell_slot[g.cell_index(5, 3, 8, 0)];
+    ASSERT_GE(s0, 0);
+    ASSERT_GE(s1, 0);
+    // phi_d = 37.5 folds from 142.5 (bilateral) and 217.5 (reciprocity) alike.
+    for (double phi_d : {37.5, 142.5, 217.5}) {
+        Rgb c = ev.evaluate_half_diff({g.theta_h.value(5), 0.0, g.theta_d.value(3), phi_d}, centre(1, 2),
+                                      centre(1, 2));
+        EXPECT_NEAR(c.r, 0.5 * (d->texel(s0, 1, 1)[0] + d->texel(s1, 1, 1)[0]), 1e-5) << phi_d;
+    }
+}
+
+TEST(Lookup, HalfwayAlongPhiHIsTheMeanAndWraps)
+{
+    auto d = shared(test::numbered_dataset(Representation::anisotropic, 2));
+    DatasetEvaluator ev(d);
+    const auto& g = d->plan.grid;
+    auto slot = [&](int iph) { return d->plan.cell_slot[g.cell_index(6, 1, 0, iph)]; };
+    Rgb mid = ev.evaluate_half_diff({g.theta_h.value(6), 22.5, 15.0, 90.0}, centre(0, 2), centre(1, 2));
+    EXPECT_NEAR(mid.g, 0.5 * (d->texel(slot(1), 0, 1)[1] + d->texel(slot(2), 0, 1)[1]), 1e-5);
+    // Between the last azimuth (345) and the first (0).
+    Rgb wrap = ev.evaluate_half_diff({g.theta_h.value(6), 352.5, 15.0, 90.0}, centre(0, 2), centre(1, 2));
+    EXPECT_NEAR(wrap.g, 0.5 * (d->texel(slot(23), 0, 1)[1] + d->texel(slot(0), 0, 1)[1]), 1e-5);
 }
 
 TEST(Lookup, HalfwayAlongThetaDIsTheMean)
@@ -79,24 +144,6 @@ TEST(Lookup, SpatialBilinearWrapsAtTheTileEdge)
     EXPECT_NEAR(c.b, 0.5 * (d->texel(s, 3, 1)[2] + d->texel(s, 0, 1)[2]), 1e-5);
     Rgb w = ev.evaluate_half_diff(a, 1.0, centre(1, 4) + 3.0);
     EXPECT_NEAR(w.b, c.b, 1e-5);
-}
-
-TEST(Lookup, UncapturedNeighboursGetNoWeight)
-{
-    // Make every captured slot hold 1 and check that edge lookups never dip
-    // below 1 (a black, uncaptured neighbour would pull them down), nor NaN.
-    Dataset base = test::numbered_dataset();
-    std::fill(base.texels.begin(), base.texels.end(), 1.0f);
-    auto d = shared(std::move(base));
-    DatasetEvaluator ev(d);
-    std::mt19937 rng(9);
-    std::uniform_real_distribution<double> uni(0.0, 1.0);
-    for (int k = 0; k < 20000; ++k) {
-        HalfDiffDeg a{90.0 * uni(rng), 0.0, 90.0 * uni(rng), 90.0};
-        Rgb c = ev.evaluate_half_diff(a, uni(rng), uni(rng));
-        ASSERT_TRUE(std::isfinite(c.r));
-        ASSERT_NEAR(c.r, 1.0f, 1e-5) << a.theta_h << " " << a.theta_d;
-    }
 }
 
 TEST(Lookup, BeyondTheCapturedRangeClampsToTheNearestSample)

@@ -105,14 +105,20 @@ inline Vec3 rotate_y(Vec3 v, double a)
     return {c * v.x + s * v.z, v.y, -s * v.x + c * v.z};
 }
 
+/// Below this length of H's projection onto the surface, H counts as the
+/// normal and its azimuth as undefined.
+inline constexpr double kPoleEpsilon = 1e-9;
+
 /// H = normalize(wi + wv); D = Ry(-theta_h) Rz(-phi_h) wi. The directions need
-/// not be normalised but must not be opposite.
+/// not be normalised but must not be opposite. With H on the normal
+/// (theta_h = 0) only phi_h + phi_d is defined; phi_h is then 0 and phi_d = phi_i.
 inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv)
 {
     wi = normalize(wi);
     wv = normalize(wv);
     Vec3 h = normalize(wi + wv);
     SphericalDeg hs = spherical_angles_deg(h);
+    if (std::hypot(h.x, h.y) < kPoleEpsilon) hs = {0.0, 0.0};
     Vec3 d = rotate_y(rotate_z(wi, -hs.phi * kDegToRad), -hs.theta * kDegToRad);
     SphericalDeg ds = spherical_angles_deg(d);
     return {hs.theta, hs.phi, ds.theta, ds.phi};
