@@ -23,6 +23,12 @@ struct EcoatGrid {
     int count[4];
     float step[4];
     float phi_d_fixed;  // phi_d of grids that fix it, degrees
+    // BTF: 81 x 81 ring directions, cells x = camera, y = light direction.
+    int btf;
+    int specular;  // the specular fix's lobe is on
+    float specular_k;
+    color specular_color;
+    float specular_alpha;
 };
 
 // Integer modulo that stays in [0, n) for negative i.
@@ -139,9 +145,122 @@ void ecoat_half_diff(vector wi, vector wv, vector t, vector b, normal n, output 
     theta_h = degrees(theta_h);
 }
 
+// --- BTF (plugin/src/btf.cpp) ---------------------------------------------
+
+// Ring direction k of the 81: elevations 0..75 step 15 with 1, 6, 12, 18, 20,
+// 24 azimuths; in the azimuthal equidistant plane theta (cos phi, sin phi).
+void ecoat_btf_ring_point(int k, output float x, output float y)
+{
+    int counts[6] = {1, 6, 12, 18, 20, 24};
+    int start = 0;
+    int ring = 0;
+    while (ring < 5 && k >= start + counts[ring]) {
+        start += counts[ring];
+        ring += 1;
+    }
+    float theta = 15.0 * ring;
+    float phi = radians(360.0 * (k - start) / counts[ring]);
+    x = theta * cos(phi);
+    y = theta * sin(phi);
+}
+
+// The 3 ring directions closest to a local direction and their barycentric
+// weights, negative ones clamped and the rest renormalised.
+void ecoat_btf_neighbours(vector wl, output int idx[3], output float wt[3])
+{
+    float theta = min(degrees(acos(clamp(wl[2], -1.0, 1.0))), 90.0);
+    float rho = hypot(wl[0], wl[1]);
+    float phi = rho < 1e-12 ? 0.0 : atan2(wl[1], wl[0]);
+    float qx = theta * cos(phi), qy = theta * sin(phi);
+    float dist[3] = {1e30, 1e30, 1e30};
+    idx[0] = 0;
+    idx[1] = 0;
+    idx[2] = 0;
+    for (int k = 0; k < 81; ++k) {
+        float px, py;
+        ecoat_btf_ring_point(k, px, py);
+        float d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy);
+        if (d2 < dist[0]) {
+            dist[2] = dist[1]; idx[2] = idx[1];
+            dist[1] = dist[0]; idx[1] = idx[0];
+            dist[0] = d2; idx[0] = k;
+        } else if (d2 < dist[1]) {
+            dist[2] = dist[1]; idx[2] = idx[1];
+            dist[1] = d2; idx[1] = k;
+        } else if (d2 < dist[2]) {
+            dist[2] = d2; idx[2] = k;
+        }
+    }
+    float ax, ay, bx, by, cx, cy;
+    ecoat_btf_ring_point(idx[0], ax, ay);
+    ecoat_btf_ring_point(idx[1], bx, by);
+    ecoat_btf_ring_point(idx[2], cx, cy);
+    float det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
+    if (fabs(det) < 1e-9) {
+        wt[0] = 1.0;
+        wt[1] = 0.0;
+        wt[2] = 0.0;
+        return;
+    }
+    float wa = ((by - cy) * (qx - cx) + (cx - bx) * (qy - cy)) / det;
+    float wb = ((cy - ay) * (qx - cx) + (ax - cx) * (qy - cy)) / det;
+    wt[0] = max(wa, 0.0);
+    wt[1] = max(wb, 0.0);
+    wt[2] = max(1.0 - wa - wb, 0.0);
+    float sum = wt[0] + wt[1] + wt[2];
+    if (sum <= 0.0) {
+        wt[0] = 1.0;
+        wt[1] = 0.0;
+        wt[2] = 0.0;
+        return;
+    }
+    wt[0] /= sum;
+    wt[1] /= sum;
+    wt[2] /= sum;
+}
+
+// The lobe of the specular fix: k mix(c_s, 1, w) max(0, R.V)^alpha,
+// w = (1 - max(0, H.V))^5, R the mirror of wi (local directions).
+color ecoat_specular_lobe(EcoatGrid g, vector wl, vector vl)
+{
+    if (!g.specular || g.specular_k <= 0.0)
+        return color(0);
+    vector r = vector(-wl[0], -wl[1], wl[2]);
+    float rv = max(0.0, dot(r, vl));
+    if (rv <= 0.0)
+        return color(0);
+    vector h = normalize(wl + vl);
+    float w = pow(1.0 - max(0.0, dot(h, vl)), 5.0);
+    return g.specular_k * mix(g.specular_color, color(1), w) * pow(rv, g.specular_alpha);
+}
+
+color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string atlas, string cells, EcoatGrid g)
+{
+    int li[3], lv[3];
+    float wi3[3], wv3[3];
+    ecoat_btf_neighbours(wl, li, wi3);
+    ecoat_btf_neighbours(vl, lv, wv3);
+    color acc = color(0);
+    for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) {
+            float w = wi3[j] * wv3[k];
+            if (w <= 0.0)
+                continue;
+            color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height,
+                                 0, 0, 0, 0, "interp", "closest", "wrap", "clamp");
+            acc += w * ecoat_spatial(atlas, g, (int)cell[0], u, v);
+        }
+    return acc + ecoat_specular_lobe(g, wl, vl);
+}
+
 color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, float v,
                    string atlas, string cells, EcoatGrid g)
 {
+    if (g.btf) {
+        vector wl = vector(dot(wi, t), dot(wi, b), dot(wi, n));
+        vector vl = vector(dot(wv, t), dot(wv, b), dot(wv, n));
+        return ecoat_btf_lookup(wl, vl, u, v, atlas, cells, g);
+    }
     float angle[4];
     ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);
     // With H on the normal, a grid that fixes phi_d and varies phi_h keeps the
@@ -196,3 +315,4 @@ color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, 
     }
     return acc / wsum;
 }
+

@@ -1,4 +1,5 @@
 add_library(ecoat_core STATIC
+  src/btf.cpp
   src/log.cpp
   src/plan.cpp
   src/coating_model.cpp

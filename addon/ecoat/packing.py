@@ -20,8 +20,8 @@ from .errors import EcoatError
 
 PACK_FORMAT_VERSION = 1
 MANIFEST = "ecoat_pack.json"
-# Representations the shader's lookup handles: all half-difference ones.
-SHADER_REPRESENTATIONS = ("isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+# Representations the shader's lookup handles: all five.
+SHADER_REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
 # Axis kinds as the shader numbers them (osl/ecoat_lookup.h, ECOAT_AXIS_*).
 AXIS_KINDS = {"fixed": 0, "square_root": 1, "uniform": 2, "periodic": 3}
 AXES = ("theta_h", "theta_d", "phi_d", "phi_h")
@@ -120,4 +120,10 @@ def shader_inputs(pack: Pack) -> dict:
         inputs[f"{name}_count"] = axis["count"]
         inputs[f"{name}_step"] = axis["step"] or 1.0
     inputs["phi_d_fixed"] = m["axes"]["phi_d"]["fixed_value"]
+    inputs["btf"] = 1 if m["representation"] == "btf" else 0
+    lobe = m["specular"]
+    inputs["specular"] = 1 if lobe["enabled"] else 0
+    inputs["specular_k"] = lobe["k"]
+    inputs["specular_color"] = (*lobe["color"], 1.0)
+    inputs["specular_alpha"] = lobe["alpha"]
     return inputs

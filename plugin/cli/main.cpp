@@ -1,4 +1,4 @@
-// The `ecoat` command line: plan, synth, lookup, pack.
+// The `ecoat` command line: plan, synth, lookup, pack, fit-specular.
 // Failures become a message on standard error and a non-zero exit code:
 // 1 for a failed operation (bad file, write error), 2 for a bad option.
 #include <CLI/CLI.hpp>
@@ -50,6 +50,45 @@ struct PlanArgs {
         if (step_phi_h >= 0) o.step_phi_h = step_phi_h;
         o.max_elevation = max_elevation;
         o.azimuth_separation = azimuth_separation;
+        return o;
+    }
+};
+
+// Options of the BTF specular fix, shared by lookup and pack.
+struct SpecularArgs {
+    std::string fix = "auto", color;
+    double k = -1, alpha = -1;
+
+    void add_to(CLI::App* cmd)
+    {
+        cmd->add_option("--specular-fix", fix, "BTF: auto (as the file says), on, off")
+            ->check(CLI::IsMember({"auto", "on", "off"}));
+        cmd->add_option("--specular-k", k, "BTF: override the lobe's attenuation k");
+        cmd->add_option("--specular-color", color, "BTF: override the lobe's colour c_s as R,G,B");
+        cmd->add_option("--specular-alpha", alpha, "BTF: override the lobe's shininess alpha");
+    }
+
+    Result<LookupOptions> options() const
+    {
+        LookupOptions o;
+        o.specular_fix = fix == "on"    ? LookupOptions::SpecularFix::on
+                         : fix == "off" ? LookupOptions::SpecularFix::off
+                                        : LookupOptions::SpecularFix::automatic;
+        if (k >= 0) o.specular_k = k;
+        if (alpha >= 0) {
+            if (alpha == 0)
+                return Result<LookupOptions>::failure("option --specular-alpha: must be positive");
+            o.specular_alpha = alpha;
+        }
+        if (!color.empty()) {
+            float r, g, b;
+            char c1 = 0, c2 = 0;
+            std::istringstream in(color);
+            if (!(in >> r >> c1 >> g >> c2 >> b) || c1 != ',' || c2 != ',' || r < 0 || g < 0 || b < 0)
+                return Result<LookupOptions>::failure("option --specular-color: expected R,G,B >= 0, got '" +
+                                                      color + "'");
+            o.specular_color = Rgb{r, g, b};
+        }
         return o;
     }
 };
@@ -107,6 +146,12 @@ int run_synth(const PlanArgs& args, const std::string& preset, int tile_size, st
     auto d = make_empty_dataset(h);
     if (!d) return fail(d.error(), 2);
     if (Status st = fill_from_model(*d, **model); !st) return fail(st.error());
+    if (o->representation == Representation::btf) {
+        // The specular fix's lobe, fitted against the model itself.
+        d->header.specular = fit_btf_specular(*d, model->get());
+        log_info("specular lobe fitted: k " + std::to_string(d->header.specular.k) + ", alpha " +
+                 std::to_string(d->header.specular.alpha));
+    }
     if (Status st = write_dataset(*d, out); !st) return fail(st.error());
     log_info("wrote " + out + " (" + std::to_string(d->slot_count()) + " images of " +
              std::to_string(tile_size) + "x" + std::to_string(tile_size) + " px)");
@@ -127,9 +172,11 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
 }
 
 int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv,
-               const std::string& uv, std::uint64_t seed, int threads)
+               const std::string& uv, std::uint64_t seed, int threads, const SpecularArgs& specular)
 {
-    auto ev = open_evaluator(dataset, seed);
+    auto options = specular.options();
+    if (!options) return fail(options.error(), 2);
+    auto ev = open_evaluator(dataset, seed, *options);
     if (!ev) return fail(ev.error());
     if (!wi.empty()) {
         auto i = parse_pair(wi, "--wi");
@@ -171,12 +218,38 @@ int run_lookup(const std::string& dataset, const std::string& wi, const std::str
     return 0;
 }
 
-int run_pack(const std::string& dataset, const std::string& out_dir)
+int run_pack(const std::string& dataset, const std::string& out_dir, const SpecularArgs& specular)
+{
+    auto options = specular.options();
+    if (!options) return fail(options.error(), 2);
+    auto d = read_dataset(dataset);
+    if (!d) return fail(d.error());
+    if (Status st = pack_dataset(*d, out_dir, dataset, *options); !st) return fail(st.error());
+    log_info("packed " + dataset + " into " + out_dir);
+    return 0;
+}
+
+int run_fit_specular(const std::string& dataset, const std::string& against, std::uint64_t seed,
+                     const std::string& out)
 {
     auto d = read_dataset(dataset);
     if (!d) return fail(d.error());
-    if (Status st = pack_dataset(*d, out_dir, dataset); !st) return fail(st.error());
-    log_info("packed " + dataset + " into " + out_dir);
+    if (d->header.plan.representation != Representation::btf)
+        return fail("dataset '" + dataset + "': the specular fix is for BTF datasets, this one is " +
+                        std::string(representation_name(d->header.plan.representation)),
+                    2);
+    std::shared_ptr<const CoatingModel> truth;
+    if (!against.empty()) {
+        if (against.rfind("synth:", 0) != 0)
+            return fail("option --against: expected synth:NAME, got '" + against + "'", 2);
+        auto model = make_coating_model(against.substr(6), seed);
+        if (!model) return fail("option --against: " + model.error(), 2);
+        truth = *model;
+    }
+    d->header.specular = fit_btf_specular(*d, truth.get());
+    const SpecularLobe& l = d->header.specular;
+    std::printf("k %.6g c_s %.6g,%.6g,%.6g alpha %.6g\n", l.k, l.color.r, l.color.g, l.color.b, l.alpha);
+    if (Status st = write_dataset(*d, out); !st) return fail(st.error());
     return 0;
 }
 
@@ -219,11 +292,23 @@ int main(int argc, char** argv)
     lookup->add_option("--uv", uv, "tile position U,V in [0,1), wrapping (default 0.5,0.5)");
     lookup->add_option("--seed", lookup_seed, "seed for synth:NAME (default 1)");
     lookup->add_option("--threads", threads, "threads for batch queries (0: all cores)");
+    SpecularArgs lookup_specular;
+    lookup_specular.add_to(lookup);
 
     std::string pack_in, pack_out;
     auto* pack = app.add_subcommand("pack", "write the textures the OSL shader reads");
     pack->add_option("dataset", pack_in, "dataset file")->required();
     pack->add_option("--out", pack_out, "output folder")->required();
+    SpecularArgs pack_specular;
+    pack_specular.add_to(pack);
+
+    std::string fit_in, fit_against, fit_out;
+    std::uint64_t fit_seed = 1;
+    auto* fit = app.add_subcommand("fit-specular", "fit the BTF specular fix's lobe and store it in a copy");
+    fit->add_option("dataset", fit_in, "BTF dataset file")->required();
+    fit->add_option("--against", fit_against, "synth:NAME: fit against the exact model (default: the data)");
+    fit->add_option("--seed", fit_seed, "seed for synth:NAME (default 1)");
+    fit->add_option("--out", fit_out, "dataset file to write")->required();
 
     try {
         app.parse(argc, argv);
@@ -245,8 +330,9 @@ int main(int argc, char** argv)
     try {
         if (*plan) return run_plan(plan_args, format);
         if (*synth) return run_synth(synth_args, preset, tile_size, seed, out);
-        if (*lookup) return run_lookup(dataset, wi, wv, uv, lookup_seed, threads);
-        if (*pack) return run_pack(pack_in, pack_out);
+        if (*lookup) return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular);
+        if (*pack) return run_pack(pack_in, pack_out, pack_specular);
+        if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
     } catch (const std::exception& e) {
         return fail(std::string("unexpected failure: ") + e.what());
     }

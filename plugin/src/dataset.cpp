@@ -113,6 +113,13 @@ Status write_dataset(const Dataset& d, const std::string& path)
     spec.attribute("ecoat:quantity", kDatasetQuantity);
     spec.attribute("ecoat:units", kDatasetUnits);
     spec.attribute("ecoat:source", d.header.source);
+    if (d.header.specular.enabled) {
+        spec.attribute("ecoat:specular_k", float(d.header.specular.k));
+        spec.attribute("ecoat:specular_color_r", d.header.specular.color.r);
+        spec.attribute("ecoat:specular_color_g", d.header.specular.color.g);
+        spec.attribute("ecoat:specular_color_b", d.header.specular.color.b);
+        spec.attribute("ecoat:specular_alpha", float(d.header.specular.alpha));
+    }
 
     // Assemble the atlas one row of tiles at a time.
     std::vector<float> scan(size_t(cols) * tw * th * 3);
@@ -207,6 +214,20 @@ Result<Dataset> read_dataset(const std::string& path)
     get_string("ecoat:units", units);
     get_string("ecoat:source", h.source);
     if (!missing.empty()) return R::failure(bad(path, "header lacks " + missing));
+    if (spec.find_attribute("ecoat:specular_k", TypeDesc::FLOAT)) {
+        double r = 0, g = 0, b = 0;
+        get_float("ecoat:specular_k", h.specular.k);
+        get_float("ecoat:specular_color_r", r);
+        get_float("ecoat:specular_color_g", g);
+        get_float("ecoat:specular_color_b", b);
+        get_float("ecoat:specular_alpha", h.specular.alpha);
+        if (!missing.empty()) return R::failure(bad(path, "header lacks " + missing));
+        h.specular.color = {float(r), float(g), float(b)};
+        h.specular.enabled = true;
+        if (!(h.specular.k >= 0.0) || !(h.specular.alpha > 0.0) || !std::isfinite(h.specular.k) ||
+            !std::isfinite(h.specular.alpha))
+            return R::failure(bad(path, "specular lobe needs k >= 0 and alpha > 0"));
+    }
 
     auto r = parse_representation(rep);
     if (!r) return R::failure(bad(path, r.error()));

@@ -41,7 +41,35 @@ AxisPosition locate(const Axis& axis, double angle_deg)
 
 }  // namespace
 
-DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset) : dataset_(std::move(dataset)) {}
+SpecularLobe LookupOptions::resolve(const DatasetHeader& header) const
+{
+    SpecularLobe lobe = header.specular;
+    if (specular_k) lobe.k = *specular_k;
+    if (specular_alpha) lobe.alpha = *specular_alpha;
+    if (specular_color) lobe.color = *specular_color;
+    bool overridden = specular_k || specular_alpha || specular_color;
+    switch (specular_fix) {
+        case SpecularFix::automatic:
+            lobe.enabled = header.specular.enabled || overridden;
+            break;
+        case SpecularFix::on:
+            lobe.enabled = true;
+            break;
+        case SpecularFix::off:
+            lobe.enabled = false;
+            break;
+    }
+    if (header.plan.representation != Representation::btf) lobe.enabled = false;
+    return lobe;
+}
+
+DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const LookupOptions& options)
+    : dataset_(std::move(dataset)), lobe_(options.resolve(dataset_->header))
+{
+    if (dataset_->header.plan.representation == Representation::btf) {
+        shown_slot_ = lobe_.enabled ? btf_specular_replacement() : dataset_->plan.cell_slot;
+    }
+}
 
 Rgb DatasetEvaluator::spatial(int slot, double u, double v) const
 {
@@ -102,9 +130,27 @@ Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double 
     return {float(acc[0] / wsum), float(acc[1] / wsum), float(acc[2] / wsum)};
 }
 
+Rgb DatasetEvaluator::evaluate_btf(const LookupQuery& q) const
+{
+    BtfNeighbours li = btf_neighbours(q.wi), lv = btf_neighbours(q.wv);
+    double acc[3] = {0, 0, 0};
+    for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) {
+            double w = li.weight[j] * lv.weight[k];
+            if (w <= 0.0) continue;
+            Rgb c = spatial(shown_slot_[li.index[j] * kBtfDirections + lv.index[k]], q.u, q.v);
+            acc[0] += w * c.r;
+            acc[1] += w * c.g;
+            acc[2] += w * c.b;
+        }
+    Rgb lobe = lobe_.evaluate(q.wi, q.wv);
+    return {float(acc[0] + lobe.r), float(acc[1] + lobe.g), float(acc[2] + lobe.b)};
+}
+
 Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
 {
     if (q.wi.z <= 0.0 || q.wv.z <= 0.0) return {};
+    if (!shown_slot_.empty()) return evaluate_btf(q);
     HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv);
     // With H on the normal only phi_h + phi_d is defined. Where the grid fixes
     // phi_d and varies phi_h (the anisotropic representations), keep the fixed
@@ -124,7 +170,8 @@ Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
     return evaluate_half_diff(a, q.u, q.v);
 }
 
-Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed)
+Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed,
+                                                        const LookupOptions& options)
 {
     using R = Result<std::shared_ptr<const Evaluator>>;
     if (spec.rfind("synth:", 0) == 0) {
@@ -134,11 +181,7 @@ Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec,
     }
     auto d = read_dataset(spec);
     if (!d) return R::failure(d.error());
-    if (!is_half_difference(d->header.plan.representation))
-        return R::failure("dataset '" + spec + "': lookups of representation '" +
-                          std::string(representation_name(d->header.plan.representation)) +
-                          "' are not supported by this build yet");
-    return R(std::make_shared<DatasetEvaluator>(std::make_shared<const Dataset>(d.take())));
+    return R(std::make_shared<DatasetEvaluator>(std::make_shared<const Dataset>(d.take()), options));
 }
 
 void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries, std::span<Rgb> results,
@@ -160,6 +203,101 @@ void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> que
         pool.emplace_back(run, std::min(n, t * chunk), std::min(n, (t + 1) * chunk));
     run(0, std::min(n, chunk));
     for (auto& t : pool) t.join();
+}
+
+}  // namespace ecoat
+
+namespace ecoat {
+
+namespace {
+
+// Mean over a grid of tile positions, so fits see the coating, not one pixel.
+Rgb tile_mean(const Evaluator& ev, Vec3 wi, Vec3 wv, int grid)
+{
+    double acc[3] = {0, 0, 0};
+    for (int y = 0; y < grid; ++y)
+        for (int x = 0; x < grid; ++x) {
+            Rgb c = ev.evaluate({wi, wv, (x + 0.5) / grid, (y + 0.5) / grid});
+            acc[0] += c.r;
+            acc[1] += c.g;
+            acc[2] += c.b;
+        }
+    double n = double(grid) * grid;
+    return {float(acc[0] / n), float(acc[1] / n), float(acc[2] / n)};
+}
+
+Rgb minus(Rgb a, Rgb b)
+{
+    return {a.r - b.r, a.g - b.g, a.b - b.b};
+}
+
+}  // namespace
+
+SpecularLobe fit_btf_specular(const Dataset& dataset, const CoatingModel* truth)
+{
+    // A non-owning view: the evaluator must not copy the texels.
+    std::shared_ptr<const Dataset> view(std::shared_ptr<const Dataset>{}, &dataset);
+    LookupOptions fixed_without_lobe;
+    fixed_without_lobe.specular_fix = LookupOptions::SpecularFix::on;
+    fixed_without_lobe.specular_k = 0.0;
+    DatasetEvaluator fixed(view, fixed_without_lobe);
+    std::vector<LobeSample> samples;
+    if (truth) {
+        ModelEvaluator model(
+            std::shared_ptr<const CoatingModel>(std::shared_ptr<const CoatingModel>{}, truth));
+        const double offsets[] = {0.0, 0.5, 1.0, 2.0, 3.0, 5.0, 8.0, 12.0, 18.0, 25.0};
+        for (double theta_i = 5.0; theta_i <= 70.0; theta_i += 7.5)
+            for (double phi_i : {0.0, 100.0, 230.0}) {
+                Vec3 wi = direction_deg(theta_i, phi_i);
+                for (double off : offsets)
+                    for (double turn : {0.0, 90.0, 180.0, 270.0}) {
+                        // The camera off the mirror direction by `off` degrees.
+                        SphericalDeg m{theta_i, wrap_degrees(phi_i + 180.0)};
+                        Vec3 wm = direction_deg(m.theta, m.phi);
+                        Vec3 axis =
+                            normalize(cross(wm, std::fabs(wm.z) > 0.9 ? Vec3{1, 0, 0} : Vec3{0, 0, 1}));
+                        Vec3 side = cross(wm, axis);
+                        double a = off * kDegToRad, t = turn * kDegToRad;
+                        Vec3 wv = normalize(std::cos(a) * wm +
+                                            std::sin(a) * (std::cos(t) * axis + std::sin(t) * side));
+                        if (wv.z <= 0.02) continue;
+                        samples.push_back(
+                            {wi, wv, minus(tile_mean(model, wi, wv, 6), tile_mean(fixed, wi, wv, 6))});
+                    }
+            }
+    } else {
+        LookupOptions raw_options;
+        raw_options.specular_fix = LookupOptions::SpecularFix::off;
+        DatasetEvaluator raw(view, raw_options);
+        const auto& dirs = btf_ring_directions();
+        for (int i = 1; i < kBtfDirections; ++i) {
+            Vec3 wi = direction_deg(dirs[i].theta, dirs[i].phi);
+            Vec3 r = 2.0 * wi.z * Vec3{0, 0, 1} - wi;
+            // The light's off-specular level: cameras 35 to 50 degrees off the mirror.
+            double base[3] = {0, 0, 0};
+            int nb = 0;
+            std::vector<std::pair<Vec3, Rgb>> near;
+            for (int v = 0; v < kBtfDirections; ++v) {
+                Vec3 wv = direction_deg(dirs[v].theta, dirs[v].phi);
+                double c = dot(r, wv);
+                Rgb value = tile_mean(raw, wi, wv, 6);
+                if (c >= std::cos(30.0 * kDegToRad)) near.emplace_back(wv, value);
+                if (c <= std::cos(35.0 * kDegToRad) && c >= std::cos(50.0 * kDegToRad)) {
+                    base[0] += value.r;
+                    base[1] += value.g;
+                    base[2] += value.b;
+                    ++nb;
+                }
+            }
+            if (nb == 0) continue;
+            Rgb level{float(base[0] / nb), float(base[1] / nb), float(base[2] / nb)};
+            for (const auto& [wv, value] : near) {
+                Rgb e = minus(value, level);
+                samples.push_back({wi, wv, {std::max(e.r, 0.f), std::max(e.g, 0.f), std::max(e.b, 0.f)}});
+            }
+        }
+    }
+    return fit_specular_lobe(samples);
 }
 
 }  // namespace ecoat

@@ -99,12 +99,11 @@ double slot_mean(const Dataset& d, int slot)
 
 }  // namespace
 
-Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::string& source_path)
+Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::string& source_path,
+                    const LookupOptions& options)
 {
-    if (!is_half_difference(d.header.plan.representation))
-        return Status::failure("packing representation '" +
-                               std::string(representation_name(d.header.plan.representation)) +
-                               "' is not supported by this build yet");
+    const bool btf = d.header.plan.representation == Representation::btf;
+    const SpecularLobe lobe = options.resolve(d.header);
     std::error_code ec;
     fs::create_directories(out_dir, ec);
     if (ec) return Status::failure("cannot create pack folder '" + out_dir + "': " + ec.message());
@@ -131,8 +130,20 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
     }
 
     const AngularGrid& g = d.plan.grid;
-    const int cw = g.theta_h.count, ch = g.cell_count() / g.theta_h.count;
-    {
+    const int cw = btf ? kBtfDirections : g.theta_h.count;
+    const int ch = btf ? kBtfDirections : g.cell_count() / g.theta_h.count;
+    if (btf) {
+        std::vector<int> shown = lobe.enabled ? btf_specular_replacement() : d.plan.cell_slot;
+        ImageSpec spec(cw, ch, 3, TypeDesc::FLOAT);
+        ImageBuf cells(spec, OIIO::InitializePixels::Yes);
+        for (int i = 0; i < kBtfDirections; ++i)
+            for (int v = 0; v < kBtfDirections; ++v) {
+                float px[3] = {float(shown[i * kBtfDirections + v]), float(shown[i * kBtfDirections + v]),
+                               0.f};
+                cells.setpixel(v, i, px, 3);
+            }
+        if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return st;
+    } else {
         ImageSpec spec(cw, ch, 3, TypeDesc::FLOAT);
         ImageBuf cells(spec, OIIO::InitializePixels::Yes);
         for (int ih = 0; ih < g.theta_h.count; ++ih)
@@ -147,7 +158,7 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
     auto albedo = base_albedo(d);
     // A clear coat shows as a peak at theta_h = theta_d = 0 well above the base.
     double base_level = (albedo[0] + albedo[1] + albedo[2]) / (3.0 * kPi);
-    int top_slot = d.plan.cell_slot[0];
+    int top_slot = btf ? 0 : d.plan.cell_slot[0];
     double peak = top_slot >= 0 ? slot_mean(d, top_slot) : 0.0;
     bool has_coat = peak > 2.0 * base_level + 1e-6;
 
@@ -171,6 +182,11 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
         {"max_elevation", d.header.plan.max_elevation},
         {"base_albedo", {albedo[0], albedo[1], albedo[2]}},
         {"clear_coat", {{"weight", has_coat ? 1.0 : 0.0}, {"ior", 1.5}, {"roughness", 0.05}}},
+        {"specular",
+         {{"enabled", lobe.enabled},
+          {"k", lobe.k},
+          {"color", {lobe.color.r, lobe.color.g, lobe.color.b}},
+          {"alpha", lobe.alpha}}},
         {"source", d.header.source},
         {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
         {"atlas", "ecoat_atlas.exr"},

@@ -32,11 +32,12 @@ inline Dataset numbered_dataset(Representation r = Representation::bivariate_iso
     return d;
 }
 
-/// A dataset sampled from a preset (bivariate isotropic, paper steps).
-inline Dataset synth_dataset(const char* preset, std::uint64_t seed, int tile)
+/// A dataset sampled from a preset (paper steps).
+inline Dataset synth_dataset(const char* preset, std::uint64_t seed, int tile,
+                             Representation r = Representation::bivariate_isotropic)
 {
     DatasetHeader h;
-    h.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    h.plan = PlanOptions::paper_defaults(r);
     h.tile_width = h.tile_height = tile;
     Dataset d = make_empty_dataset(h).take();
     auto model = make_coating_model(preset, seed);

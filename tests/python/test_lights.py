@@ -13,10 +13,25 @@ import pytest
 from ecoat import render
 
 import scenes
-from conftest import psnr, read_exr
+from conftest import psnr, read_exr, run_ecoat
 
 REFERENCE_SAMPLES = 256
 STRATA = 8
+REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+
+
+@pytest.fixture(scope="module")
+def lambert_datasets(tmp_path_factory):
+    """The white Lambertian in every representation (tiny tiles: it is uniform)."""
+    folder = tmp_path_factory.mktemp("lambert")
+    made = {}
+    for rep in REPRESENTATIONS:
+        path = folder / f"{rep}.exr"
+        r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", rep,
+                      "--tile-size", "2", "--out", str(path))  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        made[rep] = path
+    return made
 
 
 def _light(scene, kind: str, **settings):
@@ -98,21 +113,24 @@ def _diffuse_white(obj) -> None:
 
 
 @pytest.mark.parametrize("name", list(LIGHTS))
-def test_lambert_matches_diffuse_bsdf(scene, tmp_path, lambert_dataset, name):
+def test_lambert_matches_diffuse_bsdf(scene, tmp_path, lambert_datasets, name):
+    """Each light type, each representation."""
     obj = scenes.oblique_scene(scene, resolution=32, samples=REFERENCE_SAMPLES)
     kind, settings = LIGHTS[name]
     _light(scene, kind, **settings)
     _diffuse_white(obj)
     reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    assert reference.max() > 0.02, "the light does not reach the plane"
 
     scene.cycles.samples = 1  # the coating's light integration is deterministic
-    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
-    obj.material_slots[0].material.node_tree.nodes["ecoat_coating"].inputs["light_strata"].default_value = STRATA
-    coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
-    assert reference.max() > 0.02, "the light does not reach the plane"
-    value = psnr(coating, reference)
-    print(f"calibration {name}: {value:.1f} dB")
-    assert value >= 40.0, f"{name}: PSNR {value:.1f} dB against Cycles' Diffuse BSDF"
+    for rep in REPRESENTATIONS:
+        assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_datasets[rep])) == {"FINISHED"}
+        script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+        script.inputs["light_strata"].default_value = STRATA
+        coating = read_exr(render.render_still(scene, tmp_path / f"coating-{rep}.exr"))
+        value = psnr(coating, reference)
+        print(f"calibration {name} {rep}: {value:.1f} dB")
+        assert value >= 40.0, f"{name}, {rep}: PSNR {value:.1f} dB against Cycles' Diffuse BSDF"
 
 
 def test_animated_light_and_object_frame_by_frame(scene, tmp_path, lambert_dataset):

@@ -1,4 +1,4 @@
-"""Every half-difference representation through the whole path (synth, pack,
+"""Every representation of the paper through the whole path (synth, pack,
 add-on, OSL), compared pixel by pixel with `ecoat lookup` at the geometry that
 Cycles itself reports for each pixel: a plane and a sphere, under a point light
 and under a sun. PSNR >= 40 dB against the lookup."""
@@ -17,7 +17,7 @@ import geometry
 import scenes
 from conftest import psnr, read_exr, run_ecoat, select_only
 
-REPRESENTATIONS = ("isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
 RESOLUTION = 48
 TILES_PER_UV = 2.0
 POINT = {"location": (0.45, 0.3, 1.3), "power": 40.0}

@@ -14,11 +14,14 @@
 //   ecoat:tile_size_mm (float), ecoat:colorspace (string, "lin_rec709"),
 //   ecoat:quantity (string, "BRDF"), ecoat:units (string, "1/sr"),
 //   ecoat:source (string, free text: where the data came from).
+// Optional, BTF only (the specular fix's lobe, SPEC §5): ecoat:specular_k,
+//   ecoat:specular_color_r/g/b, ecoat:specular_alpha (float).
 #pragma once
 
 #include <string>
 #include <vector>
 
+#include "ecoat/btf.h"
 #include "ecoat/coating_model.h"
 #include "ecoat/plan.h"
 #include "ecoat/result.h"
@@ -35,6 +38,7 @@ struct DatasetHeader {
     int tile_width = 64, tile_height = 64;
     double tile_size_mm = 5.0;
     std::string source;
+    SpecularLobe specular;  ///< BTF: the fitted lobe of the specular fix, if any
 };
 
 struct Dataset {

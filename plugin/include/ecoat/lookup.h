@@ -8,6 +8,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 
@@ -15,6 +16,18 @@
 #include "ecoat/dataset.h"
 
 namespace ecoat {
+
+/// How a dataset is looked up; the defaults follow the file.
+struct LookupOptions {
+    /// BTF only: the specular fix (replaced specular samples plus the lobe).
+    /// automatic: on when the file stores a fitted lobe.
+    enum class SpecularFix { automatic, on, off } specular_fix = SpecularFix::automatic;
+    std::optional<double> specular_k, specular_alpha;  ///< override the file's lobe
+    std::optional<Rgb> specular_color;
+
+    /// The lobe and whether the fix is on, for a dataset header.
+    SpecularLobe resolve(const DatasetHeader& header) const;
+};
 
 struct LookupQuery {
     Vec3 wi, wv;
@@ -33,7 +46,7 @@ public:
 /// nearest captured cell where none is near; bilinear and wrapping in space.
 class DatasetEvaluator final : public Evaluator {
 public:
-    explicit DatasetEvaluator(std::shared_ptr<const Dataset> dataset);
+    explicit DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const LookupOptions& options = {});
     Rgb evaluate(const LookupQuery& q) const override;
     /// The same, at given half-difference angles (degrees).
     Rgb evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const;
@@ -41,7 +54,10 @@ public:
 
 private:
     Rgb spatial(int slot, double u, double v) const;
+    Rgb evaluate_btf(const LookupQuery& q) const;
     std::shared_ptr<const Dataset> dataset_;
+    SpecularLobe lobe_;            ///< enabled: the specular fix is on (BTF)
+    std::vector<int> shown_slot_;  ///< BTF: slot whose values each slot shows
 };
 
 class ModelEvaluator final : public Evaluator {
@@ -54,7 +70,14 @@ private:
 };
 
 /// Opens "synth:NAME" (a preset, exact) or a dataset file.
-Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed = 1);
+Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed = 1,
+                                                        const LookupOptions& options = {});
+
+/// Fits the BTF specular fix's lobe (SPEC §5). With `truth`, against the
+/// model near the highlight (what the fixed BTF misses there); without, against
+/// the data: the excess of near-specular samples over the same light's
+/// off-specular level.
+SpecularLobe fit_btf_specular(const Dataset& dataset, const CoatingModel* truth);
 
 /// Evaluates many queries, spread over `threads` threads (0: all cores).
 void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> queries, std::span<Rgb> results,

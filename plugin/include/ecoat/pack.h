@@ -4,7 +4,9 @@
 //   ecoat_atlas.exr  tiled, MIP-mapped half-float RGB: the dataset's tile atlas
 //   ecoat_cells.exr  tiled float: per grid cell, R = its slot (-1: not
 //                    captured), G = the slot of the nearest captured cell;
-//                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened
+//                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
+//                    BTF: 81 x 81, x = camera direction, y = light direction,
+//                    R = G = the slot shown there (the specular fix applied)
 //   ecoat_pack.json  what the shader and the add-on need to address them,
 //                    written last, so its presence marks a complete pack.
 #pragma once
@@ -12,6 +14,7 @@
 #include <string>
 
 #include "ecoat/dataset.h"
+#include "ecoat/lookup.h"
 #include "ecoat/result.h"
 
 namespace ecoat {
@@ -21,6 +24,8 @@ inline constexpr int kPackFormatVersion = 1;
 /// Writes the pack for `dataset` into `out_dir` (created if needed). Each file
 /// is written under a temporary name and renamed into place.
 /// `source_path` is recorded in the manifest (may be empty).
-Status pack_dataset(const Dataset& dataset, const std::string& out_dir, const std::string& source_path);
+/// `options` decide the BTF specular fix; the manifest records the lobe.
+Status pack_dataset(const Dataset& dataset, const std::string& out_dir, const std::string& source_path,
+                    const LookupOptions& options = {});
 
 }  // namespace ecoat
