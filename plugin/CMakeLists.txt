@@ -15,3 +15,7 @@ set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_executable(ecoat cli/main.cpp)
 target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
 target_compile_options(ecoat PRIVATE -Wall -Wextra)
+
+add_executable(ecoat_bench bench/bench.cpp)
+target_link_libraries(ecoat_bench PRIVATE ecoat_core)
+target_compile_options(ecoat_bench PRIVATE -Wall -Wextra)

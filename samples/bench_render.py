@@ -1,8 +1,10 @@
-"""Benchmark: Cycles render time of the demo scene with the measured coating
-against the same scene with a Principled BSDF (metallic, with clear coat), at
-the same resolution and samples. Prints both times and their ratio.
+"""Benchmark: Cycles render time of the demo scene with a measured coating in
+each representation given, against the same scene with a Principled BSDF
+(metallic, with clear coat), at the same resolution and samples. Prints the
+times and their ratios.
 
-    ./run bench [--resolution 320x180] [--samples 16] [--repeats 2]
+    .venv/bin/python samples/bench_render.py --dataset REP=FILE [--dataset REP=FILE ...]
+        [--resolution 320x180] [--samples 16] [--repeats 2]
 """
 
 from __future__ import annotations
@@ -31,18 +33,20 @@ def time_render(dataset: str, material: str, resolution: tuple[int, int], sample
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--dataset", required=True)
+    parser.add_argument("--dataset", action="append", required=True, help="NAME=FILE, or FILE")
     parser.add_argument("--resolution", default="320x180")
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.resolution.lower().split("x"))
-    coating = time_render(args.dataset, "coating", (width, height), args.samples, args.repeats)
-    principled = time_render(args.dataset, "principled", (width, height), args.samples, args.repeats)
-    print(f"bench: demo scene {width}x{height}, {args.samples} samples, best of {args.repeats}, CPU")
-    print(f"bench: ecoat coating (OSL)      {coating:8.2f} s")
-    print(f"bench: Principled BSDF (OSL)    {principled:8.2f} s")
-    print(f"bench: ratio coating/principled {coating / principled:8.2f}")
+    datasets = [d.split("=", 1) if "=" in d else (Path(d).stem, d) for d in args.dataset]
+    principled = time_render(None, "principled", (width, height), args.samples, args.repeats)
+    times = {name: time_render(path, "coating", (width, height), args.samples, args.repeats) for name, path in datasets}
+    print(f"bench: demo scene {width}x{height}, {args.samples} samples, best of {args.repeats}, CPU, OSL")
+    print(f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s}")
+    print(f"bench: {'Principled BSDF':28s} {principled:8.2f} {1.0:7.2f}")
+    for name, seconds in times.items():
+        print(f"bench: {'ecoat ' + name:28s} {seconds:8.2f} {seconds / principled:7.2f}")
     return 0
 
 

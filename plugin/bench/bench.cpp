@@ -1,0 +1,149 @@
+// ecoat_bench: lookup and packing throughput, printed as figures and ratios.
+//
+//   build/bin/ecoat_bench [--tile 64] [--queries 200000] [--out DIR]
+//
+// 1. Lookups per second on one core for each representation through the batch
+//    API, beside the rate of plainly reading the same number of texels at the
+//    same (random) places from memory: the bound a lookup cannot beat.
+// 2. Packing throughput (MB/s of atlas pixels) beside OpenImageIO's maketx
+//    making a texture of the same atlas, as a ratio.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "ecoat/dataset.h"
+#include "ecoat/log.h"
+#include "ecoat/lookup.h"
+#include "ecoat/pack.h"
+
+using namespace ecoat;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double seconds_since(Clock::time_point t0)
+{
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Texels one lookup reads: corners of the varying axes (or 9 images for a
+// BTF) times the 4 texels of the spatial bilinear step.
+int texels_per_lookup(Representation r)
+{
+    switch (r) {
+        case Representation::btf:
+            return 9 * 4;
+        case Representation::isotropic:
+        case Representation::anisotropic:
+            return 8 * 4;
+        case Representation::bivariate_isotropic:
+        case Representation::bivariate_anisotropic:
+            return 4 * 4;
+    }
+    return 16;
+}
+
+}  // namespace
+
+int main(int argc, char** argv)
+{
+    int tile = 64;
+    long queries = 200000;
+    fs::path out = "out/bench";
+    for (int k = 1; k + 1 < argc; k += 2) {
+        std::string a = argv[k];
+        if (a == "--tile")
+            tile = std::atoi(argv[k + 1]);
+        else if (a == "--queries")
+            queries = std::atol(argv[k + 1]);
+        else if (a == "--out")
+            out = argv[k + 1];
+        else {
+            std::fprintf(stderr, "ecoat_bench: unknown option %s\n", a.c_str());
+            return 2;
+        }
+    }
+    set_log_level(LogLevel::warning);
+    fs::create_directories(out);
+    auto model = make_coating_model("metallic", 1);
+
+    std::printf("bench: lookups, one core, %ld random queries, %dx%d px tiles, synth:metallic\n", queries,
+                tile, tile);
+    std::printf("bench: %-22s %8s %14s %14s %7s\n", "representation", "images", "lookups/s", "bound/s",
+                "ratio");
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    std::vector<LookupQuery> q(queries);
+    for (auto& x : q)
+        x = {direction_deg(75 * uni(rng), 360 * uni(rng)), direction_deg(75 * uni(rng), 360 * uni(rng)),
+             uni(rng), uni(rng)};
+    std::vector<Rgb> res(queries);
+    Dataset packed_one;
+    for (Representation r :
+         {Representation::btf, Representation::isotropic, Representation::bivariate_isotropic,
+          Representation::anisotropic, Representation::bivariate_anisotropic}) {
+        DatasetHeader h;
+        h.plan = PlanOptions::paper_defaults(r);
+        h.tile_width = h.tile_height = tile;
+        auto made = make_empty_dataset(h);
+        if (!made) return 1;
+        Dataset d = made.take();
+        fill_from_model(d, **model);
+        auto shared = std::make_shared<const Dataset>(d);
+        DatasetEvaluator ev(shared);
+        auto t0 = Clock::now();
+        evaluate_batch(ev, q, res, 1);
+        double lookup_rate = queries / seconds_since(t0);
+
+        // The bound: the same number of texel reads at random places.
+        const int n = texels_per_lookup(r);
+        std::vector<uint32_t> where(size_t(queries) * 4);
+        const size_t texels = shared->texels.size() / 3;
+        for (auto& w : where) w = uint32_t(rng() % texels);
+        double sink = 0.0;
+        t0 = Clock::now();
+        for (long k = 0; k < queries; ++k) {
+            const uint32_t* w = &where[size_t(k) * 4];
+            for (int j = 0; j < n; ++j) {
+                // 4 random base texels per query, the rest their neighbours,
+                // as a bilinear step reads them.
+                size_t t = (w[j % 4] + size_t(j / 4) * 3) % texels;
+                sink += shared->texels[t * 3] + shared->texels[t * 3 + 1] + shared->texels[t * 3 + 2];
+            }
+        }
+        double bound_rate = queries / seconds_since(t0);
+        std::printf("bench: %-22s %8d %14.0f %14.0f %7.2f%s\n", std::string(representation_name(r)).c_str(),
+                    d.slot_count(), lookup_rate, bound_rate, lookup_rate / bound_rate, sink < 0 ? " " : "");
+        if (r == Representation::btf) packed_one = std::move(d);
+    }
+
+    // Packing: our pack of the BTF beside maketx on the same atlas.
+    const double mb = double(packed_one.texels.size()) * 2.0 / 1e6;  // half-float RGB
+    auto t0 = Clock::now();
+    if (Status st = pack_dataset(packed_one, (out / "pack").string(), ""); !st) {
+        std::fprintf(stderr, "ecoat_bench: %s\n", st.error().c_str());
+        return 1;
+    }
+    double pack_s = seconds_since(t0);
+    fs::path atlas_in = out / "atlas-input.exr";
+    if (Status st = write_dataset(packed_one, atlas_in.string()); !st) return 1;
+    std::string cmd = "maketx --filter box --compression zip -o '" + (out / "maketx.exr").string() + "' '" +
+                      atlas_in.string() + "' >/dev/null 2>&1";
+    t0 = Clock::now();
+    int rc = std::system(cmd.c_str());
+    double maketx_s = seconds_since(t0);
+    std::printf("bench: packing %d images (%.1f MB of atlas pixels)\n", packed_one.slot_count(), mb);
+    std::printf("bench: ecoat pack  %8.2f s  %8.1f MB/s\n", pack_s, mb / pack_s);
+    if (rc == 0) {
+        std::printf("bench: maketx      %8.2f s  %8.1f MB/s\n", maketx_s, mb / maketx_s);
+        std::printf("bench: ratio pack/maketx throughput %.2f\n", maketx_s / pack_s);
+    } else {
+        std::printf("bench: maketx not available (openimageio-tools): no ratio\n");
+    }
+    return 0;
+}
