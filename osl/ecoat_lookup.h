@@ -11,6 +11,8 @@
 #define ECOAT_AXIS_PERIODIC 3
 
 struct EcoatGrid {
+    string pages[16];    // atlas pages (unused ones repeat page 0)
+    int slots_per_page;
     int tile_width;
     int tile_height;
     int atlas_columns;
@@ -39,16 +41,18 @@ int ecoat_wrap(int i, int n)
 }
 
 // One texel of one tile, exactly (no filtering).
-color ecoat_texel(string atlas, EcoatGrid g, int slot, int x, int y)
+color ecoat_texel(EcoatGrid g, int slot, int x, int y)
 {
-    int ax = (slot % g.atlas_columns) * g.tile_width + x;
-    int ay = (slot / g.atlas_columns) * g.tile_height + y;
-    return texture(atlas, (ax + 0.5) / g.atlas_width, (ay + 0.5) / g.atlas_height, 0, 0, 0, 0,
-                   "interp", "closest", "wrap", "clamp");
+    int page = slot / g.slots_per_page;
+    int local = slot - page * g.slots_per_page;
+    int ax = (local % g.atlas_columns) * g.tile_width + x;
+    int ay = (local / g.atlas_columns) * g.tile_height + y;
+    return texture(g.pages[page], (ax + 0.5) / g.atlas_width, (ay + 0.5) / g.atlas_height, 0, 0, 0,
+                   0, "interp", "closest", "wrap", "clamp");
 }
 
 // Bilinear between the four texels around (u, v), wrapping at the tile edges.
-color ecoat_spatial(string atlas, EcoatGrid g, int slot, float u, float v)
+color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
 {
     float x = u * g.tile_width - 0.5;
     float y = v * g.tile_height - 0.5;
@@ -60,10 +64,10 @@ color ecoat_spatial(string atlas, EcoatGrid g, int slot, float u, float v)
     int x1 = ecoat_wrap((int)fx + 1, g.tile_width);
     int y0 = ecoat_wrap((int)fy, g.tile_height);
     int y1 = ecoat_wrap((int)fy + 1, g.tile_height);
-    color a = ecoat_texel(atlas, g, slot, x0, y0);
-    color b = ecoat_texel(atlas, g, slot, x1, y0);
-    color c = ecoat_texel(atlas, g, slot, x0, y1);
-    color d = ecoat_texel(atlas, g, slot, x1, y1);
+    color a = ecoat_texel(g, slot, x0, y0);
+    color b = ecoat_texel(g, slot, x1, y0);
+    color c = ecoat_texel(g, slot, x0, y1);
+    color d = ecoat_texel(g, slot, x1, y1);
     return (1 - ay) * ((1 - ax) * a + ax * b) + ay * ((1 - ax) * c + ax * d);
 }
 
@@ -234,7 +238,7 @@ color ecoat_specular_lobe(EcoatGrid g, vector wl, vector vl)
     return g.specular_k * mix(g.specular_color, color(1), w) * pow(rv, g.specular_alpha);
 }
 
-color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string atlas, string cells, EcoatGrid g)
+color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, EcoatGrid g)
 {
     int li[3], lv[3];
     float wi3[3], wv3[3];
@@ -248,18 +252,18 @@ color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string atlas, str
                 continue;
             color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height,
                                  0, 0, 0, 0, "interp", "closest", "wrap", "clamp");
-            acc += w * ecoat_spatial(atlas, g, (int)cell[0], u, v);
+            acc += w * ecoat_spatial(g, (int)cell[0], u, v);
         }
     return acc + ecoat_specular_lobe(g, wl, vl);
 }
 
 color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, float v,
-                   string atlas, string cells, EcoatGrid g)
+                   string cells, EcoatGrid g)
 {
     if (g.btf) {
         vector wl = vector(dot(wi, t), dot(wi, b), dot(wi, n));
         vector vl = vector(dot(wv, t), dot(wv, b), dot(wv, n));
-        return ecoat_btf_lookup(wl, vl, u, v, atlas, cells, g);
+        return ecoat_btf_lookup(wl, vl, u, v, cells, g);
     }
     float angle[4];
     ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);
@@ -306,12 +310,12 @@ color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, 
         int slot = (int)cell[0];
         if (slot < 0)
             continue;
-        acc += w * ecoat_spatial(atlas, g, slot, u, v);
+        acc += w * ecoat_spatial(g, slot, u, v);
         wsum += w;
     }
     if (wsum <= 0.0) {
         color nearest_cell = ecoat_cell(cells, g, nearest);
-        return ecoat_spatial(atlas, g, (int)nearest_cell[1], u, v);
+        return ecoat_spatial(g, (int)nearest_cell[1], u, v);
     }
     return acc / wsum;
 }

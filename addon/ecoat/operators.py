@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import bpy
-from bpy.props import FloatProperty, StringProperty
+from bpy.props import FloatProperty, IntProperty, StringProperty
 
 from .errors import EcoatError
 
@@ -24,6 +24,13 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         default=1.0,
         min=1e-4,
     )
+    page_size: IntProperty(
+        name="Texture page size",
+        description="Edge of one packed texture page in pixels (lower it for GPUs with small texture limits)",
+        default=4096,
+        min=64,
+        max=16384,
+    )
 
     def execute(self, context):
         from . import material, packing
@@ -33,7 +40,7 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             if not targets:
                 raise EcoatError("select at least one mesh to assign the coating to")
             dataset = Path(bpy.path.abspath(self.filepath))
-            pack = packing.ensure_pack(dataset)
+            pack = packing.ensure_pack(dataset, page_size=self.page_size)
             material.use_cycles_osl(context.scene)
             mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv)
             material.assign(targets, mat)

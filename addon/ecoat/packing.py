@@ -18,7 +18,8 @@ from pathlib import Path
 from . import paths
 from .errors import EcoatError
 
-PACK_FORMAT_VERSION = 1
+PACK_FORMAT_VERSION = 2
+MAX_PAGES = 16  # atlas0 .. atlas15 in osl/ecoat_coating.osl
 MANIFEST = "ecoat_pack.json"
 # Representations the shader's lookup handles: all five.
 SHADER_REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
@@ -33,8 +34,8 @@ class Pack:
     manifest: dict
 
     @property
-    def atlas(self) -> Path:
-        return self.folder / self.manifest["atlas"]
+    def pages(self) -> list[Path]:
+        return [self.folder / name for name in self.manifest["atlas_pages"]]
 
     @property
     def cells(self) -> Path:
@@ -59,24 +60,40 @@ def read_pack(folder: Path) -> Pack | None:
         return None
     pack = Pack(folder, manifest)
     try:
-        if not (pack.atlas.is_file() and pack.cells.is_file()):
+        pages = pack.pages
+        if not pages or len(pages) > MAX_PAGES or not all(p.is_file() for p in pages) or not pack.cells.is_file():
             return None
     except (KeyError, TypeError):
         return None
     return pack
 
 
-def ensure_pack(dataset: str | Path, cache: Path | None = None) -> Pack:
-    """Packs `dataset` unless an up-to-date pack is cached; raises EcoatError."""
+DEFAULT_PAGE_SIZE = 4096
+
+
+def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> Pack:
+    """Packs `dataset` unless an up-to-date pack is cached; raises EcoatError.
+    `page_size` is the edge of a texture page in pixels."""
     dataset = Path(dataset)
     if not dataset.is_file():
         raise EcoatError(f"dataset '{dataset}': file not found")
-    folder = (cache or paths.cache_root()) / file_digest(dataset)
+    name = file_digest(dataset) + ("" if page_size == DEFAULT_PAGE_SIZE else f"-page{page_size}")
+    folder = (cache or paths.cache_root()) / name
     pack = read_pack(folder)
     if pack is None:
         binary = paths.ecoat_binary()
         result = subprocess.run(
-            [str(binary), "--log-level", "error", "pack", str(dataset), "--out", str(folder)],
+            [
+                str(binary),
+                "--log-level",
+                "error",
+                "pack",
+                str(dataset),
+                "--out",
+                str(folder),
+                "--page-size",
+                str(page_size),
+            ],  # fmt: skip
             capture_output=True,
             text=True,
             check=False,
@@ -99,8 +116,10 @@ def ensure_pack(dataset: str | Path, cache: Path | None = None) -> Pack:
 def shader_inputs(pack: Pack) -> dict:
     """Values for the Script node's inputs that address the pack."""
     m = pack.manifest
-    inputs = {
-        "atlas": str(pack.atlas),
+    pages = [str(p) for p in pack.pages]
+    inputs = {f"atlas{i}": pages[i] if i < len(pages) else pages[0] for i in range(MAX_PAGES)}
+    inputs |= {
+        "slots_per_page": m["slots_per_page"],
         "cells": str(pack.cells),
         "tile_width": m["tile_width"],
         "tile_height": m["tile_height"],

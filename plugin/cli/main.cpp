@@ -218,13 +218,14 @@ int run_lookup(const std::string& dataset, const std::string& wi, const std::str
     return 0;
 }
 
-int run_pack(const std::string& dataset, const std::string& out_dir, const SpecularArgs& specular)
+int run_pack(const std::string& dataset, const std::string& out_dir, const SpecularArgs& specular,
+             int page_size)
 {
     auto options = specular.options();
     if (!options) return fail(options.error(), 2);
-    auto d = read_dataset(dataset);
-    if (!d) return fail(d.error());
-    if (Status st = pack_dataset(*d, out_dir, dataset, *options); !st) return fail(st.error());
+    PackOptions pack;
+    pack.page_size = page_size;
+    if (Status st = pack_dataset_file(dataset, out_dir, *options, pack); !st) return fail(st.error());
     log_info("packed " + dataset + " into " + out_dir);
     return 0;
 }
@@ -301,6 +302,9 @@ int main(int argc, char** argv)
     pack->add_option("--out", pack_out, "output folder")->required();
     SpecularArgs pack_specular;
     pack_specular.add_to(pack);
+    int page_size = PackOptions{}.page_size;
+    pack->add_option("--page-size", page_size, "edge of a texture page, px (default 4096)")
+        ->check(CLI::Range(16, 16384));
 
     std::string fit_in, fit_against, fit_out;
     std::uint64_t fit_seed = 1;
@@ -331,7 +335,7 @@ int main(int argc, char** argv)
         if (*plan) return run_plan(plan_args, format);
         if (*synth) return run_synth(synth_args, preset, tile_size, seed, out);
         if (*lookup) return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular);
-        if (*pack) return run_pack(pack_in, pack_out, pack_specular);
+        if (*pack) return run_pack(pack_in, pack_out, pack_specular, page_size);
         if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
     } catch (const std::exception& e) {
         return fail(std::string("unexpected failure: ") + e.what());

@@ -38,7 +38,10 @@ int Dataset::atlas_columns() const
     return columns_for(slot_count());
 }
 
-Result<Dataset> make_empty_dataset(const DatasetHeader& header)
+namespace {
+
+// Header and plan of a dataset, without texels.
+Result<Dataset> make_layout(const DatasetHeader& header)
 {
     if (header.tile_width < 1 || header.tile_height < 1 || header.tile_width > 4096 ||
         header.tile_height > 4096)
@@ -51,7 +54,15 @@ Result<Dataset> make_empty_dataset(const DatasetHeader& header)
     Dataset d;
     d.header = header;
     d.plan = plan.take();
-    d.texels.assign(size_t(d.slot_count()) * header.tile_width * header.tile_height * 3, 0.f);
+    return d;
+}
+
+}  // namespace
+
+Result<Dataset> make_empty_dataset(const DatasetHeader& header)
+{
+    auto d = make_layout(header);
+    if (d) d->texels.assign(size_t(d->slot_count()) * header.tile_width * header.tile_height * 3, 0.f);
     return d;
 }
 
@@ -157,9 +168,24 @@ Status write_dataset(const Dataset& d, const std::string& path)
     return {};
 }
 
+DatasetReader::~DatasetReader()
+{
+    if (input_) input_->close();
+}
+
 Result<Dataset> read_dataset(const std::string& path)
 {
-    using R = Result<Dataset>;
+    auto reader = DatasetReader::open(path);
+    if (!reader) return Result<Dataset>::failure(reader.error());
+    Dataset d = reader->layout();
+    if (Status st = reader->read_slots(0, d.slot_count(), d.texels); !st)
+        return Result<Dataset>::failure(st.error());
+    return d;
+}
+
+Result<DatasetReader> DatasetReader::open(const std::string& path)
+{
+    using R = Result<DatasetReader>;
     std::error_code ec;
     if (!fs::exists(path, ec)) return R::failure(bad(path, "file not found"));
     auto in = OIIO::ImageInput::open(path);
@@ -241,7 +267,7 @@ Result<Dataset> read_dataset(const std::string& path)
     if (spec.nchannels < 3)
         return R::failure(bad(path, "has " + std::to_string(spec.nchannels) + " channels, needs RGB"));
 
-    auto made = make_empty_dataset(h);
+    auto made = make_layout(h);
     if (!made) return R::failure(bad(path, made.error()));
     Dataset d = made.take();
     if (slots != d.slot_count())
@@ -257,32 +283,48 @@ Result<Dataset> read_dataset(const std::string& path)
                           " px, expected " + std::to_string(cols * h.tile_width) + "x" +
                           std::to_string(rows * h.tile_height) + " for " + std::to_string(slots) + " tiles"));
 
-    std::vector<float> pixels(size_t(spec.width) * spec.height * 3);
-    if (!in->read_image(0, 0, 0, 3, TypeDesc::FLOAT, pixels.data()))
-        return R::failure(bad(path, "pixel data unreadable (truncated or corrupt): " + in->geterror()));
-    in->close();
+    DatasetReader reader;
+    reader.path_ = path;
+    reader.layout_ = std::move(d);
+    reader.input_ = std::move(in);
+    return reader;
+}
 
-    const int tw = h.tile_width, th = h.tile_height;
-    for (int s = 0; s < slots; ++s) {
-        int c = s % cols, rr = s / cols;
+Status DatasetReader::read_slots(int first, int count, std::vector<float>& out)
+{
+    const DatasetHeader& h = layout_.header;
+    const int tw = h.tile_width, th = h.tile_height, cols = layout_.atlas_columns();
+    const int width = cols * tw;
+    if (first < 0 || count < 0 || first + count > layout_.slot_count())
+        return Status::failure(bad(path_, "images " + std::to_string(first) + ".." +
+                                              std::to_string(first + count) + " asked for, the file has " +
+                                              std::to_string(layout_.slot_count())));
+    out.assign(size_t(count) * tw * th * 3, 0.f);
+    if (count == 0) return {};
+    // The rows of tiles that hold the slots, read as one band of scanlines.
+    const int row0 = first / cols, row1 = (first + count - 1) / cols;
+    std::vector<float> band(size_t(row1 - row0 + 1) * th * width * 3);
+    if (!input_->read_scanlines(0, 0, row0 * th, (row1 + 1) * th, 0, 0, 3, TypeDesc::FLOAT, band.data()))
+        return Status::failure(
+            bad(path_, "pixel data unreadable (truncated or corrupt): " + input_->geterror()));
+    for (int k = 0; k < count; ++k) {
+        int s = first + k, c = s % cols, r = s / cols - row0;
         for (int y = 0; y < th; ++y) {
-            const float* src = pixels.data() + ((size_t(rr) * th + y) * spec.width + size_t(c) * tw) * 3;
-            std::copy_n(src, size_t(tw) * 3, d.texel(s, 0, y));
+            const float* src = band.data() + ((size_t(r) * th + y) * width + size_t(c) * tw) * 3;
+            float* dst = out.data() + ((size_t(k) * th + y) * tw) * 3;
+            for (int x = 0; x < tw * 3; ++x) {
+                float v = src[x];
+                if (!std::isfinite(v) || v < 0.f) {
+                    std::ostringstream m;
+                    m << "image " << s << " pixel (" << x / 3 << ", " << y << ") holds " << v
+                      << "; BRDF values must be finite and non-negative";
+                    return Status::failure(bad(path_, m.str()));
+                }
+                dst[x] = v;
+            }
         }
     }
-    for (size_t k = 0; k < d.texels.size(); ++k) {
-        float v = d.texels[k];
-        if (!std::isfinite(v) || v < 0.f) {
-            size_t px = k / 3;
-            int s = int(px / (size_t(tw) * th));
-            int y = int(px / tw % th), x = int(px % tw);
-            std::ostringstream m;
-            m << "image " << s << " pixel (" << x << ", " << y << ") holds " << v
-              << "; BRDF values must be finite and non-negative";
-            return R::failure(bad(path, m.str()));
-        }
-    }
-    return d;
+    return {};
 }
 
 }  // namespace ecoat

@@ -3,10 +3,12 @@
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 
+#include <unistd.h>
 #include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -67,100 +69,155 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
     return {};
 }
 
-// Diffuse albedo of the base layer, for Cycles' own closures under world and
-// bounce light: pi times the mean BRDF away from the highlight (theta_h >= 30).
-std::array<double, 3> base_albedo(const Dataset& d)
+// Where the tiles go: pages of at most page_size^2 px, all of one size.
+struct PageLayout {
+    int columns = 1, rows = 1, slots_per_page = 1, pages = 1;
+};
+
+Result<PageLayout> page_layout(int slots, int tw, int th, int page_size)
 {
-    std::array<double, 3> sum{0, 0, 0};
-    size_t n = 0;
-    const size_t texels = size_t(d.header.tile_width) * d.header.tile_height;
-    for (int s = 0; s < d.slot_count(); ++s) {
-        if (d.plan.samples[s].theta_h < 30.0) continue;
-        const float* t = d.texel(s, 0, 0);
+    PageLayout p;
+    int max_cols = std::max(1, page_size / tw), max_rows = std::max(1, page_size / th);
+    if (tw > page_size || th > page_size)
+        return Result<PageLayout>::failure("tiles of " + std::to_string(tw) + "x" + std::to_string(th) +
+                                           " px do not fit a texture page of " + std::to_string(page_size) +
+                                           " px");
+    int per_page_max = max_cols * max_rows;
+    p.pages = (slots + per_page_max - 1) / per_page_max;
+    if (p.pages > kMaxAtlasPages)
+        return Result<PageLayout>::failure(std::to_string(slots) + " images of " + std::to_string(tw) + "x" +
+                                           std::to_string(th) + " px need " + std::to_string(p.pages) +
+                                           " texture pages of " + std::to_string(page_size) +
+                                           " px, more than the " + std::to_string(kMaxAtlasPages) +
+                                           " the shader addresses: use smaller tiles or a larger page size");
+    // Small datasets: a square-ish single page, as compact as the tiles allow.
+    int per_page = (slots + p.pages - 1) / p.pages;
+    p.columns = std::min(max_cols, std::max(1, int(std::ceil(std::sqrt(double(per_page))))));
+    p.rows = (per_page + p.columns - 1) / p.columns;
+    p.slots_per_page = p.columns * p.rows;
+    p.pages = (slots + p.slots_per_page - 1) / p.slots_per_page;
+    return p;
+}
+
+// Running statistics for the built-in closures, gathered page by page.
+struct PackStatistics {
+    std::array<double, 3> albedo_sum{0, 0, 0};
+    double albedo_count = 0.0;
+    double top_mean = 0.0;  // mean BRDF of slot 0 (theta_h = theta_d = 0)
+
+    void add(const Dataset& layout, int slot, const float* tile, size_t texels)
+    {
+        double mean = 0.0;
+        std::array<double, 3> s{0, 0, 0};
         for (size_t k = 0; k < texels; ++k)
-            for (int c = 0; c < 3; ++c) sum[c] += t[k * 3 + c];
-        n += texels;
+            for (int c = 0; c < 3; ++c) s[c] += tile[k * 3 + c];
+        mean = (s[0] + s[1] + s[2]) / double(texels * 3);
+        if (slot == 0) top_mean = mean;
+        // Diffuse albedo of the base layer: pi times the mean BRDF away from
+        // the highlight (theta_h >= 30 degrees).
+        if (layout.plan.samples[slot].theta_h >= 30.0) {
+            for (int c = 0; c < 3; ++c) albedo_sum[c] += s[c];
+            albedo_count += double(texels);
+        }
     }
-    std::array<double, 3> albedo{0, 0, 0};
-    if (n == 0) return albedo;
-    for (int c = 0; c < 3; ++c) albedo[c] = std::min(1.0, kPi * sum[c] / double(n));
-    return albedo;
-}
+    std::array<double, 3> albedo() const
+    {
+        std::array<double, 3> a{0, 0, 0};
+        if (albedo_count > 0)
+            for (int c = 0; c < 3; ++c) a[c] = std::min(1.0, kPi * albedo_sum[c] / albedo_count);
+        return a;
+    }
+};
 
-// Mean BRDF of a slot over its tile.
-double slot_mean(const Dataset& d, int slot)
+// Writes the pages, the cell table and the manifest; `load` fills the texels
+// of a run of slots (slot-major), so only one page's worth is held at a time.
+using TileSource = std::function<Status(int first, int count, std::vector<float>& out)>;
+
+Status pack_pages(const Dataset& layout, const TileSource& load, const std::string& out_dir,
+                  const std::string& source_path, const LookupOptions& options, const PackOptions& pack)
 {
-    const size_t texels = size_t(d.header.tile_width) * d.header.tile_height;
-    const float* t = d.texel(slot, 0, 0);
-    double s = 0;
-    for (size_t k = 0; k < texels * 3; ++k) s += t[k];
-    return s / double(texels * 3);
-}
-
-}  // namespace
-
-Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::string& source_path,
-                    const LookupOptions& options)
-{
+    const Dataset& d = layout;
     const bool btf = d.header.plan.representation == Representation::btf;
     const SpecularLobe lobe = options.resolve(d.header);
-    std::error_code ec;
-    fs::create_directories(out_dir, ec);
-    if (ec) return Status::failure("cannot create pack folder '" + out_dir + "': " + ec.message());
-    fs::path dir(out_dir);
-    // A stale manifest must not describe new, half-written textures.
-    fs::remove(dir / "ecoat_pack.json", ec);
-
-    const int cols = d.atlas_columns();
-    const int rows = (d.slot_count() + cols - 1) / cols;
     const int tw = d.header.tile_width, th = d.header.tile_height;
-    log_info("packing " + std::to_string(d.slot_count()) + " images into " + out_dir);
+    auto pages = page_layout(d.slot_count(), tw, th, pack.page_size);
+    if (!pages) return Status::failure("cannot pack into '" + out_dir + "': " + pages.error());
+    const PageLayout& pl = *pages;
 
-    {
-        ImageSpec spec(cols * tw, rows * th, 3, TypeDesc::HALF);
-        ImageBuf atlas(spec, OIIO::InitializePixels::Yes);
-        std::vector<float> row(size_t(tw) * 3);
-        for (int s = 0; s < d.slot_count(); ++s) {
-            int x0 = (s % cols) * tw, y0 = (s / cols) * th;
-            for (int y = 0; y < th; ++y)
-                atlas.set_pixels(OIIO::ROI(x0, x0 + tw, y0 + y, y0 + y + 1, 0, 1, 0, 3), TypeDesc::FLOAT,
-                                 d.texel(s, 0, y));
+    // Everything is written into a fresh folder beside the target, renamed into
+    // place at the end: a failure never leaves a half-written pack behind.
+    std::error_code ec;
+    fs::path target = fs::absolute(out_dir);
+    if (target.filename().empty()) target = target.parent_path();
+    fs::create_directories(target.parent_path(), ec);
+    fs::path dir =
+        target.parent_path() / (".partial-" + target.filename().string() + "-" + std::to_string(::getpid()));
+    fs::remove_all(dir, ec);
+    fs::create_directories(dir, ec);
+    if (ec) return Status::failure("cannot create pack folder '" + out_dir + "': " + ec.message());
+    struct Cleanup {
+        fs::path path;
+        bool keep = false;
+        ~Cleanup()
+        {
+            std::error_code e;
+            if (!keep) fs::remove_all(path, e);
         }
-        if (Status st = make_tx(atlas, dir / "ecoat_atlas.exr", true); !st) return st;
+    } cleanup{dir};
+
+    log_info("packing " + std::to_string(d.slot_count()) + " images into " + std::to_string(pl.pages) +
+             " page(s) in " + out_dir);
+    Progress progress("packing", pl.pages);
+    PackStatistics stats;
+    const size_t texels = size_t(tw) * th;
+    nlohmann::json page_names = nlohmann::json::array();
+    std::vector<float> tiles;
+    for (int p = 0; p < pl.pages; ++p) {
+        int first = p * pl.slots_per_page, count = std::min(pl.slots_per_page, d.slot_count() - first);
+        if (Status st = load(first, count, tiles); !st) return st;
+        ImageSpec spec(pl.columns * tw, pl.rows * th, 3, TypeDesc::HALF);
+        ImageBuf page(spec, OIIO::InitializePixels::Yes);
+        for (int k = 0; k < count; ++k) {
+            const float* tile = tiles.data() + size_t(k) * texels * 3;
+            stats.add(d, first + k, tile, texels);
+            int x0 = (k % pl.columns) * tw, y0 = (k / pl.columns) * th;
+            page.set_pixels(OIIO::ROI(x0, x0 + tw, y0, y0 + th, 0, 1, 0, 3), TypeDesc::FLOAT, tile);
+        }
+        std::string name = "ecoat_atlas_" + std::to_string(p) + ".exr";
+        if (Status st = make_tx(page, dir / name, true); !st) return st;
+        page_names.push_back(name);
+        progress.step(p + 1);
     }
 
     const AngularGrid& g = d.plan.grid;
     const int cw = btf ? kBtfDirections : g.theta_h.count;
     const int ch = btf ? kBtfDirections : g.cell_count() / g.theta_h.count;
-    if (btf) {
-        std::vector<int> shown = lobe.enabled ? btf_specular_replacement() : d.plan.cell_slot;
+    {
         ImageSpec spec(cw, ch, 3, TypeDesc::FLOAT);
         ImageBuf cells(spec, OIIO::InitializePixels::Yes);
-        for (int i = 0; i < kBtfDirections; ++i)
-            for (int v = 0; v < kBtfDirections; ++v) {
-                float px[3] = {float(shown[i * kBtfDirections + v]), float(shown[i * kBtfDirections + v]),
-                               0.f};
-                cells.setpixel(v, i, px, 3);
-            }
-        if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return st;
-    } else {
-        ImageSpec spec(cw, ch, 3, TypeDesc::FLOAT);
-        ImageBuf cells(spec, OIIO::InitializePixels::Yes);
-        for (int ih = 0; ih < g.theta_h.count; ++ih)
-            for (int rest = 0; rest < ch; ++rest) {
-                int cell = ih * ch + rest;  // cell_index: theta_h is the slowest axis
-                float px[3] = {float(d.plan.cell_slot[cell]), float(d.plan.nearest_slot[cell]), 0.f};
-                cells.setpixel(ih, rest, px, 3);
-            }
+        if (btf) {
+            std::vector<int> shown = lobe.enabled ? btf_specular_replacement() : d.plan.cell_slot;
+            for (int i = 0; i < kBtfDirections; ++i)
+                for (int v = 0; v < kBtfDirections; ++v) {
+                    float px[3] = {float(shown[i * kBtfDirections + v]), float(shown[i * kBtfDirections + v]),
+                                   0.f};
+                    cells.setpixel(v, i, px, 3);
+                }
+        } else {
+            for (int ih = 0; ih < g.theta_h.count; ++ih)
+                for (int rest = 0; rest < ch; ++rest) {
+                    int cell = ih * ch + rest;  // cell_index: theta_h is the slowest axis
+                    float px[3] = {float(d.plan.cell_slot[cell]), float(d.plan.nearest_slot[cell]), 0.f};
+                    cells.setpixel(ih, rest, px, 3);
+                }
+        }
         if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return st;
     }
 
-    auto albedo = base_albedo(d);
+    auto albedo = stats.albedo();
     // A clear coat shows as a peak at theta_h = theta_d = 0 well above the base.
     double base_level = (albedo[0] + albedo[1] + albedo[2]) / (3.0 * kPi);
-    int top_slot = btf ? 0 : d.plan.cell_slot[0];
-    double peak = top_slot >= 0 ? slot_mean(d, top_slot) : 0.0;
-    bool has_coat = peak > 2.0 * base_level + 1e-6;
+    bool has_coat = stats.top_mean > 2.0 * base_level + 1e-6;
 
     nlohmann::json j = {
         {"format_version", kPackFormatVersion},
@@ -169,9 +226,11 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
         {"tile_width", tw},
         {"tile_height", th},
         {"tile_size_mm", d.header.tile_size_mm},
-        {"atlas_columns", cols},
-        {"atlas_width", cols * tw},
-        {"atlas_height", rows * th},
+        {"atlas_pages", page_names},
+        {"slots_per_page", pl.slots_per_page},
+        {"atlas_columns", pl.columns},
+        {"atlas_width", pl.columns * tw},
+        {"atlas_height", pl.rows * th},
         {"cells_width", cw},
         {"cells_height", ch},
         {"axes",
@@ -189,7 +248,6 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
           {"alpha", lobe.alpha}}},
         {"source", d.header.source},
         {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
-        {"atlas", "ecoat_atlas.exr"},
         {"cells", "ecoat_cells.exr"},
     };
     fs::path manifest = dir / "ecoat_pack.json";
@@ -201,7 +259,36 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
     }
     fs::rename(tmp, manifest, ec);
     if (ec) return Status::failure("cannot write '" + manifest.string() + "': " + ec.message());
+    fs::remove_all(target, ec);
+    fs::rename(dir, target, ec);
+    if (ec) return Status::failure("cannot move the pack into '" + out_dir + "': " + ec.message());
+    cleanup.keep = true;
     return {};
+}
+
+}  // namespace
+
+Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::string& source_path,
+                    const LookupOptions& options, const PackOptions& pack)
+{
+    const size_t per_slot = size_t(d.header.tile_width) * d.header.tile_height * 3;
+    auto load = [&](int first, int count, std::vector<float>& out) {
+        out.assign(d.texels.begin() + long(first * per_slot),
+                   d.texels.begin() + long((first + count) * per_slot));
+        return Status{};
+    };
+    return pack_pages(d, load, out_dir, source_path, options, pack);
+}
+
+Status pack_dataset_file(const std::string& path, const std::string& out_dir, const LookupOptions& options,
+                         const PackOptions& pack)
+{
+    auto reader = DatasetReader::open(path);
+    if (!reader) return Status::failure(reader.error());
+    auto load = [&](int first, int count, std::vector<float>& out) {
+        return reader->read_slots(first, count, out);
+    };
+    return pack_pages(reader->layout(), load, out_dir, path, options, pack);
 }
 
 }  // namespace ecoat

@@ -30,7 +30,7 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     EXPECT_EQ(j["cells_height"], 6);
 
     // The atlas is a tiled, MIP-mapped texture whose top level holds the texels.
-    auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas.exr").string());
+    auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_0.exr").string());
     ASSERT_TRUE(atlas);
     EXPECT_GT(atlas->spec().tile_width, 0);
     EXPECT_EQ(atlas->spec().width, 80);
@@ -72,4 +72,38 @@ TEST(Pack, UnwritableFolderIsReported)
     Status s = pack_dataset(d, "/proc/ecoat-cannot-be-here", "");
     ASSERT_FALSE(s.ok());
     EXPECT_NE(s.error().find("/proc/ecoat-cannot-be-here"), std::string::npos) << s.error();
+}
+
+TEST(Pack, ManyImagesGoToSeveralPagesReadPageByPage)
+{
+    fs::path dir = test::temp_dir("pack_pages");
+    Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 8);
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    Dataset r = read_dataset((dir / "d.exr").string()).take();
+    PackOptions small;
+    small.page_size = 32;  // 4 x 4 tiles of 8 px a page: 83 images need 6 pages
+    ASSERT_TRUE(pack_dataset_file((dir / "d.exr").string(), (dir / "pack").string(), {}, small).ok());
+    std::ifstream f(dir / "pack" / "ecoat_pack.json");
+    nlohmann::json j = nlohmann::json::parse(f);
+    ASSERT_EQ(j["atlas_pages"].size(), 6u);
+    EXPECT_EQ(j["slots_per_page"], 16);
+    EXPECT_EQ(j["atlas_width"], 32);
+    // Slot 70 is on page 4, local 6: column 2, row 1.
+    auto page = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_4.exr").string());
+    ASSERT_TRUE(page);
+    std::vector<float> px(32 * 32 * 3);
+    ASSERT_TRUE(page->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
+    int x = 5, y = 2, ax = 2 * 8 + x, ay = 1 * 8 + y;
+    EXPECT_EQ(px[(size_t(ay) * 32 + ax) * 3], r.texel(70, x, y)[0]);
+}
+
+TEST(Pack, TooManyPagesAreRefusedWithTheReason)
+{
+    fs::path dir = test::temp_dir("pack_too_many");
+    Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 8);
+    PackOptions tiny;
+    tiny.page_size = 16;  // 4 tiles a page: 21 pages
+    Status s = pack_dataset(d, (dir / "pack").string(), "", {}, tiny);
+    ASSERT_FALSE(s.ok());
+    EXPECT_NE(s.error().find("more than the 16"), std::string::npos) << s.error();
 }

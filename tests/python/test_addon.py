@@ -36,7 +36,7 @@ def test_assignment_wires_material_lights_and_linking(scene, metallic_dataset):
     assert mat.cycles.emission_sampling == "NONE"
     script = mat.node_tree.nodes["ecoat_coating"]
     assert script.inputs["tiles_per_uv"].default_value == pytest.approx(3.0)
-    assert Path(script.inputs["atlas"].default_value).is_file()
+    assert Path(script.inputs["atlas0"].default_value).is_file()
 
     drivers = {d.data_path: d for d in mat.node_tree.animation_data.drivers}
     assert drivers, "no drivers on the shader's light inputs"

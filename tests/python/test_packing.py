@@ -13,10 +13,10 @@ from ecoat.errors import EcoatError
 def test_pack_is_cached_by_content(tmp_path, metallic_dataset):
     cache = tmp_path / "cache"
     first = packing.ensure_pack(metallic_dataset, cache)
-    stamp = first.atlas.stat().st_mtime_ns
+    stamp = first.pages[0].stat().st_mtime_ns
     again = packing.ensure_pack(metallic_dataset, cache)
     assert again.folder == first.folder
-    assert again.atlas.stat().st_mtime_ns == stamp  # reused, not packed again
+    assert again.pages[0].stat().st_mtime_ns == stamp  # reused, not packed again
     assert first.folder.name == packing.file_digest(metallic_dataset)
 
 
@@ -30,12 +30,12 @@ def test_partial_or_stale_pack_is_rebuilt(tmp_path, metallic_dataset, damage):
     elif damage == "corrupt_manifest":
         manifest.write_text('{"format_version": 1, "atl')
     elif damage == "delete_atlas":
-        pack.atlas.unlink()
+        pack.pages[0].unlink()
     else:
         manifest.write_text(json.dumps(dict(pack.manifest, format_version=0)))
     assert packing.read_pack(pack.folder) is None
     rebuilt = packing.ensure_pack(metallic_dataset, cache)
-    assert rebuilt.atlas.is_file() and rebuilt.manifest == pack.manifest
+    assert rebuilt.pages[0].is_file() and rebuilt.manifest == pack.manifest
 
 
 def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):

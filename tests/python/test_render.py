@@ -105,3 +105,19 @@ def test_metallic_coating_matches_the_cpp_lookup(scene, tmp_path, metallic_datas
     value = psnr(second, moved)
     print(f"parity after the move {value:.1f} dB")
     assert value >= 40.0, f"PSNR {value:.1f} dB against ecoat lookup after moving the light"
+
+
+def test_a_pack_of_many_pages_renders_the_same(scene, tmp_path, metallic_dataset):
+    """83 tiles of 32 px on pages of 96 px: 10 pages, each addressed by the shader."""
+    scenes.top_down_scene(scene, resolution=48)
+    render.add_point_light(scene, "light", (0.3, -0.2, 1.1), LIGHT_POWER)
+    images = []
+    for page_size in (4096, 96):
+        assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=3.0, page_size=page_size) == {
+            "FINISHED"
+        }
+        script = bpy.context.active_object.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+        pages = {script.inputs[f"atlas{i}"].default_value for i in range(16)}
+        assert len(pages) == (1 if page_size == 4096 else 10)
+        images.append(render_to_array(scene, tmp_path, f"pages-{page_size}"))
+    assert np.array_equal(images[0], images[1])

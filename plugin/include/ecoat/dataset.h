@@ -18,6 +18,9 @@
 //   ecoat:specular_color_r/g/b, ecoat:specular_alpha (float).
 #pragma once
 
+#include <OpenImageIO/imageio.h>
+
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -73,5 +76,28 @@ Status write_dataset(const Dataset& dataset, const std::string& path);
 /// Reads and checks a dataset file: header attributes, their consistency with
 /// the image size and the grid, and every pixel (finite, non-negative).
 Result<Dataset> read_dataset(const std::string& path);
+
+/// Reads a dataset a few tiles at a time, so that memory stays proportional to
+/// what a caller asks for, not to the whole file (packing thousands of images).
+class DatasetReader {
+public:
+    /// Opens and checks the header; `layout()` then has the header and the plan
+    /// but no texels.
+    static Result<DatasetReader> open(const std::string& path);
+    const Dataset& layout() const { return layout_; }
+    /// The texels of slots [first, first + count), slot-major as in Dataset,
+    /// every value checked; the message names the file, image and pixel.
+    Status read_slots(int first, int count, std::vector<float>& out);
+
+    DatasetReader(DatasetReader&&) = default;
+    DatasetReader& operator=(DatasetReader&&) = default;
+    ~DatasetReader();
+
+private:
+    DatasetReader() = default;
+    std::string path_;
+    Dataset layout_;
+    std::unique_ptr<OIIO::ImageInput> input_;
+};
 
 }  // namespace ecoat

@@ -1,7 +1,11 @@
 // ecoat/pack.h — textures for the OSL shader (osl/ecoat_coating.osl).
 //
 // A pack is a folder with a fixed set of files (OptiX needs constant paths):
-//   ecoat_atlas.exr  tiled, MIP-mapped half-float RGB: the dataset's tile atlas
+//   ecoat_atlas_N.exr  tiled, MIP-mapped half-float RGB pages of the tiles,
+//                    N = 0 .. pages-1, all of one size (at most page_size^2
+//                    px, at most kMaxAtlasPages); slot s lies on page
+//                    s / slots_per_page at column (s % slots_per_page) %
+//                    atlas_columns, row (s % slots_per_page) / atlas_columns
 //   ecoat_cells.exr  tiled float: per grid cell, R = its slot (-1: not
 //                    captured), G = the slot of the nearest captured cell;
 //                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
@@ -19,13 +23,26 @@
 
 namespace ecoat {
 
-inline constexpr int kPackFormatVersion = 1;
+inline constexpr int kPackFormatVersion = 2;
+/// Pages the shader addresses (osl/ecoat_coating.osl, atlas0 .. atlas15).
+inline constexpr int kMaxAtlasPages = 16;
+
+struct PackOptions {
+    /// Edge of a texture page, px: 4096 keeps a page at 100 MB of half-float
+    /// RGB and within every GPU's texture limits.
+    int page_size = 4096;
+};
 
 /// Writes the pack for `dataset` into `out_dir` (created if needed). Each file
 /// is written under a temporary name and renamed into place.
 /// `source_path` is recorded in the manifest (may be empty).
 /// `options` decide the BTF specular fix; the manifest records the lobe.
 Status pack_dataset(const Dataset& dataset, const std::string& out_dir, const std::string& source_path,
-                    const LookupOptions& options = {});
+                    const LookupOptions& options = {}, const PackOptions& pack = {});
+
+/// The same from a dataset file, read one page of tiles at a time: memory
+/// stays proportional to one output page, not to the dataset.
+Status pack_dataset_file(const std::string& path, const std::string& out_dir,
+                         const LookupOptions& options = {}, const PackOptions& pack = {});
 
 }  // namespace ecoat
