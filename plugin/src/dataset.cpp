@@ -301,26 +301,29 @@ Status DatasetReader::read_slots(int first, int count, std::vector<float>& out)
                                               std::to_string(layout_.slot_count())));
     out.assign(size_t(count) * tw * th * 3, 0.f);
     if (count == 0) return {};
-    // The rows of tiles that hold the slots, read as one band of scanlines.
+    // One row of tiles at a time: the buffer holds th scanlines, not the image.
     const int row0 = first / cols, row1 = (first + count - 1) / cols;
-    std::vector<float> band(size_t(row1 - row0 + 1) * th * width * 3);
-    if (!input_->read_scanlines(0, 0, row0 * th, (row1 + 1) * th, 0, 0, 3, TypeDesc::FLOAT, band.data()))
-        return Status::failure(
-            bad(path_, "pixel data unreadable (truncated or corrupt): " + input_->geterror()));
-    for (int k = 0; k < count; ++k) {
-        int s = first + k, c = s % cols, r = s / cols - row0;
-        for (int y = 0; y < th; ++y) {
-            const float* src = band.data() + ((size_t(r) * th + y) * width + size_t(c) * tw) * 3;
-            float* dst = out.data() + ((size_t(k) * th + y) * tw) * 3;
-            for (int x = 0; x < tw * 3; ++x) {
-                float v = src[x];
-                if (!std::isfinite(v) || v < 0.f) {
-                    std::ostringstream m;
-                    m << "image " << s << " pixel (" << x / 3 << ", " << y << ") holds " << v
-                      << "; BRDF values must be finite and non-negative";
-                    return Status::failure(bad(path_, m.str()));
+    std::vector<float> band(size_t(th) * width * 3);
+    for (int row = row0; row <= row1; ++row) {
+        if (!input_->read_scanlines(0, 0, row * th, (row + 1) * th, 0, 0, 3, TypeDesc::FLOAT, band.data()))
+            return Status::failure(
+                bad(path_, "pixel data unreadable (truncated or corrupt): " + input_->geterror()));
+        int s_begin = std::max(first, row * cols), s_end = std::min(first + count, (row + 1) * cols);
+        for (int s = s_begin; s < s_end; ++s) {
+            int c = s % cols;
+            for (int y = 0; y < th; ++y) {
+                const float* src = band.data() + (size_t(y) * width + size_t(c) * tw) * 3;
+                float* dst = out.data() + ((size_t(s - first) * th + y) * tw) * 3;
+                for (int x = 0; x < tw * 3; ++x) {
+                    float v = src[x];
+                    if (!std::isfinite(v) || v < 0.f) {
+                        std::ostringstream m;
+                        m << "image " << s << " pixel (" << x / 3 << ", " << y << ") holds " << v
+                          << "; BRDF values must be finite and non-negative";
+                        return Status::failure(bad(path_, m.str()));
+                    }
+                    dst[x] = v;
                 }
-                dst[x] = v;
             }
         }
     }
