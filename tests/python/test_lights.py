@@ -156,3 +156,32 @@ def test_animated_light_and_object_frame_by_frame(scene, tmp_path, lambert_datas
         print(f"animated frame {frame}: {value:.1f} dB")
         assert value >= 40.0, f"frame {frame}: {value:.1f} dB"
     assert psnr(references[8], references[1]) < 30.0
+
+
+def test_eight_lights_of_every_type_at_once(scene, tmp_path, lambert_datasets):
+    obj = scenes.oblique_scene(scene, resolution=32, samples=REFERENCE_SAMPLES)
+    names = ["point", "point-soft-radius", "sun", "spot", "area-square", "area-rectangle", "area-disk", "area-ellipse"]
+    for k, name in enumerate(names):
+        kind, settings = LIGHTS[name]
+        settings = dict(settings, energy=settings["energy"] / 4)
+        # Apart from one another: Cycles' lights with extent block each
+        # other's shadow rays where they overlap, the coating's do not.
+        a = 2 * math.pi * k / len(names)
+        if "location" in settings:
+            settings["location"] = (1.1 * math.cos(a), 1.1 * math.sin(a), 1.4 + 0.1 * k)
+        light = _light(scene, kind, **settings)
+        light.name = f"{k}-{name}"
+    _diffuse_white(obj)
+    # Eight lights share Cycles' samples: four times as many keep its noise
+    # (about 41 dB at 256 samples) well below the tolerance.
+    scene.cycles.samples = 4 * REFERENCE_SAMPLES
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    scene.cycles.samples = 1
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_datasets["bivariate-isotropic"])) == {"FINISHED"}
+    script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+    script.inputs["light_strata"].default_value = STRATA
+    assert all(script.inputs[f"light{i}_type"].default_value > 0 for i in range(8))
+    coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
+    value = psnr(coating, reference)
+    print(f"eight lights: {value:.1f} dB")
+    assert value >= 40.0, f"eight lights: {value:.1f} dB"

@@ -49,7 +49,9 @@ def _sphere(scene):
 def _scene(scene, shape: str):
     render.configure_cycles(scene, (RESOLUTION, RESOLUTION), 1, point_samples=True)
     render.black_world(scene)
-    obj = scenes.plane(scene) if shape == "plane" else _sphere(scene)
+    obj = _sphere(scene) if shape == "sphere" else scenes.plane(scene)
+    if shape == "turned-plane":  # turned 30 degrees about its normal
+        obj.rotation_euler = (0.0, 0.0, math.radians(30))
     render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=scenes.PLANE_SIZE)
     return obj
 
@@ -104,7 +106,7 @@ def expected_image(dataset, geo, wi, irradiance_scale):
     return out
 
 
-@pytest.mark.parametrize("shape", ["plane", "sphere"])
+@pytest.mark.parametrize("shape", ["plane", "turned-plane", "sphere"])
 @pytest.mark.parametrize("rep", REPRESENTATIONS)
 def test_render_matches_lookup(scene, tmp_path, datasets, rep, shape):
     obj = _scene(scene, shape)
