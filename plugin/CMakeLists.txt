@@ -1,4 +1,5 @@
 add_library(ecoat_core STATIC
+  src/analysis.cpp
   src/btf.cpp
   src/log.cpp
   src/plan.cpp
@@ -6,6 +7,7 @@ add_library(ecoat_core STATIC
   src/dataset.cpp
   src/lookup.cpp
   src/pack.cpp
+  src/physical_model.cpp
 )
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ecoat_core PUBLIC PkgConfig::OIIO nlohmann_json::nlohmann_json Threads::Threads)

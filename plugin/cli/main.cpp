@@ -93,6 +93,36 @@ struct SpecularArgs {
     }
 };
 
+// Overrides of a physical preset's parameters, shared by synth and lookup.
+struct ModelArgs {
+    std::vector<std::string> pairs;
+    std::string file;
+
+    void add_to(CLI::App* cmd)
+    {
+        cmd->add_option("--param", pairs, "override a preset parameter, KEY=VALUE (repeatable)");
+        cmd->add_option("--params", file, "override preset parameters from a JSON object file");
+    }
+
+    Result<ModelParameters> parameters() const
+    {
+        ModelParameters out;
+        if (!file.empty()) {
+            auto read = read_model_parameters(file);
+            if (!read) return Result<ModelParameters>::failure(read.error());
+            out = *read;
+        }
+        for (const auto& kv : pairs) {
+            auto eq = kv.find('=');
+            if (eq == std::string::npos || eq == 0)
+                return Result<ModelParameters>::failure("option --param: expected KEY=VALUE, got '" + kv +
+                                                        "'");
+            out[kv.substr(0, eq)] = kv.substr(eq + 1);
+        }
+        return out;
+    }
+};
+
 int fail(const std::string& message, int code = 1)
 {
     log_error(message);
@@ -132,11 +162,13 @@ int run_plan(const PlanArgs& args, const std::string& format)
 }
 
 int run_synth(const PlanArgs& args, const std::string& preset, int tile_size, std::uint64_t seed,
-              const std::string& out)
+              const std::string& out, const ModelArgs& model_args)
 {
     auto o = args.options();
     if (!o) return fail(o.error(), 2);
-    auto model = make_coating_model(preset, seed);
+    auto params = model_args.parameters();
+    if (!params) return fail(params.error(), 2);
+    auto model = make_coating_model(preset, seed, *params);
     if (!model) return fail("option --preset: " + model.error(), 2);
     DatasetHeader h;
     h.plan = *o;
@@ -172,10 +204,14 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
 }
 
 int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv,
-               const std::string& uv, std::uint64_t seed, int threads, const SpecularArgs& specular)
+               const std::string& uv, std::uint64_t seed, int threads, const SpecularArgs& specular,
+               const ModelArgs& model_args)
 {
     auto options = specular.options();
     if (!options) return fail(options.error(), 2);
+    auto params = model_args.parameters();
+    if (!params) return fail(params.error(), 2);
+    options->model_parameters = *params;
     auto ev = open_evaluator(dataset, seed, *options);
     if (!ev) return fail(ev.error());
     if (!wi.empty()) {
@@ -274,7 +310,10 @@ int main(int argc, char** argv)
     int tile_size = 64;
     std::uint64_t seed = 1;
     auto* synth = app.add_subcommand("synth", "sample a procedural coating into a dataset");
-    synth->add_option("--preset", preset, "lambert, metallic")->required();
+    synth->add_option("--preset", preset, "lambert, metallic, vmp, silverdollar, utp, polychromatic, pearl")
+        ->required();
+    ModelArgs synth_model;
+    synth_model.add_to(synth);
     synth_args.add_to(synth, false);
     synth->add_option("--tile-size", tile_size, "tile edge in pixels (default 64)")
         ->check(CLI::Range(1, 4096));
@@ -295,6 +334,8 @@ int main(int argc, char** argv)
     lookup->add_option("--threads", threads, "threads for batch queries (0: all cores)");
     SpecularArgs lookup_specular;
     lookup_specular.add_to(lookup);
+    ModelArgs lookup_model;
+    lookup_model.add_to(lookup);
 
     std::string pack_in, pack_out;
     auto* pack = app.add_subcommand("pack", "write the textures the OSL shader reads");
@@ -333,8 +374,9 @@ int main(int argc, char** argv)
 
     try {
         if (*plan) return run_plan(plan_args, format);
-        if (*synth) return run_synth(synth_args, preset, tile_size, seed, out);
-        if (*lookup) return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular);
+        if (*synth) return run_synth(synth_args, preset, tile_size, seed, out, synth_model);
+        if (*lookup)
+            return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular, lookup_model);
         if (*pack) return run_pack(pack_in, pack_out, pack_specular, page_size);
         if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
     } catch (const std::exception& e) {

@@ -8,6 +8,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "physical_model.h"
 
 namespace ecoat {
 
@@ -169,17 +174,60 @@ private:
 
 std::vector<std::string> coating_preset_names()
 {
-    return {"lambert", "metallic"};
+    return {"lambert", "metallic", "vmp", "silverdollar", "utp", "polychromatic", "pearl"};
 }
 
-Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view preset, std::uint64_t seed)
+Result<ModelParameters> read_model_parameters(const std::string& path)
+{
+    using R = Result<ModelParameters>;
+    std::ifstream f(path);
+    if (!f) return R::failure("model parameters '" + path + "': file not found or unreadable");
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(f);
+    } catch (const nlohmann::json::exception& e) {
+        return R::failure("model parameters '" + path + "': not valid JSON: " + e.what());
+    }
+    if (!j.is_object()) return R::failure("model parameters '" + path + "': expected a JSON object");
+    ModelParameters out;
+    for (const auto& [key, value] : j.items()) {
+        std::ostringstream text;
+        if (value.is_number()) {
+            text << value.get<double>();
+        } else if (value.is_string()) {
+            text << value.get<std::string>();
+        } else if (value.is_array() && value.size() == 3 && value[0].is_number() && value[1].is_number() &&
+                   value[2].is_number()) {
+            text << value[0].get<double>() << "," << value[1].get<double>() << "," << value[2].get<double>();
+        } else {
+            return R::failure("model parameters '" + path + "': '" + key +
+                              "' must be a number, a string or three numbers");
+        }
+        out[key] = text.str();
+    }
+    return out;
+}
+
+Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view preset, std::uint64_t seed,
+                                                               const ModelParameters& overrides)
 {
     using R = Result<std::shared_ptr<const CoatingModel>>;
-    if (preset == "lambert") return R(std::make_shared<LambertModel>());
-    if (preset == "metallic") return R(std::make_shared<MetallicModel>(MetallicParams{}, seed));
+    std::string name(preset);
+    PhysicalParams params;
+    if (physical_preset(name, params)) {
+        for (const auto& [key, value] : overrides)
+            if (Status st = set_physical_param(params, key, value); !st) return R::failure(st.error());
+        return R(make_physical_model(params, seed));
+    }
+    if (!overrides.empty() && (name == "lambert" || name == "metallic"))
+        return R::failure("preset '" + name +
+                          "' takes no parameters (the physical presets do: vmp, silverdollar, "
+                          "utp, polychromatic, pearl)");
+    if (name == "lambert") return R(std::make_shared<LambertModel>());
+    if (name == "metallic") return R(std::make_shared<MetallicModel>(MetallicParams{}, seed));
     std::string allowed;
     for (const auto& n : coating_preset_names()) allowed += (allowed.empty() ? "" : ", ") + n;
-    return R::failure("unknown coating preset '" + std::string(preset) + "' (allowed: " + allowed + ")");
+    return R::failure("unknown coating preset '" + name + "' (allowed: " + allowed + ")");
 }
 
 }  // namespace ecoat

@@ -80,8 +80,10 @@ Status fill_from_model(Dataset& d, const CoatingModel& model, int threads)
             Vec3 wv = direction_deg(smp.theta_v, smp.phi_v);
             for (int y = 0; y < d.header.tile_height; ++y)
                 for (int x = 0; x < d.header.tile_width; ++x) {
+                    // What a camera pixel of the tile's pitch records.
                     Rgb c =
-                        model.brdf((x + 0.5) / d.header.tile_width, (y + 0.5) / d.header.tile_height, wi, wv);
+                        model.brdf_pixel((x + 0.5) / d.header.tile_width, (y + 0.5) / d.header.tile_height,
+                                         1.0 / d.header.tile_width, wi, wv);
                     float* t = d.texel(s, x, y);
                     t[0] = c.r;
                     t[1] = c.g;

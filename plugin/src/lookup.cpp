@@ -175,7 +175,7 @@ Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec,
 {
     using R = Result<std::shared_ptr<const Evaluator>>;
     if (spec.rfind("synth:", 0) == 0) {
-        auto model = make_coating_model(spec.substr(6), seed);
+        auto model = make_coating_model(spec.substr(6), seed, options.model_parameters);
         if (!model) return R::failure(model.error());
         return R(std::make_shared<ModelEvaluator>(*model));
     }

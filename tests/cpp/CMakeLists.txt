@@ -10,6 +10,7 @@ add_executable(ecoat_tests
   dataset_test.cpp
   lookup_test.cpp
   pack_test.cpp
+  physical_model_test.cpp
 )
 target_link_libraries(ecoat_tests PRIVATE ecoat_core GTest::gtest GTest::gtest_main Imath::Imath)
 target_compile_definitions(ecoat_tests PRIVATE ECOAT_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")

@@ -148,3 +148,19 @@ def test_synth_wrong_option(tmp_path):
     r = run_ecoat("synth", "--preset", "chrome", "--out", str(tmp_path / "x.exr"))
     assert r.returncode == 2 and "chrome" in r.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_physical_presets_take_parameter_overrides(tmp_path):
+    base = run_ecoat("lookup", "--dataset", "synth:utp", "--wi", "0,0", "--wv", "60,180", "--uv", "0.3,0.3")
+    bare = run_ecoat("lookup", "--dataset", "synth:utp", "--param", "coverage=0", "--wi", "0,0", "--wv", "60,180",
+                     "--uv", "0.3,0.3")  # fmt: skip
+    assert base.returncode == bare.returncode == 0
+    assert base.stdout != bare.stdout
+    params = tmp_path / "p.json"
+    params.write_text('{"coverage": 0.2, "flake": [1, 0.5, 0.2]}')
+    r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--params", str(params), "--tile-size", "4",
+                  "--out", str(tmp_path / "utp.exr"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    bad = run_ecoat("synth", "--preset", "utp", "--param", "cover=0", "--out", str(tmp_path / "x.exr"))
+    assert bad.returncode == 2 and "allowed: type, coat_ior" in bad.stderr
+    assert not (tmp_path / "x.exr").exists()

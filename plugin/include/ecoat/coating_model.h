@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -27,6 +28,12 @@ public:
     /// BRDF (1/sr) at tile position (u, v) for light wi and camera wv; zero
     /// when either direction lies below the surface.
     virtual Rgb brdf(double u, double v, Vec3 wi, Vec3 wv) const = 0;
+    /// The mean BRDF over a square pixel of edge `pixel` (tile units)
+    /// centred at (u, v): what a camera pixel of that pitch records.
+    virtual Rgb brdf_pixel(double u, double v, double /*pixel*/, Vec3 wi, Vec3 wv) const
+    {
+        return brdf(u, v, wi, wv);
+    }
     /// Physical edge length of one tile, millimetres.
     virtual double tile_size_mm() const = 0;
 };
@@ -34,10 +41,22 @@ public:
 /// Preset names known to `make_coating_model`.
 std::vector<std::string> coating_preset_names();
 
-/// Builds a preset: `lambert` (white Lambertian, 1/pi everywhere: the
-/// calibration coating) or `metallic` (a clear coat over randomly oriented
-/// metallic flakes). Deterministic for a seed.
+/// Overrides of a preset's parameters: key -> value as text ("0.4", "1,0.5,0.2").
+using ModelParameters = std::map<std::string, std::string>;
+
+/// Reads overrides from a JSON object file ({"coverage": 0.4, "flake": [1, 0.8, 0.3]}).
+Result<ModelParameters> read_model_parameters(const std::string& path);
+
+/// Builds a preset:
+///   lambert        white Lambertian, 1/pi everywhere (the calibration coating)
+///   metallic       a simple clear coat over point-sampled metallic flakes
+///   vmp, silverdollar, utp, polychromatic, pearl
+///                  the physical model (physical_model.cpp) set up after the
+///                  paper's four coatings, plus an interference pigment
+/// `overrides` change the physical presets' parameters; unknown keys and bad
+/// values are refused with the allowed set. Deterministic for a seed.
 Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view preset,
-                                                               std::uint64_t seed = 1);
+                                                               std::uint64_t seed = 1,
+                                                               const ModelParameters& overrides = {});
 
 }  // namespace ecoat

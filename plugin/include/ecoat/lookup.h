@@ -24,6 +24,8 @@ struct LookupOptions {
     enum class SpecularFix { automatic, on, off } specular_fix = SpecularFix::automatic;
     std::optional<double> specular_k, specular_alpha;  ///< override the file's lobe
     std::optional<Rgb> specular_color;
+    /// synth:NAME only: overrides of the preset's parameters.
+    ModelParameters model_parameters;
 
     /// The lobe and whether the fix is on, for a dataset header.
     SpecularLobe resolve(const DatasetHeader& header) const;
@@ -60,13 +62,23 @@ private:
     std::vector<int> shown_slot_;  ///< BTF: slot whose values each slot shows
 };
 
+/// The exact model; with `pixel` > 0 (tile units) each query is the mean over
+/// a pixel of that pitch, as a camera records it.
 class ModelEvaluator final : public Evaluator {
 public:
-    explicit ModelEvaluator(std::shared_ptr<const CoatingModel> model) : model_(std::move(model)) {}
-    Rgb evaluate(const LookupQuery& q) const override { return model_->brdf(q.u, q.v, q.wi, q.wv); }
+    explicit ModelEvaluator(std::shared_ptr<const CoatingModel> model, double pixel = 0.0)
+        : model_(std::move(model)), pixel_(pixel)
+    {
+    }
+    Rgb evaluate(const LookupQuery& q) const override
+    {
+        return pixel_ > 0.0 ? model_->brdf_pixel(q.u, q.v, pixel_, q.wi, q.wv)
+                            : model_->brdf(q.u, q.v, q.wi, q.wv);
+    }
 
 private:
     std::shared_ptr<const CoatingModel> model_;
+    double pixel_ = 0.0;
 };
 
 /// Opens "synth:NAME" (a preset, exact) or a dataset file.

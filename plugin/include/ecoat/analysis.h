@@ -1,0 +1,31 @@
+// ecoat/analysis.h — measurements made on coatings, as a gonioreflectometer
+// would make them (SPEC §6).
+#pragma once
+
+#include <vector>
+
+#include "ecoat/coating_model.h"
+#include "ecoat/lookup.h"
+
+namespace ecoat {
+
+/// The paper's pixel-lifetime experiment: the camera at 45 degrees, the light
+/// sweeping the plane of incidence in `step_deg` steps over [-80, 80] degrees
+/// (signed elevation; the mirror direction is +45). Pixels of pitch
+/// `pixel_mm` over a patch of `patch_px` x `patch_px`. The pixel of highest
+/// contrast is the one whose excess over the patch mean (which removes the
+/// spatially uniform clear-coat highlight) peaks highest.
+struct LifetimeSweep {
+    std::vector<double> light_deg;  ///< signed light elevation of each step
+    std::vector<double> curve;      ///< that pixel's luminance excess per step
+    double peak_deg = 0.0;          ///< light elevation at the peak
+    double lifetime_deg = 0.0;      ///< width of the peak at half its height
+    double roughness = 0.0;         ///< total variation within the peak / (2 x peak): 1 for a clean peak
+    /// The same measures, medians over the `top` pixels of highest contrast.
+    double median_lifetime_deg = 0.0;
+    double median_roughness = 0.0;
+};
+LifetimeSweep lifetime_sweep(const Evaluator& coating, double pixel_mm, int patch_px, double step_deg = 1.0,
+                             int top = 16);
+
+}  // namespace ecoat
