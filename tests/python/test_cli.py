@@ -151,11 +151,12 @@ def test_synth_wrong_option(tmp_path):
 
 
 def test_physical_presets_take_parameter_overrides(tmp_path):
-    base = run_ecoat("lookup", "--dataset", "synth:utp", "--wi", "0,0", "--wv", "60,180", "--uv", "0.3,0.3")
-    bare = run_ecoat("lookup", "--dataset", "synth:utp", "--param", "coverage=0", "--wi", "0,0", "--wv", "60,180",
-                     "--uv", "0.3,0.3")  # fmt: skip
+    queries = "".join(f"20 0 20 180 {k / 37} {k / 53}\n" for k in range(40))
+    base = run_ecoat("lookup", "--dataset", "synth:utp", stdin=queries)
+    bare = run_ecoat("lookup", "--dataset", "synth:utp", "--param", "coverage=0", stdin=queries)
     assert base.returncode == bare.returncode == 0
-    assert base.stdout != bare.stdout
+    assert len(set(bare.stdout.splitlines())) == 1  # no flakes: the same everywhere
+    assert len(set(base.stdout.splitlines())) > 5
     params = tmp_path / "p.json"
     params.write_text('{"coverage": 0.2, "flake": [1, 0.5, 0.2]}')
     r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--params", str(params), "--tile-size", "4",
