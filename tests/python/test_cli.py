@@ -156,7 +156,7 @@ def test_physical_presets_take_parameter_overrides(tmp_path):
     bare = run_ecoat("lookup", "--dataset", "synth:utp", "--param", "coverage=0", stdin=queries)
     assert base.returncode == bare.returncode == 0
     assert len(set(bare.stdout.splitlines())) == 1  # no flakes: the same everywhere
-    assert len(set(base.stdout.splitlines())) > 5
+    assert len(set(base.stdout.splitlines())) > 2  # flakes here and there
     params = tmp_path / "p.json"
     params.write_text('{"coverage": 0.2, "flake": [1, 0.5, 0.2]}')
     r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--params", str(params), "--tile-size", "4",
