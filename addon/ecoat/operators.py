@@ -10,6 +10,16 @@ from bpy.props import FloatProperty, IntProperty, StringProperty
 from .errors import EcoatError
 
 
+def _sync_lights(operator, scene) -> int:
+    """Drives the coatings from the scene's lights, reporting what is left out."""
+    from . import material
+
+    count = material.sync_scene(scene)
+    for warning in material.light_warnings(scene):
+        operator.report({"WARNING"}, f"ecoat: {warning}")
+    return count
+
+
 class ECOAT_OT_assign_coating(bpy.types.Operator):
     """Assign a measured coating to the selected meshes"""
 
@@ -44,38 +54,30 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             material.use_cycles_osl(context.scene)
             mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv)
             material.assign(targets, mat)
-            count = material.sync_scene(context.scene)
-            warnings = material.light_warnings(context.scene)
+            count = _sync_lights(self, context.scene)
         except EcoatError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         except Exception as e:  # never let an exception reach Blender
             self.report({"ERROR"}, f"ecoat: unexpected failure: {e}")
             return {"CANCELLED"}
-        for warning in warnings:
-            self.report({"WARNING"}, f"ecoat: {warning}")
         self.report({"INFO"}, f"ecoat: {dataset.name} on {len(targets)} mesh(es), {count} light(s) driven")
         return {"FINISHED"}
 
 
 class ECOAT_OT_refresh_lights(bpy.types.Operator):
-    """Drive the coating materials from the scene's current point lights"""
+    """Drive the coating materials from the scene's current lights"""
 
     bl_idname = "ecoat.refresh_lights"
     bl_label = "Refresh Coating Lights"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        from . import material
-
         try:
-            count = material.sync_scene(context.scene)
-            warnings = material.light_warnings(context.scene)
+            count = _sync_lights(self, context.scene)
         except Exception as e:  # never let an exception reach Blender
             self.report({"ERROR"}, f"ecoat: {e}")
             return {"CANCELLED"}
-        for warning in warnings:
-            self.report({"WARNING"}, f"ecoat: {warning}")
         self.report({"INFO"}, f"ecoat: {count} light(s) driven")
         return {"FINISHED"}
 

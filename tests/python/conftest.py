@@ -40,6 +40,21 @@ def synth(out: Path, preset: str, tile: int = 32, seed: int = 1) -> Path:
     return out
 
 
+ALL_REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+
+
+def synth_all(folder: Path, preset: str, tile: int, seed: int = 1) -> dict[str, Path]:
+    """The preset in every representation: {representation: dataset}."""
+    made = {}
+    for rep in ALL_REPRESENTATIONS:
+        path = folder / f"{preset}-{rep}.exr"
+        r = run_ecoat("--log-level", "warning", "synth", "--preset", preset, "--representation", rep,
+                      "--tile-size", str(tile), "--seed", str(seed), "--out", str(path))  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        made[rep] = path
+    return made
+
+
 @pytest.fixture(scope="session")
 def lambert_dataset(tmp_path_factory) -> Path:
     return synth(tmp_path_factory.mktemp("data") / "lambert.exr", "lambert", tile=8)

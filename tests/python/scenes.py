@@ -46,3 +46,16 @@ def pixel_centres(resolution: int):
     step = PLANE_SIZE / resolution
     coords = [-PLANE_SIZE / 2 + (k + 0.5) * step for k in range(resolution)]
     return [(x, y) for y in coords for x in coords]
+
+
+def diffuse_white(obj) -> None:
+    """Cycles' own Diffuse BSDF, white: the calibration reference."""
+    mat = bpy.data.materials.new("diffuse")
+    tree = render.node_tree(mat)
+    tree.nodes.clear()
+    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.0
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    obj.data.materials.append(mat)

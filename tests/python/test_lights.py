@@ -13,25 +13,17 @@ import pytest
 from ecoat import render
 
 import scenes
-from conftest import psnr, read_exr, run_ecoat
+from conftest import ALL_REPRESENTATIONS, psnr, read_exr, synth_all
 
 REFERENCE_SAMPLES = 256
 STRATA = 8
-REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+REPRESENTATIONS = ALL_REPRESENTATIONS
 
 
 @pytest.fixture(scope="module")
 def lambert_datasets(tmp_path_factory):
     """The white Lambertian in every representation (tiny tiles: it is uniform)."""
-    folder = tmp_path_factory.mktemp("lambert")
-    made = {}
-    for rep in REPRESENTATIONS:
-        path = folder / f"{rep}.exr"
-        r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", rep,
-                      "--tile-size", "2", "--out", str(path))  # fmt: skip
-        assert r.returncode == 0, r.stderr
-        made[rep] = path
-    return made
+    return synth_all(tmp_path_factory.mktemp("lambert"), "lambert", tile=2)
 
 
 def _light(scene, kind: str, **settings):
@@ -101,24 +93,13 @@ LIGHTS = {
 }
 
 
-def _diffuse_white(obj) -> None:
-    mat = bpy.data.materials.new("diffuse")
-    tree = render.node_tree(mat)
-    tree.nodes.clear()
-    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    obj.data.materials.append(mat)
-
-
 @pytest.mark.parametrize("name", list(LIGHTS))
 def test_lambert_matches_diffuse_bsdf(scene, tmp_path, lambert_datasets, name):
     """Each light type, each representation."""
     obj = scenes.oblique_scene(scene, resolution=32, samples=REFERENCE_SAMPLES)
     kind, settings = LIGHTS[name]
     _light(scene, kind, **settings)
-    _diffuse_white(obj)
+    scenes.diffuse_white(obj)
     reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
     assert reference.max() > 0.02, "the light does not reach the plane"
 
@@ -143,7 +124,7 @@ def test_animated_light_and_object_frame_by_frame(scene, tmp_path, lambert_datas
         light.keyframe_insert("location", frame=frame)
         obj.location = (0.0, 0.0, plane_z)
         obj.keyframe_insert("location", frame=frame)
-    _diffuse_white(obj)
+    scenes.diffuse_white(obj)
     references = {}
     for frame in (1, 8):
         scene.frame_set(frame)
@@ -171,7 +152,7 @@ def test_eight_lights_of_every_type_at_once(scene, tmp_path, lambert_datasets):
             settings["location"] = (1.1 * math.cos(a), 1.1 * math.sin(a), 1.4 + 0.1 * k)
         light = _light(scene, kind, **settings)
         light.name = f"{k}-{name}"
-    _diffuse_white(obj)
+    scenes.diffuse_white(obj)
     # Eight lights share Cycles' samples: four times as many keep its noise
     # (about 41 dB at 256 samples) well below the tolerance.
     scene.cycles.samples = 4 * REFERENCE_SAMPLES

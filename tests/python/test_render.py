@@ -38,22 +38,10 @@ def test_constant_colour_osl_shader_renders_its_colour(scene, tmp_path):
     assert np.allclose(image, [0.2, 0.4, 0.9], atol=1e-5), image.reshape(-1, 3)[:3]
 
 
-def _diffuse_white(obj) -> None:
-    mat = bpy.data.materials.new("diffuse")
-    tree = render.node_tree(mat)
-    tree.nodes.clear()
-    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    bsdf.inputs["Roughness"].default_value = 0.0
-    out = tree.nodes.new("ShaderNodeOutputMaterial")
-    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
-    obj.data.materials.append(mat)
-
-
 def test_lambert_coating_matches_cycles_diffuse_bsdf(scene, tmp_path, lambert_dataset):
     obj = scenes.oblique_scene(scene)
     render.add_point_light(scene, "light", (0.7, 0.4, 1.5), LIGHT_POWER)
-    _diffuse_white(obj)
+    scenes.diffuse_white(obj)
     reference = render_to_array(scene, tmp_path, "diffuse")
 
     assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}

@@ -15,9 +15,9 @@ from ecoat import render
 
 import geometry
 import scenes
-from conftest import psnr, read_exr, run_ecoat, select_only
+from conftest import ALL_REPRESENTATIONS, psnr, read_exr, run_ecoat, select_only, synth_all
 
-REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
+REPRESENTATIONS = ALL_REPRESENTATIONS
 RESOLUTION = 48
 TILES_PER_UV = 2.0
 POINT = {"location": (0.45, 0.3, 1.3), "power": 40.0}
@@ -26,15 +26,7 @@ SUN = {"rotation": (math.radians(35), 0.0, math.radians(20)), "strength": 3.0}
 
 @pytest.fixture(scope="module")
 def datasets(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("representations")
-    made = {}
-    for rep in REPRESENTATIONS:
-        path = folder / f"{rep}.exr"
-        r = run_ecoat("--log-level", "warning", "synth", "--preset", "metallic", "--representation", rep,
-                      "--tile-size", "16", "--seed", "7", "--out", str(path))  # fmt: skip
-        assert r.returncode == 0, r.stderr
-        made[rep] = path
-    return made
+    return synth_all(tmp_path_factory.mktemp("representations"), "metallic", tile=16, seed=7)
 
 
 def _sphere(scene):
