@@ -34,17 +34,21 @@ def _cycles_oslquery_on_path() -> None:
 def register() -> None:
     import bpy
 
-    from . import operators
+    from . import handlers, operators, props, ui
 
     _cycles_oslquery_on_path()
-    for cls in operators.classes:
+    props.register()
+    for cls in (*operators.classes, *ui.classes):
         bpy.utils.register_class(cls)
+    handlers.register()
 
 
 def unregister() -> None:
     import bpy
 
-    from . import operators
+    from . import handlers, operators, props, ui
 
-    for cls in reversed(operators.classes):
+    handlers.unregister()
+    for cls in reversed((*operators.classes, *ui.classes)):
         bpy.utils.unregister_class(cls)
+    props.unregister()

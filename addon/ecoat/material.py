@@ -50,7 +50,28 @@ def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: fl
     tree.links.new(script.outputs["BSDF"], output.inputs["Surface"])
     mat.cycles.emission_sampling = "NONE"
     mat[MATERIAL_TAG] = str(dataset)
+    mat.ecoat.dataset = str(dataset)
+    mat.ecoat.representation = pack.manifest["representation"]
+    mat.ecoat.images = pack.manifest["slot_count"]
+    _drive_artistic_controls(mat, script)
     return mat
+
+
+def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:
+    """The shader's artistic inputs follow the material's settings (keyframable)."""
+    for name, size in (("exposure", None), ("flake_scale", None), ("tint", 3)):
+        socket = script.inputs[name]
+        for index in range(size) if size else (None,):
+            fcurve = (
+                socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
+            )
+            driver = fcurve.driver
+            driver.type = "SUM"
+            var = driver.variables[0] if driver.variables else driver.variables.new()
+            var.type = "SINGLE_PROP"
+            var.targets[0].id_type = "MATERIAL"
+            var.targets[0].id = mat
+            var.targets[0].data_path = f"ecoat.{name}" + (f"[{index}]" if index is not None else "")
 
 
 def coating_materials() -> list[bpy.types.Material]:
@@ -172,10 +193,13 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 
 def sync_scene(scene: bpy.types.Scene) -> int:
     """Drives every coating material from the scene's lights; returns their count."""
+    from .handlers import SIGNATURE_KEY, light_signature
+
     lights = scene_lights(scene)
     for mat in coating_materials():
         drive_lights(mat, lights)
     exclude_from_lights(coated_objects(scene), lights)
+    scene[SIGNATURE_KEY] = light_signature(scene)
     return len(lights)
 
 

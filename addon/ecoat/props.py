@@ -1,0 +1,53 @@
+"""Settings that live in the .blend: per coating material and per scene.
+
+The artistic controls are driven into the shader's inputs by drivers that read
+these properties, so they can be keyframed and render frame by frame.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import FloatProperty, FloatVectorProperty, IntProperty, StringProperty
+
+
+class EcoatMaterialSettings(bpy.types.PropertyGroup):
+    dataset: StringProperty(name="Dataset", description="The measured coating this material shows", subtype="FILE_PATH")
+    representation: StringProperty(name="Representation", description="How the dataset was captured")
+    images: IntProperty(name="Images", description="Images (light/camera pairs) in the dataset")
+    exposure: FloatProperty(
+        name="Exposure", description="Brightness in stops; 0 shows the data as measured", default=0.0, soft_min=-4,
+        soft_max=4,
+    )  # fmt: skip
+    tint: FloatVectorProperty(
+        name="Tint", description="Multiplies the coating's colour; white leaves the data as it is", subtype="COLOR",
+        size=3, default=(1.0, 1.0, 1.0), min=0.0, soft_max=1.0,
+    )  # fmt: skip
+    flake_scale: FloatProperty(
+        name="Flake Scale", description="Scales the flakes on the surface; 1 keeps the measured size", default=1.0,
+        min=0.01, soft_max=10.0,
+    )  # fmt: skip
+
+
+class EcoatSceneSettings(bpy.types.PropertyGroup):
+    dataset: StringProperty(name="Coating", description="Dataset to assign (.exr)", subtype="FILE_PATH")
+    tiles_per_uv: FloatProperty(
+        name="Tiles per UV unit", description="How many coating tiles span one unit of the UV map", default=1.0,
+        min=1e-4,
+    )  # fmt: skip
+
+
+classes = (EcoatMaterialSettings, EcoatSceneSettings)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Material.ecoat = bpy.props.PointerProperty(type=EcoatMaterialSettings)
+    bpy.types.Scene.ecoat = bpy.props.PointerProperty(type=EcoatSceneSettings)
+
+
+def unregister() -> None:
+    del bpy.types.Scene.ecoat
+    del bpy.types.Material.ecoat
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,52 @@
+"""Panels: Material properties ("Effect Coating") and the 3D view's sidebar."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import material
+
+
+def _draw(layout, context) -> None:
+    scene_settings = context.scene.ecoat
+    col = layout.column()
+    col.prop(scene_settings, "dataset")
+    col.prop(scene_settings, "tiles_per_uv")
+    op = col.operator("ecoat.assign_coating", icon="MATERIAL")
+    op.filepath = scene_settings.dataset
+    op.tiles_per_uv = scene_settings.tiles_per_uv
+    col.operator("ecoat.refresh_lights", icon="LIGHT")
+    obj = context.object
+    mat = obj.active_material if obj else None
+    if mat is not None and material.MATERIAL_TAG in mat:
+        box = layout.box()
+        box.label(text=f"Assigned: {bpy.path.basename(mat.ecoat.dataset)}", icon="SHADING_RENDERED")
+        box.label(text=f"{mat.ecoat.representation}, {mat.ecoat.images} images")
+        box.prop(mat.ecoat, "exposure")
+        box.prop(mat.ecoat, "tint")
+        box.prop(mat.ecoat, "flake_scale")
+
+
+class ECOAT_PT_material(bpy.types.Panel):
+    bl_label = "Effect Coating"
+    bl_idname = "ECOAT_PT_material"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "material"
+
+    def draw(self, context):
+        _draw(self.layout, context)
+
+
+class ECOAT_PT_sidebar(bpy.types.Panel):
+    bl_label = "Effect Coating"
+    bl_idname = "ECOAT_PT_sidebar"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Coating"
+
+    def draw(self, context):
+        _draw(self.layout, context)
+
+
+classes = (ECOAT_PT_material, ECOAT_PT_sidebar)

@@ -1,0 +1,115 @@
+"""What an artist does with the add-on, headlessly with the real bpy: the
+panel's settings, save and reload, lights deleted and added, the furnace."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from ecoat import material, render
+
+import scenes
+from conftest import psnr, read_exr, select_only
+
+
+def _coated_plane(scene, dataset, resolution=16):
+    obj = scenes.oblique_scene(scene, resolution=resolution, samples=1)
+    render.add_point_light(scene, "key", (0.5, 0.2, 1.5), 50.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset)) == {"FINISHED"}
+    return obj, obj.material_slots[0].material
+
+
+def test_panels_and_settings_are_registered(scene, lambert_dataset):
+    assert hasattr(bpy.types, "ECOAT_PT_material") and hasattr(bpy.types, "ECOAT_PT_sidebar")
+    obj, mat = _coated_plane(scene, lambert_dataset)
+    assert mat.ecoat.representation == "bivariate-isotropic"
+    assert mat.ecoat.images == 83
+    assert mat.ecoat.dataset == str(lambert_dataset)
+    assert tuple(mat.ecoat.tint) == (1.0, 1.0, 1.0)  # the tint is off by default
+
+
+def test_exposure_and_tint_scale_the_data(scene, tmp_path, lambert_dataset):
+    obj, mat = _coated_plane(scene, lambert_dataset)
+    base = read_exr(render.render_still(scene, tmp_path / "base.exr"))
+    mat.ecoat.exposure = 1.0
+    mat.ecoat.tint = (1.0, 0.5, 0.25)
+    brighter = read_exr(render.render_still(scene, tmp_path / "bright.exr"))
+    lit = base[..., 0] > 1e-3
+    for channel, factor in enumerate((2.0, 1.0, 0.5)):
+        assert np.allclose(brighter[..., channel][lit], factor * base[..., channel][lit], rtol=1e-4)
+
+
+def test_keyframed_exposure_renders_frame_by_frame(scene, tmp_path, lambert_dataset):
+    obj, mat = _coated_plane(scene, lambert_dataset)
+    mat.ecoat.exposure = 0.0
+    mat.keyframe_insert("ecoat.exposure", frame=1)
+    mat.ecoat.exposure = 2.0
+    mat.keyframe_insert("ecoat.exposure", frame=5)
+    frames = {}
+    for frame in (1, 5):
+        scene.frame_set(frame)
+        frames[frame] = read_exr(render.render_still(scene, tmp_path / f"f{frame}.exr"))
+    lit = frames[1][..., 1] > 1e-3
+    assert np.allclose(frames[5][lit], 4.0 * frames[1][lit], rtol=1e-4)
+
+
+def test_flake_scale_changes_the_pattern_not_the_level(scene, tmp_path, metallic_dataset):
+    obj, mat = _coated_plane(scene, metallic_dataset, resolution=32)
+    a = read_exr(render.render_still(scene, tmp_path / "a.exr"))
+    mat.ecoat.flake_scale = 2.0
+    b = read_exr(render.render_still(scene, tmp_path / "b.exr"))
+    assert psnr(b, a) < 30.0
+    assert np.median(b) == pytest.approx(np.median(a), rel=0.5)  # glints move, the base stays
+
+
+def test_save_reload_renders_the_same(scene, tmp_path, metallic_dataset):
+    _coated_plane(scene, metallic_dataset, resolution=24)
+    before = read_exr(render.render_still(scene, tmp_path / "before.exr"))
+    blend = tmp_path / "coated.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
+    assert np.array_equal(before, after)
+
+
+def test_deleted_and_added_lights_are_picked_up(scene, tmp_path, lambert_dataset):
+    obj, mat = _coated_plane(scene, lambert_dataset)
+    second = render.add_point_light(scene, "second", (-0.5, 0.2, 1.5), 50.0)
+    both = read_exr(render.render_still(scene, tmp_path / "both.exr"))  # picked up without a refresh
+    bpy.data.objects.remove(second)
+    one = read_exr(render.render_still(scene, tmp_path / "one.exr"))
+    # The reference: Cycles' Diffuse BSDF, the light linking undone.
+    scenes.diffuse_white(obj)
+    obj.material_slots[0].material = obj.data.materials[-1]
+    bpy.data.objects["key"].light_linking.receiver_collection = None
+    reference = read_exr(render.render_still(scene, tmp_path / "reference.exr"))
+    assert psnr(one, reference) >= 40.0
+    assert both.sum() > 1.5 * one.sum()
+
+
+def test_furnace(scene, tmp_path, lambert_dataset):
+    """A white Lambertian in a uniform white world renders as 1.0 within 2%."""
+    render.configure_cycles(scene, (16, 16), 16, point_samples=True)
+    world = bpy.data.worlds.new("white")
+    background = render.node_tree(world).nodes["Background"]
+    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    background.inputs["Strength"].default_value = 1.0
+    scene.world = world
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0)
+    sphere = bpy.context.active_object
+    select_only(sphere)
+    render.add_camera(scene, (0.0, 0.0, 5.0), ortho_scale=1.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    image = read_exr(render.render_still(scene, tmp_path / "furnace.exr"))
+    assert np.allclose(image, 1.0, atol=0.02), (image.min(), image.max())
+
+
+def test_refresh_after_a_light_changes_type(scene, lambert_dataset):
+    obj, mat = _coated_plane(scene, lambert_dataset)
+    light = bpy.data.objects["key"]
+    light.data.type = "SUN"
+    bpy.ops.ecoat.refresh_lights()
+    script = mat.node_tree.nodes["ecoat_coating"]
+    assert script.inputs["light0_type"].default_value == material.LIGHT_TYPES["SUN"]
