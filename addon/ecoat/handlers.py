@@ -37,6 +37,27 @@ def sync_if_changed(scene: bpy.types.Scene) -> bool:
     return True
 
 
+def revive_drivers() -> int:
+    """Drivers that failed while the add-on was not registered (a .blend opened
+    before it) are marked invalid and never run again; mark them valid."""
+    revived = 0
+    for mat in material.coating_materials():
+        anim = mat.node_tree.animation_data
+        for fcurve in anim.drivers if anim else []:
+            if not fcurve.driver.is_valid:
+                fcurve.driver.is_valid = True
+                revived += 1
+    return revived
+
+
+@persistent
+def _on_load(*_args) -> None:
+    try:
+        revive_drivers()
+    except Exception as e:  # a handler must never break Blender
+        print(f"ecoat: could not revive the coating's drivers: {e}")
+
+
 @persistent
 def _on_update(scene, depsgraph=None) -> None:
     try:
@@ -49,9 +70,14 @@ def register() -> None:
     for handlers in (bpy.app.handlers.depsgraph_update_post, bpy.app.handlers.render_init):
         if _on_update not in handlers:
             handlers.append(_on_update)
+    if _on_load not in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.append(_on_load)
+    revive_drivers()  # enabled after a file was opened
 
 
 def unregister() -> None:
     for handlers in (bpy.app.handlers.depsgraph_update_post, bpy.app.handlers.render_init):
         while _on_update in handlers:
             handlers.remove(_on_update)
+    while _on_load in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_on_load)

@@ -113,3 +113,22 @@ def test_refresh_after_a_light_changes_type(scene, lambert_dataset):
     bpy.ops.ecoat.refresh_lights()
     script = mat.node_tree.nodes["ecoat_coating"]
     assert script.inputs["light0_type"].default_value == material.LIGHT_TYPES["SUN"]
+
+
+def test_a_blend_opened_before_the_add_on_still_renders(scene, tmp_path, metallic_dataset):
+    """Drivers that read the add-on's settings fail while it is not registered;
+    registering it afterwards revives them."""
+    import ecoat
+
+    _coated_plane(scene, metallic_dataset, resolution=16)
+    before = read_exr(render.render_still(scene, tmp_path / "before.exr"))
+    blend = tmp_path / "early.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    ecoat.unregister()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        bpy.context.view_layer.update()  # the drivers fail here, unregistered
+    finally:
+        ecoat.register()
+    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
+    assert np.array_equal(before, after)

@@ -1,0 +1,89 @@
+"""Batch renders through `python -m ecoat.batch`, in a process of their own."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+import pytest
+
+from ecoat import render
+
+import scenes
+from conftest import ROOT, psnr, read_exr
+
+
+def run_batch(*args: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
+    return subprocess.run([sys.executable, "-m", "ecoat.batch", *args], capture_output=True, text=True, env=env,
+                          timeout=600, check=False)  # fmt: skip
+
+
+@pytest.fixture
+def blend(scene, tmp_path, lambert_dataset) -> Path:
+    """A saved scene: a coated plane under a light that moves from frame 1 to 3."""
+    scenes.oblique_scene(scene, resolution=16, samples=1)
+    light = render.add_point_light(scene, "key", (0.8, 0.0, 1.4), 50.0)
+    for frame, x in ((1, 0.8), (3, -0.8)):
+        light.location.x = x
+        light.keyframe_insert("location", index=0, frame=frame)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def test_frames_render_resume_and_differ(blend, tmp_path):
+    out = tmp_path / "out"
+    r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1-3")
+    assert r.returncode == 0, r.stderr
+    exrs = sorted(out.glob("*.exr"))
+    assert [p.name for p in exrs] == [f"scene_{f:04d}.exr" for f in (1, 2, 3)]
+    assert all(p.with_suffix(".png").is_file() for p in exrs)
+    assert "[3/3]" in r.stdout
+    first, last = read_exr(exrs[0]), read_exr(exrs[2])
+    assert psnr(last, first) < 30.0  # the keyframed light moved
+    stamps = [p.stat().st_mtime_ns for p in exrs]
+    again = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1-3")
+    assert again.returncode == 0 and again.stdout.count("skipped") == 4  # 3 frames and the summary
+    assert [p.stat().st_mtime_ns for p in exrs] == stamps
+
+
+def test_turntable_turns_the_light_a_full_circle(blend, tmp_path):
+    out = tmp_path / "turn"
+    r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1", "--turntable", "4", "--turn", "light:key")
+    assert r.returncode == 0, r.stderr
+    exrs = sorted(out.glob("*.exr"))
+    assert len(exrs) == 4
+    images = [read_exr(p) for p in exrs]
+    assert psnr(images[1], images[0]) < 30.0  # a quarter turn later
+
+
+def test_job_renders_every_coating_and_frame(blend, tmp_path, lambert_dataset, metallic_dataset):
+    job = tmp_path / "job.json"
+    out = tmp_path / "job"
+    job.write_text(json.dumps({"blend": str(blend), "out": str(out), "frames": "1-2", "objects": ["Plane"],
+                               "coatings": [str(lambert_dataset), str(metallic_dataset)]}))  # fmt: skip
+    r = run_batch("--job", str(job))
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in out.glob("*.exr"))
+    assert names == ["lambert_0001.exr", "lambert_0002.exr", "metallic_0001.exr", "metallic_0002.exr"]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--out", "x", "--blend", "/no/such.blend"], 1, "file not found"),
+        (["--out", "x", "--frames", "3-1"], 2, "--frames"),
+        (["--out", "x", "--turntable", "4"], 2, "go together"),
+        (["--frames", "1"], 2, "--out is required"),
+    ],
+)
+def test_bad_options_exit_non_zero(tmp_path, args, code, message):
+    r = run_batch(*args)
+    assert r.returncode == code, (r.stdout, r.stderr)
+    assert message in r.stderr
