@@ -8,7 +8,7 @@ With a Blender binary (the .blend opened by Blender):
 Options:
     --blend FILE          the .blend to open (module mode)
     --out DIR             where EXR and PNG files go (required)
-    --frames A-B | N      frames to render (default: the scene's frame)
+    --frames LIST         frames to render: 47, 1-30 or 3,5-10 (default: the scene's frame)
     --turntable N         add a full turn of --turn in N frames and render them (the dynamics case)
     --turn KIND:NAME      object:NAME or light:NAME to turn about the world Z axis
     --coating DATASET     assign this coating ...
@@ -19,6 +19,7 @@ Options:
                           "cameras": [...], "frames": "1-4", "samples": 16, "resolution": "320x180"};
                           every coating x camera x frame is rendered
 Frames whose EXR and PNG already exist are skipped, so an interrupted job resumes.
+On a Flamenco farm, the job type in farm/ecoat_batch.js runs this script per chunk of frames.
 Exit codes: 0 done, 1 a render or file failed, 2 bad options.
 """
 
@@ -50,17 +51,23 @@ class OptionError(BatchError):
 
 
 def parse_frames(text: str | None, scene) -> list[int]:
+    """'47', '1-30' or '3, 5-10, 47' (Flamenco's chunks) into frame numbers."""
     if not text:
         return [scene.frame_current]
+    frames: list[int] = []
     try:
-        if "-" in text:
-            a, b = (int(v) for v in text.split("-", 1))
-            if b < a:
-                raise ValueError
-            return list(range(a, b + 1))
-        return [int(text)]
+        for part in str(text).split(","):
+            part = part.strip()
+            if "-" in part[1:]:
+                a, b = (int(v) for v in part.split("-", 1))
+                if b < a:
+                    raise ValueError
+                frames.extend(range(a, b + 1))
+            else:
+                frames.append(int(part))
     except ValueError:
-        raise OptionError(f"--frames: expected N or A-B, got '{text}'") from None
+        raise OptionError(f"--frames: expected N, A-B or a comma-separated list of them, got '{text}'") from None
+    return frames
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
