@@ -50,12 +50,42 @@ def revive_drivers() -> int:
     return revived
 
 
+def relink_packs() -> list[str]:
+    """Coatings whose packed textures are missing (a .blend opened on another
+    machine, or a cleared cache) are packed again from their dataset.
+    Returns what could not be relinked, for the console."""
+    from pathlib import Path
+
+    from . import packing
+    from .errors import EcoatError
+
+    problems = []
+    for mat in material.coating_materials():
+        script = mat.node_tree.nodes.get("ecoat_coating")
+        if script is None:
+            continue
+        files = [script.inputs["atlas0"].default_value, script.inputs["cells"].default_value]
+        if all(Path(f).is_file() for f in files):
+            continue
+        dataset = Path(bpy.path.abspath(mat.ecoat.dataset))
+        try:
+            pack = packing.ensure_pack(dataset)
+        except EcoatError as e:
+            problems.append(f"{mat.name}: {e}")
+            continue
+        for key, value in packing.shader_inputs(pack).items():
+            script.inputs[key].default_value = value
+    return problems
+
+
 @persistent
 def _on_load(*_args) -> None:
     try:
         revive_drivers()
+        for problem in relink_packs():
+            print(f"ecoat: {problem} (the coating renders magenta)")
     except Exception as e:  # a handler must never break Blender
-        print(f"ecoat: could not revive the coating's drivers: {e}")
+        print(f"ecoat: could not restore the coatings: {e}")
 
 
 @persistent
@@ -72,7 +102,7 @@ def register() -> None:
             handlers.append(_on_update)
     if _on_load not in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.append(_on_load)
-    revive_drivers()  # enabled after a file was opened
+    _on_load()  # enabled after a file was opened
 
 
 def unregister() -> None:

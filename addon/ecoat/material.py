@@ -50,7 +50,8 @@ def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: fl
     tree.links.new(script.outputs["BSDF"], output.inputs["Surface"])
     mat.cycles.emission_sampling = "NONE"
     mat[MATERIAL_TAG] = str(dataset)
-    mat.ecoat.dataset = str(dataset)
+    # Relative to the .blend when there is one, so a project folder moves whole.
+    mat.ecoat.dataset = bpy.path.relpath(str(dataset)) if bpy.data.filepath else str(dataset)
     mat.ecoat.representation = pack.manifest["representation"]
     mat.ecoat.images = pack.manifest["slot_count"]
     _drive_artistic_controls(mat, script)

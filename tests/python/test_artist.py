@@ -3,6 +3,9 @@ panel's settings, save and reload, lights deleted and added, the furnace."""
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import bpy
 import numpy as np
 import pytest
@@ -130,5 +133,33 @@ def test_a_blend_opened_before_the_add_on_still_renders(scene, tmp_path, metalli
         bpy.context.view_layer.update()  # the drivers fail here, unregistered
     finally:
         ecoat.register()
+    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
+    assert np.array_equal(before, after)
+
+
+def test_missing_textures_show_an_error_colour(scene, tmp_path, lambert_dataset):
+    obj, mat = _coated_plane(scene, lambert_dataset)
+    script = mat.node_tree.nodes["ecoat_coating"]
+    for i in range(16):
+        script.inputs[f"atlas{i}"].default_value = str(tmp_path / "moved-away.exr")
+    image = read_exr(render.render_still(scene, tmp_path / "error.exr"))
+    assert np.allclose(image.reshape(-1, 3), [1.0, 0.0, 1.0], atol=1e-4)
+
+
+def test_a_blend_on_a_machine_without_the_pack_packs_again(scene, tmp_path, monkeypatch, metallic_dataset):
+    _coated_plane(scene, metallic_dataset, resolution=16)
+    before = read_exr(render.render_still(scene, tmp_path / "before.exr"))
+    blend = tmp_path / "moved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    # The other machine has neither this pack nor this cache.
+    old_pack = Path(
+        bpy.data.materials["ecoat: metallic"].node_tree.nodes["ecoat_coating"].inputs["atlas0"].default_value
+    ).parent
+    shutil.move(str(old_pack), str(tmp_path / "pack-gone"))
+    fresh_cache = tmp_path / "other-machine-cache"
+    monkeypatch.setenv("ECOAT_CACHE_DIR", str(fresh_cache))
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    script = bpy.data.materials["ecoat: metallic"].node_tree.nodes["ecoat_coating"]
+    assert script.inputs["atlas0"].default_value.startswith(str(fresh_cache))
     after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
     assert np.array_equal(before, after)
