@@ -25,3 +25,20 @@ if(ECOAT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
 endif()
+
+# Sample coatings for the add-on's library, made by the build (not committed):
+# two of the paper's coatings, bivariate isotropic, 32 px tiles.
+set(ECOAT_SAMPLE_DIR ${CMAKE_BINARY_DIR}/samples)
+set(ECOAT_SAMPLES "")
+foreach(preset utp polychromatic)
+  set(sample ${ECOAT_SAMPLE_DIR}/${preset}.exr)
+  add_custom_command(
+    OUTPUT ${sample}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${ECOAT_SAMPLE_DIR}
+    COMMAND $<TARGET_FILE:ecoat> --log-level warning synth --preset ${preset}
+            --representation bivariate-isotropic --tile-size 32 --seed 1 --out ${sample}
+    DEPENDS ecoat
+    COMMENT "Sample coating ${preset}")
+  list(APPEND ECOAT_SAMPLES ${sample})
+endforeach()
+add_custom_target(samples ALL DEPENDS ${ECOAT_SAMPLES})

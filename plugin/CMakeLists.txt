@@ -8,6 +8,7 @@ add_library(ecoat_core STATIC
   src/lookup.cpp
   src/pack.cpp
   src/physical_model.cpp
+  src/reference.cpp
 )
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(ecoat_core PUBLIC PkgConfig::OIIO nlohmann_json::nlohmann_json Threads::Threads)

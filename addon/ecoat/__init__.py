@@ -34,11 +34,11 @@ def _cycles_oslquery_on_path() -> None:
 def register() -> None:
     import bpy
 
-    from . import handlers, operators, props, ui
+    from . import handlers, library_ui, operators, props, ui
 
     _cycles_oslquery_on_path()
     props.register()
-    for cls in (*operators.classes, *ui.classes):
+    for cls in (*operators.classes, *library_ui.classes, *ui.classes):
         bpy.utils.register_class(cls)
     handlers.register()
 
@@ -46,9 +46,10 @@ def register() -> None:
 def unregister() -> None:
     import bpy
 
-    from . import handlers, operators, props, ui
+    from . import handlers, library_ui, operators, props, ui
 
     handlers.unregister()
-    for cls in reversed((*operators.classes, *ui.classes)):
+    for cls in reversed((*operators.classes, *library_ui.classes, *ui.classes)):
         bpy.utils.unregister_class(cls)
+    library_ui.unregister_previews()
     props.unregister()

@@ -28,8 +28,24 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
     )  # fmt: skip
 
 
+def _library_items(self, context):
+    from . import library_ui
+
+    return library_ui.library_items(self, context)
+
+
+def _on_library_choice(self, context):
+    from . import library_ui
+
+    library_ui.on_library_choice(self, context)
+
+
 class EcoatSceneSettings(bpy.types.PropertyGroup):
     dataset: StringProperty(name="Coating", description="Dataset to assign (.exr)", subtype="FILE_PATH")
+    library_choice: bpy.props.EnumProperty(
+        name="Library", description="Coatings of the library, with previews made from their data",
+        items=_library_items, update=_on_library_choice,
+    )  # fmt: skip
     tiles_per_uv: FloatProperty(
         name="Tiles per UV unit", description="How many coating tiles span one unit of the UV map", default=1.0,
         min=1e-4,

@@ -10,6 +10,10 @@ from . import material
 def _draw(layout, context) -> None:
     scene_settings = context.scene.ecoat
     col = layout.column()
+    col.template_icon_view(scene_settings, "library_choice", show_labels=True, scale=5.0)
+    row = col.row(align=True)
+    row.operator("ecoat.library_refresh", icon="FILE_REFRESH", text="Refresh")
+    row.operator("ecoat.import_dataset", icon="IMPORT", text="Import")
     col.prop(scene_settings, "dataset")
     col.prop(scene_settings, "tiles_per_uv")
     op = col.operator("ecoat.assign_coating", icon="MATERIAL")

@@ -15,6 +15,7 @@
 #include "ecoat/lookup.h"
 #include "ecoat/pack.h"
 #include "ecoat/plan.h"
+#include "ecoat/reference.h"
 
 using namespace ecoat;
 
@@ -266,6 +267,15 @@ int run_pack(const std::string& dataset, const std::string& out_dir, const Specu
     return 0;
 }
 
+int run_thumbnail(const std::string& dataset, const std::string& out, int size, std::uint64_t seed)
+{
+    auto ev = open_evaluator(dataset, seed);
+    if (!ev) return fail(ev.error());
+    Image img = render_sphere(**ev, size, Vec3{-0.5, 0.6, 1.0});
+    if (Status st = write_preview_png(img, out); !st) return fail(st.error());
+    return 0;
+}
+
 int run_fit_specular(const std::string& dataset, const std::string& against, std::uint64_t seed,
                      const std::string& out)
 {
@@ -347,6 +357,16 @@ int main(int argc, char** argv)
     pack->add_option("--page-size", page_size, "edge of a texture page, px (default 4096)")
         ->check(CLI::Range(16, 16384));
 
+    std::string thumb_in, thumb_out;
+    int thumb_size = 128;
+    std::uint64_t thumb_seed = 1;
+    auto* thumb =
+        app.add_subcommand("thumbnail", "a preview PNG of a coating on a sphere, from the data itself");
+    thumb->add_option("dataset", thumb_in, "dataset file, or synth:NAME")->required();
+    thumb->add_option("--out", thumb_out, "PNG file to write")->required();
+    thumb->add_option("--size", thumb_size, "edge in pixels (default 128)")->check(CLI::Range(8, 2048));
+    thumb->add_option("--seed", thumb_seed, "seed for synth:NAME (default 1)");
+
     std::string fit_in, fit_against, fit_out;
     std::uint64_t fit_seed = 1;
     auto* fit = app.add_subcommand("fit-specular", "fit the BTF specular fix's lobe and store it in a copy");
@@ -379,6 +399,7 @@ int main(int argc, char** argv)
             return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular, lookup_model);
         if (*pack) return run_pack(pack_in, pack_out, pack_specular, page_size);
         if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
+        if (*thumb) return run_thumbnail(thumb_in, thumb_out, thumb_size, thumb_seed);
     } catch (const std::exception& e) {
         return fail(std::string("unexpected failure: ") + e.what());
     }
