@@ -21,7 +21,9 @@ MATERIAL_TAG = "ecoat_dataset"  # custom property: the dataset a material shows
 EXCLUDE_COLLECTION = "ecoat: coated objects"
 
 
-def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: float) -> bpy.types.Material:
+def build_material(
+    name: str, pack: packing.Pack, dataset: str, tiles_per_uv: float, mapping: str = "UV"
+) -> bpy.types.Material:
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     tree = render.node_tree(mat)
     tree.nodes.clear()
@@ -46,6 +48,8 @@ def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: fl
         script.inputs[key].default_value = value
     script.inputs["tiles_per_uv"].default_value = tiles_per_uv
     tree.links.new(coords.outputs["UV"], script.inputs["uv"])
+    tree.links.new(coords.outputs["Object"], script.inputs["object_position"])
+    tree.links.new(coords.outputs["Normal"], script.inputs["object_normal"])
     tree.links.new(tangent.outputs["Tangent"], script.inputs["tangent"])
     tree.links.new(script.outputs["BSDF"], output.inputs["Surface"])
     mat.cycles.emission_sampling = "NONE"
@@ -54,8 +58,20 @@ def build_material(name: str, pack: packing.Pack, dataset: str, tiles_per_uv: fl
     mat.ecoat.dataset = bpy.path.relpath(str(dataset)) if bpy.data.filepath else str(dataset)
     mat.ecoat.representation = pack.manifest["representation"]
     mat.ecoat.images = pack.manifest["slot_count"]
+    mat.ecoat.tile_mm = pack.manifest["tile_size_mm"]
+    mat.ecoat.mapping = mapping
+    apply_mapping(mat)
     _drive_artistic_controls(mat, script)
     return mat
+
+
+def apply_mapping(mat: bpy.types.Material) -> None:
+    """Writes the material's mapping settings into the shader."""
+    script = mat.node_tree.nodes.get("ecoat_coating") if mat.node_tree else None
+    if script is None:
+        return
+    script.inputs["mapping"].default_value = 1 if mat.ecoat.mapping == "TRIPLANAR" else 0
+    script.inputs["tile_mm"].default_value = mat.ecoat.tile_mm
 
 
 def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import bpy
-from bpy.props import FloatProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .errors import EcoatError
 
@@ -34,6 +34,11 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         default=1.0,
         min=1e-4,
     )
+    mapping: EnumProperty(
+        name="Mapping",
+        items=(("UV", "UV", "The mesh's UV map"), ("TRIPLANAR", "Triplanar", "Object space, the tile's size in mm")),
+        default="UV",
+    )
     page_size: IntProperty(
         name="Texture page size",
         description="Edge of one packed texture page in pixels (lower it for GPUs with small texture limits)",
@@ -50,9 +55,16 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             if not targets:
                 raise EcoatError("select at least one mesh to assign the coating to")
             dataset = Path(bpy.path.abspath(self.filepath))
-            pack = packing.ensure_pack(dataset, page_size=self.page_size)
+            wm = context.window_manager
+            wm.progress_begin(0, 1)
+            try:
+                pack = packing.ensure_pack(dataset, page_size=self.page_size)
+            finally:
+                wm.progress_end()
             material.use_cycles_osl(context.scene)
-            mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv)
+            mat = material.build_material(
+                f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv, mapping=self.mapping
+            )
             material.assign(targets, mat)
             count = _sync_lights(self, context.scene)
         except EcoatError as e:

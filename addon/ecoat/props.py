@@ -9,6 +9,17 @@ from __future__ import annotations
 import bpy
 from bpy.props import FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
+MAPPINGS = (
+    ("UV", "UV", "Tiles follow the mesh's UV map (tiles per UV unit)"),
+    ("TRIPLANAR", "Triplanar", "Object-space projection with the tile's physical size, for meshes without good UVs"),
+)
+
+
+def _on_mapping(self, context):
+    from . import material
+
+    material.apply_mapping(self.id_data)
+
 
 class EcoatMaterialSettings(bpy.types.PropertyGroup):
     dataset: StringProperty(name="Dataset", description="The measured coating this material shows", subtype="FILE_PATH")
@@ -25,6 +36,11 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
     flake_scale: FloatProperty(
         name="Flake Scale", description="Scales the flakes on the surface; 1 keeps the measured size", default=1.0,
         min=0.01, soft_max=10.0,
+    )  # fmt: skip
+    mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS, default="UV", update=_on_mapping)
+    tile_mm: FloatProperty(
+        name="Tile Size (mm)", description="Triplanar: the physical size of one tile (from the dataset)",
+        default=5.0, min=0.001, update=_on_mapping,
     )  # fmt: skip
 
 

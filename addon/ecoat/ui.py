@@ -26,6 +26,9 @@ def _draw(layout, context) -> None:
         box = layout.box()
         box.label(text=f"Assigned: {bpy.path.basename(mat.ecoat.dataset)}", icon="SHADING_RENDERED")
         box.label(text=f"{mat.ecoat.representation}, {mat.ecoat.images} images")
+        box.prop(mat.ecoat, "mapping")
+        if mat.ecoat.mapping == "TRIPLANAR":
+            box.prop(mat.ecoat, "tile_mm")
         box.prop(mat.ecoat, "exposure")
         box.prop(mat.ecoat, "tint")
         box.prop(mat.ecoat, "flake_scale")

@@ -163,3 +163,56 @@ def test_a_blend_on_a_machine_without_the_pack_packs_again(scene, tmp_path, monk
     assert script.inputs["atlas0"].default_value.startswith(str(fresh_cache))
     after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
     assert np.array_equal(before, after)
+
+
+def _plane_without_uvs(scene, resolution=48):
+    render.configure_cycles(scene, (resolution, resolution), 1, point_samples=True)
+    render.black_world(scene)
+    obj = scenes.plane(scene)
+    while obj.data.uv_layers:
+        obj.data.uv_layers.remove(obj.data.uv_layers[0])
+    render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=scenes.PLANE_SIZE)
+    render.add_point_light(scene, "key", (0.3, 0.2, 1.2), 30.0)
+    return obj
+
+
+def test_triplanar_on_a_mesh_without_uvs_calibrates(scene, tmp_path, lambert_dataset):
+    obj = _plane_without_uvs(scene)
+    scenes.diffuse_white(obj)
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), mapping="TRIPLANAR") == {"FINISHED"}
+    coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
+    assert psnr(coating, reference) >= 40.0
+
+
+def test_triplanar_tiles_join_without_seams(scene, tmp_path, metallic_dataset):
+    """Across a tile border the coating continues as inside a tile: the step
+    between the two pixel columns on either side is like any other step."""
+    obj = _plane_without_uvs(scene, resolution=64)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), mapping="TRIPLANAR") == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    # 2 m across 64 px and tiles of 250 mm: borders every 8 px, at x = -1 m + 8 k px.
+    mat.ecoat.tile_mm = 250.0
+    image = read_exr(render.render_still(scene, tmp_path / "tiles.exr"))
+    steps = np.abs(np.diff(image.mean(axis=2), axis=1)).mean(axis=0)  # per column boundary
+    border = steps[7::8]
+    inside = np.delete(steps, np.s_[7::8])
+    assert border.mean() < 2.0 * inside.mean(), (border.mean(), inside.mean())
+    assert psnr(image, np.roll(image, 1, axis=0)) < 40  # there is a pattern to compare
+
+
+def test_triplanar_blends_projections_on_a_sphere(scene, tmp_path, lambert_dataset):
+    """Three projections weighted by the normal still sum to the data: the
+    white Lambertian matches the Diffuse BSDF all around a sphere."""
+    render.configure_cycles(scene, (32, 32), 1, point_samples=True)
+    render.black_world(scene)
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.9, rotation=(0.4, 0.3, 0.2))
+    obj = bpy.context.active_object
+    select_only(obj)
+    render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=2.0)
+    render.add_point_light(scene, "key", (0.8, 0.6, 2.0), 40.0)
+    scenes.diffuse_white(obj)
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), mapping="TRIPLANAR") == {"FINISHED"}
+    coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
+    assert psnr(coating, reference) >= 40.0
