@@ -72,6 +72,9 @@ def apply_mapping(mat: bpy.types.Material) -> None:
         return
     script.inputs["mapping"].default_value = 1 if mat.ecoat.mapping == "TRIPLANAR" else 0
     script.inputs["tile_mm"].default_value = mat.ecoat.tile_mm
+    script.inputs["randomize"].default_value = 1 if mat.ecoat.randomize else 0
+    script.inputs["blend_width"].default_value = mat.ecoat.blend_width
+    script.inputs["random_seed"].default_value = float(mat.ecoat.random_seed)
 
 
 def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:

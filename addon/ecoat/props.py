@@ -42,6 +42,17 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
         name="Tile Size (mm)", description="Triplanar: the physical size of one tile (from the dataset)",
         default=5.0, min=0.001, update=_on_mapping,
     )  # fmt: skip
+    randomize: bpy.props.BoolProperty(
+        name="Randomize Tiles", description="Turn and shift each tile cell at random, blended at the borders, to hide "
+        "repetition", default=False, update=_on_mapping,
+    )  # fmt: skip
+    blend_width: FloatProperty(
+        name="Blend Width", description="Band at the cell borders where neighbouring tiles blend, in tiles",
+        default=0.1, min=0.001, max=0.5, update=_on_mapping,
+    )  # fmt: skip
+    random_seed: IntProperty(
+        name="Seed", description="Seed of the tiles' turns and shifts", default=0, update=_on_mapping
+    )
 
 
 def _library_items(self, context):

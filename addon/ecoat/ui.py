@@ -29,6 +29,10 @@ def _draw(layout, context) -> None:
         box.prop(mat.ecoat, "mapping")
         if mat.ecoat.mapping == "TRIPLANAR":
             box.prop(mat.ecoat, "tile_mm")
+        box.prop(mat.ecoat, "randomize")
+        if mat.ecoat.randomize:
+            box.prop(mat.ecoat, "blend_width")
+            box.prop(mat.ecoat, "random_seed")
         box.prop(mat.ecoat, "exposure")
         box.prop(mat.ecoat, "tint")
         box.prop(mat.ecoat, "flake_scale")

@@ -216,3 +216,41 @@ def test_triplanar_blends_projections_on_a_sphere(scene, tmp_path, lambert_datas
     assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), mapping="TRIPLANAR") == {"FINISHED"}
     coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
     assert psnr(coating, reference) >= 40.0
+
+
+def _tiled_plane_under_a_sun(scene, dataset, resolution=64, tiles=4.0):
+    render.configure_cycles(scene, (resolution, resolution), 1, point_samples=True)
+    render.black_world(scene)
+    obj = scenes.plane(scene)
+    render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=scenes.PLANE_SIZE)
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy, sun.data.angle = 3.0, 0.0
+    sun.rotation_euler = (0.5, 0.3, 0.0)
+    scene.collection.objects.link(sun)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=tiles) == {"FINISHED"}
+    return obj.material_slots[0].material
+
+
+def test_randomized_tiles_hide_repetition_without_seams(scene, tmp_path, metallic_dataset):
+    mat = _tiled_plane_under_a_sun(scene, metallic_dataset)
+    plain = read_exr(render.render_still(scene, tmp_path / "plain.exr"))
+    period = 16  # px per tile: 64 px over 4 tiles
+    assert psnr(np.roll(plain, period, axis=1), plain) > 60.0  # every tile the same
+    mat.ecoat.randomize = True
+    mixed = read_exr(render.render_still(scene, tmp_path / "random.exr"))
+    assert psnr(np.roll(mixed, period, axis=1), mixed) < 30.0  # neighbours differ now
+    # No seams: steps across cell borders are like steps inside cells.
+    steps = np.abs(np.diff(mixed.mean(axis=2), axis=1)).mean(axis=0)
+    border, inside = steps[period - 1 :: period], np.delete(steps, np.s_[period - 1 :: period])
+    assert border.mean() < 2.0 * inside.mean(), (border.mean(), inside.mean())
+
+
+def test_randomized_tiles_keep_the_calibration(scene, tmp_path, lambert_dataset):
+    obj = scenes.oblique_scene(scene, resolution=24, samples=1)
+    render.add_point_light(scene, "key", (0.5, 0.2, 1.5), 50.0)
+    scenes.diffuse_white(obj)
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=8.0) == {"FINISHED"}
+    obj.material_slots[0].material.ecoat.randomize = True
+    coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
+    assert psnr(coating, reference) >= 40.0
