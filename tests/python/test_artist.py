@@ -3,6 +3,7 @@ panel's settings, save and reload, lights deleted and added, the furnace."""
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 
@@ -254,3 +255,39 @@ def test_randomized_tiles_keep_the_calibration(scene, tmp_path, lambert_dataset)
     obj.material_slots[0].material.ecoat.randomize = True
     coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
     assert psnr(coating, reference) >= 40.0
+
+
+def test_world_light_reaches_the_coat_and_the_base(scene, tmp_path, metallic_dataset):
+    """Under a sky with a sun disc (no scene lights) the clear coat mirrors the
+    sun and the base shows the data's albedo."""
+    render.configure_cycles(scene, (32, 32), 16, point_samples=True)
+    scene.render.film_transparent = True  # the sky itself stays out of the pixels
+    world = bpy.data.worlds.new("sky")
+    tree = render.node_tree(world)
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    tree.links.new(sky.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    scene.world = world
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.9, segments=64, ring_count=32)
+    sphere = bpy.context.active_object
+    for poly in sphere.data.polygons:
+        poly.use_smooth = True
+    select_only(sphere)
+    render.add_camera(scene, (0.0, -4.0, 0.0), rotation=(math.pi / 2, 0.0, 0.0), ortho_scale=2.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset)) == {"FINISHED"}
+    script = sphere.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+    assert script.inputs["coat_weight"].default_value == 1.0  # the data shows a clear coat
+    coated = read_exr(render.render_still(scene, tmp_path / "sky.exr")).mean(axis=2)
+    script.inputs["coat_weight"].default_value = 0.0
+    base_only = read_exr(render.render_still(scene, tmp_path / "base.exr")).mean(axis=2)
+    assert coated.max() > 5.0 * base_only.max()  # the sun mirrored in the coat
+    assert base_only.max() > 0.0  # the base takes world light too
+
+    # In a uniform white world the base alone shows its albedo.
+    white = bpy.data.worlds.new("white")
+    white_bg = render.node_tree(white).nodes["Background"]
+    white_bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    scene.world = white
+    uniform = read_exr(render.render_still(scene, tmp_path / "white.exr"))
+    albedo = np.array(script.inputs["base_albedo"].default_value[:3])
+    on_sphere = uniform.sum(axis=2) > 0
+    assert np.allclose(uniform[on_sphere].mean(axis=0), albedo, rtol=0.05)
