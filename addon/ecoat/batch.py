@@ -12,7 +12,8 @@ Options:
     --turntable N         add a full turn of --turn in N frames and render them (the dynamics case)
     --turn KIND:NAME      object:NAME or light:NAME to turn about the world Z axis
     --coating DATASET     assign this coating ...
-    --objects A,B         ... to these objects (default: the objects already coated)
+    --objects A,B         ... to these objects, and/or
+    --materials M,N       ... to the objects using these materials (default: the objects already coated)
     --camera NAME         render through this camera
     --resolution WxH, --samples N
     --job FILE.json       many renders: {"blend": ..., "out": ..., "coatings": [...], "objects": [...],
@@ -109,9 +110,19 @@ def add_turntable(scene, turn: str, frames: int) -> list[int]:
     return list(range(start, start + frames))  # the last frame (a full turn) equals the first
 
 
-def assign_coating(dataset: str, objects: list[str]) -> None:
+def assign_coating(dataset: str, objects: list[str], materials: list[str] | None = None) -> None:
     from ecoat import material
 
+    if materials:
+        unknown = [m for m in materials if m not in bpy.data.materials]
+        if unknown:
+            raise OptionError(f"--materials: no material named {', '.join(unknown)}")
+        wanted = set(materials)
+        objects = objects + [
+            o.name
+            for o in bpy.context.scene.objects
+            if o.type == "MESH" and any(s.material and s.material.name in wanted for s in o.material_slots)
+        ]
     names = objects or [o.name for o in material.coated_objects(bpy.context.scene)]
     targets = [bpy.data.objects.get(n) for n in names]
     missing = [n for n, o in zip(names, targets, strict=True) if o is None or o.type != "MESH"]
@@ -167,7 +178,7 @@ def open_blend(path: str | None) -> None:
 
 
 def run_job(job: dict, job_path: str) -> None:
-    known = {"blend", "out", "coatings", "objects", "cameras", "frames", "samples", "resolution"}
+    known = {"blend", "out", "coatings", "objects", "materials", "cameras", "frames", "samples", "resolution"}
     unknown = set(job) - known
     if unknown:
         raise OptionError(f"job '{job_path}': unknown keys {sorted(unknown)} (allowed: {sorted(known)})")
@@ -185,7 +196,7 @@ def run_job(job: dict, job_path: str) -> None:
         scene = bpy.context.scene
         apply_overrides(scene, job.get("samples"), job.get("resolution"), camera)
         if coating:
-            assign_coating(coating, job.get("objects") or [])
+            assign_coating(coating, job.get("objects") or [], job.get("materials") or [])
         stem = "_".join(p for p in (Path(coating).stem if coating else "scene", camera or "") if p)
         render_frames(scene, frames, Path(job["out"]), stem, (done, total))
         done += len(frames)
@@ -214,6 +225,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--turn")
     parser.add_argument("--coating")
     parser.add_argument("--objects", default="")
+    parser.add_argument("--materials", default="")
     parser.add_argument("--camera")
     parser.add_argument("--resolution")
     parser.add_argument("--samples", type=int)
@@ -242,7 +254,9 @@ def main(argv: list[str]) -> int:
         scene = bpy.context.scene
         apply_overrides(scene, args.samples, args.resolution, args.camera)
         if args.coating:
-            assign_coating(args.coating, [n for n in args.objects.split(",") if n])
+            assign_coating(
+                args.coating, [n for n in args.objects.split(",") if n], [m for m in args.materials.split(",") if m]
+            )
         frames = add_turntable(scene, args.turn, args.turntable) if args.turntable else parse_frames(args.frames, scene)
         stem = Path(args.blend or bpy.data.filepath or "render").stem
         rendered, skipped = render_frames(scene, frames, Path(args.out), stem, (0, len(frames)))

@@ -47,34 +47,89 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         max=16384,
     )
 
-    def execute(self, context):
-        from . import material, packing
+    _timer = None
+    _job = None
 
+    def _targets(self, context):
+        targets = [o for o in context.selected_objects if o.type == "MESH"]
+        if not targets:
+            raise EcoatError("select at least one mesh to assign the coating to")
+        return targets
+
+    def _dataset(self) -> Path:
+        return Path(bpy.path.abspath(self.filepath))
+
+    def _assign(self, context, targets, pack):
+        from . import material
+
+        material.use_cycles_osl(context.scene)
+        dataset = self._dataset()
+        mat = material.build_material(
+            f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv, mapping=self.mapping
+        )
+        material.assign(targets, mat)
+        count = _sync_lights(self, context.scene)
+        self.report({"INFO"}, f"ecoat: {dataset.name} on {len(targets)} mesh(es), {count} light(s) driven")
+        return {"FINISHED"}
+
+    def _guarded(self, step):
         try:
-            targets = [o for o in context.selected_objects if o.type == "MESH"]
-            if not targets:
-                raise EcoatError("select at least one mesh to assign the coating to")
-            dataset = Path(bpy.path.abspath(self.filepath))
+            return step()
+        except EcoatError as e:
+            self.report({"ERROR"}, str(e))
+        except Exception as e:  # never let an exception reach Blender
+            self.report({"ERROR"}, f"ecoat: unexpected failure: {e}")
+        return {"CANCELLED"}
+
+    def execute(self, context):
+        from . import packing
+
+        def step():
+            targets = self._targets(context)
             wm = context.window_manager
             wm.progress_begin(0, 1)
             try:
-                pack = packing.ensure_pack(dataset, page_size=self.page_size)
+                pack = packing.ensure_pack(self._dataset(), page_size=self.page_size)
             finally:
                 wm.progress_end()
-            material.use_cycles_osl(context.scene)
-            mat = material.build_material(
-                f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv, mapping=self.mapping
-            )
-            material.assign(targets, mat)
-            count = _sync_lights(self, context.scene)
-        except EcoatError as e:
-            self.report({"ERROR"}, str(e))
+            return self._assign(context, targets, pack)
+
+        return self._guarded(step)
+
+    def invoke(self, context, event):
+        # In the UI a pack that is not cached yet is made in the background:
+        # Blender stays responsive, shows progress, and Esc cancels.
+        from . import packing
+
+        def step():
+            self._targets(context)
+            if packing.cached_pack(self._dataset(), page_size=self.page_size) is not None:
+                return self.execute(context)
+            self._job = packing.start_pack(self._dataset(), page_size=self.page_size)
+            wm = context.window_manager
+            wm.progress_begin(0, 1)
+            self._timer = wm.event_timer_add(0.1, window=context.window)
+            wm.modal_handler_add(self)
+            self.report({"INFO"}, "ecoat: packing the coating's textures (Esc cancels)")
+            return {"RUNNING_MODAL"}
+
+        return self._guarded(step)
+
+    def modal(self, context, event):
+        wm = context.window_manager
+        if event.type == "ESC":
+            self._job.cancel()
+            self._stop(wm)
+            self.report({"WARNING"}, "ecoat: packing cancelled; nothing changed")
             return {"CANCELLED"}
-        except Exception as e:  # never let an exception reach Blender
-            self.report({"ERROR"}, f"ecoat: unexpected failure: {e}")
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"ecoat: {dataset.name} on {len(targets)} mesh(es), {count} light(s) driven")
-        return {"FINISHED"}
+        if event.type != "TIMER" or not self._job.done():
+            return {"PASS_THROUGH"}
+        self._stop(wm)
+        return self._guarded(lambda: self._assign(context, self._targets(context), self._job.result()))
+
+    def _stop(self, wm):
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
 
 
 class ECOAT_OT_refresh_lights(bpy.types.Operator):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,20 +72,17 @@ def read_pack(folder: Path) -> Pack | None:
 DEFAULT_PAGE_SIZE = 4096
 
 
-def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> Pack:
-    """Packs `dataset` unless an up-to-date pack is cached; raises EcoatError.
-    `page_size` is the edge of a texture page in pixels."""
-    dataset = Path(dataset)
-    if not dataset.is_file():
-        raise EcoatError(f"dataset '{dataset}': file not found")
-    name = file_digest(dataset) + ("" if page_size == DEFAULT_PAGE_SIZE else f"-page{page_size}")
-    folder = (cache or paths.cache_root()) / name
-    pack = read_pack(folder)
-    if pack is None:
-        binary = paths.ecoat_binary()
-        result = subprocess.run(
+class PackJob:
+    """`ecoat pack` running in the background, so a UI can show progress and
+    cancel it. The pack appears only when complete: ecoat writes it into a
+    temporary folder renamed at the end; a cancelled job's folder is removed."""
+
+    def __init__(self, dataset: Path, folder: Path, page_size: int):
+        self.dataset, self.folder = dataset, folder
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        self._process = subprocess.Popen(
             [
-                str(binary),
+                str(paths.ecoat_binary()),
                 "--log-level",
                 "error",
                 "pack",
@@ -94,16 +92,39 @@ def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int =
                 "--page-size",
                 str(page_size),
             ],  # fmt: skip
-            capture_output=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
             text=True,
-            check=False,
         )
-        if result.returncode != 0:
-            message = result.stderr.strip().removeprefix("ecoat: error: ")
-            raise EcoatError(message or f"dataset '{dataset}': ecoat pack failed ({result.returncode})")
-        pack = read_pack(folder)
+
+    def done(self) -> bool:
+        return self._process.poll() is not None
+
+    def result(self) -> Pack:
+        """Waits for the pack; raises EcoatError when it failed."""
+        _, stderr = self._process.communicate()
+        if self._process.returncode != 0:
+            message = (stderr or "").strip().removeprefix("ecoat: error: ")
+            raise EcoatError(message or f"dataset '{self.dataset}': ecoat pack failed ({self._process.returncode})")
+        pack = read_pack(self.folder)
         if pack is None:
-            raise EcoatError(f"dataset '{dataset}': ecoat pack left no valid pack in '{folder}'")
+            raise EcoatError(f"dataset '{self.dataset}': ecoat pack left no valid pack in '{self.folder}'")
+        return check_representation(pack, self.dataset)
+
+    def cancel(self) -> None:
+        if self._process.poll() is None:
+            self._process.terminate()
+            self._process.wait()
+        partial = self.folder.parent / f".partial-{self.folder.name}-{self._process.pid}"
+        shutil.rmtree(partial, ignore_errors=True)
+
+
+def pack_folder(dataset: Path, cache: Path | None, page_size: int) -> Path:
+    name = file_digest(dataset) + ("" if page_size == DEFAULT_PAGE_SIZE else f"-page{page_size}")
+    return (cache or paths.cache_root()) / name
+
+
+def check_representation(pack: Pack, dataset: Path) -> Pack:
     representation = pack.manifest.get("representation")
     if representation not in SHADER_REPRESENTATIONS:
         raise EcoatError(
@@ -111,6 +132,28 @@ def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int =
             f"(supported: {', '.join(SHADER_REPRESENTATIONS)})"
         )
     return pack
+
+
+def cached_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> Pack | None:
+    """The up-to-date pack of `dataset` if one is cached; raises EcoatError
+    when the dataset is missing."""
+    dataset = Path(dataset)
+    if not dataset.is_file():
+        raise EcoatError(f"dataset '{dataset}': file not found")
+    pack = read_pack(pack_folder(dataset, cache, page_size))
+    return check_representation(pack, dataset) if pack is not None else None
+
+
+def start_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> PackJob:
+    dataset = Path(dataset)
+    return PackJob(dataset, pack_folder(dataset, cache, page_size), page_size)
+
+
+def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> Pack:
+    """Packs `dataset` unless an up-to-date pack is cached; raises EcoatError.
+    `page_size` is the edge of a texture page in pixels."""
+    pack = cached_pack(dataset, cache, page_size)
+    return pack if pack is not None else start_pack(dataset, cache, page_size).result()
 
 
 def shader_inputs(pack: Pack) -> dict:

@@ -72,6 +72,19 @@ def test_job_renders_every_coating_and_frame(blend, tmp_path, lambert_dataset, m
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.exr"))
     assert names == ["lambert_0001.exr", "lambert_0002.exr", "metallic_0001.exr", "metallic_0002.exr"]
+    assert psnr(read_exr(out / "metallic_0001.exr"), read_exr(out / "lambert_0001.exr")) < 30.0
+
+
+def test_override_by_material(blend, tmp_path, metallic_dataset):
+    out = tmp_path / "by-material"
+    r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1", "--coating", str(metallic_dataset),
+                  "--materials", "ecoat: lambert")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    plain = tmp_path / "plain"
+    assert run_batch("--blend", str(blend), "--out", str(plain), "--frames", "1").returncode == 0
+    assert psnr(read_exr(next(out.glob("*.exr"))), read_exr(next(plain.glob("*.exr")))) < 30.0
+    bad = run_batch("--blend", str(blend), "--out", str(out), "--coating", str(metallic_dataset), "--materials", "nope")
+    assert bad.returncode == 2 and "no material named nope" in bad.stderr
 
 
 @pytest.mark.parametrize(

@@ -49,3 +49,19 @@ def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
 def test_missing_dataset_is_named(tmp_path):
     with pytest.raises(EcoatError, match="none.exr': file not found"):
         packing.ensure_pack(tmp_path / "none.exr", tmp_path / "cache")
+
+
+def test_a_cancelled_pack_leaves_nothing(tmp_path):
+    from conftest import run_ecoat
+
+    big = tmp_path / "btf.exr"
+    r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", "btf",
+                  "--tile-size", "24", "--out", str(big))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    cache = tmp_path / "cache"
+    job = packing.start_pack(big, cache)
+    job.cancel()
+    assert not job.folder.exists()
+    assert [p.name for p in cache.iterdir()] == []  # no partial folder either
+    assert packing.cached_pack(big, cache) is None
+    assert packing.ensure_pack(big, cache).manifest["slot_count"] == 6561  # and it packs afterwards
