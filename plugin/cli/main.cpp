@@ -24,7 +24,7 @@ namespace {
 struct PlanArgs {
     std::string representation = "bivariate-isotropic";
     double step_theta_h = -1, step_theta_d = -1, step_phi_d = -1, step_phi_h = -1;
-    double max_elevation = 75.0, azimuth_separation = 0.0;
+    double max_elevation = 75.0, azimuth_separation = 0.0, phi_d = 90.0;
 
     void add_to(CLI::App* cmd, bool representation_required)
     {
@@ -36,6 +36,8 @@ struct PlanArgs {
         cmd->add_option("--step-phi-d", step_phi_d, "phi_d step, degrees (paper: 5)");
         cmd->add_option("--step-phi-h", step_phi_h, "phi_h step, degrees (paper: 15)");
         cmd->add_option("--max-elevation", max_elevation, "device's maximum elevation, degrees (paper: 75)");
+        cmd->add_option("--phi-d", phi_d,
+                        "phi_d the bivariate isotropic and anisotropic grids fix, degrees (paper: 90)");
         cmd->add_option("--azimuth-separation", azimuth_separation,
                         "bivariate anisotropic: azimuth between light and camera, degrees (0: coaxial)");
     }
@@ -51,6 +53,7 @@ struct PlanArgs {
         if (step_phi_h >= 0) o.step_phi_h = step_phi_h;
         o.max_elevation = max_elevation;
         o.azimuth_separation = azimuth_separation;
+        o.phi_d = phi_d;
         return o;
     }
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace ecoat {
 
@@ -102,6 +103,53 @@ LifetimeSweep lifetime_sweep(const Evaluator& coating, double pixel_mm, int patc
     out.median_lifetime_deg = median(lifetimes);
     out.median_roughness = median(roughnesses);
     return out;
+}
+
+double pu21_encode(double y)
+{
+    // Parameters of the banding + glare fit.
+    constexpr double p[7] = {0.353487901,   0.3734658629, 8.277049286e-05, 0.9062562627,
+                             0.09150303166, 0.9099517204, 596.3148142};
+    y = std::clamp(y, 0.005, 10000.0);
+    double yp = std::pow(y, p[3]);
+    return std::max(0.0, p[6] * (std::pow((p[0] + p[1] * yp) / (1.0 + p[2] * yp), p[4]) - p[5]));
+}
+
+double psnr(const std::vector<float>& image, const std::vector<float>& reference, double peak)
+{
+    size_t n = std::min(image.size(), reference.size());
+    double mse = 0.0, top = 0.0;
+    for (size_t k = 0; k < n; ++k) {
+        double e = double(image[k]) - reference[k];
+        mse += e * e;
+        top = std::max(top, double(reference[k]));
+    }
+    mse /= double(std::max<size_t>(n, 1));
+    if (peak <= 0.0) peak = top;
+    return mse <= 0.0 ? std::numeric_limits<double>::infinity() : 10.0 * std::log10(peak * peak / mse);
+}
+
+double pu21_psnr(const std::vector<float>& image, const std::vector<float>& reference)
+{
+    size_t pixels = std::min(image.size(), reference.size()) / 3;
+    auto lum = [](const std::vector<float>& v, size_t k) {
+        return 0.2126 * v[k * 3] + 0.7152 * v[k * 3 + 1] + 0.0722 * v[k * 3 + 2];
+    };
+    std::vector<double> ref_lum(pixels);
+    for (size_t k = 0; k < pixels; ++k) ref_lum[k] = lum(reference, k);
+    std::vector<double> sorted = ref_lum;
+    size_t at = std::min(pixels - 1, size_t(0.95 * double(pixels)));
+    std::nth_element(sorted.begin(), sorted.begin() + long(at), sorted.end());
+    double white = sorted.empty() || sorted[at] <= 0.0 ? 1.0 : sorted[at];
+    double nits = 100.0 / white;
+    double mse = 0.0;
+    for (size_t k = 0; k < pixels; ++k) {
+        double e = pu21_encode(lum(image, k) * nits) - pu21_encode(ref_lum[k] * nits);
+        mse += e * e;
+    }
+    mse /= double(std::max<size_t>(pixels, 1));
+    double peak = pu21_encode(100.0);
+    return mse <= 0.0 ? std::numeric_limits<double>::infinity() : 10.0 * std::log10(peak * peak / mse);
 }
 
 }  // namespace ecoat

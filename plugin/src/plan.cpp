@@ -26,22 +26,25 @@ constexpr NamedRepresentation kRepresentations[] = {
     {Representation::bivariate_anisotropic, "bivariate-anisotropic"},
 };
 
-// Number of steps of `step` in `range`, if the step divides it evenly.
-Result<int> steps_in(double range, double step, std::string_view option)
+// Samples k * step < range (k = 0, 1, ...): range / step when the step
+// divides the range, else the next whole number (the paper's 4, 8 and 14
+// degree steps do not divide 90). With `must_divide` (the periodic phi_h,
+// whose last step must close the circle) an uneven step is refused.
+Result<int> steps_in(double range, double step, std::string_view option, bool must_divide = false)
 {
     std::ostringstream msg;
-    if (!(step > 0.0) || !std::isfinite(step)) {
-        msg << "option " << option << ": step " << step << " must be a positive number of degrees";
+    if (!(step > 0.0) || !std::isfinite(step) || step > range) {
+        msg << "option " << option << ": step " << step << " must be a positive number of degrees up to "
+            << range;
         return Result<int>::failure(msg.str());
     }
     double n = range / step;
     double rounded = std::round(n);
-    if (std::fabs(n - rounded) > 1e-6 || rounded < 1.0) {
-        msg << "option " << option << ": step " << step << " degrees must divide " << range
-            << " degrees into a whole number of steps";
-        return Result<int>::failure(msg.str());
-    }
-    return static_cast<int>(rounded);
+    if (std::fabs(n - rounded) <= 1e-6) return static_cast<int>(rounded);
+    if (!must_divide) return static_cast<int>(std::ceil(n));
+    msg << "option " << option << ": step " << step << " degrees must divide " << range
+        << " degrees into a whole number of steps";
+    return Result<int>::failure(msg.str());
 }
 
 Sample sample_from_directions(Vec3 wi, Vec3 wv)
@@ -129,20 +132,22 @@ Result<AngularGrid> make_grid(const PlanOptions& o)
     if (!nh) return fail(nh.error());
     auto nd = steps_in(90.0, o.step_theta_d, "--step-theta-d");
     if (!nd) return fail(nd.error());
-    auto npd = steps_in(90.0, o.step_phi_d, "--step-phi-d");
+    auto npd = steps_in(90.0, o.step_phi_d, "--step-phi-d");  // checks the step
     if (!npd) return fail(npd.error());
-    auto nph = steps_in(360.0, o.step_phi_h, "--step-phi-h");
+    auto nph = steps_in(360.0, o.step_phi_h, "--step-phi-h", true);
     if (!nph) return fail(nph.error());
 
     Axis sqrt_theta_h{AxisKind::square_root, *nh, o.step_theta_h, 0.0};
     Axis uniform_theta_d{AxisKind::uniform, *nd, o.step_theta_d, 0.0};
-    Axis fixed_phi_d_90{AxisKind::fixed, 1, 0.0, 90.0};
+    // phi_d samples over the folded [0, 90], both ends included where the step divides it.
+    const int phi_d_count = int(std::floor(90.0 / o.step_phi_d + 1e-6)) + 1;
+    Axis fixed_phi_d_90{AxisKind::fixed, 1, 0.0, o.phi_d};
     Axis fixed_zero{AxisKind::fixed, 1, 0.0, 0.0};
     Axis periodic_phi_h{AxisKind::periodic, *nph, o.step_phi_h, 0.0};
 
     switch (o.representation) {
         case Representation::isotropic:
-            g = {sqrt_theta_h, uniform_theta_d, Axis{AxisKind::uniform, *npd + 1, o.step_phi_d, 0.0},
+            g = {sqrt_theta_h, uniform_theta_d, Axis{AxisKind::uniform, phi_d_count, o.step_phi_d, 0.0},
                  fixed_zero};
             break;
         case Representation::bivariate_isotropic:
@@ -276,6 +281,8 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
     if (!(o.max_elevation > 0.0 && o.max_elevation <= 90.0))
         return fail("option --max-elevation: " + std::to_string(o.max_elevation) +
                     " degrees must lie in (0, 90]");
+    if (!(o.phi_d >= 0.0 && o.phi_d <= 90.0))
+        return fail("option --phi-d: " + std::to_string(o.phi_d) + " degrees must lie in [0, 90]");
     if (!(o.azimuth_separation >= 0.0 && o.azimuth_separation < 180.0))
         return fail("option --azimuth-separation: must lie in [0, 180) degrees");
 

@@ -134,10 +134,44 @@ TEST(Plan, CellTablesAreConsistent)
         EXPECT_EQ(p.cell_slot[p.grid.cell_index(3, 0, ipd, 0)], s0);
 }
 
+TEST(Plan, StepsThatDoNotDivideNinetyCoverTheRange)
+{
+    // The paper's study: theta_h steps of 2..10 degrees, theta_d of 2, 8, 14.
+    SamplingPlan a = plan_for(Representation::bivariate_isotropic, 4, 8);
+    EXPECT_EQ(a.grid.theta_h.count, 23);  // 90 / 4 = 22.5, rounded up
+    EXPECT_EQ(a.grid.theta_d.count, 12);  // 0, 8, ..., 88
+    SamplingPlan b = plan_for(Representation::bivariate_isotropic, 10, 14);
+    EXPECT_EQ(b.grid.theta_h.count, 9);
+    EXPECT_EQ(b.grid.theta_d.count, 7);  // 0, 14, ..., 84
+    EXPECT_NEAR(b.grid.theta_d.value(6), 84.0, 1e-12);
+    // phi_h closes the circle: its step must divide 360.
+    PlanOptions o = PlanOptions::paper_defaults(Representation::anisotropic);
+    o.step_phi_h = 25.0;
+    auto c = make_sampling_plan(o);
+    ASSERT_FALSE(c.ok());
+    EXPECT_NE(c.error().find("--step-phi-h"), std::string::npos) << c.error();
+}
+
+TEST(Plan, TheFixedPhiDCanBeChosen)
+{
+    PlanOptions o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.phi_d = 30.0;
+    auto p = make_sampling_plan(o);
+    ASSERT_TRUE(p.ok()) << p.error();
+    for (const auto& s : p->samples) {
+        if (s.theta_d > 0) EXPECT_DOUBLE_EQ(s.phi_d, 30.0);
+        HalfDiffDeg a =
+            half_diff_from_directions(direction_deg(s.theta_i, s.phi_i), direction_deg(s.theta_v, s.phi_v));
+        EXPECT_NEAR(a.theta_h, s.theta_h, 1e-6);
+    }
+    o.phi_d = 120.0;
+    EXPECT_FALSE(make_sampling_plan(o).ok());
+}
+
 TEST(Plan, BadOptionsAreRefusedWithTheirName)
 {
     PlanOptions o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
-    o.step_theta_h = 7.0;
+    o.step_theta_h = 0.0;
     auto p = make_sampling_plan(o);
     ASSERT_FALSE(p.ok());
     EXPECT_NE(p.error().find("--step-theta-h"), std::string::npos) << p.error();

@@ -51,7 +51,8 @@ def test_plan_csv_matches_json():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--representation", "bivariate-isotropic", "--step-theta-h", "7"], "--step-theta-h"),
+        (["--representation", "bivariate-isotropic", "--step-theta-h", "0"], "--step-theta-h"),
+        (["--representation", "anisotropic", "--step-phi-h", "25"], "--step-phi-h"),
         (["--representation", "spherical"], "allowed"),
         (["--representation", "isotropic", "--max-elevation", "100"], "--max-elevation"),
         (["--representation", "isotropic", "--format", "xml"], "--format"),

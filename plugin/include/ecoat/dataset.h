@@ -14,6 +14,8 @@
 //   ecoat:tile_size_mm (float), ecoat:colorspace (string, "lin_rec709"),
 //   ecoat:quantity (string, "BRDF"), ecoat:units (string, "1/sr"),
 //   ecoat:source (string, free text: where the data came from).
+// Optional: ecoat:phi_d (float, the fixed phi_d of bivariate isotropic and the
+//   anisotropic grids; 90 when absent).
 // Optional, BTF only (the specular fix's lobe, SPEC §5): ecoat:specular_k,
 //   ecoat:specular_color_r/g/b, ecoat:specular_alpha (float).
 #pragma once

@@ -29,6 +29,9 @@ struct PlanOptions {
     double step_phi_d = 5.0;      ///< uniform step over the folded [0, 90]
     double step_phi_h = 15.0;     ///< uniform step over [0, 360)
     double max_elevation = 75.0;  ///< the device's limit, bound included
+    /// The phi_d that bivariate isotropic and the anisotropic grids fix
+    /// (the paper: 90, the characteristic slice).
+    double phi_d = 90.0;
     /// Bivariate anisotropic only: azimuth between light and camera, which
     /// share one elevation (0 = coaxial, the paper's layout).
     double azimuth_separation = 0.0;
