@@ -17,6 +17,8 @@ set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(ecoat cli/main.cpp)
 target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
+# `ecoat report` runs plugin/report/fidelity_report.py with the project's .venv.
+target_compile_definitions(ecoat PRIVATE ECOAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(ecoat PRIVATE -Wall -Wextra)
 
 add_executable(ecoat_bench bench/bench.cpp)

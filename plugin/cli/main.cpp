@@ -3,7 +3,11 @@
 // 1 for a failed operation (bad file, write error), 2 for a bad option.
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -209,13 +213,14 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
 
 int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv,
                const std::string& uv, std::uint64_t seed, int threads, const SpecularArgs& specular,
-               const ModelArgs& model_args)
+               const ModelArgs& model_args, int synth_pixels)
 {
     auto options = specular.options();
     if (!options) return fail(options.error(), 2);
     auto params = model_args.parameters();
     if (!params) return fail(params.error(), 2);
     options->model_parameters = *params;
+    options->model_pixel = synth_pixels > 0 ? 1.0 / synth_pixels : 0.0;
     auto ev = open_evaluator(dataset, seed, *options);
     if (!ev) return fail(ev.error());
     if (!wi.empty()) {
@@ -277,6 +282,32 @@ int run_thumbnail(const std::string& dataset, const std::string& out, int size, 
     Image img = render_sphere(**ev, size, Vec3{-0.5, 0.6, 1.0});
     if (Status st = write_preview_png(img, out); !st) return fail(st.error());
     return 0;
+}
+
+// The report is written by plugin/report/fidelity_report.py (numpy and
+// matplotlib, in the project's .venv); this command runs it with this binary.
+int run_report(const std::string& out, bool quick)
+{
+    namespace fs = std::filesystem;
+    const fs::path source(ECOAT_SOURCE_DIR);
+    const char* env_python = std::getenv("ECOAT_PYTHON");
+    const fs::path python = env_python ? fs::path(env_python) : source / ".venv" / "bin" / "python";
+    const fs::path script = source / "plugin" / "report" / "fidelity_report.py";
+    std::error_code ec;
+    if (!fs::exists(python, ec))
+        return fail("report: Python with numpy and matplotlib not found at '" + python.string() +
+                    "' (run ./run setup, or set ECOAT_PYTHON)");
+    if (!fs::exists(script, ec)) return fail("report: script not found at '" + script.string() + "'");
+    const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+    std::vector<std::string> args = {python.string(), script.string(), "--out", out,
+                                     "--ecoat",       self.string()};
+    if (quick) args.push_back("--quick");
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::fflush(stdout);
+    execv(python.c_str(), argv.data());
+    return fail("report: cannot run '" + python.string() + "'");
 }
 
 int run_fit_specular(const std::string& dataset, const std::string& against, std::uint64_t seed,
@@ -349,6 +380,11 @@ int main(int argc, char** argv)
     lookup_specular.add_to(lookup);
     ModelArgs lookup_model;
     lookup_model.add_to(lookup);
+    int synth_pixels = 0;
+    lookup
+        ->add_option("--synth-pixels", synth_pixels,
+                     "synth:NAME: average each query over a pixel of a tile this many px wide (0: a point)")
+        ->check(CLI::Range(0, 4096));
 
     std::string pack_in, pack_out;
     auto* pack = app.add_subcommand("pack", "write the textures the OSL shader reads");
@@ -369,6 +405,13 @@ int main(int argc, char** argv)
     thumb->add_option("--out", thumb_out, "PNG file to write")->required();
     thumb->add_option("--size", thumb_size, "edge in pixels (default 128)")->check(CLI::Range(8, 2048));
     thumb->add_option("--seed", thumb_seed, "seed for synth:NAME (default 1)");
+
+    std::string report_out;
+    bool report_quick = false;
+    auto* report =
+        app.add_subcommand("report", "the fidelity report: every representation against the model (HTML)");
+    report->add_option("--out", report_out, "folder for index.html, report.json and the plots")->required();
+    report->add_flag("--quick", report_quick, "small images, few frames and presets (under 2 minutes)");
 
     std::string fit_in, fit_against, fit_out;
     std::uint64_t fit_seed = 1;
@@ -399,10 +442,12 @@ int main(int argc, char** argv)
         if (*plan) return run_plan(plan_args, format);
         if (*synth) return run_synth(synth_args, preset, tile_size, seed, out, synth_model);
         if (*lookup)
-            return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular, lookup_model);
+            return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular, lookup_model,
+                              synth_pixels);
         if (*pack) return run_pack(pack_in, pack_out, pack_specular, page_size);
         if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
         if (*thumb) return run_thumbnail(thumb_in, thumb_out, thumb_size, thumb_seed);
+        if (*report) return run_report(report_out, report_quick);
     } catch (const std::exception& e) {
         return fail(std::string("unexpected failure: ") + e.what());
     }

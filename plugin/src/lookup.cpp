@@ -177,7 +177,7 @@ Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec,
     if (spec.rfind("synth:", 0) == 0) {
         auto model = make_coating_model(spec.substr(6), seed, options.model_parameters);
         if (!model) return R::failure(model.error());
-        return R(std::make_shared<ModelEvaluator>(*model));
+        return R(std::make_shared<ModelEvaluator>(*model, options.model_pixel));
     }
     auto d = read_dataset(spec);
     if (!d) return R::failure(d.error());

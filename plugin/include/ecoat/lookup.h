@@ -24,8 +24,11 @@ struct LookupOptions {
     enum class SpecularFix { automatic, on, off } specular_fix = SpecularFix::automatic;
     std::optional<double> specular_k, specular_alpha;  ///< override the file's lobe
     std::optional<Rgb> specular_color;
-    /// synth:NAME only: overrides of the preset's parameters.
+    /// synth:NAME only: overrides of the preset's parameters, and the pixel
+    /// (tile units, 0: a point) each query averages over, as a dataset of
+    /// 1 / model_pixel px tiles records it.
     ModelParameters model_parameters;
+    double model_pixel = 0.0;
 
     /// The lobe and whether the fix is on, for a dataset header.
     SpecularLobe resolve(const DatasetHeader& header) const;

@@ -1,0 +1,394 @@
+"""ecoat's fidelity report: how well each representation reproduces a coating.
+
+    ecoat report --out DIR [--quick]      (runs this script with the project's .venv)
+
+Every number compares a representation, sampled by `ecoat synth` from the
+physical model, against that model itself (`synth:NAME`, the ground truth),
+through `ecoat lookup`. The scene: a cylinder (a curved panel) seen from above
+by an orthographic camera, under a point light, with the coating's tangent
+along the curve. Written: DIR/index.html (tables, plots, image grids),
+DIR/report.json (every number), DIR/*.png.
+
+Sections (issue 4): 1. static fidelity (PSNR, PU21-PSNR) per preset and
+representation; 2. dynamics: per-pixel variance over frames of a light turning
+about the vertical axis, against the ground truth's; 3. the cost of fixing
+phi_d; 4. sampling steps; 5. clear-coat refraction (not measured yet);
+6. images captured against error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import html
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+PU21 = (0.353487901, 0.3734658629, 8.277049286e-05, 0.9062562627, 0.09150303166, 0.9099517204, 596.3148142)
+REPRESENTATIONS = [  # label, representation, synth options, lookup options
+    ("BTF raw", "btf", [], ["--specular-fix", "off"]),
+    ("BTF + Fresnel fix", "btf", [], []),
+    ("isotropic", "isotropic", [], []),
+    ("bivariate isotropic 2°/2°", "bivariate-isotropic", ["--step-theta-h", "2", "--step-theta-d", "2"], []),
+    ("bivariate isotropic 5°/15°", "bivariate-isotropic", [], []),
+    ("anisotropic", "anisotropic", [], []),
+    ("bivariate anisotropic", "bivariate-anisotropic", [], []),
+]
+PRESETS = ("vmp", "silverdollar", "utp", "polychromatic")
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+class Ecoat:
+    def __init__(self, binary: Path, work: Path, tile: int):
+        self.binary, self.work, self.tile = binary, work, tile
+
+    def run(self, *args: str, stdin: str | None = None) -> str:
+        r = subprocess.run([str(self.binary), "--log-level", "warning", *args], input=stdin, capture_output=True,
+                           text=True, check=False)  # fmt: skip
+        if r.returncode != 0:
+            raise RuntimeError(f"ecoat {' '.join(args[:3])}: {r.stderr.strip()}")
+        return r.stdout
+
+    def synth(self, preset: str, rep: str, options: list[str], tile: int) -> Path:
+        name = "-".join([preset, rep, *[o.strip("-") for o in options], str(tile)])
+        out = self.work / f"{name}.exr"
+        if not out.is_file():
+            self.run("synth", "--preset", preset, "--representation", rep, "--tile-size", str(tile), *options,
+                     "--out", str(out))  # fmt: skip
+        return out
+
+    def lookup(self, dataset: str, queries: np.ndarray, options: list[str] = ()) -> np.ndarray:
+        """queries: (N, 6) theta_i phi_i theta_v phi_v u v -> (N, 3) BRDF. The
+        ground truth averages over the pixels of the datasets' tiles, as a
+        dataset's texels do."""
+        text = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in queries) + "\n"
+        if dataset.startswith("synth:"):
+            options = [*options, "--synth-pixels", str(self.tile)]
+        out = self.run("lookup", "--dataset", dataset, *options, stdin=text)
+        return np.array(out.split(), dtype=np.float64).reshape(-1, 3)
+
+
+def pu21(luminance: np.ndarray) -> np.ndarray:
+    p = PU21
+    y = np.clip(luminance, 0.005, 10000.0) ** p[3]
+    return np.maximum(0.0, p[6] * (((p[0] + p[1] * y) / (1.0 + p[2] * y)) ** p[4] - p[5]))
+
+
+def psnr(image: np.ndarray, reference: np.ndarray) -> float:
+    mse = float(np.mean((image - reference) ** 2))
+    return math.inf if mse == 0 else 10 * math.log10(float(reference.max()) ** 2 / mse)
+
+
+def pu21_psnr(image: np.ndarray, reference: np.ndarray) -> float:
+    """Both on a display whose white (100 cd/m^2) is the reference's 95th
+    percentile of luminance; PSNR of PU21 values with PU21(100) as the peak
+    (the same definition as ecoat::pu21_psnr)."""
+    li, lr = image.reshape(-1, 3) @ LUMA, reference.reshape(-1, 3) @ LUMA
+    white = np.percentile(lr, 95) or 1.0
+    mse = float(np.mean((pu21(li * 100 / white) - pu21(lr * 100 / white)) ** 2))
+    peak = float(pu21(np.array(100.0)))
+    return math.inf if mse == 0 else 10 * math.log10(peak**2 / mse)
+
+
+class Cylinder:
+    """A cylinder of radius R (mm) along y, seen from +z; tiles of tile_mm."""
+
+    def __init__(self, width: int, height: int, radius_mm: float = 10.0, tile_mm: float = 5.0):
+        x = ((np.arange(width) + 0.5) / width * 1.6 - 0.8) * radius_mm
+        y = ((np.arange(height) + 0.5) / height * 0.8 - 0.4) * radius_mm
+        self.x, self.y = np.meshgrid(x, y)
+        self.z = np.sqrt(radius_mm**2 - self.x**2)
+        self.n = np.stack([self.x / radius_mm, np.zeros_like(self.x), self.z / radius_mm], -1)
+        self.t = np.stack([self.z / radius_mm, np.zeros_like(self.x), -self.x / radius_mm], -1)
+        self.b = np.cross(self.n, self.t)
+        self.u = radius_mm * np.arcsin(self.x / radius_mm) / tile_mm
+        self.v = self.y / tile_mm
+        self.shape = self.x.shape
+        self.radius = radius_mm
+
+    def queries(self, light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Lookup queries for a point light at `light` (mm), and each pixel's
+        irradiance factor cos(theta_i) / d^2 (0 where unlit)."""
+        p = np.stack([self.x, self.y, self.z], -1)
+        to_light = light - p
+        d2 = np.sum(to_light**2, -1)
+        wi = to_light / np.sqrt(d2)[..., None]
+        wv = np.broadcast_to(np.array([0.0, 0.0, 1.0]), wi.shape)
+
+        def local(w):
+            return np.stack([np.sum(w * self.t, -1), np.sum(w * self.b, -1), np.sum(w * self.n, -1)], -1)
+
+        li, lv = local(wi), local(wv)
+
+        def angles(w):
+            return np.degrees(np.arccos(np.clip(w[..., 2], -1, 1))), np.degrees(np.arctan2(w[..., 1], w[..., 0]))
+
+        ti, pi = angles(li)
+        tv, pv = angles(lv)
+        q = np.stack([ti, pi, tv, pv, self.u, self.v], -1).reshape(-1, 6)
+        irradiance = np.where(li[..., 2] > 0, li[..., 2] / d2, 0.0).reshape(-1) * self.radius**2
+        return q, irradiance
+
+
+def render(ecoat: Ecoat, dataset: str, scene: Cylinder, lights: list[np.ndarray], options=()) -> np.ndarray:
+    """(frames, H, W, 3) images for the lights, in one lookup call."""
+    qs, irr = zip(*(scene.queries(light) for light in lights), strict=True)
+    brdf = ecoat.lookup(dataset, np.concatenate(qs), list(options))
+    return (brdf * np.concatenate(irr)[:, None]).reshape(len(lights), *scene.shape, 3)
+
+
+def to_display(image: np.ndarray, white: float) -> np.ndarray:
+    return np.clip(image / white, 0, 1) ** (1 / 2.2)
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--quick", action="store_true", help="small images, few frames and presets (tests)")
+    parser.add_argument("--ecoat", required=True, help="the ecoat command line")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    (out / "data").mkdir(parents=True, exist_ok=True)
+    quick = args.quick
+    presets = ("silverdollar", "polychromatic") if quick else PRESETS
+    tile = 8 if quick else 32
+    ecoat = Ecoat(Path(args.ecoat), out / "data", tile)
+    scene = Cylinder(*((40, 20) if quick else (100, 50)))
+    light = np.array([3.0, 2.0, 25.0])
+    frames = 24 if quick else 720
+    start = time.perf_counter()
+    report: dict = {"quick": quick, "presets": list(presets), "tile_px": tile, "image_px": list(scene.shape[::-1])}
+
+    def log(msg):
+        print(f"report: {msg} ({time.perf_counter() - start:.0f} s)", flush=True)
+
+    # 1, 6: static fidelity and images captured.
+    static, grids = {}, {}
+    for preset in presets:
+        truth = render(ecoat, f"synth:{preset}", scene, [light])[0]
+        row, images = {}, [("ground truth", truth)]
+        for label, rep, synth_opts, lookup_opts in REPRESENTATIONS:
+            dataset = ecoat.synth(preset, rep, synth_opts, tile)
+            image = render(ecoat, str(dataset), scene, [light], lookup_opts)[0]
+            count = json.loads(ecoat.run("plan", "--representation", rep, *synth_opts))["count"]
+            row[label] = {"psnr": psnr(image, truth), "pu21_psnr": pu21_psnr(image, truth), "images": count}
+            images.append((label, image))
+        static[preset], grids[preset] = row, images
+        log(f"static fidelity of {preset}")
+    report["static"] = static
+
+    # 2: dynamics, the light turning about the vertical axis at 60 degrees' elevation.
+    dynamics = {}
+    turn = [np.array([25 * math.cos(a) * 0.5, 25 * math.sin(a) * 0.5, 25 * math.sqrt(0.75)])
+            for a in np.linspace(0, 2 * math.pi, frames, endpoint=False)]  # fmt: skip
+    for preset in presets:
+        truth_var = (render(ecoat, f"synth:{preset}", scene, turn) @ LUMA).var(axis=0)
+        row = {"ground truth": 1.0}
+        maps = {"ground truth": truth_var}
+        for label, rep, synth_opts, lookup_opts in REPRESENTATIONS:
+            dataset = ecoat.synth(preset, rep, synth_opts, tile)
+            var = (render(ecoat, str(dataset), scene, turn, lookup_opts) @ LUMA).var(axis=0)
+            row[label] = float(var.mean() / max(truth_var.mean(), 1e-30))
+            maps[label] = var
+        dynamics[preset] = row
+        fig, axes = plt.subplots(1, len(maps), figsize=(2.2 * len(maps), 1.6))
+        top = np.percentile(maps["ground truth"], 99) or 1.0
+        for ax, (label, var) in zip(axes, maps.items(), strict=True):
+            ax.imshow(np.clip(var / top, 0, 1), cmap="magma")
+            ax.set_title(label, fontsize=6)
+            ax.axis("off")
+        fig.savefig(out / f"variance-{preset}.png", dpi=120, bbox_inches="tight")
+        plt.close(fig)
+        log(f"dynamics of {preset} over {frames} frames")
+    report["dynamics"] = {"frames": frames, "step_deg": 360 / frames, "variance_ratio": dynamics}
+
+    # 3: the cost of fixing phi_d, on BRDF data (tile means) at random pairs.
+    rng = np.random.default_rng(1)
+    pairs = 200 if quick else 600
+    cos_max = math.cos(math.radians(75))
+    dirs = [(np.degrees(np.arccos(rng.uniform(cos_max, 1, pairs))), rng.uniform(0, 360, pairs)) for _ in range(2)]
+    # Tile means over the texel centres, where a dataset holds its samples.
+    uvs = [((i + 0.5) / tile, (j + 0.5) / tile) for i in range(tile) for j in range(tile)]
+    q = np.array([[dirs[0][0][k], dirs[0][1][k], dirs[1][0][k], dirs[1][1][k], u, v]
+                  for k in range(pairs) for u, v in uvs])  # fmt: skip
+
+    def tile_means(dataset: str) -> np.ndarray:
+        return ecoat.lookup(dataset, q).reshape(pairs, len(uvs), 3).mean(axis=1)
+
+    phi_values = [0, 45, 90] if quick else [0, 15, 30, 45, 60, 75, 90]
+    phi_cost = {}
+    for preset in presets:
+        truth = tile_means(f"synth:{preset}")
+        phi_cost[preset] = {
+            str(phi): pu21_psnr(
+                tile_means(str(ecoat.synth(preset, "bivariate-isotropic", ["--phi-d", str(phi)], tile))), truth
+            )
+            for phi in phi_values
+        }
+        log(f"phi_d cost of {preset}")
+    report["phi_d_cost_pu21_psnr"] = phi_cost
+
+    # 4: sampling steps of the bivariate isotropic representation.
+    steps_h = [2, 6, 10] if quick else [2, 4, 6, 8, 10]
+    steps_d = [2, 14] if quick else [2, 8, 14]
+    sampling = {}
+    for preset in presets:
+        truth = render(ecoat, f"synth:{preset}", scene, [light])[0]
+        table = {}
+        for h in steps_h:
+            for d in steps_d:
+                opts = ["--step-theta-h", str(h), "--step-theta-d", str(d)]
+                image = render(ecoat, str(ecoat.synth(preset, "bivariate-isotropic", opts, tile)), scene, [light])[0]
+                table[f"{h}/{d}"] = pu21_psnr(image, truth)
+        sampling[preset] = table
+        log(f"sampling steps of {preset}")
+    report["sampling_steps_pu21_psnr"] = sampling
+
+    # 5: refraction through the clear coat before indexing: not measured yet.
+    report["refraction"] = "not measured: the lookup option that refracts the directions is not built yet"
+
+    findings = compare_with_paper(report)
+    report["findings"] = findings
+    write_outputs(out, report, grids, steps_h, steps_d)
+    log(f"written to {out}")
+    return 0
+
+
+def compare_with_paper(report: dict) -> list[str]:
+    """Plain statements of where the numbers agree with the paper and where not."""
+    f = []
+    costs = [v for row in report["phi_d_cost_pu21_psnr"].values() for k, v in row.items() if k == "90"]
+    f.append(f"Fixing phi_d = 90: {min(costs):.1f} to {max(costs):.1f} dB PU21-PSNR on BRDF data "
+             f"(paper: 45 to 58 dB) — {'agrees' if min(costs) >= 40 else 'lower than the paper'}.")  # fmt: skip
+    dyn = report["dynamics"]["variance_ratio"]
+    iso = np.mean(
+        [row["isotropic"] for row in dyn.values()] + [row["bivariate isotropic 5°/15°"] for row in dyn.values()]
+    )
+    aniso = np.mean(
+        [row["anisotropic"] for row in dyn.values()] + [row["bivariate anisotropic"] for row in dyn.values()]
+    )
+    btf = np.mean([row["BTF + Fresnel fix"] for row in dyn.values()])
+    f.append(f"Dynamics (variance against the ground truth's): isotropic kinds {iso:.2f}, anisotropic kinds "
+             f"{aniso:.2f}, BTF + fix {btf:.2f} (paper: isotropic lose most dynamics, anisotropic keep it, slightly "
+             f"better than BTF + fix) — {'agrees' if iso < aniso else 'does not agree'} on isotropic against "
+             f"anisotropic; {'agrees' if aniso >= btf else 'does not agree'} on anisotropic against "
+             "BTF + fix.")  # fmt: skip
+    static = report["static"]
+    bi = np.mean([row["bivariate isotropic 5°/15°"]["pu21_psnr"] for row in static.values()])
+    iso_s = np.mean([row["isotropic"]["pu21_psnr"] for row in static.values()])
+    btf_s = np.mean([row["BTF + Fresnel fix"]["pu21_psnr"] for row in static.values()])
+    f.append(f"Static: bivariate isotropic 5°/15° {bi:.1f} dB, isotropic {iso_s:.1f} dB, BTF + fix {btf_s:.1f} dB "
+             f"(paper: bivariate close to isotropic, both better than BTF + fix near the highlight) — "
+             f"{'agrees' if abs(bi - iso_s) < 3 and min(bi, iso_s) > btf_s else 'does not fully agree'}.")  # fmt: skip
+    steps = report["sampling_steps_pu21_psnr"]
+    fine_h = np.mean([v for row in steps.values() for k, v in row.items() if k.startswith("2/")])
+    coarse_h = np.mean([v for row in steps.values() for k, v in row.items() if k.startswith("10/")])
+    d_spread = np.mean([abs(row[f"{h}/2"] - row[f"{h}/14"]) for row in steps.values()
+                        for h in {int(k.split('/')[0]) for k in row}])  # fmt: skip
+    f.append(f"Sampling: theta_h 2° to 10° costs {fine_h - coarse_h:.1f} dB; theta_d 2° to 14° changes {d_spread:.1f} "
+             f"dB (paper: sensitive to the theta_h step, hardly to theta_d) — "
+             f"{'agrees' if fine_h - coarse_h > d_spread else 'does not agree'}.")  # fmt: skip
+    f.append("Clear-coat refraction (the paper's future work): not measured yet.")
+    return f
+
+
+def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> None:
+    (out / "report.json").write_text(json.dumps(report, indent=2, default=float))
+    for preset, images in grids.items():
+        white = np.percentile(images[0][1] @ LUMA, 99) or 1.0
+        fig, axes = plt.subplots(1, len(images), figsize=(2.2 * len(images), 1.6))
+        for ax, (label, image) in zip(axes, images, strict=True):
+            ax.imshow(to_display(image, white))
+            ax.set_title(label, fontsize=6)
+            ax.axis("off")
+        fig.savefig(out / f"static-{preset}.png", dpi=120, bbox_inches="tight")
+        plt.close(fig)
+    # 6: images captured against error.
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    for preset, row in report["static"].items():
+        ax.scatter([r["images"] for r in row.values()], [r["pu21_psnr"] for r in row.values()], label=preset)
+    ax.set_xscale("log")
+    ax.set_xlabel("images captured")
+    ax.set_ylabel("PU21-PSNR (dB)")
+    ax.legend(fontsize=7)
+    fig.savefig(out / "images-vs-error.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    for preset, row in report["phi_d_cost_pu21_psnr"].items():
+        ax.plot([int(k) for k in row], list(row.values()), marker="o", label=preset)
+    ax.set_xlabel("fixed phi_d (degrees)")
+    ax.set_ylabel("PU21-PSNR on BRDF data (dB)")
+    ax.legend(fontsize=7)
+    fig.savefig(out / "phi-d-cost.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    fig, axes = plt.subplots(
+        1, len(report["sampling_steps_pu21_psnr"]), figsize=(3.2 * len(report["sampling_steps_pu21_psnr"]), 2.6)
+    )
+    for ax, (preset, row) in zip(np.atleast_1d(axes), report["sampling_steps_pu21_psnr"].items(), strict=True):
+        grid = np.array([[row[f"{h}/{d}"] for d in steps_d] for h in steps_h])
+        im = ax.imshow(grid, cmap="viridis")
+        ax.set_xticks(range(len(steps_d)), [f"{d}°" for d in steps_d])
+        ax.set_yticks(range(len(steps_h)), [f"{h}°" for h in steps_h])
+        ax.set_xlabel("theta_d step")
+        ax.set_ylabel("theta_h step")
+        ax.set_title(preset, fontsize=8)
+        fig.colorbar(im, ax=ax, label="dB")
+    fig.savefig(out / "sampling-steps.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+    def table(rows: dict, keys: list[str], fmt) -> str:
+        head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
+        body = "".join(
+            f"<tr><th>{html.escape(name)}</th>" + "".join(f"<td>{fmt(row, k)}</td>" for k in keys) + "</tr>"
+            for name, row in rows.items()
+        )
+        return f"<table><tr><th></th>{head}</tr>{body}</table>"
+
+    labels = [r[0] for r in REPRESENTATIONS]
+    parts = [
+        "<!doctype html><meta charset='utf-8'><title>ecoat fidelity report</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px}td,th{padding:2px 6px;font-size:12px}"
+        "table{border-collapse:collapse}tr:nth-child(even){background:#f4f4f4}</style>",
+        "<h1>ecoat fidelity report</h1>",
+        f"<p>{'Quick variant: ' if report['quick'] else ''}presets {', '.join(report['presets'])}; tiles of "
+        f"{report['tile_px']} px; images {report['image_px'][0]}×{report['image_px'][1]} px of a cylinder under a "
+        "point light; ground truth: the physical model itself.</p>",
+        "<h2>Findings</h2><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in report["findings"]) + "</ul>",
+        "<h2>1. Static fidelity (PSNR / PU21-PSNR, dB)</h2>",
+        table(report["static"], labels, lambda row, k: f"{row[k]['psnr']:.1f} / {row[k]['pu21_psnr']:.1f}"),
+        *(f"<p><img src='static-{p}.png' alt='{p}'></p>" for p in report["static"]),
+        f"<h2>2. Dynamics ({report['dynamics']['frames']} frames, {report['dynamics']['step_deg']:g}° steps): "
+        "mean per-pixel variance over the ground truth's</h2>",
+        table(report["dynamics"]["variance_ratio"], ["ground truth", *labels], lambda row, k: f"{row[k]:.3f}"),
+        *(f"<p><img src='variance-{p}.png' alt='{p}'></p>" for p in report["dynamics"]["variance_ratio"]),
+        "<h2>3. The cost of fixing phi_d (PU21-PSNR on BRDF data, dB)</h2>",
+        table(
+            report["phi_d_cost_pu21_psnr"],
+            list(next(iter(report["phi_d_cost_pu21_psnr"].values()))),
+            lambda row, k: f"{row[k]:.1f}",
+        ),  # fmt: skip
+        "<p><img src='phi-d-cost.png' alt='phi_d cost'></p>",
+        "<h2>4. Sampling steps (bivariate isotropic, PU21-PSNR, dB)</h2>",
+        table(
+            report["sampling_steps_pu21_psnr"],
+            list(next(iter(report["sampling_steps_pu21_psnr"].values()))),
+            lambda row, k: f"{row[k]:.1f}",
+        ),  # fmt: skip
+        "<p><img src='sampling-steps.png' alt='sampling steps'></p>",
+        f"<h2>5. Clear-coat refraction</h2><p>{html.escape(report['refraction'])}</p>",
+        "<h2>6. Images captured against error</h2><p><img src='images-vs-error.png' alt='images vs error'></p>",
+    ]
+    (out / "index.html").write_text("\n".join(parts))
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
