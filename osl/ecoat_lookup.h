@@ -25,6 +25,7 @@ struct EcoatGrid {
     int count[4];
     float step[4];
     float phi_d_fixed;  // phi_d of grids that fix it, degrees
+    float refraction_ior;  // > 1: the grid lies inside a clear coat of this index
     // BTF: 81 x 81 ring directions, cells x = camera, y = light direction.
     int btf;
     int specular;  // the specular fix's lobe is on
@@ -109,6 +110,14 @@ void ecoat_locate(EcoatGrid g, int axis, float angle, output int lo, output int 
     hi = lo + 1;
     frac = t - lo;
     nearest = (int)floor(t + 0.5);
+}
+
+// Snell refraction from above into a layer of index `ior` with normal n (both
+// directions point away from the surface), as ecoat::refract_into.
+vector ecoat_refract_into(vector w, normal n, float ior)
+{
+    vector tangential = (w - dot(w, n) * n) / ior;
+    return normalize(tangential + sqrt(max(0.0, 1.0 - dot(tangential, tangential))) * n);
 }
 
 // Wraps degrees into [0, 360).
@@ -264,6 +273,11 @@ color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, 
         vector wl = vector(dot(wi, t), dot(wi, b), dot(wi, n));
         vector vl = vector(dot(wv, t), dot(wv, b), dot(wv, n));
         return ecoat_btf_lookup(wl, vl, u, v, cells, g);
+    }
+    if (g.refraction_ior > 1.0) {
+        // The grid lies inside the clear coat: index with the refracted directions.
+        wi = ecoat_refract_into(wi, n, g.refraction_ior);
+        wv = ecoat_refract_into(wv, n, g.refraction_ior);
     }
     float angle[4];
     ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);

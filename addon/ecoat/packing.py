@@ -182,6 +182,7 @@ def shader_inputs(pack: Pack) -> dict:
         inputs[f"{name}_count"] = axis["count"]
         inputs[f"{name}_step"] = axis["step"] or 1.0
     inputs["phi_d_fixed"] = m["axes"]["phi_d"]["fixed_value"]
+    inputs["refraction_ior"] = m.get("refraction_ior", 0.0)
     inputs["btf"] = 1 if m["representation"] == "btf" else 0
     lobe = m["specular"]
     inputs["specular"] = 1 if lobe["enabled"] else 0

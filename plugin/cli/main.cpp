@@ -28,7 +28,7 @@ namespace {
 struct PlanArgs {
     std::string representation = "bivariate-isotropic";
     double step_theta_h = -1, step_theta_d = -1, step_phi_d = -1, step_phi_h = -1;
-    double max_elevation = 75.0, azimuth_separation = 0.0, phi_d = 90.0;
+    double max_elevation = 75.0, azimuth_separation = 0.0, phi_d = 90.0, refraction_ior = 0.0;
 
     void add_to(CLI::App* cmd, bool representation_required)
     {
@@ -42,6 +42,8 @@ struct PlanArgs {
         cmd->add_option("--max-elevation", max_elevation, "device's maximum elevation, degrees (paper: 75)");
         cmd->add_option("--phi-d", phi_d,
                         "phi_d the bivariate isotropic and anisotropic grids fix, degrees (paper: 90)");
+        cmd->add_option("--refraction-ior", refraction_ior,
+                        "put the grid inside a clear coat of this index (0: off, the paper's layout)");
         cmd->add_option("--azimuth-separation", azimuth_separation,
                         "bivariate anisotropic: azimuth between light and camera, degrees (0: coaxial)");
     }
@@ -58,6 +60,7 @@ struct PlanArgs {
         o.max_elevation = max_elevation;
         o.azimuth_separation = azimuth_separation;
         o.phi_d = phi_d;
+        o.refraction_ior = refraction_ior;
         return o;
     }
 };

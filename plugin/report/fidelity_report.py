@@ -12,8 +12,8 @@ DIR/report.json (every number), DIR/*.png.
 Sections (issue 4): 1. static fidelity (PSNR, PU21-PSNR) per preset and
 representation; 2. dynamics: per-pixel variance over frames of a light turning
 about the vertical axis, against the ground truth's; 3. the cost of fixing
-phi_d; 4. sampling steps; 5. clear-coat refraction (not measured yet);
-6. images captured against error.
+phi_d; 4. sampling steps; 5. clear-coat refraction (the grid inside the coat,
+the lookup refracting the directions); 6. images captured against error.
 """
 
 from __future__ import annotations
@@ -253,8 +253,25 @@ def main(argv: list[str]) -> int:
         log(f"sampling steps of {preset}")
     report["sampling_steps_pu21_psnr"] = sampling
 
-    # 5: refraction through the clear coat before indexing: not measured yet.
-    report["refraction"] = "not measured: the lookup option that refracts the directions is not built yet"
+    # 5: refraction through the clear coat before indexing. The same budget of
+    # 83 images, as the paper's 5/15 degree grid outside the coat and as a
+    # 3/10 degree grid inside it (--refraction-ior 1.5), against the truth.
+    refraction = {}
+    for preset in presets:
+        truth_image = render(ecoat, f"synth:{preset}", scene, [light])[0]
+        truth_brdf = tile_means(f"synth:{preset}")
+        row = {}
+        for label, opts in (("outside the coat (5°/15°)", []),
+                            ("inside the coat (3°/10°, n = 1.5)",
+                             ["--refraction-ior", "1.5", "--step-theta-h", "3", "--step-theta-d", "10"])):  # fmt: skip
+            dataset = str(ecoat.synth(preset, "bivariate-isotropic", opts, tile))
+            image = render(ecoat, dataset, scene, [light])[0]
+            count = json.loads(ecoat.run("plan", "--representation", "bivariate-isotropic", *opts))["count"]
+            row[label] = {"static_pu21_psnr": pu21_psnr(image, truth_image),
+                          "brdf_pu21_psnr": pu21_psnr(tile_means(dataset), truth_brdf), "images": count}  # fmt: skip
+        refraction[preset] = row
+        log(f"refraction of {preset}")
+    report["refraction"] = refraction
 
     findings = compare_with_paper(report)
     report["findings"] = findings
@@ -297,7 +314,12 @@ def compare_with_paper(report: dict) -> list[str]:
     f.append(f"Sampling: theta_h 2° to 10° costs {fine_h - coarse_h:.1f} dB; theta_d 2° to 14° changes {d_spread:.1f} "
              f"dB (paper: sensitive to the theta_h step, hardly to theta_d) — "
              f"{'agrees' if fine_h - coarse_h > d_spread else 'does not agree'}.")  # fmt: skip
-    f.append("Clear-coat refraction (the paper's future work): not measured yet.")
+    rows = report["refraction"].values()
+    gain = np.mean([r["inside the coat (3°/10°, n = 1.5)"]["brdf_pu21_psnr"] - r["outside the coat (5°/15°)"]
+                    ["brdf_pu21_psnr"] for r in rows])  # fmt: skip
+    f.append(f"Clear-coat refraction (the paper's future work): a grid inside the coat changes the BRDF error by "
+             f"{gain:+.1f} dB PU21-PSNR for the same 83 images — it {'lowers' if gain > 0 else 'does not lower'} the "
+             "error against the ground truth.")  # fmt: skip
     return f
 
 
@@ -384,7 +406,14 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
             lambda row, k: f"{row[k]:.1f}",
         ),  # fmt: skip
         "<p><img src='sampling-steps.png' alt='sampling steps'></p>",
-        f"<h2>5. Clear-coat refraction</h2><p>{html.escape(report['refraction'])}</p>",
+        "<h2>5. Clear-coat refraction: the grid inside the coat (PU21-PSNR, dB: static / BRDF)</h2>",
+        table(
+            report["refraction"],
+            list(next(iter(report["refraction"].values()))),
+            lambda row, k: (
+                f"{row[k]['static_pu21_psnr']:.1f} / {row[k]['brdf_pu21_psnr']:.1f} ({row[k]['images']} images)"
+            ),
+        ),  # fmt: skip
         "<h2>6. Images captured against error</h2><p><img src='images-vs-error.png' alt='images vs error'></p>",
     ]
     (out / "index.html").write_text("\n".join(parts))

@@ -118,6 +118,7 @@ Status write_dataset(const Dataset& d, const std::string& path)
     spec.attribute("ecoat:max_elevation", float(d.header.plan.max_elevation));
     spec.attribute("ecoat:azimuth_separation", float(d.header.plan.azimuth_separation));
     spec.attribute("ecoat:phi_d", float(d.header.plan.phi_d));
+    spec.attribute("ecoat:refraction_ior", float(d.header.plan.refraction_ior));
     spec.attribute("ecoat:slot_count", d.slot_count());
     spec.attribute("ecoat:tile_width", tw);
     spec.attribute("ecoat:tile_height", th);
@@ -244,6 +245,8 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
     get_string("ecoat:source", h.source);
     if (!missing.empty()) return R::failure(bad(path, "header lacks " + missing));
     if (spec.find_attribute("ecoat:phi_d", TypeDesc::FLOAT)) get_float("ecoat:phi_d", h.plan.phi_d);
+    if (spec.find_attribute("ecoat:refraction_ior", TypeDesc::FLOAT))
+        get_float("ecoat:refraction_ior", h.plan.refraction_ior);
     if (spec.find_attribute("ecoat:specular_k", TypeDesc::FLOAT)) {
         double r = 0, g = 0, b = 0;
         get_float("ecoat:specular_k", h.specular.k);

@@ -151,6 +151,17 @@ Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
 {
     if (q.wi.z <= 0.0 || q.wv.z <= 0.0) return {};
     if (!shown_slot_.empty()) return evaluate_btf(q);
+    LookupQuery mapped = q;
+    if (const double ior = dataset_->header.plan.refraction_ior; ior > 1.0) {
+        // The grid lies inside the clear coat: index with the refracted directions.
+        mapped.wi = refract_into(q.wi, ior);
+        mapped.wv = refract_into(q.wv, ior);
+    }
+    return evaluate_mapped(mapped);
+}
+
+Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
+{
     HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv);
     // With H on the normal only phi_h + phi_d is defined. Where the grid fixes
     // phi_d and varies phi_h (the anisotropic representations), keep the fixed

@@ -239,6 +239,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
           {"phi_d", axis_json(g.phi_d)},
           {"phi_h", axis_json(g.phi_h)}}},
         {"max_elevation", d.header.plan.max_elevation},
+        {"refraction_ior", d.header.plan.refraction_ior},
         {"base_albedo", {albedo[0], albedo[1], albedo[2]}},
         {"clear_coat", {{"weight", has_coat ? 1.0 : 0.0}, {"ior", 1.5}, {"roughness", 0.05}}},
         {"specular",

@@ -73,16 +73,6 @@ double fresnel_dielectric(double cos_i, double n1, double n2)
     return 0.5 * (rs * rs + rp * rp);
 }
 
-// Direction refracted into the layer (both directions point away from the surface).
-Vec3 refract_in(Vec3 w, double ior)
-{
-    double sin_t = std::sqrt(std::max(0.0, 1.0 - w.z * w.z)) / ior;
-    double rho = std::hypot(w.x, w.y);
-    if (rho < 1e-12) return {0, 0, 1};
-    double cos_t = std::sqrt(std::max(0.0, 1.0 - sin_t * sin_t));
-    return {w.x / rho * sin_t, w.y / rho * sin_t, cos_t};
-}
-
 double ggx_d(double cos_h, double alpha)
 {
     if (cos_h <= 0.0) return 0.0;
@@ -184,7 +174,7 @@ private:
                       smith_g1(wi.z, p_.coat_alpha) * smith_g1(wv.z, p_.coat_alpha) / (4.0 * wi.z * wv.z);
         double transmit =
             (1.0 - fresnel_dielectric(wi.z, 1.0, ior)) * (1.0 - fresnel_dielectric(wv.z, 1.0, ior));
-        Vec3 ti = refract_in(wi, ior), tv = refract_in(wv, ior);
+        Vec3 ti = refract_into(wi, ior), tv = refract_into(wv, ior);
         double under[3];
         if (!f.present) {
             for (int c = 0; c < 3; ++c) under[c] = p_.binder[c] / kPi;

@@ -185,6 +185,17 @@ Sample half_diff_sample(const PlanOptions& o, const AngularGrid& g, int ih, int 
     }
     HalfDiffDeg a{theta_h, phi_h, g.theta_d.value(id), g.phi_d.value(ipd)};
     DirectionPair p = directions_from_half_diff(a);
+    if (o.refraction_ior > 1.0) {
+        // The grid lies inside the coat: the device's directions are outside.
+        Vec3 wi, wv;
+        if (p.wi.z <= 0.0 || p.wv.z <= 0.0 || !refract_out_of(p.wi, o.refraction_ior, wi) ||
+            !refract_out_of(p.wv, o.refraction_ior, wv)) {
+            Sample none;
+            none.theta_i = none.theta_v = 180.0;  // below the horizon: not valid
+            return none;
+        }
+        p = {wi, wv};
+    }
     Sample s = sample_from_directions(p.wi, p.wv);
     // Keep the grid's own angles (exact) rather than the recomputed ones.
     s.theta_h = a.theta_h;
@@ -281,6 +292,11 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
     if (!(o.max_elevation > 0.0 && o.max_elevation <= 90.0))
         return fail("option --max-elevation: " + std::to_string(o.max_elevation) +
                     " degrees must lie in (0, 90]");
+    if (o.refraction_ior != 0.0 &&
+        (!(o.refraction_ior > 1.0 && o.refraction_ior < 4.0) || o.representation == Representation::btf))
+        return fail(
+            "option --refraction-ior: must be 0 (off) or an index in (1, 4), for half-difference "
+            "representations");
     if (!(o.phi_d >= 0.0 && o.phi_d <= 90.0))
         return fail("option --phi-d: " + std::to_string(o.phi_d) + " degrees must lie in [0, 90]");
     if (!(o.azimuth_separation >= 0.0 && o.azimuth_separation < 180.0))

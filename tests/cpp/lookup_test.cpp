@@ -205,3 +205,23 @@ TEST(Lookup, DatasetFromSynthApproachesTheModelAtCapturedDirections)
         EXPECT_NEAR(a.r, b.r, 1e-4 * (1 + b.r));
     }
 }
+
+TEST(Lookup, ARefractedDatasetReturnsItsSamplesAtTheDevicesDirections)
+{
+    DatasetHeader h;
+    h.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    h.plan.refraction_ior = 1.5;
+    h.plan.step_theta_h = 3.0;
+    h.plan.step_theta_d = 10.0;
+    h.tile_width = h.tile_height = 2;
+    Dataset d = make_empty_dataset(h).take();
+    for (size_t k = 0; k < d.texels.size(); ++k) d.texels[k] = float(k % 97) * 0.01f + 0.1f;
+    auto shared_d = shared(std::move(d));
+    DatasetEvaluator ev(shared_d);
+    for (int s = 0; s < shared_d->slot_count(); ++s) {
+        const Sample& smp = shared_d->plan.samples[s];
+        Rgb c = ev.evaluate({direction_deg(smp.theta_i, smp.phi_i), direction_deg(smp.theta_v, smp.phi_v),
+                             centre(0, 2), centre(1, 2)});
+        EXPECT_NEAR(c.r, shared_d->texel(s, 0, 1)[0], 1e-4) << s;
+    }
+}

@@ -188,3 +188,24 @@ TEST(Plan, BadOptionsAreRefusedWithTheirName)
     EXPECT_NE(r.error().find("bivariate-isotropic"), std::string::npos);
     EXPECT_TRUE(parse_representation("bivariate_anisotropic").ok());
 }
+
+TEST(Plan, ARefractedGridLiesInsideTheCoat)
+{
+    PlanOptions o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.refraction_ior = 1.5;
+    o.step_theta_h = 3.0;
+    o.step_theta_d = 10.0;
+    auto p = make_sampling_plan(o);
+    ASSERT_TRUE(p.ok()) << p.error();
+    EXPECT_EQ(p->samples.size(), 83u);  // the paper's budget, spent inside the coat
+    for (const auto& s : p->samples) {
+        EXPECT_LE(s.theta_i, 75.0 + 1e-9);
+        // The device's directions, refracted into the coat, give the grid's angles.
+        HalfDiffDeg a = half_diff_from_directions(refract_into(direction_deg(s.theta_i, s.phi_i), 1.5),
+                                                  refract_into(direction_deg(s.theta_v, s.phi_v), 1.5));
+        EXPECT_NEAR(a.theta_h, s.theta_h, 1e-6);
+        EXPECT_NEAR(a.theta_d, s.theta_d, 1e-6);
+    }
+    o.representation = Representation::btf;
+    EXPECT_FALSE(make_sampling_plan(o).ok());
+}

@@ -25,6 +25,9 @@ def test_quick_report_writes_every_section(tmp_path):
         assert report["dynamics"]["variance_ratio"][preset]["ground truth"] == 1.0
         assert set(report["phi_d_cost_pu21_psnr"][preset]) == {"0", "45", "90"}
         assert len(report["sampling_steps_pu21_psnr"][preset]) == 6
+        refraction = report["refraction"][preset]
+        assert [r["images"] for r in refraction.values()] == [83, 83]
+        assert all(math.isfinite(r["brdf_pu21_psnr"]) for r in refraction.values())
     assert len(report["findings"]) == 5
     page = (out / "index.html").read_text()
     for name in ("static-silverdollar.png", "variance-polychromatic.png", "phi-d-cost.png", "sampling-steps.png",

@@ -151,3 +151,24 @@ def test_anisotropic_glitter_turns_with_the_object(scene, tmp_path, datasets):
     print(f"anisotropic turned by 30 degrees: {value:.1f} dB")
     assert value >= 40.0, f"turned scene differs: {value:.1f} dB"
     assert images[0].max() > 5 * np.median(images[0])
+
+
+def test_a_grid_inside_the_clear_coat_renders_like_its_lookup(scene, tmp_path):
+    """A dataset whose grid lies inside the coat (--refraction-ior): the shader
+    refracts the directions as the C++ lookup does."""
+    dataset = tmp_path / "refracted.exr"
+    r = run_ecoat("--log-level", "warning", "synth", "--preset", "metallic", "--representation", "bivariate-isotropic",
+                  "--refraction-ior", "1.5", "--step-theta-h", "3", "--step-theta-d", "10", "--tile-size", "16",
+                  "--out", str(dataset))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    obj = _scene(scene, "sphere")
+    geo = geometry.capture(scene, [obj], tmp_path)
+    render.add_point_light(scene, "point", POINT["location"], POINT["power"])
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=TILES_PER_UV) == {"FINISHED"}
+    to_light = np.array(POINT["location"]) - geo["position"]
+    d2 = np.sum(to_light**2, axis=2)
+    expected = expected_image(dataset, geo, to_light / np.sqrt(d2)[..., None], POINT["power"] / (4 * math.pi * d2))
+    image = read_exr(render.render_still(scene, tmp_path / "refracted.exr"))
+    value = psnr(image, expected)
+    print(f"parity refracted grid: {value:.1f} dB")
+    assert value >= 40.0

@@ -138,6 +138,25 @@ inline DirectionPair directions_from_half_diff(const HalfDiffDeg& a)
     return {wi, wv};
 }
 
+/// Snell refraction through a flat interface with the normal +z: from above
+/// (index 1) into a layer of index `ior`, and back out. Both directions point
+/// away from the surface. Out of the layer, a direction beyond the critical
+/// angle has no counterpart: `refract_out_of` then returns false.
+inline Vec3 refract_into(Vec3 w, double ior)
+{
+    w = normalize(w);
+    return normalize(
+        Vec3{w.x / ior, w.y / ior, std::sqrt(std::fmax(0.0, 1.0 - (w.x * w.x + w.y * w.y) / (ior * ior)))});
+}
+inline bool refract_out_of(Vec3 w, double ior, Vec3& out)
+{
+    w = normalize(w);
+    double t2 = (w.x * w.x + w.y * w.y) * ior * ior;
+    if (t2 >= 1.0 || w.z <= 0.0) return false;
+    out = Vec3{w.x * ior, w.y * ior, std::sqrt(1.0 - t2)};
+    return true;
+}
+
 /// Folds phi_d (degrees) into [0, 90] using reciprocity (phi_d -> phi_d + 180)
 /// and bilateral symmetry (phi_d -> 180 - phi_d).
 inline double fold_phi_d_deg(double phi_d)

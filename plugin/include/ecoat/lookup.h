@@ -60,6 +60,7 @@ public:
 private:
     Rgb spatial(int slot, double u, double v) const;
     Rgb evaluate_btf(const LookupQuery& q) const;
+    Rgb evaluate_mapped(const LookupQuery& q) const;
     std::shared_ptr<const Dataset> dataset_;
     SpecularLobe lobe_;            ///< enabled: the specular fix is on (BTF)
     std::vector<int> shown_slot_;  ///< BTF: slot whose values each slot shows

@@ -32,6 +32,11 @@ struct PlanOptions {
     /// The phi_d that bivariate isotropic and the anisotropic grids fix
     /// (the paper: 90, the characteristic slice).
     double phi_d = 90.0;
+    /// Half-difference grids: > 1 puts the grid inside a clear coat of this
+    /// index (the paper's future work): each sample's angles are those of the
+    /// directions refracted into the coat, its light and camera directions
+    /// those outside; lookups refract the query the same way. 0: off.
+    double refraction_ior = 0.0;
     /// Bivariate anisotropic only: azimuth between light and camera, which
     /// share one elevation (0 = coaxial, the paper's layout).
     double azimuth_separation = 0.0;
