@@ -70,7 +70,7 @@ class Ecoat:
         """queries: (N, 6) theta_i phi_i theta_v phi_v u v -> (N, 3) BRDF. The
         ground truth averages over the pixels of the datasets' tiles, as a
         dataset's texels do."""
-        text = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in queries) + "\n"
+        text = ("%.6f %.6f %.6f %.6f %.6f %.6f\n" * len(queries)) % tuple(np.asarray(queries, np.float64).ravel())
         if dataset.startswith("synth:"):
             options = [*options, "--synth-pixels", str(self.tile)]
         out = self.run("lookup", "--dataset", dataset, *options, stdin=text)
@@ -160,9 +160,9 @@ def main(argv: list[str]) -> int:
     (out / "data").mkdir(parents=True, exist_ok=True)
     quick = args.quick
     presets = ("silverdollar", "polychromatic") if quick else PRESETS
-    tile = 8 if quick else 32
+    tile = 8 if quick else 16
     ecoat = Ecoat(Path(args.ecoat), out / "data", tile)
-    scene = Cylinder(*((40, 20) if quick else (100, 50)))
+    scene = Cylinder(*((40, 20) if quick else (80, 40)))
     light = np.array([3.0, 2.0, 25.0])
     frames = 24 if quick else 720
     start = time.perf_counter()
