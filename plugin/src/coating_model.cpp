@@ -5,6 +5,7 @@
 // its own normal, tilted from the surface normal by a half-normal angle, and
 // its own reflectance. Each flake reflects in a narrow lobe about its normal.
 #include "ecoat/coating_model.h"
+#include "shading.h"
 
 #include <algorithm>
 #include <cmath>
@@ -18,15 +19,9 @@ namespace ecoat {
 
 namespace {
 
-// SplitMix64: a stateless hash, so a flake's parameters depend only on the
-// seed and its cell, never on evaluation order (threads, tiles).
-std::uint64_t mix64(std::uint64_t x)
-{
-    x += 0x9E3779B97F4A7C15ull;
-    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-    return x ^ (x >> 31);
-}
+using shading::ggx_d;
+using shading::mix64;
+using shading::smith_g1;
 
 double unit_random(std::uint64_t seed, int ix, int iy, int stream)
 {
@@ -40,22 +35,6 @@ double schlick_fresnel(double cos_theta, double f0)
     double m = std::clamp(1.0 - cos_theta, 0.0, 1.0);
     double m2 = m * m;
     return f0 + (1.0 - f0) * m2 * m2 * m;
-}
-
-// GGX normal distribution (per projected area) for the half-vector cosine.
-double ggx_d(double cos_h, double alpha)
-{
-    if (cos_h <= 0.0) return 0.0;
-    double a2 = alpha * alpha;
-    double t = cos_h * cos_h * (a2 - 1.0) + 1.0;
-    return a2 / (kPi * t * t);
-}
-
-double smith_g1(double cos_theta, double alpha)
-{
-    double c2 = cos_theta * cos_theta;
-    double tan2 = (1.0 - c2) / std::max(c2, 1e-12);
-    return 2.0 / (1.0 + std::sqrt(1.0 + alpha * alpha * tan2));
 }
 
 class LambertModel final : public CoatingModel {

@@ -32,20 +32,17 @@
 
 #include "ecoat/coating_model.h"
 #include "physical_model.h"
+#include "shading.h"
 
 namespace ecoat {
 
 namespace {
 
-constexpr double kWavelengthNm[3] = {610.0, 550.0, 465.0};
+using shading::ggx_d;
+using shading::mix64;
+using shading::smith_g1;
 
-std::uint64_t mix64(std::uint64_t x)
-{
-    x += 0x9E3779B97F4A7C15ull;
-    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-    return x ^ (x >> 31);
-}
+constexpr double kWavelengthNm[3] = {610.0, 550.0, 465.0};
 
 double hash01(std::uint64_t seed, int a, int b, int c, int stream)
 {
@@ -71,19 +68,6 @@ double fresnel_dielectric(double cos_i, double n1, double n2)
     double rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
     double rp = (n1 * cos_t - n2 * cos_i) / (n1 * cos_t + n2 * cos_i);
     return 0.5 * (rs * rs + rp * rp);
-}
-
-double ggx_d(double cos_h, double alpha)
-{
-    if (cos_h <= 0.0) return 0.0;
-    double a2 = alpha * alpha, t = cos_h * cos_h * (a2 - 1.0) + 1.0;
-    return a2 / (kPi * t * t);
-}
-
-double smith_g1(double cos_theta, double alpha)
-{
-    double c2 = cos_theta * cos_theta, tan2 = (1.0 - c2) / std::max(c2, 1e-12);
-    return 2.0 / (1.0 + std::sqrt(1.0 + alpha * alpha * tan2));
 }
 
 // Narrow lobe over directions, normalised over the sphere for small widths.
