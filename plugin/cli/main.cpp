@@ -1,4 +1,5 @@
-// The `ecoat` command line: plan, synth, lookup, pack, fit-specular.
+// The `ecoat` command line: plan, synth, lookup, pack, fit-specular, thumbnail,
+// lifetime, report.
 // Failures become a message on standard error and a non-zero exit code:
 // 1 for a failed operation (bad file, write error), 2 for a bad option.
 #include <CLI/CLI.hpp>
@@ -14,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "ecoat/analysis.h"
 #include "ecoat/dataset.h"
 #include "ecoat/log.h"
 #include "ecoat/lookup.h"
@@ -134,6 +136,28 @@ struct ModelArgs {
     }
 };
 
+// A camera's pixel pitch, as DPI or micrometres.
+struct PitchArgs {
+    double dpi = 0.0, pixel_um = 0.0;
+
+    void add_to(CLI::App* cmd, const std::string& what)
+    {
+        auto* d =
+            cmd->add_option("--dpi", dpi, "pixel pitch as dots per inch" + what)->check(CLI::Range(1.0, 1e6));
+        cmd->add_option("--pixel-um", pixel_um, "pixel pitch in micrometres" + what)
+            ->check(CLI::Range(0.01, 1e5))
+            ->excludes(d);
+    }
+    bool given() const { return dpi > 0.0 || pixel_um > 0.0; }
+    /// The pitch in millimetres, or `fallback` when neither option is given.
+    double pitch_mm(double fallback) const
+    {
+        if (pixel_um > 0.0) return pixel_um / 1000.0;
+        if (dpi > 0.0) return 25.4 / dpi;
+        return fallback;
+    }
+};
+
 int fail(const std::string& message, int code = 1)
 {
     log_error(message);
@@ -173,14 +197,23 @@ int run_plan(const PlanArgs& args, const std::string& format)
 }
 
 int run_synth(const PlanArgs& args, const std::string& preset, int tile_size, std::uint64_t seed,
-              const std::string& out, const ModelArgs& model_args)
+              const std::string& out, const ModelArgs& model_args, const PitchArgs& pitch)
 {
     auto o = args.options();
     if (!o) return fail(o.error(), 2);
     auto params = model_args.parameters();
     if (!params) return fail(params.error(), 2);
+    if (pitch.given()) {
+        // The camera's pitch fixes the tile's physical size: tile px x pitch.
+        if (params->count("tile_mm"))
+            return fail("options --dpi/--pixel-um and --param tile_mm both set the tile's size; give one", 2);
+        (*params)["tile_mm"] = std::to_string(tile_size * pitch.pitch_mm(0.0));
+    }
     auto model = make_coating_model(preset, seed, *params);
-    if (!model) return fail("option --preset: " + model.error(), 2);
+    if (!model)
+        return fail("option --preset: " + model.error() +
+                        (pitch.given() ? " (--dpi and --pixel-um set the parameter tile_mm)" : ""),
+                    2);
     DatasetHeader h;
     h.plan = *o;
     h.tile_width = h.tile_height = tile_size;
@@ -337,6 +370,45 @@ int run_fit_specular(const std::string& dataset, const std::string& against, std
     return 0;
 }
 
+// The paper's pixel-lifetime experiment (SPEC §6) on a model or a dataset,
+// as JSON: the medians over the highest-contrast pixels and the top pixel's
+// curve.
+int run_lifetime(const std::string& spec, std::uint64_t seed, const ModelArgs& model_args,
+                 const PitchArgs& pitch, int patch, double step, int top)
+{
+    auto params = model_args.parameters();
+    if (!params) return fail(params.error(), 2);
+    std::shared_ptr<const Evaluator> ev;
+    double tile_mm = 0.0, pitch_mm = pitch.pitch_mm(25.4 / 350.0);  // default: the paper's 350 DPI
+    if (spec.rfind("synth:", 0) == 0) {
+        auto model = make_coating_model(spec.substr(6), seed, *params);
+        if (!model) return fail("option --dataset: " + model.error(), 2);
+        tile_mm = (*model)->tile_size_mm();
+        ev = std::make_shared<ModelEvaluator>(*model, pitch_mm / tile_mm);
+    } else {
+        if (!params->empty()) return fail("option --param: model parameters are for synth:NAME only", 2);
+        auto d = read_dataset(spec);
+        if (!d) return fail(d.error());
+        tile_mm = d->header.tile_size_mm;
+        ev = std::make_shared<DatasetEvaluator>(std::make_shared<const Dataset>(std::move(*d)));
+    }
+    LifetimeSweep sweep = lifetime_sweep(*ev, pitch_mm / tile_mm, patch, step, top);
+    nlohmann::ordered_json j = {{"dataset", spec},
+                                {"pixel_um", pitch_mm * 1000.0},
+                                {"patch_px", patch},
+                                {"top", top},
+                                {"median_lifetime_deg", sweep.median_lifetime_deg},
+                                {"median_irregularity", sweep.median_irregularity},
+                                {"peak",
+                                 {{"at_deg", sweep.peak.at_deg},
+                                  {"width_deg", sweep.peak.width_deg},
+                                  {"irregularity", sweep.peak.irregularity}}},
+                                {"light_deg", sweep.light_deg},
+                                {"curve", sweep.curve}};
+    std::cout << j.dump() << "\n";
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv)
@@ -366,6 +438,8 @@ int main(int argc, char** argv)
         ->check(CLI::Range(1, 4096));
     synth->add_option("--seed", seed, "random seed (default 1)");
     synth->add_option("--out", out, "dataset file to write (.exr)")->required();
+    PitchArgs synth_pitch;
+    synth_pitch.add_to(synth, " (sets the tile's size to tile px x pitch)");
 
     std::string dataset, wi, wv, uv;
     int threads = 0;
@@ -409,6 +483,23 @@ int main(int argc, char** argv)
     thumb->add_option("--size", thumb_size, "edge in pixels (default 128)")->check(CLI::Range(8, 2048));
     thumb->add_option("--seed", thumb_seed, "seed for synth:NAME (default 1)");
 
+    std::string life_in;
+    std::uint64_t life_seed = 1;
+    int life_patch = 24, life_top = 16;
+    double life_step = 1.0;
+    auto* life = app.add_subcommand(
+        "lifetime", "the pixel-lifetime experiment: camera at 45 deg, light sweeping the plane (JSON)");
+    life->add_option("--dataset", life_in, "dataset file, or synth:NAME")->required();
+    life->add_option("--seed", life_seed, "seed for synth:NAME (default 1)");
+    ModelArgs life_model;
+    life_model.add_to(life);
+    PitchArgs life_pitch;
+    life_pitch.add_to(life, " (default 350 DPI, the paper's)");
+    life->add_option("--patch", life_patch, "patch edge in pixels (default 24)")->check(CLI::Range(1, 512));
+    life->add_option("--step", life_step, "light step, degrees (default 1)")->check(CLI::Range(0.05, 10.0));
+    life->add_option("--top", life_top, "pixels of highest contrast measured (default 16)")
+        ->check(CLI::Range(1, 100000));
+
     std::string report_out;
     bool report_quick = false;
     auto* report =
@@ -443,13 +534,15 @@ int main(int argc, char** argv)
 
     try {
         if (*plan) return run_plan(plan_args, format);
-        if (*synth) return run_synth(synth_args, preset, tile_size, seed, out, synth_model);
+        if (*synth) return run_synth(synth_args, preset, tile_size, seed, out, synth_model, synth_pitch);
         if (*lookup)
             return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular, lookup_model,
                               synth_pixels);
         if (*pack) return run_pack(pack_in, pack_out, pack_specular, page_size);
         if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
         if (*thumb) return run_thumbnail(thumb_in, thumb_out, thumb_size, thumb_seed);
+        if (*life)
+            return run_lifetime(life_in, life_seed, life_model, life_pitch, life_patch, life_step, life_top);
         if (*report) return run_report(report_out, report_quick);
     } catch (const std::exception& e) {
         return fail(std::string("unexpected failure: ") + e.what());

@@ -20,8 +20,9 @@
 //                     by wavelength into a rainbow.
 // Flakes are found through a wrapping grid of cells (the tile repeats with no
 // seam); where several overlap, the top one shows. A pixel of a sampled
-// dataset integrates its footprint (`pixel_um`) over a grid of sub-points, so
-// several flakes can fall into one pixel. Wavelengths of R, G, B: 610, 550,
+// dataset integrates its footprint over a grid of sub-points about half a
+// flake apart (at most `pixel_samples` per edge), so several flakes can fall
+// into one pixel. Wavelengths of R, G, B: 610, 550,
 // 465 nm. Deterministic for a seed.
 #include <algorithm>
 #include <array>
@@ -133,9 +134,10 @@ public:
         if (wi.z <= 0.0 || wv.z <= 0.0) return {};
         wi = normalize(wi);
         wv = normalize(wv);
-        // Sub-points about half a flake apart, at most 4 x 4.
+        // Sub-points about half a flake apart, at most pixel_samples^2.
         double pixel_um = pixel * p_.tile_mm * 1000.0;
-        int n = std::clamp(int(std::ceil(pixel_um / (0.5 * p_.flake_size_um))), 1, 4);
+        int n = std::clamp(int(std::ceil(pixel_um / (0.5 * p_.flake_size_um))), 1,
+                           std::max(1, int(std::lround(p_.pixel_samples))));
         double acc[3] = {0, 0, 0};
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i) {
@@ -351,6 +353,7 @@ constexpr NumberParam kNumbers[] = {
     {"film_thickness_nm", &PhysicalParams::film_thickness_nm, 1.0, 2000.0},
     {"grating_period_um", &PhysicalParams::grating_period_um, 0.3, 20.0},
     {"tile_mm", &PhysicalParams::tile_mm, 0.1, 100.0},
+    {"pixel_samples", &PhysicalParams::pixel_samples, 1.0, 16.0},
 };
 struct ColourParam {
     const char* key;

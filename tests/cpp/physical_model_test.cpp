@@ -12,33 +12,62 @@ namespace {
 
 constexpr double kPixelMm = 25.4 / 350.0;  // the paper's 350 DPI
 
-double lifetime(const char* preset, std::uint64_t seed = 1)
+LifetimeSweep sweep(const char* preset, std::uint64_t seed = 1)
 {
     auto m = make_coating_model(preset, seed);
     EXPECT_TRUE(m.ok()) << m.error();
     double pixel = kPixelMm / (*m)->tile_size_mm();
     ModelEvaluator ev(*m, pixel);
-    return lifetime_sweep(ev, pixel, 24).median_lifetime_deg;
+    return lifetime_sweep(ev, pixel, 24);
 }
 
 }  // namespace
 
 // SPEC §6: a high-contrast pixel (camera at 45 degrees, light sweeping the
-// plane in 1 degree steps) stays lit for 5 to 10 degrees; wider for the large
-// polychromatic flakes than for the fine ones.
+// plane in 1 degree steps) stays lit for 5 to 10 degrees; wider and smoother
+// for the large polychromatic flakes than for the fine ones, whose peaks
+// carry the shoulders of several flakes in one pixel.
 TEST(PhysicalModel, PixelLifetimeMatchesThePaper)
 {
-    double silverdollar = lifetime("silverdollar"), utp = lifetime("utp"), poly = lifetime("polychromatic");
-    std::printf(
-        "lifetime (median of the 16 highest-contrast pixels): silverdollar %.2f, utp %.2f, "
-        "polychromatic %.2f degrees\n",
-        silverdollar, utp, poly);
-    for (double t : {silverdollar, utp, poly}) {
-        EXPECT_GE(t, 5.0);
-        EXPECT_LE(t, 10.0);
+    for (std::uint64_t seed : {1, 2}) {
+        LifetimeSweep silverdollar = sweep("silverdollar", seed), utp = sweep("utp", seed),
+                      poly = sweep("polychromatic", seed);
+        std::printf(
+            "seed %d, median of the 16 highest-contrast pixels: lifetime silverdollar %.2f, utp %.2f, "
+            "polychromatic %.2f degrees; irregularity %.4f, %.4f, %.4f\n",
+            int(seed), silverdollar.median_lifetime_deg, utp.median_lifetime_deg, poly.median_lifetime_deg,
+            silverdollar.median_irregularity, utp.median_irregularity, poly.median_irregularity);
+        for (const LifetimeSweep* s : {&silverdollar, &utp, &poly}) {
+            EXPECT_GE(s->median_lifetime_deg, 5.0);
+            EXPECT_LE(s->median_lifetime_deg, 10.0);
+        }
+        EXPECT_GT(poly.median_lifetime_deg, silverdollar.median_lifetime_deg);
+        EXPECT_GT(poly.median_lifetime_deg, utp.median_lifetime_deg);
+        // Smoother: at most two thirds of the fine flakes' departure from a clean bell.
+        EXPECT_LT(poly.median_irregularity, 0.67 * silverdollar.median_irregularity);
+        EXPECT_LT(poly.median_irregularity, 0.67 * utp.median_irregularity);
     }
-    EXPECT_GT(poly, silverdollar);
-    EXPECT_GT(poly, utp);
+}
+
+TEST(Metrics, PeakIrregularityTellsACleanBellFromAShoulderedOne)
+{
+    std::vector<double> x, bell, shouldered, twin;
+    for (double a = -80; a <= 80; a += 1.0) {
+        auto g = [&](double at, double sigma) {
+            return std::exp(-0.5 * (a - at) * (a - at) / (sigma * sigma));
+        };
+        x.push_back(a);
+        bell.push_back(g(45, 3.0));
+        shouldered.push_back(g(45, 2.0) + 0.45 * g(49, 1.5));  // a second flake lighting up nearby
+        twin.push_back(g(45, 2.5) + g(10, 2.5));               // another order far away: not the peak's
+    }
+    PeakShape b = measure_peak(x, bell), s = measure_peak(x, shouldered), t = measure_peak(x, twin);
+    EXPECT_NEAR(b.at_deg, 45.0, 1e-9);
+    EXPECT_NEAR(b.width_deg, 2.3548 * 3.0, 0.1);  // FWHM of a Gaussian
+    EXPECT_LT(b.irregularity, 0.005);
+    EXPECT_GT(s.irregularity, 0.03);
+    EXPECT_LT(t.irregularity, 0.01);
+    EXPECT_EQ(measure_peak({}, {}).width_deg, 0.0);
 }
 
 TEST(PhysicalModel, DeterministicForASeedAndSeamless)

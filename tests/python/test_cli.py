@@ -6,6 +6,8 @@ import csv
 import io
 import json
 import math
+import re
+import subprocess
 import struct
 
 import pytest
@@ -166,3 +168,54 @@ def test_physical_presets_take_parameter_overrides(tmp_path):
     bad = run_ecoat("synth", "--preset", "utp", "--param", "cover=0", "--out", str(tmp_path / "x.exr"))
     assert bad.returncode == 2 and "allowed: type, coat_ior" in bad.stderr
     assert not (tmp_path / "x.exr").exists()
+
+
+def tile_size_mm(path) -> float:
+    info = subprocess.run(["oiiotool", "--info", "-v", str(path)], capture_output=True, text=True, check=True).stdout
+    return float(re.search(r"ecoat:tile_size_mm: ([0-9.]+)", info).group(1))
+
+
+def test_synth_pixel_pitch_in_dpi_or_micrometres_sets_the_tile_size(tmp_path):
+    def make(name, *opts):
+        r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--tile-size", "8", *opts,
+                      "--step-theta-h", "15", "--step-theta-d", "30", "--out", str(tmp_path / name))  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        return tmp_path / name
+
+    dpi, um, default = make("dpi.exr", "--dpi", "254"), make("um.exr", "--pixel-um", "100"), make("default.exr")
+    assert tile_size_mm(dpi) == pytest.approx(0.8, rel=1e-4)  # 8 px of 0.1 mm
+    assert tile_size_mm(um) == pytest.approx(0.8, rel=1e-4)
+    assert tile_size_mm(default) == pytest.approx(5.0)  # the preset's own
+    queries = "".join(f"20 0 20 180 {k / 37} {k / 53}\n" for k in range(30))
+    a, b = (run_ecoat("lookup", "--dataset", str(p), stdin=queries) for p in (dpi, um))
+    assert a.returncode == 0 and a.stdout == b.stdout  # the same pitch, the same coating
+    for opts, message in (
+        (["--dpi", "350", "--pixel-um", "50"], "excludes"),
+        (["--dpi", "0"], "--dpi"),
+        (["--dpi", "350", "--param", "tile_mm=2"], "tile_mm"),
+    ):
+        r = run_ecoat("synth", "--preset", "utp", "--out", str(tmp_path / "x.exr"), *opts)
+        assert r.returncode == 2 and message in r.stderr, r.stderr
+    r = run_ecoat("synth", "--preset", "lambert", "--dpi", "350", "--out", str(tmp_path / "x.exr"))
+    assert r.returncode == 2 and "tile_mm" in r.stderr
+    assert not (tmp_path / "x.exr").exists()
+
+
+def test_lifetime_runs_the_papers_pixel_experiment(tmp_path):
+    r = run_ecoat("lifetime", "--dataset", "synth:polychromatic", "--patch", "12", "--top", "4")
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert j["pixel_um"] == pytest.approx(25400 / 350)  # the paper's 350 DPI by default
+    assert len(j["curve"]) == len(j["light_deg"]) == 161  # -80 to 80 degrees in 1 degree steps
+    assert 5 <= j["median_lifetime_deg"] <= 12 and 0 <= j["median_irregularity"] < 0.1
+    assert j["curve"][j["light_deg"].index(j["peak"]["at_deg"])] == max(j["curve"])
+    # A sampled dataset at the same pitch: its pixels light up over the mirror direction too.
+    r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--tile-size", "16", "--dpi", "350",
+                  "--out", str(tmp_path / "utp.exr"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    d = json.loads(run_ecoat("lifetime", "--dataset", str(tmp_path / "utp.exr"), "--patch", "16").stdout)
+    assert d["median_lifetime_deg"] > 2 and 20 <= d["peak"]["at_deg"] <= 70
+    missing = run_ecoat("lifetime", "--dataset", str(tmp_path / "none.exr"))
+    assert missing.returncode == 1 and "none.exr" in missing.stderr
+    bad = run_ecoat("lifetime", "--dataset", str(tmp_path / "utp.exr"), "--param", "coverage=0.1")
+    assert bad.returncode == 2 and "synth:NAME" in bad.stderr
