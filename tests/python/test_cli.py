@@ -7,8 +7,8 @@ import io
 import json
 import math
 import re
-import subprocess
 import struct
+import subprocess
 
 import pytest
 
