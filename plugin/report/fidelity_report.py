@@ -13,7 +13,9 @@ Sections (issue 4): 1. static fidelity (PSNR, PU21-PSNR) per preset and
 representation; 2. dynamics: per-pixel variance over frames of a light turning
 about the vertical axis, against the ground truth's; 3. the cost of fixing
 phi_d; 4. sampling steps; 5. clear-coat refraction (the grid inside the coat,
-the lookup refracting the directions); 6. images captured against error.
+the lookup refracting the directions); 6. images captured against error;
+7. the pixel lifetime (SPEC §6, the paper's Fig. 4): a high-contrast pixel's
+response as the light sweeps the plane, its width and how smooth it is.
 """
 
 from __future__ import annotations
@@ -273,6 +275,17 @@ def main(argv: list[str]) -> int:
         log(f"refraction of {preset}")
     report["refraction"] = refraction
 
+    # 7: pixel lifetime, camera at 45 degrees, the light sweeping the plane in 1 degree steps.
+    lifetime = {}
+    for preset in ("silverdollar", "utp", "polychromatic") if quick else PRESETS:
+        lifetime[preset] = json.loads(ecoat.run("lifetime", "--dataset", f"synth:{preset}"))
+    # Where the paper's 5 degree theta_h grid samples that sweep: light at 45 + 2 theta_h.
+    plan = json.loads(ecoat.run("plan", "--representation", "bivariate-isotropic", "--step-theta-d", "15"))
+    theta_h = sorted({round(x["theta_h"], 3) for x in plan["samples"]})
+    lifetime_grid = sorted({45 + sign * 2 * t for t in theta_h for sign in (-1, 1) if -80 <= 45 + sign * 2 * t <= 80})
+    report["lifetime"] = {"presets": lifetime, "theta_h_grid_light_deg": [round(g, 3) for g in lifetime_grid]}
+    log("pixel lifetime")
+
     findings = compare_with_paper(report)
     report["findings"] = findings
     write_outputs(out, report, grids, steps_h, steps_d)
@@ -320,6 +333,22 @@ def compare_with_paper(report: dict) -> list[str]:
     f.append(f"Clear-coat refraction (the paper's future work): a grid inside the coat changes the BRDF error by "
              f"{gain:+.1f} dB PU21-PSNR for the same 83 images — it {'lowers' if gain > 0 else 'does not lower'} the "
              "error against the ground truth.")  # fmt: skip
+    life = report["lifetime"]["presets"]
+    widths = [row["median_lifetime_deg"] for row in life.values()]
+    fine = [name for name in ("silverdollar", "utp") if name in life]
+    poly = life["polychromatic"]
+    wider = all(poly["median_lifetime_deg"] > life[n]["median_lifetime_deg"] for n in fine)
+    smoother = all(poly["median_irregularity"] < life[n]["median_irregularity"] for n in fine)
+    in_range = 5 <= min(widths) and max(widths) <= 10
+    f.append(f"Pixel lifetime (median of the 16 highest-contrast pixels, 350 DPI): {min(widths):.1f}° to "
+             f"{max(widths):.1f}° (paper: 5° to 10°) — {'agrees' if in_range else 'does not agree'}; "
+             f"polychromatic {poly['median_lifetime_deg']:.1f}° against "
+             + ", ".join(f"{n} {life[n]['median_lifetime_deg']:.1f}°" for n in fine)
+             + f", irregularity {poly['median_irregularity']:.3f} against "
+             + ", ".join(f"{life[n]['median_irregularity']:.3f}" for n in fine)
+             + " (paper: wider and smoother for polychromatic) — "
+             + ("agrees" if wider and smoother else "does not agree")
+             + " (the fine flakes' peaks carry the shoulders of several flakes in one pixel).")  # fmt: skip
     return f
 
 
@@ -365,6 +394,21 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
         ax.set_title(preset, fontsize=8)
         fig.colorbar(im, ax=ax, label="dB")
     fig.savefig(out / "sampling-steps.png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+    # 7: the paper's Fig. 4, each preset's highest-contrast pixel over the sweep.
+    life = report["lifetime"]
+    fig, axes = plt.subplots(1, len(life["presets"]), figsize=(2.6 * len(life["presets"]), 2.2), sharey=True)
+    for ax, (preset, row) in zip(np.atleast_1d(axes), life["presets"].items(), strict=True):
+        curve = np.array(row["curve"]) / max(max(row["curve"]), 1e-30)
+        ax.plot(row["light_deg"], curve, lw=1)
+        grid = [g for g in life["theta_h_grid_light_deg"] if 0 <= g <= 80]
+        ax.plot(grid, np.interp(grid, row["light_deg"], curve), "o", mfc="none", mec="red", ms=4)
+        ax.set_xlim(0, 80)
+        ax.set_title(f"{preset}: {row['peak']['width_deg']:.1f}°", fontsize=8)
+        ax.set_xlabel("light elevation (degrees)")
+    np.atleast_1d(axes)[0].set_ylabel("excess luminance / peak")
+    fig.savefig(out / "lifetime.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
 
     def table(rows: dict, keys: list[str], fmt) -> str:
@@ -415,6 +459,16 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
             ),
         ),  # fmt: skip
         "<h2>6. Images captured against error</h2><p><img src='images-vs-error.png' alt='images vs error'></p>",
+        "<h2>7. Pixel lifetime (camera at 45°, the light sweeping the plane in 1° steps, 350 DPI)</h2>",
+        "<p>Medians over the 16 pixels of highest contrast. Irregularity: the RMS departure of a pixel's peak "
+        "from a clean bell of the same height and width, over the height. Red circles: where the 5° theta_h grid "
+        "samples the sweep.</p>",
+        table(
+            report["lifetime"]["presets"],
+            ["median_lifetime_deg", "median_irregularity"],
+            lambda row, k: f"{row[k]:.3f}",
+        ),  # fmt: skip
+        "<p><img src='lifetime.png' alt='pixel lifetime'></p>",
     ]
     (out / "index.html").write_text("\n".join(parts))
 

@@ -28,10 +28,15 @@ def test_quick_report_writes_every_section(tmp_path):
         refraction = report["refraction"][preset]
         assert [r["images"] for r in refraction.values()] == [83, 83]
         assert all(math.isfinite(r["brdf_pu21_psnr"]) for r in refraction.values())
-    assert len(report["findings"]) == 5
+    life = report["lifetime"]["presets"]
+    assert set(life) == {"silverdollar", "utp", "polychromatic"}
+    assert all(5 <= row["median_lifetime_deg"] <= 10 for row in life.values())
+    assert 45 in report["lifetime"]["theta_h_grid_light_deg"]  # theta_h = 0: the mirror direction
+    assert len(report["findings"]) == 6
+    assert "wider and smoother for polychromatic) — agrees" in report["findings"][-1]
     page = (out / "index.html").read_text()
     for name in ("static-silverdollar.png", "variance-polychromatic.png", "phi-d-cost.png", "sampling-steps.png",
-                 "images-vs-error.png"):  # fmt: skip
+                 "images-vs-error.png", "lifetime.png"):  # fmt: skip
         assert (out / name).read_bytes()[:4] == b"\x89PNG" and name in page
 
 
