@@ -148,6 +148,38 @@ def render(ecoat: Ecoat, dataset: str, scene: Cylinder, lights: list[np.ndarray]
     return (brdf * np.concatenate(irr)[:, None]).reshape(len(lights), *scene.shape, 3)
 
 
+def _rotate(v: np.ndarray, axis: str, angle: np.ndarray) -> np.ndarray:
+    """Rotates the rows of v (N, 3) by angle (N,) about the z or y axis."""
+    c, s = np.cos(angle), np.sin(angle)
+    x, y, z = v.T
+    if axis == "z":
+        return np.stack([c * x - s * y, s * x + c * y, z], axis=1)
+    return np.stack([c * x + s * z, y, -s * x + c * z], axis=1)
+
+
+def _direction(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    return np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+
+
+def with_phi_d(theta_i, phi_i, theta_v, phi_v, phi_d_deg: float):
+    """The pairs (degrees) with the same theta_h, phi_h and theta_d but phi_d
+    set to phi_d_deg (Rusinkiewicz's half-difference angles): what a grid that
+    fixes phi_d stores for them. Returns theta_i, phi_i, theta_v, phi_v."""
+    wi, wv = _direction(*np.radians([theta_i, phi_i])), _direction(*np.radians([theta_v, phi_v]))
+    h = wi + wv
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    theta_h, phi_h = np.arccos(np.clip(h[:, 2], -1, 1)), np.arctan2(h[:, 1], h[:, 0])
+    d = _rotate(_rotate(wi, "z", -phi_h), "y", -theta_h)
+    theta_d = np.arccos(np.clip(d[:, 2], -1, 1))
+    wi2 = _rotate(
+        _rotate(_direction(theta_d, np.full_like(theta_d, math.radians(phi_d_deg))), "y", theta_h), "z", phi_h
+    )
+    wv2 = 2 * np.sum(wi2 * h, axis=1, keepdims=True) * h - wi2
+    angles = [np.degrees(np.arccos(np.clip(w[:, 2], -1, 1))) for w in (wi2, wv2)]
+    azimuths = [np.degrees(np.arctan2(w[:, 1], w[:, 0])) % 360 for w in (wi2, wv2)]
+    return angles[0], azimuths[0], angles[1], azimuths[1]
+
+
 def to_display(image: np.ndarray, white: float) -> np.ndarray:
     return np.clip(image / white, 0, 1) ** (1 / 2.2)
 
@@ -227,6 +259,22 @@ def main(argv: list[str]) -> int:
         return ecoat.lookup(dataset, q).reshape(pairs, len(uvs), 3).mean(axis=1)
 
     phi_values = [0, 45, 90] if quick else [0, 15, 30, 45, 60, 75, 90]
+    # The same cost without the grid: the model itself at each pair with its
+    # phi_d replaced, against the model at the pair, over the same points of
+    # the tile; pairs whose replacement leaves the device's 75 degrees are left out.
+    moved = {phi: with_phi_d(dirs[0][0], dirs[0][1], dirs[1][0], dirs[1][1], phi) for phi in phi_values}
+    phi_model_cost = {}
+    for preset in presets:
+        truth = tile_means(f"synth:{preset}")
+        row = {}
+        for phi, (ti, pi, tv, pv) in moved.items():
+            keep = (ti <= 75) & (tv <= 75)
+            qm = np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(pairs) if keep[k] for u, v in uvs])
+            fixed = ecoat.lookup(f"synth:{preset}", qm).reshape(-1, len(uvs), 3).mean(axis=1)
+            row[str(phi)] = pu21_psnr(fixed, truth[keep])
+        phi_model_cost[preset] = row
+    report["phi_d_cost_model_pu21_psnr"] = phi_model_cost
+    log("phi_d cost on the model itself")
     phi_cost = {}
     for preset in presets:
         truth = tile_means(f"synth:{preset}")
@@ -296,9 +344,12 @@ def main(argv: list[str]) -> int:
 def compare_with_paper(report: dict) -> list[str]:
     """Plain statements of where the numbers agree with the paper and where not."""
     f = []
-    costs = [v for row in report["phi_d_cost_pu21_psnr"].values() for k, v in row.items() if k == "90"]
-    f.append(f"Fixing phi_d = 90: {min(costs):.1f} to {max(costs):.1f} dB PU21-PSNR on BRDF data "
-             f"(paper: 45 to 58 dB) — {'agrees' if min(costs) >= 40 else 'lower than the paper'}.")  # fmt: skip
+    costs = [row["90"] for row in report["phi_d_cost_pu21_psnr"].values()]
+    model = [row["90"] for row in report["phi_d_cost_model_pu21_psnr"].values()]
+    f.append(f"Fixing phi_d = 90: {min(model):.1f} to {max(model):.1f} dB PU21-PSNR on BRDF data for the phi_d "
+             f"replacement alone, {min(costs):.1f} to {max(costs):.1f} dB through the 5°/15° grid"
+             + (", whose theta steps cost most of it" if np.mean(model) > np.mean(costs) else "")
+             + f" (paper: 45 to 58 dB) — {'agrees' if min(model) >= 40 else 'lower than the paper'}.")  # fmt: skip
     dyn = report["dynamics"]["variance_ratio"]
     iso = np.mean(
         [row["isotropic"] for row in dyn.values()] + [row["bivariate isotropic 5°/15°"] for row in dyn.values()]
@@ -374,8 +425,11 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
     fig.savefig(out / "images-vs-error.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(5, 3.2))
-    for preset, row in report["phi_d_cost_pu21_psnr"].items():
-        ax.plot([int(k) for k in row], list(row.values()), marker="o", label=preset)
+    for n, (preset, row) in enumerate(report["phi_d_cost_pu21_psnr"].items()):
+        ax.plot([int(k) for k in row], list(row.values()), marker="o", color=f"C{n}", label=f"{preset}, 5°/15° grid")
+        model = report["phi_d_cost_model_pu21_psnr"][preset]
+        ax.plot([int(k) for k in model], list(model.values()), marker="s", ls="--", color=f"C{n}",
+                label=f"{preset}, model only")  # fmt: skip
     ax.set_xlabel("fixed phi_d (degrees)")
     ax.set_ylabel("PU21-PSNR on BRDF data (dB)")
     ax.legend(fontsize=7)
@@ -440,6 +494,13 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
         table(
             report["phi_d_cost_pu21_psnr"],
             list(next(iter(report["phi_d_cost_pu21_psnr"].values()))),
+            lambda row, k: f"{row[k]:.1f}",
+        ),  # fmt: skip
+        "<p>Without the grid: the model at each pair with its phi_d replaced, against the model at the pair "
+        "(only what fixing phi_d loses):</p>",
+        table(
+            report["phi_d_cost_model_pu21_psnr"],
+            list(next(iter(report["phi_d_cost_model_pu21_psnr"].values()))),
             lambda row, k: f"{row[k]:.1f}",
         ),  # fmt: skip
         "<p><img src='phi-d-cost.png' alt='phi_d cost'></p>",
