@@ -261,15 +261,18 @@ def main(argv: list[str]) -> int:
     phi_values = [0, 45, 90] if quick else [0, 15, 30, 45, 60, 75, 90]
     # The same cost without the grid: the model itself at each pair with its
     # phi_d replaced, against the model at the pair, over the same points of
-    # the tile; pairs whose replacement leaves the device's 75 degrees are left out.
-    moved = {phi: with_phi_d(dirs[0][0], dirs[0][1], dirs[1][0], dirs[1][1], phi) for phi in phi_values}
+    # the tile, for the first 200 pairs; pairs whose replacement leaves the
+    # device's 75 degrees are left out.
+    few = min(pairs, 200)
+    moved = {phi: with_phi_d(dirs[0][0][:few], dirs[0][1][:few], dirs[1][0][:few], dirs[1][1][:few], phi)
+             for phi in phi_values}  # fmt: skip
     phi_model_cost = {}
     for preset in presets:
-        truth = tile_means(f"synth:{preset}")
+        truth = tile_means(f"synth:{preset}")[:few]
         row = {}
         for phi, (ti, pi, tv, pv) in moved.items():
             keep = (ti <= 75) & (tv <= 75)
-            qm = np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(pairs) if keep[k] for u, v in uvs])
+            qm = np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(few) if keep[k] for u, v in uvs])
             fixed = ecoat.lookup(f"synth:{preset}", qm).reshape(-1, len(uvs), 3).mean(axis=1)
             row[str(phi)] = pu21_psnr(fixed, truth[keep])
         phi_model_cost[preset] = row
