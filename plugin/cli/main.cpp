@@ -6,10 +6,14 @@
 
 #include <unistd.h>
 
+#include <bit>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -249,7 +253,7 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
 
 int run_lookup(const std::string& dataset, const std::string& wi, const std::string& wv,
                const std::string& uv, std::uint64_t seed, int threads, const SpecularArgs& specular,
-               const ModelArgs& model_args, int synth_pixels)
+               const ModelArgs& model_args, int synth_pixels, bool binary)
 {
     auto options = specular.options();
     if (!options) return fail(options.error(), 2);
@@ -273,6 +277,39 @@ int run_lookup(const std::string& dataset, const std::string& wi, const std::str
         return 0;
     }
     std::vector<LookupQuery> queries;
+    if (binary) {
+        // Six little-endian float64 per query in, three float32 per result out.
+        static_assert(std::endian::native == std::endian::little,
+                      "the binary lookup format is little-endian");
+        std::vector<char> in((std::istreambuf_iterator<char>(std::cin)), std::istreambuf_iterator<char>());
+        constexpr size_t kQueryBytes = 6 * sizeof(double);
+        if (in.size() % kQueryBytes != 0)
+            return fail("standard input: " + std::to_string(in.size()) + " bytes is not a whole number of " +
+                            std::to_string(kQueryBytes) + "-byte queries (6 float64 each)",
+                        2);
+        queries.resize(in.size() / kQueryBytes);
+        for (size_t k = 0; k < queries.size(); ++k) {
+            double q[6];
+            std::memcpy(q, in.data() + k * kQueryBytes, kQueryBytes);
+            for (double x : q)
+                if (!std::isfinite(x))
+                    return fail(
+                        "standard input: query " + std::to_string(k + 1) + " holds a non-finite value", 2);
+            queries[k] = {direction_deg(q[0], q[1]), direction_deg(q[2], q[3]), q[4], q[5]};
+        }
+        std::vector<Rgb> results(queries.size());
+        evaluate_batch(**ev, queries, results, threads);
+        std::vector<float> out(results.size() * 3);
+        for (size_t k = 0; k < results.size(); ++k) {
+            out[k * 3] = results[k].r;
+            out[k * 3 + 1] = results[k].g;
+            out[k * 3 + 2] = results[k].b;
+        }
+        if (std::fwrite(out.data(), sizeof(float), out.size(), stdout) != out.size() ||
+            std::fflush(stdout) != 0)
+            return fail("standard output: write failed");
+        return 0;
+    }
     std::string line;
     long number = 0;
     while (std::getline(std::cin, line)) {
@@ -457,6 +494,12 @@ int main(int argc, char** argv)
     lookup_specular.add_to(lookup);
     ModelArgs lookup_model;
     lookup_model.add_to(lookup);
+    bool lookup_binary = false;
+    lookup
+        ->add_flag(
+            "--binary", lookup_binary,
+            "stdin: 6 little-endian float64 per query (theta_i phi_i theta_v phi_v u v); stdout: 3 float32")
+        ->excludes(wi_opt);
     int synth_pixels = 0;
     lookup
         ->add_option("--synth-pixels", synth_pixels,
@@ -537,7 +580,7 @@ int main(int argc, char** argv)
         if (*synth) return run_synth(synth_args, preset, tile_size, seed, out, synth_model, synth_pitch);
         if (*lookup)
             return run_lookup(dataset, wi, wv, uv, lookup_seed, threads, lookup_specular, lookup_model,
-                              synth_pixels);
+                              synth_pixels, lookup_binary);
         if (*pack) return run_pack(pack_in, pack_out, pack_specular, page_size);
         if (*fit) return run_fit_specular(fit_in, fit_against, fit_seed, fit_out);
         if (*thumb) return run_thumbnail(thumb_in, thumb_out, thumb_size, thumb_seed);

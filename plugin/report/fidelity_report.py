@@ -53,11 +53,12 @@ class Ecoat:
     def __init__(self, binary: Path, work: Path, tile: int):
         self.binary, self.work, self.tile = binary, work, tile
 
-    def run(self, *args: str, stdin: str | None = None) -> str:
+    def run(self, *args: str, stdin: str | bytes | None = None) -> str | bytes:
         r = subprocess.run([str(self.binary), "--log-level", "warning", *args], input=stdin, capture_output=True,
-                           text=True, check=False)  # fmt: skip
+                           text=not isinstance(stdin, bytes), check=False)  # fmt: skip
         if r.returncode != 0:
-            raise RuntimeError(f"ecoat {' '.join(args[:3])}: {r.stderr.strip()}")
+            err = r.stderr if isinstance(r.stderr, str) else r.stderr.decode(errors="replace")
+            raise RuntimeError(f"ecoat {' '.join(args[:3])}: {err.strip()}")
         return r.stdout
 
     def synth(self, preset: str, rep: str, options: list[str], tile: int) -> Path:
@@ -72,11 +73,11 @@ class Ecoat:
         """queries: (N, 6) theta_i phi_i theta_v phi_v u v -> (N, 3) BRDF. The
         ground truth averages over the pixels of the datasets' tiles, as a
         dataset's texels do."""
-        text = ("%.6f %.6f %.6f %.6f %.6f %.6f\n" * len(queries)) % tuple(np.asarray(queries, np.float64).ravel())
         if dataset.startswith("synth:"):
             options = [*options, "--synth-pixels", str(self.tile)]
-        out = self.run("lookup", "--dataset", dataset, *options, stdin=text)
-        return np.array(out.split(), dtype=np.float64).reshape(-1, 3)
+        out = self.run("lookup", "--binary", "--dataset", dataset, *options,
+                       stdin=np.ascontiguousarray(queries, dtype="<f8").tobytes())  # fmt: skip
+        return np.frombuffer(out, dtype="<f4").astype(np.float64).reshape(-1, 3)
 
 
 def pu21(luminance: np.ndarray) -> np.ndarray:
@@ -348,11 +349,18 @@ def compare_with_paper(report: dict) -> list[str]:
     """Plain statements of where the numbers agree with the paper and where not."""
     f = []
     costs = [row["90"] for row in report["phi_d_cost_pu21_psnr"].values()]
-    model = [row["90"] for row in report["phi_d_cost_model_pu21_psnr"].values()]
-    f.append(f"Fixing phi_d = 90: {min(model):.1f} to {max(model):.1f} dB PU21-PSNR on BRDF data for the phi_d "
-             f"replacement alone, {min(costs):.1f} to {max(costs):.1f} dB through the 5°/15° grid"
-             + (", whose theta steps cost most of it" if np.mean(model) > np.mean(costs) else "")
-             + f" (paper: 45 to 58 dB) — {'agrees' if min(model) >= 40 else 'lower than the paper'}.")  # fmt: skip
+    model = {preset: row["90"] for preset, row in report["phi_d_cost_model_pu21_psnr"].items()}
+    within = [p for p, v in model.items() if v >= 45]
+    verdict = (
+        "agrees"
+        if len(within) == len(model)
+        else (f"agrees for {', '.join(within)}, lower for the others" if within else "lower than the paper")
+    )
+    f.append("Fixing phi_d = 90: " + ", ".join(f"{p} {v:.1f}" for p, v in model.items())
+             + f" dB PU21-PSNR on BRDF data for the phi_d replacement alone; {min(costs):.1f} to {max(costs):.1f} dB "
+             "through the 5°/15° grid"
+             + (", whose theta steps cost most of it" if np.mean(list(model.values())) > np.mean(costs) else "")
+             + f" (paper: 45 to 58 dB) — {verdict}.")  # fmt: skip
     dyn = report["dynamics"]["variance_ratio"]
     iso = np.mean(
         [row["isotropic"] for row in dyn.values()] + [row["bivariate isotropic 5°/15°"] for row in dyn.values()]

@@ -139,7 +139,10 @@ Status write_dataset(const Dataset& d, const std::string& path)
     // Assemble the atlas one row of tiles at a time.
     std::vector<float> scan(size_t(cols) * tw * th * 3);
     fs::path target(path);
-    fs::path tmp = target.parent_path() / ("." + target.filename().string() + ".partial.exr");
+    std::string tmp_name = ".";  // (not "." + string: GCC 12 warns falsely, -Wrestrict)
+    tmp_name += target.filename().string();
+    tmp_name += ".partial.exr";
+    fs::path tmp = target.parent_path() / tmp_name;
     auto out = OIIO::ImageOutput::create("openexr");
     if (!out) return Status::failure("cannot write '" + path + "': OpenEXR output unavailable");
     if (!out->open(tmp.string(), spec))
@@ -191,7 +194,14 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
 {
     using R = Result<DatasetReader>;
     std::error_code ec;
-    if (!fs::exists(path, ec)) return R::failure(bad(path, "file not found"));
+    if (!fs::exists(path, ec)) {
+        if (path.rfind("synth:", 0) == 0)
+            return R::failure(bad(path,
+                                  "file not found; synth:NAME is a procedural model, evaluated where "
+                                  "lookups are made: sample it into a file with `ecoat synth --preset " +
+                                      path.substr(6) + "` first"));
+        return R::failure(bad(path, "file not found"));
+    }
     auto in = OIIO::ImageInput::open(path);
     if (!in) return R::failure(bad(path, "not a readable OpenEXR image: " + OIIO::geterror()));
     const ImageSpec spec = in->spec();

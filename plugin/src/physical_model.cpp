@@ -352,7 +352,7 @@ constexpr NumberParam kNumbers[] = {
     {"substrate_ior", &PhysicalParams::substrate_ior, 1.0, 4.0},
     {"film_thickness_nm", &PhysicalParams::film_thickness_nm, 1.0, 2000.0},
     {"grating_period_um", &PhysicalParams::grating_period_um, 0.3, 20.0},
-    {"tile_mm", &PhysicalParams::tile_mm, 0.1, 100.0},
+    {"tile_mm", &PhysicalParams::tile_mm, 0.01, 1000.0},
     {"pixel_samples", &PhysicalParams::pixel_samples, 1.0, 16.0},
 };
 struct ColourParam {

@@ -12,7 +12,7 @@ import subprocess
 
 import pytest
 
-from conftest import run_ecoat, synth
+from conftest import ECOAT, run_ecoat, synth
 
 PAPER_COUNTS = [
     (["--representation", "btf"], 6561),
@@ -219,3 +219,25 @@ def test_lifetime_runs_the_papers_pixel_experiment(tmp_path):
     assert missing.returncode == 1 and "none.exr" in missing.stderr
     bad = run_ecoat("lifetime", "--dataset", str(tmp_path / "utp.exr"), "--param", "coverage=0.1")
     assert bad.returncode == 2 and "synth:NAME" in bad.stderr
+
+
+def test_lookup_binary_batch_agrees_with_text(metallic_dataset):
+    import numpy as np
+
+    rng = np.random.default_rng(3)
+    q = np.column_stack([rng.uniform(0, 70, 50), rng.uniform(0, 360, 50), rng.uniform(0, 70, 50),
+                         rng.uniform(0, 360, 50), rng.uniform(0, 1, 50), rng.uniform(0, 1, 50)])  # fmt: skip
+    text = "".join(" ".join(f"{x:.17g}" for x in row) + "\n" for row in q)
+    for dataset in (str(metallic_dataset), "synth:utp"):
+        t = run_ecoat("lookup", "--dataset", dataset, stdin=text)
+        b = subprocess.run([str(ECOAT), "lookup", "--binary", "--dataset", dataset], input=q.astype("<f8").tobytes(),
+                           capture_output=True, check=False)  # fmt: skip
+        assert t.returncode == 0 and b.returncode == 0, b.stderr
+        got = np.frombuffer(b.stdout, dtype="<f4").reshape(-1, 3)
+        want = np.array(t.stdout.split(), dtype=np.float64).reshape(-1, 3)
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)
+    for payload, message in ((q.astype("<f8").tobytes()[:-5], b"not a whole number"),
+                             (np.full((1, 6), np.nan).tobytes(), b"query 1 holds a non-finite value")):  # fmt: skip
+        r = subprocess.run([str(ECOAT), "lookup", "--binary", "--dataset", "synth:utp"], input=payload,
+                           capture_output=True, check=False)  # fmt: skip
+        assert r.returncode == 2 and message in r.stderr
