@@ -120,6 +120,56 @@ TEST(PhysicalModel, DiffractiveFlakesSplitLightByWavelength)
     EXPECT_NEAR(at_b, 19.4, 2.5);
 }
 
+// The paper's coatings, as the presets should look away from the highlight
+// (light at 45 degrees, camera at 10 degrees opposite, 350 DPI pixels): VMP
+// hardly sparkles, the others do, UTP with the highest contrast.
+TEST(PhysicalModel, PresetsSparkleAsThePapersCoatingsDo)
+{
+    auto contrast = [](const char* preset) {
+        auto m = make_coating_model(preset, 1);
+        EXPECT_TRUE(m.ok());
+        double pixel = kPixelMm / (*m)->tile_size_mm(), sum = 0.0, sq = 0.0;
+        const int n = 40;
+        for (int y = 0; y < n; ++y)
+            for (int x = 0; x < n; ++x) {
+                Rgb c = (*m)->brdf_pixel((x + 0.5) * pixel, (y + 0.5) * pixel, pixel, direction_deg(45, 0),
+                                         direction_deg(10, 180));
+                double l = 0.2126 * c.r + 0.7152 * c.g + 0.0722 * c.b;
+                sum += l;
+                sq += l * l;
+            }
+        double mean = sum / (n * n);
+        return std::sqrt(std::max(0.0, sq / (n * n) - mean * mean)) / mean;  // coefficient of variation
+    };
+    double vmp = contrast("vmp"), silverdollar = contrast("silverdollar"), utp = contrast("utp"),
+           poly = contrast("polychromatic");
+    std::printf("sparkle contrast (std / mean): vmp %.2f, silverdollar %.2f, utp %.2f, polychromatic %.2f\n",
+                vmp, silverdollar, utp, poly);
+    EXPECT_LT(vmp, 1.0);
+    for (double c : {silverdollar, utp, poly}) EXPECT_GT(c, 3.0);
+    EXPECT_GT(utp, 1.3 * silverdollar);
+}
+
+TEST(PhysicalModel, DiffractiveFlakesShowTheSecondOrderToo)
+{
+    // The same flat grating: the second order leaves at sin(theta) = 2 lambda /
+    // period, 51.8 degrees for green (550 nm), beyond the first (23.1).
+    auto m = make_coating_model("polychromatic", 3, {{"tilt_sigma_deg", "0"}, {"coverage", "1"}});
+    ASSERT_TRUE(m.ok());
+    double best = -1, at = 0, first = -1;
+    for (double t = 35; t <= 70; t += 0.5)
+        for (double p = 0; p < 360; p += 2) {
+            double g = (*m)->brdf(0.41, 0.37, direction_deg(0, 0), direction_deg(t, p)).g;
+            if (g > best) best = g, at = t;
+        }
+    for (double p = 0; p < 360; p += 2)
+        first =
+            std::max(first, double((*m)->brdf(0.41, 0.37, direction_deg(0, 0), direction_deg(23.1, p)).g));
+    EXPECT_NEAR(at, std::asin(2 * 0.55 / 1.4) / kDegToRad, 2.5);
+    EXPECT_GT(best, 0.05 * first);  // dimmer than the first order, but there
+    EXPECT_LT(best, first);
+}
+
 TEST(PhysicalModel, InterferenceColourShiftsWithAngle)
 {
     auto m = make_coating_model("pearl", 1, {{"tilt_sigma_deg", "0"}, {"coverage", "1"}});
