@@ -443,7 +443,7 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
                 label=f"{preset}, model only")  # fmt: skip
     ax.set_xlabel("fixed phi_d (degrees)")
     ax.set_ylabel("PU21-PSNR on BRDF data (dB)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
     fig.savefig(out / "phi-d-cost.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
     fig, axes = plt.subplots(
