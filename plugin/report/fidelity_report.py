@@ -278,6 +278,17 @@ def main(argv: list[str]) -> int:
             row[str(phi)] = pu21_psnr(fixed, truth[keep])
         phi_model_cost[preset] = row
     report["phi_d_cost_model_pu21_psnr"] = phi_model_cost
+    # Why it costs: the same at phi_d = 90 without refraction into the coat.
+    ti, pi, tv, pv = moved[90]
+    keep = (ti <= 75) & (tv <= 75)
+    flat = ["--param", "coat_ior=1.0"]
+    q_flat = np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(few) if keep[k] for u, v in uvs])
+    no_refraction = {}
+    for preset in presets:
+        truth = ecoat.lookup(f"synth:{preset}", q[: few * len(uvs)], flat).reshape(few, len(uvs), 3).mean(axis=1)
+        fixed = ecoat.lookup(f"synth:{preset}", q_flat, flat).reshape(-1, len(uvs), 3).mean(axis=1)
+        no_refraction[preset] = pu21_psnr(fixed, truth[keep])
+    report["phi_d_cost_model_without_refraction_pu21_psnr"] = no_refraction
     log("phi_d cost on the model itself")
     phi_cost = {}
     for preset in presets:
@@ -351,6 +362,7 @@ def compare_with_paper(report: dict) -> list[str]:
     costs = [row["90"] for row in report["phi_d_cost_pu21_psnr"].values()]
     model = {preset: row["90"] for preset, row in report["phi_d_cost_model_pu21_psnr"].items()}
     within = [p for p, v in model.items() if v >= 45]
+    flat = report["phi_d_cost_model_without_refraction_pu21_psnr"]
     verdict = (
         "agrees"
         if len(within) == len(model)
@@ -360,7 +372,10 @@ def compare_with_paper(report: dict) -> list[str]:
              + f" dB PU21-PSNR on BRDF data for the phi_d replacement alone; {min(costs):.1f} to {max(costs):.1f} dB "
              "through the 5°/15° grid"
              + (", whose theta steps cost most of it" if np.mean(list(model.values())) > np.mean(costs) else "")
-             + f" (paper: 45 to 58 dB) — {verdict}.")  # fmt: skip
+             + f" (paper: 45 to 58 dB) — {verdict}. Without refraction into the coat (coat_ior = 1): "
+             + ", ".join(f"{p} {v:.1f}" for p, v in flat.items())
+             + " dB; mirror flakes glint by the half vector, which refraction moves as phi_d turns, while a "
+             "grating's orders follow the light's direction itself.")  # fmt: skip
     dyn = report["dynamics"]["variance_ratio"]
     iso = np.mean(
         [row["isotropic"] for row in dyn.values()] + [row["bivariate isotropic 5°/15°"] for row in dyn.values()]
@@ -514,6 +529,9 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
             list(next(iter(report["phi_d_cost_model_pu21_psnr"].values()))),
             lambda row, k: f"{row[k]:.1f}",
         ),  # fmt: skip
+        "<p>The same at phi_d = 90° without refraction into the coat (coat_ior = 1): "
+        + ", ".join(f"{p} {v:.1f} dB" for p, v in report["phi_d_cost_model_without_refraction_pu21_psnr"].items())
+        + ".</p>",
         "<p><img src='phi-d-cost.png' alt='phi_d cost'></p>",
         "<h2>4. Sampling steps (bivariate isotropic, PU21-PSNR, dB)</h2>",
         table(

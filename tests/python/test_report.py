@@ -32,6 +32,10 @@ def test_quick_report_writes_every_section(tmp_path):
         refraction = report["refraction"][preset]
         assert [r["images"] for r in refraction.values()] == [83, 83]
         assert all(math.isfinite(r["brdf_pu21_psnr"]) for r in refraction.values())
+    # Mirror flakes glint by the half vector: without the coat's refraction,
+    # replacing phi_d (theta_h, phi_h, theta_d kept) costs next to nothing.
+    flat = report["phi_d_cost_model_without_refraction_pu21_psnr"]["silverdollar"]
+    assert flat > report["phi_d_cost_model_pu21_psnr"]["silverdollar"]["90"] + 20
     life = report["lifetime"]["presets"]
     assert set(life) == {"silverdollar", "utp", "polychromatic"}
     assert all(5 <= row["median_lifetime_deg"] <= 10 for row in life.values())
