@@ -256,41 +256,28 @@ def main(argv: list[str]) -> int:
     q = np.array([[dirs[0][0][k], dirs[0][1][k], dirs[1][0][k], dirs[1][1][k], u, v]
                   for k in range(pairs) for u, v in uvs])  # fmt: skip
 
-    def tile_means(dataset: str) -> np.ndarray:
-        return ecoat.lookup(dataset, q).reshape(pairs, len(uvs), 3).mean(axis=1)
+    def tile_means(dataset: str, queries: np.ndarray = q, options: list[str] = ()) -> np.ndarray:
+        return ecoat.lookup(dataset, queries, options).reshape(-1, len(uvs), 3).mean(axis=1)
 
     phi_values = [0, 45, 90] if quick else [0, 15, 30, 45, 60, 75, 90]
-    # The same cost without the grid: the model itself at each pair with its
-    # phi_d replaced, against the model at the pair, over the same points of
-    # the tile, for the first 200 pairs; pairs whose replacement leaves the
-    # device's 75 degrees are left out.
+    # Besides the cost through the grid, the cost without it: the model itself
+    # at each pair with its phi_d replaced, against the model at the pair, over
+    # the same points of the tile, for the first 200 pairs; pairs whose
+    # replacement leaves the device's 75 degrees are left out.
     few = min(pairs, 200)
-    moved = {phi: with_phi_d(dirs[0][0][:few], dirs[0][1][:few], dirs[1][0][:few], dirs[1][1][:few], phi)
-             for phi in phi_values}  # fmt: skip
-    phi_model_cost = {}
-    for preset in presets:
-        truth = tile_means(f"synth:{preset}")[:few]
-        row = {}
-        for phi, (ti, pi, tv, pv) in moved.items():
-            keep = (ti <= 75) & (tv <= 75)
-            qm = np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(few) if keep[k] for u, v in uvs])
-            fixed = ecoat.lookup(f"synth:{preset}", qm).reshape(-1, len(uvs), 3).mean(axis=1)
-            row[str(phi)] = pu21_psnr(fixed, truth[keep])
-        phi_model_cost[preset] = row
-    report["phi_d_cost_model_pu21_psnr"] = phi_model_cost
+    moved = {}  # phi_d -> (pairs kept, their queries)
+    for phi in phi_values:
+        ti, pi, tv, pv = with_phi_d(dirs[0][0][:few], dirs[0][1][:few], dirs[1][0][:few], dirs[1][1][:few], phi)
+        keep = (ti <= 75) & (tv <= 75)
+        moved[phi] = keep, np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(few) if keep[k] for u, v in uvs])
+
+    def model_cost(preset: str, phi: int, truth: np.ndarray, options: list[str] = ()) -> float:
+        keep, queries = moved[phi]
+        return pu21_psnr(tile_means(f"synth:{preset}", queries, options), truth[:few][keep])
+
     # Why it costs: the same at phi_d = 90 without refraction into the coat.
-    ti, pi, tv, pv = moved[90]
-    keep = (ti <= 75) & (tv <= 75)
     flat = ["--param", "coat_ior=1.0"]
-    q_flat = np.array([[ti[k], pi[k], tv[k], pv[k], u, v] for k in range(few) if keep[k] for u, v in uvs])
-    no_refraction = {}
-    for preset in presets:
-        truth = ecoat.lookup(f"synth:{preset}", q[: few * len(uvs)], flat).reshape(few, len(uvs), 3).mean(axis=1)
-        fixed = ecoat.lookup(f"synth:{preset}", q_flat, flat).reshape(-1, len(uvs), 3).mean(axis=1)
-        no_refraction[preset] = pu21_psnr(fixed, truth[keep])
-    report["phi_d_cost_model_without_refraction_pu21_psnr"] = no_refraction
-    log("phi_d cost on the model itself")
-    phi_cost = {}
+    phi_cost, phi_model_cost, no_refraction = {}, {}, {}
     for preset in presets:
         truth = tile_means(f"synth:{preset}")
         phi_cost[preset] = {
@@ -299,7 +286,12 @@ def main(argv: list[str]) -> int:
             )
             for phi in phi_values
         }
+        phi_model_cost[preset] = {str(phi): model_cost(preset, phi, truth) for phi in phi_values}
+        flat_truth = tile_means(f"synth:{preset}", q[: few * len(uvs)], flat)
+        no_refraction[preset] = model_cost(preset, 90, flat_truth, flat)
         log(f"phi_d cost of {preset}")
+    report["phi_d_cost_model_pu21_psnr"] = phi_model_cost
+    report["phi_d_cost_model_without_refraction_pu21_psnr"] = no_refraction
     report["phi_d_cost_pu21_psnr"] = phi_cost
 
     # 4: sampling steps of the bivariate isotropic representation.
@@ -499,6 +491,10 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
         )
         return f"<table><tr><th></th>{head}</tr>{body}</table>"
 
+    def number_table(key: str) -> str:
+        """A preset x setting table of report[key], one decimal."""
+        return table(report[key], list(next(iter(report[key].values()))), lambda row, k: f"{row[k]:.1f}")
+
     labels = [r[0] for r in REPRESENTATIONS]
     parts = [
         "<!doctype html><meta charset='utf-8'><title>ecoat fidelity report</title>",
@@ -517,28 +513,16 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
         table(report["dynamics"]["variance_ratio"], ["ground truth", *labels], lambda row, k: f"{row[k]:.3f}"),
         *(f"<p><img src='variance-{p}.png' alt='{p}'></p>" for p in report["dynamics"]["variance_ratio"]),
         "<h2>3. The cost of fixing phi_d (PU21-PSNR on BRDF data, dB)</h2>",
-        table(
-            report["phi_d_cost_pu21_psnr"],
-            list(next(iter(report["phi_d_cost_pu21_psnr"].values()))),
-            lambda row, k: f"{row[k]:.1f}",
-        ),  # fmt: skip
+        number_table("phi_d_cost_pu21_psnr"),
         "<p>Without the grid: the model at each pair with its phi_d replaced, against the model at the pair "
         "(only what fixing phi_d loses):</p>",
-        table(
-            report["phi_d_cost_model_pu21_psnr"],
-            list(next(iter(report["phi_d_cost_model_pu21_psnr"].values()))),
-            lambda row, k: f"{row[k]:.1f}",
-        ),  # fmt: skip
+        number_table("phi_d_cost_model_pu21_psnr"),
         "<p>The same at phi_d = 90° without refraction into the coat (coat_ior = 1): "
         + ", ".join(f"{p} {v:.1f} dB" for p, v in report["phi_d_cost_model_without_refraction_pu21_psnr"].items())
         + ".</p>",
         "<p><img src='phi-d-cost.png' alt='phi_d cost'></p>",
         "<h2>4. Sampling steps (bivariate isotropic, PU21-PSNR, dB)</h2>",
-        table(
-            report["sampling_steps_pu21_psnr"],
-            list(next(iter(report["sampling_steps_pu21_psnr"].values()))),
-            lambda row, k: f"{row[k]:.1f}",
-        ),  # fmt: skip
+        number_table("sampling_steps_pu21_psnr"),
         "<p><img src='sampling-steps.png' alt='sampling steps'></p>",
         "<h2>5. Clear-coat refraction: the grid inside the coat (PU21-PSNR, dB: static / BRDF)</h2>",
         table(
