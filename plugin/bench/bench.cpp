@@ -93,7 +93,10 @@ int main(int argc, char** argv)
         auto made = make_empty_dataset(h);
         if (!made) return 1;
         Dataset d = made.take();
-        fill_from_model(d, **model);
+        if (Status st = fill_from_model(d, **model); !st) {
+            std::fprintf(stderr, "bench: %s\n", st.error().c_str());
+            return 1;
+        }
         auto shared = std::make_shared<const Dataset>(d);
         DatasetEvaluator ev(shared);
         auto t0 = Clock::now();

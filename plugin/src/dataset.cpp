@@ -175,10 +175,18 @@ Status write_dataset(const Dataset& d, const std::string& path)
     return {};
 }
 
-DatasetReader::~DatasetReader()
-{
-    if (input_) input_->close();
-}
+struct DatasetReader::Input {
+    std::unique_ptr<OIIO::ImageInput> image;
+    ~Input()
+    {
+        if (image) image->close();
+    }
+};
+
+DatasetReader::DatasetReader() = default;
+DatasetReader::DatasetReader(DatasetReader&&) noexcept = default;
+DatasetReader& DatasetReader::operator=(DatasetReader&&) noexcept = default;
+DatasetReader::~DatasetReader() = default;
 
 Result<Dataset> read_dataset(const std::string& path)
 {
@@ -303,7 +311,8 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
     DatasetReader reader;
     reader.path_ = path;
     reader.layout_ = std::move(d);
-    reader.input_ = std::move(in);
+    reader.input_ = std::make_unique<Input>();
+    reader.input_->image = std::move(in);
     return reader;
 }
 
@@ -322,9 +331,10 @@ Status DatasetReader::read_slots(int first, int count, std::vector<float>& out)
     const int row0 = first / cols, row1 = (first + count - 1) / cols;
     std::vector<float> band(size_t(th) * width * 3);
     for (int row = row0; row <= row1; ++row) {
-        if (!input_->read_scanlines(0, 0, row * th, (row + 1) * th, 0, 0, 3, TypeDesc::FLOAT, band.data()))
+        if (!input_->image->read_scanlines(0, 0, row * th, (row + 1) * th, 0, 0, 3, TypeDesc::FLOAT,
+                                           band.data()))
             return Status::failure(
-                bad(path_, "pixel data unreadable (truncated or corrupt): " + input_->geterror()));
+                bad(path_, "pixel data unreadable (truncated or corrupt): " + input_->image->geterror()));
         int s_begin = std::max(first, row * cols), s_end = std::min(first + count, (row + 1) * cols);
         for (int s = s_begin; s < s_end; ++s) {
             int c = s % cols;

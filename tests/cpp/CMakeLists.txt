@@ -12,6 +12,6 @@ add_executable(ecoat_tests
   pack_test.cpp
   physical_model_test.cpp
 )
-target_link_libraries(ecoat_tests PRIVATE ecoat_core GTest::gtest GTest::gtest_main Imath::Imath)
+target_link_libraries(ecoat_tests PRIVATE ecoat_core PkgConfig::OIIO Threads::Threads GTest::gtest GTest::gtest_main Imath::Imath)
 target_compile_definitions(ecoat_tests PRIVATE ECOAT_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
 gtest_discover_tests(ecoat_tests DISCOVERY_TIMEOUT 60)

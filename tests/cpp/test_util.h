@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <random>
+#include <stdexcept>
 #include <string>
 
 #include "ecoat/dataset.h"
@@ -41,7 +42,10 @@ inline Dataset synth_dataset(const char* preset, std::uint64_t seed, int tile,
     h.tile_width = h.tile_height = tile;
     Dataset d = make_empty_dataset(h).take();
     auto model = make_coating_model(preset, seed);
-    if (model.ok()) fill_from_model(d, **model, 2);
+    // A test of a preset that fails to build or fill fails here, loudly.
+    if (!model.ok()) throw std::runtime_error("synth_dataset: " + model.error());
+    if (Status st = fill_from_model(d, **model, 2); !st)
+        throw std::runtime_error("synth_dataset: " + st.error());
     return d;
 }
 

@@ -15,12 +15,11 @@
 //   ecoat:quantity (string, "BRDF"), ecoat:units (string, "1/sr"),
 //   ecoat:source (string, free text: where the data came from).
 // Optional: ecoat:phi_d (float, the fixed phi_d of bivariate isotropic and the
-//   anisotropic grids; 90 when absent).
+//   anisotropic grids; 90 when absent); ecoat:refraction_ior (float, > 1: the
+//   grid lies inside a clear coat of this index; 0 or absent: off).
 // Optional, BTF only (the specular fix's lobe, SPEC §5): ecoat:specular_k,
 //   ecoat:specular_color_r/g/b, ecoat:specular_alpha (float).
 #pragma once
-
-#include <OpenImageIO/imageio.h>
 
 #include <memory>
 #include <string>
@@ -91,15 +90,16 @@ public:
     /// every value checked; the message names the file, image and pixel.
     Status read_slots(int first, int count, std::vector<float>& out);
 
-    DatasetReader(DatasetReader&&) = default;
-    DatasetReader& operator=(DatasetReader&&) = default;
+    DatasetReader(DatasetReader&&) noexcept;
+    DatasetReader& operator=(DatasetReader&&) noexcept;
     ~DatasetReader();
 
 private:
-    DatasetReader() = default;
+    DatasetReader();
+    struct Input;  // the open image; OpenImageIO stays private to dataset.cpp
     std::string path_;
     Dataset layout_;
-    std::unique_ptr<OIIO::ImageInput> input_;
+    std::unique_ptr<Input> input_;
 };
 
 }  // namespace ecoat

@@ -10,7 +10,7 @@ namespace ecoat {
 /// A value or the message that says why there is none. Messages name the file
 /// or option at fault and what is wrong with it, ready to show to a user.
 template <class T>
-class Result {
+class [[nodiscard]] Result {
 public:
     Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
     static Result failure(std::string message)
@@ -35,7 +35,7 @@ private:
 };
 
 /// Success or a message, for operations without a value.
-class Status {
+class [[nodiscard]] Status {
 public:
     Status() = default;
     static Status failure(std::string message)
