@@ -15,7 +15,7 @@ target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE Pkg
 target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-add_executable(ecoat cli/main.cpp)
+add_executable(ecoat cli/main.cpp cli/command.cpp cli/import_commands.cpp)
 target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
 # `ecoat report` runs plugin/report/fidelity_report.py with the project's .venv.
 target_compile_definitions(ecoat PRIVATE ECOAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

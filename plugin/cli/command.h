@@ -29,8 +29,8 @@ using Commands = std::vector<std::unique_ptr<Command>>;
 int fail(const std::string& message, int code = 1);
 
 /// The subcommands of each file, in the order `ecoat --help` lists them.
-void add_dataset_commands(Commands& out);  // plan, synth, lookup, pack, fit-specular, thumbnail
+void add_dataset_commands(Commands& out);   // plan, synth, lookup, pack, fit-specular, thumbnail
 void add_analysis_commands(Commands& out);  // lifetime, report
-void add_import_commands(Commands& out);   // import images|utia|merl, simulate-capture
+void add_import_commands(Commands& out);    // import images|utia|merl, simulate-capture
 
 }  // namespace ecoat::cli

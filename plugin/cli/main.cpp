@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "command.h"
 #include "ecoat/analysis.h"
 #include "ecoat/dataset.h"
 #include "ecoat/log.h"
@@ -162,11 +163,7 @@ struct PitchArgs {
     }
 };
 
-int fail(const std::string& message, int code = 1)
-{
-    log_error(message);
-    return code;
-}
+using cli::fail;
 
 int run_plan(const PlanArgs& args, const std::string& format)
 {
@@ -558,6 +555,11 @@ int main(int argc, char** argv)
     fit->add_option("--seed", fit_seed, "seed for synth:NAME (default 1)");
     fit->add_option("--out", fit_out, "dataset file to write")->required();
 
+    cli::Commands commands;
+    cli::add_import_commands(commands);
+    std::vector<CLI::App*> command_apps;
+    for (auto& c : commands) command_apps.push_back(c->add_to(app));
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -587,6 +589,8 @@ int main(int argc, char** argv)
         if (*life)
             return run_lifetime(life_in, life_seed, life_model, life_pitch, life_patch, life_step, life_top);
         if (*report) return run_report(report_out, report_quick);
+        for (size_t k = 0; k < commands.size(); ++k)
+            if (*command_apps[k]) return commands[k]->run();
     } catch (const std::exception& e) {
         return fail(std::string("unexpected failure: ") + e.what());
     }
