@@ -14,17 +14,13 @@
 // at the strata centres (deterministic, so that every camera sample of a
 // pixel sees the same value); each sample casts its own shadow ray.
 
-#define ECOAT_LIGHT_OFF 0
-#define ECOAT_LIGHT_POINT 1
-#define ECOAT_LIGHT_SUN 2
-#define ECOAT_LIGHT_SPOT 3
-#define ECOAT_LIGHT_AREA 4
+//
+// Light types (ECOAT_LIGHT_*) and area shapes (ECOAT_SHAPE_*) come from
+// ecoat_contract.h, which the add-on reads too. Helpers read their arguments
+// only.
+#include "ecoat_contract.h"
 
-#define ECOAT_SHAPE_SQUARE 0
-#define ECOAT_SHAPE_RECTANGLE 1
-#define ECOAT_SHAPE_DISK 2
-#define ECOAT_SHAPE_ELLIPSE 3
-
+// One scene light, in world space and Cycles' units.
 struct EcoatLight {
     int type;
     point position;

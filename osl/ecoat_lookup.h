@@ -4,14 +4,17 @@
 // the tangent frame (T, B, N) here. Tile coordinates (u, v) wrap; texel
 // (x, y) has its centre at ((x + 0.5) / W, (y + 0.5) / H).
 
-// Axis kinds, as in plugin/include/ecoat/plan.h (AxisKind).
-#define ECOAT_AXIS_FIXED 0
-#define ECOAT_AXIS_SQUARE_ROOT 1
-#define ECOAT_AXIS_UNIFORM 2
-#define ECOAT_AXIS_PERIODIC 3
+//
+// Every helper treats its arguments as read-only (OSL passes them by
+// reference: a helper that changed one would change its caller's value).
+// Axis kinds (ECOAT_AXIS_*), the page count and the BTF ring layout come from
+// ecoat_contract.h, shared with the C++ side.
+#include "ecoat_contract.h"
 
+// Where a pack's data lie and how its grid is laid out: the shader fills it
+// once per shading point from the pack's inputs.
 struct EcoatGrid {
-    string pages[16];    // atlas pages (unused ones repeat page 0)
+    string pages[ECOAT_MAX_ATLAS_PAGES];  // atlas pages (unused ones repeat page 0)
     int slots_per_page;
     int tile_width;
     int tile_height;
@@ -160,18 +163,19 @@ void ecoat_half_diff(vector wi, vector wv, vector t, vector b, normal n, output 
 
 // --- BTF (plugin/src/btf.cpp) ---------------------------------------------
 
-// Ring direction k of the 81: elevations 0..75 step 15 with 1, 6, 12, 18, 20,
-// 24 azimuths; in the azimuthal equidistant plane theta (cos phi, sin phi).
+// Ring direction k in [0, ECOAT_BTF_DIRECTIONS): the rings of
+// ECOAT_BTF_RING_AZIMUTHS at elevations ECOAT_BTF_RING_STEP_DEG apart; (x, y)
+// its point in the azimuthal equidistant plane, theta (cos phi, sin phi), degrees.
 void ecoat_btf_ring_point(int k, output float x, output float y)
 {
-    int counts[6] = {1, 6, 12, 18, 20, 24};
+    int counts[ECOAT_BTF_RINGS] = ECOAT_BTF_RING_AZIMUTHS;
     int start = 0;
     int ring = 0;
-    while (ring < 5 && k >= start + counts[ring]) {
+    while (ring < ECOAT_BTF_RINGS - 1 && k >= start + counts[ring]) {
         start += counts[ring];
         ring += 1;
     }
-    float theta = 15.0 * ring;
+    float theta = ECOAT_BTF_RING_STEP_DEG * ring;
     float phi = radians(360.0 * (k - start) / counts[ring]);
     x = theta * cos(phi);
     y = theta * sin(phi);
@@ -189,7 +193,7 @@ void ecoat_btf_neighbours(vector wl, output int idx[3], output float wt[3])
     idx[0] = 0;
     idx[1] = 0;
     idx[2] = 0;
-    for (int k = 0; k < 81; ++k) {
+    for (int k = 0; k < ECOAT_BTF_DIRECTIONS; ++k) {
         float px, py;
         ecoat_btf_ring_point(k, px, py);
         float d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy);
@@ -266,18 +270,25 @@ color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, Eco
     return acc + ecoat_specular_lobe(g, wl, vl);
 }
 
-color ecoat_lookup(vector wi, vector wv, vector t, vector b, normal n, float u, float v,
+// The interpolated BRDF (1/sr) of a pack, as DatasetEvaluator::evaluate:
+// wi towards the light and wv towards the camera (unit, world space, both
+// above the surface), (t, b, n) the orthonormal tangent frame, (u, v) the tile
+// position (wrapping), `cells` the pack's cell table. Reads its arguments only.
+color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal n, float u, float v,
                    string cells, EcoatGrid g)
 {
     if (g.btf) {
-        vector wl = vector(dot(wi, t), dot(wi, b), dot(wi, n));
-        vector vl = vector(dot(wv, t), dot(wv, b), dot(wv, n));
+        vector wl = vector(dot(wi_world, t), dot(wi_world, b), dot(wi_world, n));
+        vector vl = vector(dot(wv_world, t), dot(wv_world, b), dot(wv_world, n));
         return ecoat_btf_lookup(wl, vl, u, v, cells, g);
     }
+    vector wi = wi_world;
+    vector wv = wv_world;
     if (g.refraction_ior > 1.0) {
-        // The grid lies inside the clear coat: index with the refracted directions.
-        wi = ecoat_refract_into(wi, n, g.refraction_ior);
-        wv = ecoat_refract_into(wv, n, g.refraction_ior);
+        // The grid lies inside the clear coat: index with the refracted
+        // directions (copies: the caller's directions stay as they are).
+        wi = ecoat_refract_into(wi_world, n, g.refraction_ior);
+        wv = ecoat_refract_into(wv_world, n, g.refraction_ior);
     }
     float angle[4];
     ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);

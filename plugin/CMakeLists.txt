@@ -10,7 +10,8 @@ add_library(ecoat_core STATIC
   src/physical_model.cpp
   src/reference.cpp
 )
-target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# osl/ holds ecoat_contract.h, the constants shared with the shader and the add-on.
+target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/osl)
 target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO Threads::Threads)
 target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

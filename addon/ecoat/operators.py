@@ -12,10 +12,10 @@ from .errors import EcoatError
 
 def _sync_lights(operator, scene) -> int:
     """Drives the coatings from the scene's lights, reporting what is left out."""
-    from . import material
+    from . import lights
 
-    count = material.sync_scene(scene)
-    for warning in material.light_warnings(scene):
+    count = lights.sync(scene)
+    for warning in lights.warnings(scene):
         operator.report({"WARNING"}, f"ecoat: {warning}")
     return count
 

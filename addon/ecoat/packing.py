@@ -16,17 +16,12 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import paths
+from . import contract, paths
 from .errors import EcoatError
 
-PACK_FORMAT_VERSION = 2
-MAX_PAGES = 16  # atlas0 .. atlas15 in osl/ecoat_coating.osl
 MANIFEST = "ecoat_pack.json"
 # Representations the shader's lookup handles: all five.
 SHADER_REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
-# Axis kinds as the shader numbers them (osl/ecoat_lookup.h, ECOAT_AXIS_*).
-AXIS_KINDS = {"fixed": 0, "square_root": 1, "uniform": 2, "periodic": 3}
-AXES = ("theta_h", "theta_d", "phi_d", "phi_h")
 
 
 @dataclass(frozen=True)
@@ -57,19 +52,24 @@ def read_pack(folder: Path) -> Pack | None:
         manifest = json.loads((folder / MANIFEST).read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(manifest, dict) or manifest.get("format_version") != PACK_FORMAT_VERSION:
+    if not isinstance(manifest, dict) or manifest.get("format_version") != contract.get("PACK_FORMAT_VERSION"):
         return None
     pack = Pack(folder, manifest)
     try:
         pages = pack.pages
-        if not pages or len(pages) > MAX_PAGES or not all(p.is_file() for p in pages) or not pack.cells.is_file():
+        if not pages or len(pages) > contract.get("MAX_ATLAS_PAGES"):
+            return None
+        if not all(p.is_file() for p in pages) or not pack.cells.is_file():
+            return None
+        if not isinstance(manifest["shader_inputs"], dict) or not isinstance(manifest["shader_file_inputs"], list):
             return None
     except (KeyError, TypeError):
         return None
     return pack
 
 
-DEFAULT_PAGE_SIZE = 4096
+def default_page_size() -> int:
+    return contract.get("DEFAULT_PAGE_SIZE")
 
 
 class PackJob:
@@ -77,21 +77,13 @@ class PackJob:
     cancel it. The pack appears only when complete: ecoat writes it into a
     temporary folder renamed at the end; a cancelled job's folder is removed."""
 
-    def __init__(self, dataset: Path, folder: Path, page_size: int):
+    def __init__(self, dataset: Path, folder: Path, page_size: int | None = None):
+        page_size = page_size or default_page_size()
         self.dataset, self.folder = dataset, folder
         folder.parent.mkdir(parents=True, exist_ok=True)
+        command = [paths.ecoat_binary(), "--log-level", "error", "pack", dataset, "--out", folder]
         self._process = subprocess.Popen(
-            [
-                str(paths.ecoat_binary()),
-                "--log-level",
-                "error",
-                "pack",
-                str(dataset),
-                "--out",
-                str(folder),
-                "--page-size",
-                str(page_size),
-            ],  # fmt: skip
+            [str(arg) for arg in (*command, "--page-size", page_size)],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
@@ -119,8 +111,9 @@ class PackJob:
         shutil.rmtree(partial, ignore_errors=True)
 
 
-def pack_folder(dataset: Path, cache: Path | None, page_size: int) -> Path:
-    name = file_digest(dataset) + ("" if page_size == DEFAULT_PAGE_SIZE else f"-page{page_size}")
+def pack_folder(dataset: Path, cache: Path | None, page_size: int | None) -> Path:
+    page_size = page_size or default_page_size()
+    name = file_digest(dataset) + ("" if page_size == default_page_size() else f"-page{page_size}")
     return (cache or paths.cache_root()) / name
 
 
@@ -134,7 +127,7 @@ def check_representation(pack: Pack, dataset: Path) -> Pack:
     return pack
 
 
-def cached_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> Pack | None:
+def cached_pack(dataset: str | Path, cache: Path | None = None, page_size: int | None = None) -> Pack | None:
     """The up-to-date pack of `dataset` if one is cached; raises EcoatError
     when the dataset is missing."""
     dataset = Path(dataset)
@@ -144,12 +137,12 @@ def cached_pack(dataset: str | Path, cache: Path | None = None, page_size: int =
     return check_representation(pack, dataset) if pack is not None else None
 
 
-def start_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> PackJob:
+def start_pack(dataset: str | Path, cache: Path | None = None, page_size: int | None = None) -> PackJob:
     dataset = Path(dataset)
     return PackJob(dataset, pack_folder(dataset, cache, page_size), page_size)
 
 
-def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int = DEFAULT_PAGE_SIZE) -> Pack:
+def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int | None = None) -> Pack:
     """Packs `dataset` unless an up-to-date pack is cached; raises EcoatError.
     `page_size` is the edge of a texture page in pixels."""
     pack = cached_pack(dataset, cache, page_size)
@@ -157,36 +150,9 @@ def ensure_pack(dataset: str | Path, cache: Path | None = None, page_size: int =
 
 
 def shader_inputs(pack: Pack) -> dict:
-    """Values for the Script node's inputs that address the pack."""
-    m = pack.manifest
-    pages = [str(p) for p in pack.pages]
-    inputs = {f"atlas{i}": pages[i] if i < len(pages) else pages[0] for i in range(MAX_PAGES)}
-    inputs |= {
-        "slots_per_page": m["slots_per_page"],
-        "cells": str(pack.cells),
-        "tile_width": m["tile_width"],
-        "tile_height": m["tile_height"],
-        "atlas_columns": m["atlas_columns"],
-        "atlas_width": m["atlas_width"],
-        "atlas_height": m["atlas_height"],
-        "cells_width": m["cells_width"],
-        "cells_height": m["cells_height"],
-        "base_albedo": (*m["base_albedo"], 1.0),
-        "coat_weight": m["clear_coat"]["weight"],
-        "coat_ior": m["clear_coat"]["ior"],
-        "coat_roughness": m["clear_coat"]["roughness"],
-    }
-    for name in AXES:
-        axis = m["axes"][name]
-        inputs[f"{name}_kind"] = AXIS_KINDS[axis["kind"]]
-        inputs[f"{name}_count"] = axis["count"]
-        inputs[f"{name}_step"] = axis["step"] or 1.0
-    inputs["phi_d_fixed"] = m["axes"]["phi_d"]["fixed_value"]
-    inputs["refraction_ior"] = m.get("refraction_ior", 0.0)
-    inputs["btf"] = 1 if m["representation"] == "btf" else 0
-    lobe = m["specular"]
-    inputs["specular"] = 1 if lobe["enabled"] else 0
-    inputs["specular_k"] = lobe["k"]
-    inputs["specular_color"] = (*lobe["color"], 1.0)
-    inputs["specular_alpha"] = lobe["alpha"]
+    """The Script node's inputs that the pack decides, as the pack wrote them,
+    with its file names made absolute: the add-on adds nothing of its own."""
+    inputs = dict(pack.manifest["shader_inputs"])
+    for name in pack.manifest["shader_file_inputs"]:
+        inputs[name] = str(pack.folder / inputs[name])
     return inputs

@@ -77,6 +77,10 @@ class EcoatSceneSettings(bpy.types.PropertyGroup):
         name="Tiles per UV unit", description="How many coating tiles span one unit of the UV map", default=1.0,
         min=1e-4,
     )  # fmt: skip
+    light_signature: StringProperty(
+        name="Light Signature", description="The scene's lights as last synced into the coatings (internal)",
+        options={"HIDDEN"},
+    )  # fmt: skip
 
 
 classes = (EcoatMaterialSettings, EcoatSceneSettings)

@@ -22,7 +22,7 @@ def _draw(layout, context) -> None:
     col.operator("ecoat.refresh_lights", icon="LIGHT")
     obj = context.object
     mat = obj.active_material if obj else None
-    if mat is not None and material.MATERIAL_TAG in mat:
+    if mat is not None and material.is_coating(mat):
         box = layout.box()
         box.label(text=f"Assigned: {bpy.path.basename(mat.ecoat.dataset)}", icon="SHADING_RENDERED")
         box.label(text=f"{mat.ecoat.representation}, {mat.ecoat.images} images")

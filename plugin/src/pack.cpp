@@ -23,27 +23,13 @@ using OIIO::TypeDesc;
 
 namespace {
 
-std::string_view axis_kind_name(AxisKind k)
+// One axis of the grid as the shader's inputs NAME_kind, NAME_count and
+// NAME_step (a fixed axis has no step; 1 keeps the shader's division defined).
+void add_axis_inputs(nlohmann::json& inputs, const std::string& name, const Axis& a)
 {
-    switch (k) {
-        case AxisKind::fixed:
-            return "fixed";
-        case AxisKind::square_root:
-            return "square_root";
-        case AxisKind::uniform:
-            return "uniform";
-        case AxisKind::periodic:
-            return "periodic";
-    }
-    return "fixed";
-}
-
-nlohmann::json axis_json(const Axis& a)
-{
-    return {{"kind", axis_kind_name(a.kind)},
-            {"count", a.count},
-            {"step", a.step},
-            {"fixed_value", a.fixed_value}};
+    inputs[name + "_kind"] = static_cast<int>(a.kind);
+    inputs[name + "_count"] = a.count;
+    inputs[name + "_step"] = a.step > 0.0 ? a.step : 1.0;
 }
 
 Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
@@ -219,37 +205,55 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     double base_level = (albedo[0] + albedo[1] + albedo[2]) / (3.0 * kPi);
     bool has_coat = stats.top_mean > 2.0 * base_level + 1e-6;
 
+    // The shader's inputs that the pack decides, keyed by the shader's own
+    // parameter names (osl/ecoat_coating.osl): the add-on copies them onto the
+    // Script node as they are, and only makes the file names in
+    // "shader_file_inputs" absolute. Unused atlas inputs repeat page 0.
+    nlohmann::json inputs = nlohmann::json::object();
+    nlohmann::json file_inputs = nlohmann::json::array();
+    for (int p = 0; p < kMaxAtlasPages; ++p) {
+        const std::string name = "atlas" + std::to_string(p);
+        inputs[name] = page_names[p < pl.pages ? p : 0];
+        file_inputs.push_back(name);
+    }
+    inputs["cells"] = "ecoat_cells.exr";
+    file_inputs.push_back("cells");
+    inputs["slots_per_page"] = pl.slots_per_page;
+    inputs["tile_width"] = tw;
+    inputs["tile_height"] = th;
+    inputs["atlas_columns"] = pl.columns;
+    inputs["atlas_width"] = pl.columns * tw;
+    inputs["atlas_height"] = pl.rows * th;
+    inputs["cells_width"] = cw;
+    inputs["cells_height"] = ch;
+    add_axis_inputs(inputs, "theta_h", g.theta_h);
+    add_axis_inputs(inputs, "theta_d", g.theta_d);
+    add_axis_inputs(inputs, "phi_d", g.phi_d);
+    add_axis_inputs(inputs, "phi_h", g.phi_h);
+    inputs["phi_d_fixed"] = g.phi_d.fixed_value;
+    inputs["refraction_ior"] = d.header.plan.refraction_ior;
+    inputs["btf"] = btf ? 1 : 0;
+    inputs["specular"] = lobe.enabled ? 1 : 0;
+    inputs["specular_k"] = lobe.k;
+    inputs["specular_color"] = {lobe.color.r, lobe.color.g, lobe.color.b};
+    inputs["specular_alpha"] = lobe.alpha;
+    inputs["base_albedo"] = {albedo[0], albedo[1], albedo[2]};
+    inputs["coat_weight"] = has_coat ? 1.0 : 0.0;
+    inputs["coat_ior"] = 1.5;
+    inputs["coat_roughness"] = 0.05;
+
     nlohmann::json j = {
         {"format_version", kPackFormatVersion},
         {"representation", representation_name(d.header.plan.representation)},
         {"slot_count", d.slot_count()},
-        {"tile_width", tw},
-        {"tile_height", th},
         {"tile_size_mm", d.header.tile_size_mm},
-        {"atlas_pages", page_names},
-        {"slots_per_page", pl.slots_per_page},
-        {"atlas_columns", pl.columns},
-        {"atlas_width", pl.columns * tw},
-        {"atlas_height", pl.rows * th},
-        {"cells_width", cw},
-        {"cells_height", ch},
-        {"axes",
-         {{"theta_h", axis_json(g.theta_h)},
-          {"theta_d", axis_json(g.theta_d)},
-          {"phi_d", axis_json(g.phi_d)},
-          {"phi_h", axis_json(g.phi_h)}}},
         {"max_elevation", d.header.plan.max_elevation},
-        {"refraction_ior", d.header.plan.refraction_ior},
-        {"base_albedo", {albedo[0], albedo[1], albedo[2]}},
-        {"clear_coat", {{"weight", has_coat ? 1.0 : 0.0}, {"ior", 1.5}, {"roughness", 0.05}}},
-        {"specular",
-         {{"enabled", lobe.enabled},
-          {"k", lobe.k},
-          {"color", {lobe.color.r, lobe.color.g, lobe.color.b}},
-          {"alpha", lobe.alpha}}},
+        {"atlas_pages", page_names},
+        {"cells", "ecoat_cells.exr"},
         {"source", d.header.source},
         {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
-        {"cells", "ecoat_cells.exr"},
+        {"shader_inputs", inputs},
+        {"shader_file_inputs", file_inputs},
     };
     fs::path manifest = dir / "ecoat_pack.json";
     fs::path tmp = dir / ".partial-ecoat_pack.json";

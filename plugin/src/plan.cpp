@@ -278,9 +278,9 @@ const std::vector<RingDirection>& btf_ring_directions()
 {
     static const std::vector<RingDirection> dirs = [] {
         std::vector<RingDirection> d;
-        const int azimuths[] = {1, 6, 12, 18, 20, 24};
-        for (int ring = 0; ring < 6; ++ring)
-            for (int k = 0; k < azimuths[ring]; ++k) d.push_back({15.0 * ring, 360.0 * k / azimuths[ring]});
+        for (size_t ring = 0; ring < kBtfRingAzimuths.size(); ++ring)
+            for (int k = 0; k < kBtfRingAzimuths[ring]; ++k)
+                d.push_back({kBtfRingStepDeg * double(ring), 360.0 * k / kBtfRingAzimuths[ring]});
         return d;
     }();
     return dirs;

@@ -8,7 +8,7 @@ from pathlib import Path
 import bpy
 import pytest
 
-from ecoat import material, render
+from ecoat import lights, render
 
 import scenes
 from conftest import select_only
@@ -28,7 +28,7 @@ def test_assignment_wires_material_lights_and_linking(scene, metallic_dataset):
     obj = scenes.top_down_scene(scene)
     scene.render.engine = "BLENDER_WORKBENCH"
     scene.cycles.shading_system = False
-    lights = [render.add_point_light(scene, f"light{k}", (k * 0.3, 0.2, 1.0), 10.0 + k) for k in range(3)]
+    added = [render.add_point_light(scene, f"light{k}", (k * 0.3, 0.2, 1.0), 10.0 + k) for k in range(3)]
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=3.0) == {"FINISHED"}
 
     assert scene.render.engine == "CYCLES" and scene.cycles.shading_system
@@ -41,11 +41,13 @@ def test_assignment_wires_material_lights_and_linking(scene, metallic_dataset):
     drivers = {d.data_path: d for d in mat.node_tree.animation_data.drivers}
     assert drivers, "no drivers on the shader's light inputs"
     for fcurve in mat.node_tree.animation_data.drivers:
+        # SUM of one variable reading one datablock: no Python runs, so the
+        # drivers work without auto-exec.
         assert fcurve.driver.type == "SUM" and fcurve.driver.is_valid
-        assert not fcurve.driver.expression or fcurve.driver.type != "SCRIPTED"
+        assert len(fcurve.driver.variables) == 1 and fcurve.driver.variables[0].targets[0].id is not None
     # Three lights drive three sets of inputs; the others stay off.
     bpy.context.view_layer.update()
-    for k, light in enumerate(sorted(lights, key=lambda o: o.name)):
+    for k, light in enumerate(sorted(added, key=lambda o: o.name)):
         assert tuple(script.inputs[f"light{k}_position"].default_value) == pytest.approx(
             tuple(light.location), abs=1e-6
         )
@@ -54,7 +56,7 @@ def test_assignment_wires_material_lights_and_linking(scene, metallic_dataset):
 
     # Light linking: every driven light leaves the coated object out of its
     # built-in closures.
-    for light in lights:
+    for light in added:
         receivers = light.light_linking.receiver_collection
         assert receivers is not None
         index = list(receivers.objects).index(obj)
@@ -132,9 +134,9 @@ def test_lights_the_coating_cannot_use_are_named(scene):
     area = bpy.data.objects.new("area", bpy.data.lights.new("area", "AREA"))
     area.data.spread = 1.0
     scene.collection.objects.link(area)
-    assert len(material.scene_lights(scene)) == material.MAX_LIGHTS
-    notes = " | ".join(material.light_warnings(scene))
+    assert len(lights.scene_lights(scene)) == lights.max_lights() == 8
+    notes = " | ".join(lights.warnings(scene))
     assert "left out: l07, l08, l09" in notes
     area.name = "a-area"
-    notes = " | ".join(material.light_warnings(scene))
+    notes = " | ".join(lights.warnings(scene))
     assert "spread is taken as 180 degrees for: a-area" in notes

@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
-from ecoat import material, render
+from ecoat import lights, render
 
 import scenes
 from conftest import psnr, read_exr, select_only
@@ -116,7 +116,7 @@ def test_refresh_after_a_light_changes_type(scene, lambert_dataset):
     light.data.type = "SUN"
     bpy.ops.ecoat.refresh_lights()
     script = mat.node_tree.nodes["ecoat_coating"]
-    assert script.inputs["light0_type"].default_value == material.LIGHT_TYPES["SUN"]
+    assert script.inputs["light0_type"].default_value == lights.light_type_codes()["SUN"]
 
 
 def test_a_blend_opened_before_the_add_on_still_renders(scene, tmp_path, metallic_dataset):

@@ -144,7 +144,7 @@ def test_pack_writes_the_fixed_files(tmp_path, metallic_dataset):
     names = sorted(p.name for p in (tmp_path / "pack").iterdir())
     assert names == ["ecoat_atlas_0.exr", "ecoat_cells.exr", "ecoat_pack.json"]
     manifest = json.loads((tmp_path / "pack" / "ecoat_pack.json").read_text())
-    assert manifest["slot_count"] == 83 and manifest["tile_width"] == 32
+    assert manifest["slot_count"] == 83 and manifest["shader_inputs"]["tile_width"] == 32
 
 
 def test_synth_wrong_option(tmp_path):

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from ecoat import packing
+from ecoat import contract, packing
 from ecoat.errors import EcoatError
 
 
@@ -40,7 +40,7 @@ def test_partial_or_stale_pack_is_rebuilt(tmp_path, metallic_dataset, damage):
 
 def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
     inputs = packing.shader_inputs(packing.ensure_pack(metallic_dataset, tmp_path))
-    assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == packing.AXIS_KINDS["square_root"]
+    assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == contract.get("AXIS_SQUARE_ROOT") == 1
     assert inputs["phi_d_count"] == inputs["phi_h_count"] == 1
     assert inputs["theta_d_count"] == 6 and inputs["theta_d_step"] == 15.0
     assert inputs["atlas_width"] == inputs["atlas_columns"] * inputs["tile_width"]

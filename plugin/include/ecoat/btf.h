@@ -12,10 +12,9 @@
 
 #include "ecoat/angles.h"
 #include "ecoat/coating_model.h"
+#include "ecoat/contract.h"
 
 namespace ecoat {
-
-inline constexpr int kBtfDirections = 81;
 
 /// The 3 ring directions closest to a direction, and their barycentric
 /// weights (negative ones clamped to 0, the rest renormalised; a direction

@@ -17,20 +17,17 @@
 
 #include <string>
 
+#include "ecoat/contract.h"
 #include "ecoat/dataset.h"
 #include "ecoat/lookup.h"
 #include "ecoat/result.h"
 
 namespace ecoat {
 
-inline constexpr int kPackFormatVersion = 2;
-/// Pages the shader addresses (osl/ecoat_coating.osl, atlas0 .. atlas15).
-inline constexpr int kMaxAtlasPages = 16;
-
 struct PackOptions {
     /// Edge of a texture page, px: 4096 keeps a page at 100 MB of half-float
     /// RGB and within every GPU's texture limits.
-    int page_size = 4096;
+    int page_size = kDefaultPageSize;
 };
 
 /// Writes the pack for `dataset` into `out_dir` (created if needed). Each file

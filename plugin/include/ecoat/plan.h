@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "ecoat/contract.h"
 #include "ecoat/result.h"
 
 namespace ecoat {
@@ -46,11 +47,14 @@ struct PlanOptions {
 };
 
 /// How the samples lie along one axis of the half-difference grid.
+/// The values are the shader's (osl/ecoat_contract.h, ECOAT_AXIS_*): the pack
+/// writes them as they are.
 enum class AxisKind {
-    fixed,        ///< one sample at `fixed_value`
-    square_root,  ///< theta_k = 90 (k / n)^2, k = 0 .. n-1 (dense near the highlight)
-    uniform,      ///< theta_k = k step, k = 0 .. count-1
-    periodic,     ///< phi_k = k step over [0, 360), neighbours wrap
+    fixed = ECOAT_AXIS_FIXED,  ///< one sample at `fixed_value`
+    square_root =
+        ECOAT_AXIS_SQUARE_ROOT,      ///< theta_k = 90 (k / n)^2, k = 0 .. n-1 (dense near the highlight)
+    uniform = ECOAT_AXIS_UNIFORM,    ///< theta_k = k step, k = 0 .. count-1
+    periodic = ECOAT_AXIS_PERIODIC,  ///< phi_k = k step over [0, 360), neighbours wrap
 };
 
 struct Axis {
