@@ -9,6 +9,7 @@ add_library(ecoat_core STATIC
   src/pack.cpp
   src/physical_model.cpp
   src/reference.cpp
+  src/synth.cpp
 )
 # osl/ holds ecoat_contract.h, the constants shared with the shader and the add-on.
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/osl)
@@ -16,10 +17,15 @@ target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE Pkg
 target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-add_executable(ecoat cli/main.cpp cli/command.cpp cli/import_commands.cpp)
+add_executable(ecoat
+  cli/main.cpp
+  cli/command.cpp
+  cli/options.cpp
+  cli/dataset_commands.cpp
+  cli/analysis_commands.cpp
+  cli/import_commands.cpp
+)
 target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
-# `ecoat report` runs plugin/report/fidelity_report.py with the project's .venv.
-target_compile_definitions(ecoat PRIVATE ECOAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(ecoat PRIVATE -Wall -Wextra)
 
 add_executable(ecoat_bench bench/bench.cpp)

@@ -73,7 +73,7 @@ def make_thumbnail(dataset: Path, cache: Path | None = None) -> Path:
             str(target),
             "--size",
             str(THUMBNAIL_SIZE),
-        ],  # fmt: skip
+        ],
         capture_output=True,
         text=True,
         check=False,

@@ -26,30 +26,50 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
     representation: StringProperty(name="Representation", description="How the dataset was captured")
     images: IntProperty(name="Images", description="Images (light/camera pairs) in the dataset")
     exposure: FloatProperty(
-        name="Exposure", description="Brightness in stops; 0 shows the data as measured", default=0.0, soft_min=-4,
+        name="Exposure",
+        description="Brightness in stops; 0 shows the data as measured",
+        default=0.0,
+        soft_min=-4,
         soft_max=4,
-    )  # fmt: skip
+    )
     tint: FloatVectorProperty(
-        name="Tint", description="Multiplies the coating's colour; white leaves the data as it is", subtype="COLOR",
-        size=3, default=(1.0, 1.0, 1.0), min=0.0, soft_max=1.0,
-    )  # fmt: skip
+        name="Tint",
+        description="Multiplies the coating's colour; white leaves the data as it is",
+        subtype="COLOR",
+        size=3,
+        default=(1.0, 1.0, 1.0),
+        min=0.0,
+        soft_max=1.0,
+    )
     flake_scale: FloatProperty(
-        name="Flake Scale", description="Scales the flakes on the surface; 1 keeps the measured size", default=1.0,
-        min=0.01, soft_max=10.0,
-    )  # fmt: skip
+        name="Flake Scale",
+        description="Scales the flakes on the surface; 1 keeps the measured size",
+        default=1.0,
+        min=0.01,
+        soft_max=10.0,
+    )
     mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS, default="UV", update=_on_mapping)
     tile_mm: FloatProperty(
-        name="Tile Size (mm)", description="Triplanar: the physical size of one tile (from the dataset)",
-        default=5.0, min=0.001, update=_on_mapping,
-    )  # fmt: skip
+        name="Tile Size (mm)",
+        description="Triplanar: the physical size of one tile (from the dataset)",
+        default=5.0,
+        min=0.001,
+        update=_on_mapping,
+    )
     randomize: bpy.props.BoolProperty(
-        name="Randomize Tiles", description="Turn and shift each tile cell at random, blended at the borders, to hide "
-        "repetition", default=False, update=_on_mapping,
-    )  # fmt: skip
+        name="Randomize Tiles",
+        description="Turn and shift each tile cell at random, blended at the borders, to hide repetition",
+        default=False,
+        update=_on_mapping,
+    )
     blend_width: FloatProperty(
-        name="Blend Width", description="Band at the cell borders where neighbouring tiles blend, in tiles",
-        default=0.1, min=0.001, max=0.5, update=_on_mapping,
-    )  # fmt: skip
+        name="Blend Width",
+        description="Band at the cell borders where neighbouring tiles blend, in tiles",
+        default=0.1,
+        min=0.001,
+        max=0.5,
+        update=_on_mapping,
+    )
     random_seed: IntProperty(
         name="Seed", description="Seed of the tiles' turns and shifts", default=0, update=_on_mapping
     )
@@ -70,17 +90,22 @@ def _on_library_choice(self, context):
 class EcoatSceneSettings(bpy.types.PropertyGroup):
     dataset: StringProperty(name="Coating", description="Dataset to assign (.exr)", subtype="FILE_PATH")
     library_choice: bpy.props.EnumProperty(
-        name="Library", description="Coatings of the library, with previews made from their data",
-        items=_library_items, update=_on_library_choice,
-    )  # fmt: skip
+        name="Library",
+        description="Coatings of the library, with previews made from their data",
+        items=_library_items,
+        update=_on_library_choice,
+    )
     tiles_per_uv: FloatProperty(
-        name="Tiles per UV unit", description="How many coating tiles span one unit of the UV map", default=1.0,
+        name="Tiles per UV unit",
+        description="How many coating tiles span one unit of the UV map",
+        default=1.0,
         min=1e-4,
-    )  # fmt: skip
+    )
     light_signature: StringProperty(
-        name="Light Signature", description="The scene's lights as last synced into the coatings (internal)",
+        name="Light Signature",
+        description="The scene's lights as last synced into the coatings (internal)",
         options={"HIDDEN"},
-    )  # fmt: skip
+    )
 
 
 classes = (EcoatMaterialSettings, EcoatSceneSettings)

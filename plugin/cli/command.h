@@ -28,6 +28,17 @@ using Commands = std::vector<std::unique_ptr<Command>>;
 /// Logs `message` as an error and returns `code` (1 or 2).
 int fail(const std::string& message, int code = 1);
 
+/// Logs a failed result's message; 2 when the caller's input was wrong, else 1.
+template <class R>
+requires requires(const R& r)
+{
+    r.invalid_argument();
+}
+int fail(const R& failed)
+{
+    return fail(failed.error(), failed.invalid_argument() ? 2 : 1);
+}
+
 /// The subcommands of each file, in the order `ecoat --help` lists them.
 void add_dataset_commands(Commands& out);   // plan, synth, lookup, pack, fit-specular, thumbnail
 void add_analysis_commands(Commands& out);  // lifetime, report

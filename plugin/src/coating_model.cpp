@@ -151,6 +151,12 @@ private:
 
 }  // namespace
 
+std::optional<std::string> synth_preset(std::string_view spec)
+{
+    if (!spec.starts_with(kSynthPrefix)) return std::nullopt;
+    return std::string(spec.substr(kSynthPrefix.size()));
+}
+
 std::vector<std::string> coating_preset_names()
 {
     return {"lambert", "metallic", "vmp", "silverdollar", "utp", "polychromatic", "pearl"};

@@ -203,11 +203,11 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
     using R = Result<DatasetReader>;
     std::error_code ec;
     if (!fs::exists(path, ec)) {
-        if (path.rfind("synth:", 0) == 0)
+        if (auto preset = synth_preset(path))
             return R::failure(bad(path,
                                   "file not found; synth:NAME is a procedural model, evaluated where "
                                   "lookups are made: sample it into a file with `ecoat synth --preset " +
-                                      path.substr(6) + "` first"));
+                                      *preset + "` first"));
         return R::failure(bad(path, "file not found"));
     }
     auto in = OIIO::ImageInput::open(path);

@@ -5,21 +5,24 @@
 #include <cstdlib>
 #include <mutex>
 #include <string>
+#include <utility>
 
 namespace ecoat {
 
 namespace {
 
+constexpr std::pair<const char*, LogLevel> kLevelNames[] = {{"debug", LogLevel::debug},
+                                                            {"info", LogLevel::info},
+                                                            {"warning", LogLevel::warning},
+                                                            {"error", LogLevel::error},
+                                                            {"quiet", LogLevel::quiet}};
+
 LogLevel level_from_environment()
 {
     const char* env = std::getenv("ECOAT_LOG_LEVEL");
     if (!env) return LogLevel::info;
-    std::string v(env);
-    if (v == "debug") return LogLevel::debug;
-    if (v == "warning") return LogLevel::warning;
-    if (v == "error") return LogLevel::error;
-    if (v == "quiet") return LogLevel::quiet;
-    return LogLevel::info;
+    auto level = parse_log_level(env);
+    return level ? *level : LogLevel::info;
 }
 
 std::atomic<int>& current_level()
@@ -36,22 +39,20 @@ std::mutex& log_mutex()
 
 const char* level_tag(LogLevel l)
 {
-    switch (l) {
-        case LogLevel::debug:
-            return "debug";
-        case LogLevel::info:
-            return "info";
-        case LogLevel::warning:
-            return "warning";
-        case LogLevel::error:
-            return "error";
-        case LogLevel::quiet:
-            return "";
-    }
+    for (const auto& [name, level] : kLevelNames)
+        if (level == l) return name;
     return "";
 }
 
 }  // namespace
+
+Result<LogLevel> parse_log_level(std::string_view name)
+{
+    for (const auto& [n, level] : kLevelNames)
+        if (name == n) return level;
+    return Result<LogLevel>::failure("unknown log level '" + std::string(name) +
+                                     "' (debug, info, warning, error, quiet)");
+}
 
 void set_log_level(LogLevel level)
 {

@@ -185,8 +185,8 @@ Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec,
                                                         const LookupOptions& options)
 {
     using R = Result<std::shared_ptr<const Evaluator>>;
-    if (spec.rfind("synth:", 0) == 0) {
-        auto model = make_coating_model(spec.substr(6), seed, options.model_parameters);
+    if (auto preset = synth_preset(spec)) {
+        auto model = make_coating_model(*preset, seed, options.model_parameters);
         if (!model) return R::failure(model.error());
         return R(std::make_shared<ModelEvaluator>(*model, options.model_pixel));
     }

@@ -24,10 +24,17 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
     EXPECT_EQ(j["slot_count"], 83);
-    EXPECT_EQ(j["atlas_columns"], 10);
-    EXPECT_EQ(j["axes"]["theta_h"]["kind"], "square_root");
-    EXPECT_EQ(j["cells_width"], 18);
-    EXPECT_EQ(j["cells_height"], 6);
+    // The shader's inputs, keyed by its parameter names, axis kinds as it numbers them.
+    const auto& in = j["shader_inputs"];
+    EXPECT_EQ(in["atlas_columns"], 10);
+    EXPECT_EQ(in["theta_h_kind"], ECOAT_AXIS_SQUARE_ROOT);
+    EXPECT_EQ(in["theta_d_kind"], ECOAT_AXIS_UNIFORM);
+    EXPECT_EQ(in["phi_d_kind"], ECOAT_AXIS_FIXED);
+    EXPECT_EQ(in["cells_width"], 18);
+    EXPECT_EQ(in["cells_height"], 6);
+    EXPECT_EQ(in["atlas0"], "ecoat_atlas_0.exr");
+    EXPECT_EQ(in["atlas15"], "ecoat_atlas_0.exr");  // unused pages repeat page 0
+    EXPECT_EQ(j["shader_file_inputs"].size(), size_t(kMaxAtlasPages + 1));
 
     // The atlas is a tiled, MIP-mapped texture whose top level holds the texels.
     auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_0.exr").string());
@@ -62,8 +69,8 @@ TEST(Pack, LambertHasFullAlbedoAndNoClearCoat)
     ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
-    EXPECT_NEAR(j["base_albedo"][0].get<double>(), 1.0, 1e-6);
-    EXPECT_EQ(j["clear_coat"]["weight"].get<double>(), 0.0);
+    EXPECT_NEAR(j["shader_inputs"]["base_albedo"][0].get<double>(), 1.0, 1e-6);
+    EXPECT_EQ(j["shader_inputs"]["coat_weight"].get<double>(), 0.0);
 }
 
 TEST(Pack, UnwritableFolderIsReported)
@@ -86,8 +93,9 @@ TEST(Pack, ManyImagesGoToSeveralPagesReadPageByPage)
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
     ASSERT_EQ(j["atlas_pages"].size(), 6u);
-    EXPECT_EQ(j["slots_per_page"], 16);
-    EXPECT_EQ(j["atlas_width"], 32);
+    EXPECT_EQ(j["shader_inputs"]["slots_per_page"], 16);
+    EXPECT_EQ(j["shader_inputs"]["atlas_width"], 32);
+    EXPECT_EQ(j["shader_inputs"]["atlas5"], "ecoat_atlas_5.exr");
     // Slot 70 is on page 4, local 6: column 2, row 1.
     auto page = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_4.exr").string());
     ASSERT_TRUE(page);

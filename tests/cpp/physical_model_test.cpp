@@ -193,29 +193,3 @@ TEST(PhysicalModel, BadParametersAreNamed)
     auto d = make_coating_model("lambert", 1, {{"coverage", "0.5"}});
     ASSERT_FALSE(d.ok());
 }
-
-TEST(Metrics, Pu21EncodesTheDisplayRange)
-{
-    EXPECT_NEAR(pu21_encode(100.0), 256.0, 1.0);  // 100 cd/m^2 to about 256
-    EXPECT_GT(pu21_encode(1000.0), pu21_encode(100.0));
-    EXPECT_EQ(pu21_encode(1e6), pu21_encode(10000.0));  // clamped
-    double last = -1;
-    for (double y = 0.005; y < 10000; y *= 1.5) {
-        EXPECT_GT(pu21_encode(y), last);
-        last = pu21_encode(y);
-    }
-}
-
-TEST(Metrics, PsnrOfNoiseFallsWithItsSize)
-{
-    std::vector<float> ref(300), small(300), big(300);
-    for (size_t k = 0; k < ref.size(); ++k) {
-        ref[k] = 0.2f + 0.001f * float(k);
-        small[k] = ref[k] * (k % 2 ? 1.001f : 0.999f);
-        big[k] = ref[k] * (k % 2 ? 1.1f : 0.9f);
-    }
-    EXPECT_TRUE(std::isinf(psnr(ref, ref)));
-    EXPECT_GT(psnr(small, ref), psnr(big, ref) + 30.0);  // 100x the error: 40 dB
-    EXPECT_GT(pu21_psnr(small, ref), pu21_psnr(big, ref) + 30.0);
-    EXPECT_GT(pu21_psnr(small, ref), 45.0);
-}

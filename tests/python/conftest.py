@@ -33,9 +33,15 @@ def _isolated_cache(tmp_path_factory):
 
 def synth(out: Path, preset: str, tile: int = 32, seed: int = 1) -> Path:
     r = run_ecoat(
-        "--log-level", "warning", "synth", "--preset", preset, "--representation", "bivariate-isotropic",
-        "--tile-size", str(tile), "--seed", str(seed), "--out", str(out),
-    )  # fmt: skip
+        *"--log-level warning synth --preset".split(),
+        preset,
+        *"--representation bivariate-isotropic --tile-size".split(),
+        str(tile),
+        "--seed",
+        str(seed),
+        "--out",
+        str(out),
+    )
     assert r.returncode == 0, r.stderr
     return out
 
@@ -48,8 +54,18 @@ def synth_all(folder: Path, preset: str, tile: int, seed: int = 1) -> dict[str, 
     made = {}
     for rep in ALL_REPRESENTATIONS:
         path = folder / f"{preset}-{rep}.exr"
-        r = run_ecoat("--log-level", "warning", "synth", "--preset", preset, "--representation", rep,
-                      "--tile-size", str(tile), "--seed", str(seed), "--out", str(path))  # fmt: skip
+        r = run_ecoat(
+            *"--log-level warning synth --preset".split(),
+            preset,
+            "--representation",
+            rep,
+            "--tile-size",
+            str(tile),
+            "--seed",
+            str(seed),
+            "--out",
+            str(path),
+        )
         assert r.returncode == 0, r.stderr
         made[rep] = path
     return made

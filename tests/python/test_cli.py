@@ -162,8 +162,12 @@ def test_physical_presets_take_parameter_overrides(tmp_path):
     assert len(set(base.stdout.splitlines())) > 2  # flakes here and there
     params = tmp_path / "p.json"
     params.write_text('{"coverage": 0.2, "flake": [1, 0.5, 0.2]}')
-    r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--params", str(params), "--tile-size", "4",
-                  "--out", str(tmp_path / "utp.exr"))  # fmt: skip
+    r = run_ecoat(
+        *"--log-level warning synth --preset utp --params".split(),
+        str(params),
+        *"--tile-size 4 --out".split(),
+        str(tmp_path / "utp.exr"),
+    )
     assert r.returncode == 0, r.stderr
     bad = run_ecoat("synth", "--preset", "utp", "--param", "cover=0", "--out", str(tmp_path / "x.exr"))
     assert bad.returncode == 2 and "allowed: type, coat_ior" in bad.stderr
@@ -177,8 +181,12 @@ def tile_size_mm(path) -> float:
 
 def test_synth_pixel_pitch_in_dpi_or_micrometres_sets_the_tile_size(tmp_path):
     def make(name, *opts):
-        r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--tile-size", "8", *opts,
-                      "--step-theta-h", "15", "--step-theta-d", "30", "--out", str(tmp_path / name))  # fmt: skip
+        r = run_ecoat(
+            *"--log-level warning synth --preset utp --tile-size 8".split(),
+            *opts,
+            *"--step-theta-h 15 --step-theta-d 30 --out".split(),
+            str(tmp_path / name),
+        )
         assert r.returncode == 0, r.stderr
         return tmp_path / name
 
@@ -210,8 +218,10 @@ def test_lifetime_runs_the_papers_pixel_experiment(tmp_path):
     assert 5 <= j["median_lifetime_deg"] <= 12 and 0 <= j["median_irregularity"] < 0.1
     assert j["curve"][j["light_deg"].index(j["peak"]["at_deg"])] == max(j["curve"])
     # A sampled dataset at the same pitch: its pixels light up over the mirror direction too.
-    r = run_ecoat("--log-level", "warning", "synth", "--preset", "utp", "--tile-size", "16", "--dpi", "350",
-                  "--out", str(tmp_path / "utp.exr"))  # fmt: skip
+    r = run_ecoat(
+        *"--log-level warning synth --preset utp --tile-size 16 --dpi 350 --out".split(),
+        str(tmp_path / "utp.exr"),
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(run_ecoat("lifetime", "--dataset", str(tmp_path / "utp.exr"), "--patch", "16").stdout)
     assert d["median_lifetime_deg"] > 2 and 20 <= d["peak"]["at_deg"] <= 70
@@ -225,19 +235,37 @@ def test_lookup_binary_batch_agrees_with_text(metallic_dataset):
     import numpy as np
 
     rng = np.random.default_rng(3)
-    q = np.column_stack([rng.uniform(0, 70, 50), rng.uniform(0, 360, 50), rng.uniform(0, 70, 50),
-                         rng.uniform(0, 360, 50), rng.uniform(0, 1, 50), rng.uniform(0, 1, 50)])  # fmt: skip
+    q = np.column_stack(
+        [
+            rng.uniform(0, 70, 50),
+            rng.uniform(0, 360, 50),
+            rng.uniform(0, 70, 50),
+            rng.uniform(0, 360, 50),
+            rng.uniform(0, 1, 50),
+            rng.uniform(0, 1, 50),
+        ]
+    )
     text = "".join(" ".join(f"{x:.17g}" for x in row) + "\n" for row in q)
     for dataset in (str(metallic_dataset), "synth:utp"):
         t = run_ecoat("lookup", "--dataset", dataset, stdin=text)
-        b = subprocess.run([str(ECOAT), "lookup", "--binary", "--dataset", dataset], input=q.astype("<f8").tobytes(),
-                           capture_output=True, check=False)  # fmt: skip
+        b = subprocess.run(
+            [str(ECOAT), "lookup", "--binary", "--dataset", dataset],
+            input=q.astype("<f8").tobytes(),
+            capture_output=True,
+            check=False,
+        )
         assert t.returncode == 0 and b.returncode == 0, b.stderr
         got = np.frombuffer(b.stdout, dtype="<f4").reshape(-1, 3)
         want = np.array(t.stdout.split(), dtype=np.float64).reshape(-1, 3)
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)
-    for payload, message in ((q.astype("<f8").tobytes()[:-5], b"not a whole number"),
-                             (np.full((1, 6), np.nan).tobytes(), b"query 1 holds a non-finite value")):  # fmt: skip
-        r = subprocess.run([str(ECOAT), "lookup", "--binary", "--dataset", "synth:utp"], input=payload,
-                           capture_output=True, check=False)  # fmt: skip
+    for payload, message in (
+        (q.astype("<f8").tobytes()[:-5], b"not a whole number"),
+        (np.full((1, 6), np.nan).tobytes(), b"query 1 holds a non-finite value"),
+    ):
+        r = subprocess.run(
+            [str(ECOAT), "lookup", "--binary", "--dataset", "synth:utp"],
+            input=payload,
+            capture_output=True,
+            check=False,
+        )
         assert r.returncode == 2 and message in r.stderr

@@ -43,10 +43,21 @@ console.log(JSON.stringify({ tasks, keys: JOB_TYPE.settings.map((s) => s.key) })
 def test_job_type_renders_chunks_through_the_batch_script(tmp_path):
     harness = tmp_path / "harness.js"
     harness.write_text(HARNESS)
-    settings = {"frames": "1-10", "chunk_size": 4, "render_output_root": "/renders", "blendfile": "/shots/car.blend",
-                "coating": "/coatings/utp.exr", "objects": "Body,Door"}  # fmt: skip
-    r = subprocess.run(["node", str(harness), str(JOB_TYPE), json.dumps(settings)], capture_output=True, text=True,
-                       check=False, timeout=60)  # fmt: skip
+    settings = {
+        "frames": "1-10",
+        "chunk_size": 4,
+        "render_output_root": "/renders",
+        "blendfile": "/shots/car.blend",
+        "coating": "/coatings/utp.exr",
+        "objects": "Body,Door",
+    }
+    r = subprocess.run(
+        ["node", str(harness), str(JOB_TYPE), json.dumps(settings)],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert {"frames", "chunk_size", "render_output_root", "coating", "objects", "blendfile"} <= set(out["keys"])

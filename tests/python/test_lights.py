@@ -58,7 +58,7 @@ LIGHTS = {
             "spot_size": math.radians(50),
             "spot_blend": 0.4,
         },
-    ),  # fmt: skip
+    ),
     "area-square": (
         "AREA",
         {"location": (0.3, 0.2, 1.3), "rotation_euler": DOWN_TILTED, "energy": 60.0, "shape": "SQUARE", "size": 0.6},
@@ -73,7 +73,7 @@ LIGHTS = {
             "size": 0.9,
             "size_y": 0.3,
         },
-    ),  # fmt: skip
+    ),
     "area-disk": (
         "AREA",
         {"location": (0.3, 0.2, 1.3), "rotation_euler": DOWN_TILTED, "energy": 60.0, "shape": "DISK", "size": 0.6},
@@ -89,7 +89,7 @@ LIGHTS = {
             "size_y": 0.4,
             "scale": (1.0, 1.5, 1.0),
         },
-    ),  # fmt: skip
+    ),
 }
 
 

@@ -55,8 +55,10 @@ def test_a_cancelled_pack_leaves_nothing(tmp_path):
     from conftest import run_ecoat
 
     big = tmp_path / "btf.exr"
-    r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", "btf",
-                  "--tile-size", "24", "--out", str(big))  # fmt: skip
+    r = run_ecoat(
+        *"--log-level warning synth --preset lambert --representation btf --tile-size 24 --out".split(),
+        str(big),
+    )
     assert r.returncode == 0, r.stderr
     cache = tmp_path / "cache"
     job = packing.start_pack(big, cache)

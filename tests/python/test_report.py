@@ -1,22 +1,57 @@
-"""`ecoat report --quick`: the fidelity report, end to end (under 2 minutes)."""
+"""The fidelity report (tools/report): its metrics, and `ecoat-report --quick`
+end to end (under 2 minutes)."""
 
 from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
+import numpy as np
 import pytest
+from ecoat_report.metrics import psnr, pu21, pu21_psnr
 
-from conftest import run_ecoat
+from conftest import ECOAT, run_ecoat
+
+
+def test_pu21_encodes_the_display_range():
+    # PU21 is scaled so that 100 cd/m^2 lands near 256, as 8-bit sRGB white does.
+    assert pu21(np.array(100.0)) == pytest.approx(256.0, abs=1.0)
+    assert pu21(np.array(1000.0)) > pu21(np.array(100.0))
+    assert pu21(np.array(1e6)) == pu21(np.array(10000.0))  # clamped to the encoding's range
+    y = 0.005 * 1.5 ** np.arange(30)
+    assert np.all(np.diff(pu21(y)) > 0), "PU21 must rise with luminance"
+
+
+def test_psnr_of_noise_falls_with_its_size():
+    k = np.arange(300)
+    ref = (0.2 + 0.001 * k).reshape(100, 3)
+    small = ref * np.where(k % 2, 1.001, 0.999).reshape(100, 3)
+    big = ref * np.where(k % 2, 1.1, 0.9).reshape(100, 3)
+    assert math.isinf(psnr(ref, ref)) and math.isinf(pu21_psnr(ref, ref))
+    # 100x the error is 40 dB less, within 10 dB either way for the
+    # percentile-based PU21 white and the unequal channel weights.
+    assert psnr(small, ref) > psnr(big, ref) + 30.0
+    assert pu21_psnr(small, ref) > pu21_psnr(big, ref) + 30.0
+    assert pu21_psnr(small, ref) > 45.0
 
 
 def test_quick_report_writes_every_section(tmp_path):
     out = tmp_path / "report"
-    r = run_ecoat("report", "--out", str(out), "--quick")
+    command = [sys.executable, "-m", "ecoat_report", "--out", str(out), "--quick", "--ecoat", str(ECOAT)]
+    r = subprocess.run(command, capture_output=True, text=True, check=False, timeout=600)
     assert r.returncode == 0, r.stderr
     report = json.loads((out / "report.json").read_text())
-    labels = {"BTF raw", "BTF + Fresnel fix", "isotropic", "bivariate isotropic 2°/2°", "bivariate isotropic 5°/15°",
-              "anisotropic", "bivariate anisotropic"}  # fmt: skip
+    labels = {
+        "BTF raw",
+        "BTF + Fresnel fix",
+        "isotropic",
+        "bivariate isotropic 2°/2°",
+        "bivariate isotropic 5°/15°",
+        "anisotropic",
+        "bivariate anisotropic",
+    }
     for preset in report["presets"]:
         row = report["static"][preset]
         assert set(row) == labels
@@ -43,29 +78,24 @@ def test_quick_report_writes_every_section(tmp_path):
     assert len(report["findings"]) == 6
     assert "wider and smoother for polychromatic) — agrees" in report["findings"][-1]
     page = (out / "index.html").read_text()
-    for name in ("static-silverdollar.png", "variance-polychromatic.png", "phi-d-cost.png", "sampling-steps.png",
-                 "images-vs-error.png", "lifetime.png"):  # fmt: skip
+    plots = "static-silverdollar variance-polychromatic phi-d-cost sampling-steps images-vs-error lifetime"
+    for name in (f"{plot}.png" for plot in plots.split()):
         assert (out / name).read_bytes()[:4] == b"\x89PNG" and name in page
 
 
-def test_report_names_a_missing_python(tmp_path, monkeypatch):
-    monkeypatch.setenv("ECOAT_PYTHON", str(tmp_path / "no-python"))
-    r = run_ecoat("report", "--out", str(tmp_path / "x"))
-    assert r.returncode == 1 and "no-python" in r.stderr
+def test_report_names_a_missing_command_line(tmp_path):
+    missing = tmp_path / "no-ecoat"
+    command = [sys.executable, "-m", "ecoat_report", "--out", str(tmp_path / "x"), "--ecoat", str(missing)]
+    r = subprocess.run(command, capture_output=True, text=True, check=False, timeout=60)
+    assert r.returncode == 1 and str(missing) in r.stderr
+    assert not (tmp_path / "x").exists(), "nothing is written when the command line is missing"
 
 
 def test_report_moves_phi_d_as_the_plans_do():
     """The report's phi_d replacement (numpy) against the C++ plan: an isotropic
     grid's pairs, given their own phi_d, come back unchanged."""
-    import importlib.util
-    from pathlib import Path
+    from ecoat_report import fidelity as report
 
-    import numpy as np
-
-    path = Path(__file__).resolve().parents[2] / "plugin" / "report" / "fidelity_report.py"
-    spec = importlib.util.spec_from_file_location("fidelity_report", path)
-    report = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(report)
     plan = json.loads(run_ecoat("plan", "--representation", "isotropic").stdout)["samples"]
     picked = [s for s in plan if s["theta_h"] > 1 and s["theta_d"] > 1 and 0 < s["phi_d"] < 180][::25]
     assert len(picked) > 50

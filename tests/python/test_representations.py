@@ -157,9 +157,11 @@ def test_a_grid_inside_the_clear_coat_renders_like_its_lookup(scene, tmp_path):
     """A dataset whose grid lies inside the coat (--refraction-ior): the shader
     refracts the directions as the C++ lookup does."""
     dataset = tmp_path / "refracted.exr"
-    r = run_ecoat("--log-level", "warning", "synth", "--preset", "metallic", "--representation", "bivariate-isotropic",
-                  "--refraction-ior", "1.5", "--step-theta-h", "3", "--step-theta-d", "10", "--tile-size", "16",
-                  "--out", str(dataset))  # fmt: skip
+    r = run_ecoat(
+        *"--log-level warning synth --preset metallic --representation bivariate-isotropic".split(),
+        *"--refraction-ior 1.5 --step-theta-h 3 --step-theta-d 10 --tile-size 16 --out".split(),
+        str(dataset),
+    )
     assert r.returncode == 0, r.stderr
     obj = _scene(scene, "sphere")
     geo = geometry.capture(scene, [obj], tmp_path)

@@ -41,18 +41,4 @@ struct LifetimeSweep {
 LifetimeSweep lifetime_sweep(const Evaluator& coating, double pixel, int patch_px, double step_deg = 1.0,
                              int top = 16);
 
-/// PU21 (Mantiuk and Azimi 2021, "banding + glare" fit): absolute luminance in
-/// cd/m^2, clamped to [0.005, 10000], to perceptually uniform units; 100 cd/m^2
-/// encodes to about 256.
-double pu21_encode(double luminance_nits);
-
-/// PSNR in dB between two linear RGB images of equal size: on the values,
-/// with `peak` as the peak (0: the reference's maximum).
-double psnr(const std::vector<float>& image, const std::vector<float>& reference, double peak = 0.0);
-
-/// PU21-PSNR in dB: both images' luminance put on a display whose white,
-/// 100 cd/m^2, is the reference's 95th percentile, PU21-encoded, then PSNR
-/// with the encoding of 100 cd/m^2 (about 256) as the peak.
-double pu21_psnr(const std::vector<float>& image, const std::vector<float>& reference);
-
 }  // namespace ecoat

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -37,6 +38,12 @@ public:
     /// Physical edge length of one tile, millimetres.
     virtual double tile_size_mm() const = 0;
 };
+
+/// "synth:NAME" names a preset's exact model wherever a dataset file can be
+/// given; this is the one place that spelling is decoded.
+inline constexpr std::string_view kSynthPrefix = "synth:";
+/// The preset NAME of a "synth:NAME" spec, or nothing for a file path.
+std::optional<std::string> synth_preset(std::string_view spec);
 
 /// Preset names known to `make_coating_model`.
 std::vector<std::string> coating_preset_names();

@@ -4,9 +4,14 @@
 #include <string>
 #include <string_view>
 
+#include "ecoat/result.h"
+
 namespace ecoat {
 
 enum class LogLevel { debug = 0, info = 1, warning = 2, error = 3, quiet = 4 };
+
+/// Decodes "debug", "info", "warning", "error" or "quiet"; fails with the allowed set.
+Result<LogLevel> parse_log_level(std::string_view name);
 
 /// Messages below this level are dropped. Default: info; ECOAT_LOG_LEVEL
 /// (debug, info, warning, error, quiet) in the environment overrides it.

@@ -19,9 +19,18 @@ public:
         r.error_ = std::move(message);
         return r;
     }
+    /// A failure caused by a wrong option or parameter of the caller (the
+    /// command line turns it into exit code 2, other failures into 1).
+    static Result invalid(std::string message)
+    {
+        Result r = failure(std::move(message));
+        r.invalid_ = true;
+        return r;
+    }
     bool ok() const { return value_.has_value(); }
     explicit operator bool() const { return ok(); }
     const std::string& error() const { return error_; }
+    bool invalid_argument() const { return invalid_; }
     T& operator*() { return *value_; }
     const T& operator*() const { return *value_; }
     T* operator->() { return &*value_; }
@@ -32,6 +41,7 @@ private:
     Result() = default;
     std::optional<T> value_;
     std::string error_;
+    bool invalid_ = false;
 };
 
 /// Success or a message, for operations without a value.
@@ -45,13 +55,22 @@ public:
         s.failed_ = true;
         return s;
     }
+    /// A failure caused by a wrong option or parameter (see Result::invalid).
+    static Status invalid(std::string message)
+    {
+        Status s = failure(std::move(message));
+        s.invalid_ = true;
+        return s;
+    }
     bool ok() const { return !failed_; }
     explicit operator bool() const { return ok(); }
     const std::string& error() const { return error_; }
+    bool invalid_argument() const { return invalid_; }
 
 private:
     std::string error_;
     bool failed_ = false;
+    bool invalid_ = false;
 };
 
 }  // namespace ecoat

@@ -1,6 +1,7 @@
 """ecoat's fidelity report: how well each representation reproduces a coating.
 
-    ecoat report --out DIR [--quick]      (runs this script with the project's .venv)
+    ecoat-report --out DIR [--quick] [--ecoat build/bin/ecoat]
+    python -m ecoat_report --out DIR [--quick]        (the same)
 
 Every number compares a representation, sampled by `ecoat synth` from the
 physical model, against that model itself (`synth:NAME`, the ground truth),
@@ -24,6 +25,8 @@ import argparse
 import html
 import json
 import math
+import os
+import shutil
 import subprocess
 import sys
 import time
@@ -35,7 +38,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-PU21 = (0.353487901, 0.3734658629, 8.277049286e-05, 0.9062562627, 0.09150303166, 0.9099517204, 596.3148142)
+from .metrics import LUMA, psnr, pu21_psnr  # noqa: E402
+
 REPRESENTATIONS = [  # label, representation, synth options, lookup options
     ("BTF raw", "btf", [], ["--specular-fix", "off"]),
     ("BTF + Fresnel fix", "btf", [], []),
@@ -46,7 +50,6 @@ REPRESENTATIONS = [  # label, representation, synth options, lookup options
     ("bivariate anisotropic", "bivariate-anisotropic", [], []),
 ]
 PRESETS = ("vmp", "silverdollar", "utp", "polychromatic")
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 class Ecoat:
@@ -54,8 +57,13 @@ class Ecoat:
         self.binary, self.work, self.tile = binary, work, tile
 
     def run(self, *args: str, stdin: str | bytes | None = None) -> str | bytes:
-        r = subprocess.run([str(self.binary), "--log-level", "warning", *args], input=stdin, capture_output=True,
-                           text=not isinstance(stdin, bytes), check=False)  # fmt: skip
+        r = subprocess.run(
+            [str(self.binary), "--log-level", "warning", *args],
+            input=stdin,
+            capture_output=True,
+            text=not isinstance(stdin, bytes),
+            check=False,
+        )
         if r.returncode != 0:
             err = r.stderr if isinstance(r.stderr, str) else r.stderr.decode(errors="replace")
             raise RuntimeError(f"ecoat {' '.join(args[:3])}: {err.strip()}")
@@ -65,8 +73,18 @@ class Ecoat:
         name = "-".join([preset, rep, *[o.strip("-") for o in options], str(tile)])
         out = self.work / f"{name}.exr"
         if not out.is_file():
-            self.run("synth", "--preset", preset, "--representation", rep, "--tile-size", str(tile), *options,
-                     "--out", str(out))  # fmt: skip
+            self.run(
+                "synth",
+                "--preset",
+                preset,
+                "--representation",
+                rep,
+                "--tile-size",
+                str(tile),
+                *options,
+                "--out",
+                str(out),
+            )
         return out
 
     def lookup(self, dataset: str, queries: np.ndarray, options: list[str] = ()) -> np.ndarray:
@@ -75,31 +93,13 @@ class Ecoat:
         dataset's texels do."""
         if dataset.startswith("synth:"):
             options = [*options, "--synth-pixels", str(self.tile)]
-        out = self.run("lookup", "--binary", "--dataset", dataset, *options,
-                       stdin=np.ascontiguousarray(queries, dtype="<f8").tobytes())  # fmt: skip
+        out = self.run(
+            *"lookup --binary --dataset".split(),
+            dataset,
+            *options,
+            stdin=np.ascontiguousarray(queries, dtype="<f8").tobytes(),
+        )
         return np.frombuffer(out, dtype="<f4").astype(np.float64).reshape(-1, 3)
-
-
-def pu21(luminance: np.ndarray) -> np.ndarray:
-    p = PU21
-    y = np.clip(luminance, 0.005, 10000.0) ** p[3]
-    return np.maximum(0.0, p[6] * (((p[0] + p[1] * y) / (1.0 + p[2] * y)) ** p[4] - p[5]))
-
-
-def psnr(image: np.ndarray, reference: np.ndarray) -> float:
-    mse = float(np.mean((image - reference) ** 2))
-    return math.inf if mse == 0 else 10 * math.log10(float(reference.max()) ** 2 / mse)
-
-
-def pu21_psnr(image: np.ndarray, reference: np.ndarray) -> float:
-    """Both on a display whose white (100 cd/m^2) is the reference's 95th
-    percentile of luminance; PSNR of PU21 values with PU21(100) as the peak
-    (the same definition as ecoat::pu21_psnr)."""
-    li, lr = image.reshape(-1, 3) @ LUMA, reference.reshape(-1, 3) @ LUMA
-    white = np.percentile(lr, 95) or 1.0
-    mse = float(np.mean((pu21(li * 100 / white) - pu21(lr * 100 / white)) ** 2))
-    peak = float(pu21(np.array(100.0)))
-    return math.inf if mse == 0 else 10 * math.log10(peak**2 / mse)
 
 
 class Cylinder:
@@ -185,18 +185,38 @@ def to_display(image: np.ndarray, white: float) -> np.ndarray:
     return np.clip(image / white, 0, 1) ** (1 / 2.2)
 
 
+def ecoat_binary() -> Path | None:
+    """$ECOAT_BIN, else the build of the repository this package lives in,
+    else `ecoat` on the PATH."""
+    if os.environ.get("ECOAT_BIN"):
+        return Path(os.environ["ECOAT_BIN"])
+    built = Path(__file__).resolve().parents[3] / "build" / "bin" / "ecoat"
+    if built.is_file():
+        return built
+    found = shutil.which("ecoat")
+    return Path(found) if found else None
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True)
     parser.add_argument("--quick", action="store_true", help="small images, few frames and presets (tests)")
-    parser.add_argument("--ecoat", required=True, help="the ecoat command line")
+    parser.add_argument("--ecoat", type=Path, default=None, help="the ecoat command line (default: see ecoat_binary)")
     args = parser.parse_args(argv)
+    binary = args.ecoat or ecoat_binary()
+    if binary is None or not binary.is_file():
+        print(
+            f"ecoat-report: the ecoat command line was not found at '{binary}': build it (./run build), "
+            "pass --ecoat or set ECOAT_BIN",
+            file=sys.stderr,
+        )
+        return 1
     out = Path(args.out)
     (out / "data").mkdir(parents=True, exist_ok=True)
     quick = args.quick
     presets = ("silverdollar", "polychromatic") if quick else PRESETS
     tile = 8 if quick else 16
-    ecoat = Ecoat(Path(args.ecoat), out / "data", tile)
+    ecoat = Ecoat(binary, out / "data", tile)
     scene = Cylinder(*((40, 20) if quick else (80, 40)))
     light = np.array([3.0, 2.0, 25.0])
     frames = 24 if quick else 720
@@ -223,8 +243,10 @@ def main(argv: list[str]) -> int:
 
     # 2: dynamics, the light turning about the vertical axis at 60 degrees' elevation.
     dynamics = {}
-    turn = [np.array([25 * math.cos(a) * 0.5, 25 * math.sin(a) * 0.5, 25 * math.sqrt(0.75)])
-            for a in np.linspace(0, 2 * math.pi, frames, endpoint=False)]  # fmt: skip
+    turn = [
+        np.array([25 * math.cos(a) * 0.5, 25 * math.sin(a) * 0.5, 25 * math.sqrt(0.75)])
+        for a in np.linspace(0, 2 * math.pi, frames, endpoint=False)
+    ]
     for preset in presets:
         truth_var = (render(ecoat, f"synth:{preset}", scene, turn) @ LUMA).var(axis=0)
         row = {"ground truth": 1.0}
@@ -253,8 +275,9 @@ def main(argv: list[str]) -> int:
     dirs = [(np.degrees(np.arccos(rng.uniform(cos_max, 1, pairs))), rng.uniform(0, 360, pairs)) for _ in range(2)]
     # Tile means over the texel centres, where a dataset holds its samples.
     uvs = [((i + 0.5) / tile, (j + 0.5) / tile) for i in range(tile) for j in range(tile)]
-    q = np.array([[dirs[0][0][k], dirs[0][1][k], dirs[1][0][k], dirs[1][1][k], u, v]
-                  for k in range(pairs) for u, v in uvs])  # fmt: skip
+    q = np.array(
+        [[dirs[0][0][k], dirs[0][1][k], dirs[1][0][k], dirs[1][1][k], u, v] for k in range(pairs) for u, v in uvs]
+    )
 
     def tile_means(dataset: str, queries: np.ndarray = q, options: list[str] = ()) -> np.ndarray:
         return ecoat.lookup(dataset, queries, options).reshape(-1, len(uvs), 3).mean(axis=1)
@@ -318,14 +341,21 @@ def main(argv: list[str]) -> int:
         truth_image = render(ecoat, f"synth:{preset}", scene, [light])[0]
         truth_brdf = tile_means(f"synth:{preset}")
         row = {}
-        for label, opts in (("outside the coat (5°/15°)", []),
-                            ("inside the coat (3°/10°, n = 1.5)",
-                             ["--refraction-ior", "1.5", "--step-theta-h", "3", "--step-theta-d", "10"])):  # fmt: skip
+        for label, opts in (
+            ("outside the coat (5°/15°)", []),
+            (
+                "inside the coat (3°/10°, n = 1.5)",
+                ["--refraction-ior", "1.5", "--step-theta-h", "3", "--step-theta-d", "10"],
+            ),
+        ):
             dataset = str(ecoat.synth(preset, "bivariate-isotropic", opts, tile))
             image = render(ecoat, dataset, scene, [light])[0]
             count = json.loads(ecoat.run("plan", "--representation", "bivariate-isotropic", *opts))["count"]
-            row[label] = {"static_pu21_psnr": pu21_psnr(image, truth_image),
-                          "brdf_pu21_psnr": pu21_psnr(tile_means(dataset), truth_brdf), "images": count}  # fmt: skip
+            row[label] = {
+                "static_pu21_psnr": pu21_psnr(image, truth_image),
+                "brdf_pu21_psnr": pu21_psnr(tile_means(dataset), truth_brdf),
+                "images": count,
+            }
         refraction[preset] = row
         log(f"refraction of {preset}")
     report["refraction"] = refraction
@@ -360,14 +390,17 @@ def compare_with_paper(report: dict) -> list[str]:
         if len(within) == len(model)
         else (f"agrees for {', '.join(within)}, lower for the others" if within else "lower than the paper")
     )
-    f.append("Fixing phi_d = 90: " + ", ".join(f"{p} {v:.1f}" for p, v in model.items())
-             + f" dB PU21-PSNR on BRDF data for the phi_d replacement alone; {min(costs):.1f} to {max(costs):.1f} dB "
-             "through the 5°/15° grid"
-             + (", whose theta steps cost most of it" if np.mean(list(model.values())) > np.mean(costs) else "")
-             + f" (paper: 45 to 58 dB) — {verdict}. Without refraction into the coat (coat_ior = 1): "
-             + ", ".join(f"{p} {v:.1f}" for p, v in flat.items())
-             + " dB; mirror flakes glint by the half vector, which refraction moves as phi_d turns, while a "
-             "grating's orders follow the light's direction itself.")  # fmt: skip
+    f.append(
+        "Fixing phi_d = 90: "
+        + ", ".join(f"{p} {v:.1f}" for p, v in model.items())
+        + f" dB PU21-PSNR on BRDF data for the phi_d replacement alone; {min(costs):.1f} to {max(costs):.1f} dB "
+        "through the 5°/15° grid"
+        + (", whose theta steps cost most of it" if np.mean(list(model.values())) > np.mean(costs) else "")
+        + f" (paper: 45 to 58 dB) — {verdict}. Without refraction into the coat (coat_ior = 1): "
+        + ", ".join(f"{p} {v:.1f}" for p, v in flat.items())
+        + " dB; mirror flakes glint by the half vector, which refraction moves as phi_d turns, while a "
+        "grating's orders follow the light's direction itself."
+    )
     dyn = report["dynamics"]["variance_ratio"]
     iso = np.mean(
         [row["isotropic"] for row in dyn.values()] + [row["bivariate isotropic 5°/15°"] for row in dyn.values()]
@@ -376,32 +409,45 @@ def compare_with_paper(report: dict) -> list[str]:
         [row["anisotropic"] for row in dyn.values()] + [row["bivariate anisotropic"] for row in dyn.values()]
     )
     btf = np.mean([row["BTF + Fresnel fix"] for row in dyn.values()])
-    f.append(f"Dynamics (variance against the ground truth's): isotropic kinds {iso:.2f}, anisotropic kinds "
-             f"{aniso:.2f}, BTF + fix {btf:.2f} (paper: isotropic lose most dynamics, anisotropic keep it, slightly "
-             f"better than BTF + fix) — {'agrees' if iso < aniso else 'does not agree'} on isotropic against "
-             f"anisotropic; {'agrees' if aniso >= btf else 'does not agree'} on anisotropic against "
-             "BTF + fix.")  # fmt: skip
+    f.append(
+        f"Dynamics (variance against the ground truth's): isotropic kinds {iso:.2f}, anisotropic kinds "
+        f"{aniso:.2f}, BTF + fix {btf:.2f} (paper: isotropic lose most dynamics, anisotropic keep it, slightly "
+        f"better than BTF + fix) — {'agrees' if iso < aniso else 'does not agree'} on isotropic against "
+        f"anisotropic; {'agrees' if aniso >= btf else 'does not agree'} on anisotropic against "
+        "BTF + fix."
+    )
     static = report["static"]
     bi = np.mean([row["bivariate isotropic 5°/15°"]["pu21_psnr"] for row in static.values()])
     iso_s = np.mean([row["isotropic"]["pu21_psnr"] for row in static.values()])
     btf_s = np.mean([row["BTF + Fresnel fix"]["pu21_psnr"] for row in static.values()])
-    f.append(f"Static: bivariate isotropic 5°/15° {bi:.1f} dB, isotropic {iso_s:.1f} dB, BTF + fix {btf_s:.1f} dB "
-             f"(paper: bivariate close to isotropic, both better than BTF + fix near the highlight) — "
-             f"{'agrees' if abs(bi - iso_s) < 3 and min(bi, iso_s) > btf_s else 'does not fully agree'}.")  # fmt: skip
+    f.append(
+        f"Static: bivariate isotropic 5°/15° {bi:.1f} dB, isotropic {iso_s:.1f} dB, BTF + fix {btf_s:.1f} dB "
+        f"(paper: bivariate close to isotropic, both better than BTF + fix near the highlight) — "
+        f"{'agrees' if abs(bi - iso_s) < 3 and min(bi, iso_s) > btf_s else 'does not fully agree'}."
+    )
     steps = report["sampling_steps_pu21_psnr"]
     fine_h = np.mean([v for row in steps.values() for k, v in row.items() if k.startswith("2/")])
     coarse_h = np.mean([v for row in steps.values() for k, v in row.items() if k.startswith("10/")])
-    d_spread = np.mean([abs(row[f"{h}/2"] - row[f"{h}/14"]) for row in steps.values()
-                        for h in {int(k.split('/')[0]) for k in row}])  # fmt: skip
-    f.append(f"Sampling: theta_h 2° to 10° costs {fine_h - coarse_h:.1f} dB; theta_d 2° to 14° changes {d_spread:.1f} "
-             f"dB (paper: sensitive to the theta_h step, hardly to theta_d) — "
-             f"{'agrees' if fine_h - coarse_h > d_spread else 'does not agree'}.")  # fmt: skip
+    d_spread = np.mean(
+        [abs(row[f"{h}/2"] - row[f"{h}/14"]) for row in steps.values() for h in {int(k.split("/")[0]) for k in row}]
+    )
+    f.append(
+        f"Sampling: theta_h 2° to 10° costs {fine_h - coarse_h:.1f} dB; theta_d 2° to 14° changes {d_spread:.1f} "
+        f"dB (paper: sensitive to the theta_h step, hardly to theta_d) — "
+        f"{'agrees' if fine_h - coarse_h > d_spread else 'does not agree'}."
+    )
     rows = report["refraction"].values()
-    gain = np.mean([r["inside the coat (3°/10°, n = 1.5)"]["brdf_pu21_psnr"] - r["outside the coat (5°/15°)"]
-                    ["brdf_pu21_psnr"] for r in rows])  # fmt: skip
-    f.append(f"Clear-coat refraction (the paper's future work): a grid inside the coat changes the BRDF error by "
-             f"{gain:+.1f} dB PU21-PSNR for the same 83 images — it {'lowers' if gain > 0 else 'does not lower'} the "
-             "error against the ground truth.")  # fmt: skip
+    gain = np.mean(
+        [
+            r["inside the coat (3°/10°, n = 1.5)"]["brdf_pu21_psnr"] - r["outside the coat (5°/15°)"]["brdf_pu21_psnr"]
+            for r in rows
+        ]
+    )
+    f.append(
+        f"Clear-coat refraction (the paper's future work): a grid inside the coat changes the BRDF error by "
+        f"{gain:+.1f} dB PU21-PSNR for the same 83 images — it {'lowers' if gain > 0 else 'does not lower'} the "
+        "error against the ground truth."
+    )
     life = report["lifetime"]["presets"]
     widths = [row["median_lifetime_deg"] for row in life.values()]
     fine = [name for name in ("silverdollar", "utp") if name in life]
@@ -409,15 +455,17 @@ def compare_with_paper(report: dict) -> list[str]:
     wider = all(poly["median_lifetime_deg"] > life[n]["median_lifetime_deg"] for n in fine)
     smoother = all(poly["median_irregularity"] < life[n]["median_irregularity"] for n in fine)
     in_range = 5 <= min(widths) and max(widths) <= 10
-    f.append(f"Pixel lifetime (median of the 16 highest-contrast pixels, 350 DPI): {min(widths):.1f}° to "
-             f"{max(widths):.1f}° (paper: 5° to 10°) — {'agrees' if in_range else 'does not agree'}; "
-             f"polychromatic {poly['median_lifetime_deg']:.1f}° against "
-             + ", ".join(f"{n} {life[n]['median_lifetime_deg']:.1f}°" for n in fine)
-             + f", irregularity {poly['median_irregularity']:.3f} against "
-             + ", ".join(f"{life[n]['median_irregularity']:.3f}" for n in fine)
-             + " (paper: wider and smoother for polychromatic) — "
-             + ("agrees" if wider and smoother else "does not agree")
-             + " (the fine flakes' peaks carry the shoulders of several flakes in one pixel).")  # fmt: skip
+    f.append(
+        f"Pixel lifetime (median of the 16 highest-contrast pixels, 350 DPI): {min(widths):.1f}° to "
+        f"{max(widths):.1f}° (paper: 5° to 10°) — {'agrees' if in_range else 'does not agree'}; "
+        f"polychromatic {poly['median_lifetime_deg']:.1f}° against "
+        + ", ".join(f"{n} {life[n]['median_lifetime_deg']:.1f}°" for n in fine)
+        + f", irregularity {poly['median_irregularity']:.3f} against "
+        + ", ".join(f"{life[n]['median_irregularity']:.3f}" for n in fine)
+        + " (paper: wider and smoother for polychromatic) — "
+        + ("agrees" if wider and smoother else "does not agree")
+        + " (the fine flakes' peaks carry the shoulders of several flakes in one pixel)."
+    )
     return f
 
 
@@ -446,8 +494,14 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
     for n, (preset, row) in enumerate(report["phi_d_cost_pu21_psnr"].items()):
         ax.plot([int(k) for k in row], list(row.values()), marker="o", color=f"C{n}", label=f"{preset}, 5°/15° grid")
         model = report["phi_d_cost_model_pu21_psnr"][preset]
-        ax.plot([int(k) for k in model], list(model.values()), marker="s", ls="--", color=f"C{n}",
-                label=f"{preset}, model only")  # fmt: skip
+        ax.plot(
+            [int(k) for k in model],
+            list(model.values()),
+            marker="s",
+            ls="--",
+            color=f"C{n}",
+            label=f"{preset}, model only",
+        )
     ax.set_xlabel("fixed phi_d (degrees)")
     ax.set_ylabel("PU21-PSNR on BRDF data (dB)")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
@@ -531,7 +585,7 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
             lambda row, k: (
                 f"{row[k]['static_pu21_psnr']:.1f} / {row[k]['brdf_pu21_psnr']:.1f} ({row[k]['images']} images)"
             ),
-        ),  # fmt: skip
+        ),
         "<h2>6. Images captured against error</h2><p><img src='images-vs-error.png' alt='images vs error'></p>",
         "<h2>7. Pixel lifetime (camera at 45°, the light sweeping the plane in 1° steps, 350 DPI)</h2>",
         "<p>Medians over the 16 pixels of highest contrast. Irregularity: the RMS departure of a pixel's peak "
@@ -541,11 +595,11 @@ def write_outputs(out: Path, report: dict, grids: dict, steps_h, steps_d) -> Non
             report["lifetime"]["presets"],
             ["median_lifetime_deg", "median_irregularity"],
             lambda row, k: f"{row[k]:.3f}",
-        ),  # fmt: skip
+        ),
         "<p><img src='lifetime.png' alt='pixel lifetime'></p>",
     ]
     (out / "index.html").write_text("\n".join(parts))
 
 
-if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+def cli() -> int:
+    return main(sys.argv[1:])

@@ -1,0 +1,129 @@
+#include "options.h"
+
+#include <cmath>
+#include <sstream>
+
+namespace ecoat::cli {
+
+void PlanArgs::add_to(CLI::App* cmd, bool representation_required)
+{
+    auto* r = cmd->add_option("--representation", representation,
+                              "btf, isotropic, bivariate-isotropic, anisotropic, bivariate-anisotropic");
+    if (representation_required) r->required();
+    cmd->add_option("--step-theta-h", step_theta_h, "theta_h step, degrees (paper: 5)");
+    cmd->add_option("--step-theta-d", step_theta_d, "theta_d step, degrees (paper: 15; isotropic 5)");
+    cmd->add_option("--step-phi-d", step_phi_d, "phi_d step, degrees (paper: 5)");
+    cmd->add_option("--step-phi-h", step_phi_h, "phi_h step, degrees (paper: 15)");
+    cmd->add_option("--max-elevation", max_elevation, "device's maximum elevation, degrees (paper: 75)");
+    cmd->add_option("--phi-d", phi_d,
+                    "phi_d the bivariate isotropic and anisotropic grids fix, degrees (paper: 90)");
+    cmd->add_option("--refraction-ior", refraction_ior,
+                    "put the grid inside a clear coat of this index (0: off, the paper's layout)");
+    cmd->add_option("--azimuth-separation", azimuth_separation,
+                    "bivariate anisotropic: azimuth between light and camera, degrees (0: coaxial)");
+}
+
+Result<PlanOptions> PlanArgs::options() const
+{
+    auto rep = parse_representation(representation);
+    if (!rep) return Result<PlanOptions>::invalid("option --representation: " + rep.error());
+    PlanOptions o = PlanOptions::paper_defaults(*rep);
+    // Given steps go to the plan as they are: a negative or zero one is refused
+    // there, never replaced by the default.
+    o.step_theta_h = step_theta_h.value_or(o.step_theta_h);
+    o.step_theta_d = step_theta_d.value_or(o.step_theta_d);
+    o.step_phi_d = step_phi_d.value_or(o.step_phi_d);
+    o.step_phi_h = step_phi_h.value_or(o.step_phi_h);
+    o.max_elevation = max_elevation;
+    o.azimuth_separation = azimuth_separation;
+    o.phi_d = phi_d;
+    o.refraction_ior = refraction_ior;
+    return o;
+}
+
+void SpecularArgs::add_to(CLI::App* cmd)
+{
+    cmd->add_option("--specular-fix", fix, "BTF: auto (as the file says), on, off")
+        ->check(CLI::IsMember({"auto", "on", "off"}));
+    cmd->add_option("--specular-k", k, "BTF: override the lobe's attenuation k")
+        ->check(CLI::NonNegativeNumber);
+    cmd->add_option("--specular-color", color, "BTF: override the lobe's colour c_s as R,G,B");
+    cmd->add_option("--specular-alpha", alpha, "BTF: override the lobe's shininess alpha")
+        ->check(CLI::PositiveNumber);
+}
+
+Result<LookupOptions> SpecularArgs::options() const
+{
+    using R = Result<LookupOptions>;
+    LookupOptions o;
+    o.specular_fix = fix == "on"    ? LookupOptions::SpecularFix::on
+                     : fix == "off" ? LookupOptions::SpecularFix::off
+                                    : LookupOptions::SpecularFix::automatic;
+    o.specular_k = k;
+    o.specular_alpha = alpha;
+    if (!color.empty()) {
+        float r, g, b;
+        char c1 = 0, c2 = 0;
+        std::istringstream in(color);
+        if (!(in >> r >> c1 >> g >> c2 >> b) || c1 != ',' || c2 != ',' || !(r >= 0) || !(g >= 0) ||
+            !(b >= 0) || !std::isfinite(r) || !std::isfinite(g) || !std::isfinite(b))
+            return R::invalid("option --specular-color: expected R,G,B >= 0, got '" + color + "'");
+        o.specular_color = Rgb{r, g, b};
+    }
+    return o;
+}
+
+void ModelArgs::add_to(CLI::App* cmd)
+{
+    cmd->add_option("--param", pairs, "override a preset parameter, KEY=VALUE (repeatable)");
+    cmd->add_option("--params", file, "override preset parameters from a JSON object file");
+}
+
+Result<ModelParameters> ModelArgs::parameters() const
+{
+    using R = Result<ModelParameters>;
+    ModelParameters out;
+    if (!file.empty()) {
+        auto read = read_model_parameters(file);
+        if (!read) return R::invalid(read.error());
+        out = *read;
+    }
+    for (const auto& kv : pairs) {
+        auto eq = kv.find('=');
+        if (eq == std::string::npos || eq == 0)
+            return R::invalid("option --param: expected KEY=VALUE, got '" + kv + "'");
+        out[kv.substr(0, eq)] = kv.substr(eq + 1);
+    }
+    return out;
+}
+
+void PitchArgs::add_to(CLI::App* cmd, const std::string& what)
+{
+    auto* d =
+        cmd->add_option("--dpi", dpi, "pixel pitch as dots per inch" + what)->check(CLI::Range(1.0, 1e6));
+    cmd->add_option("--pixel-um", pixel_um, "pixel pitch in micrometres" + what)
+        ->check(CLI::Range(0.01, 1e5))
+        ->excludes(d);
+}
+
+std::optional<double> PitchArgs::pitch_mm() const
+{
+    if (pixel_um > 0.0) return pixel_um / 1000.0;
+    if (dpi > 0.0) return 25.4 / dpi;
+    return std::nullopt;
+}
+
+Result<std::pair<double, double>> parse_pair(const std::string& text, const std::string& option)
+{
+    using R = Result<std::pair<double, double>>;
+    double a = 0, b = 0;
+    char comma = 0, extra = 0;
+    std::istringstream in(text);
+    if (!(in >> a >> comma >> b) || comma != ',' || (in >> extra))
+        return R::invalid("option " + option + ": expected two numbers 'A,B', got '" + text + "'");
+    if (!std::isfinite(a) || !std::isfinite(b))
+        return R::invalid("option " + option + ": values must be finite");
+    return std::make_pair(a, b);
+}
+
+}  // namespace ecoat::cli

@@ -1,0 +1,61 @@
+// options.h — option groups that several subcommands share: each adds its
+// options to a subcommand and turns what was given into library options.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "ecoat/coating_model.h"
+#include "ecoat/lookup.h"
+#include "ecoat/plan.h"
+#include "ecoat/result.h"
+
+namespace ecoat::cli {
+
+/// The sampling plan: representation and steps (the paper's where not given).
+struct PlanArgs {
+    std::string representation = "bivariate-isotropic";
+    std::optional<double> step_theta_h, step_theta_d, step_phi_d, step_phi_h;
+    double max_elevation = 75.0, azimuth_separation = 0.0, phi_d = 90.0, refraction_ior = 0.0;
+
+    void add_to(CLI::App* cmd, bool representation_required);
+    /// The plan options; fails naming the option at fault.
+    Result<PlanOptions> options() const;
+};
+
+/// The BTF specular fix, shared by lookup and pack.
+struct SpecularArgs {
+    std::string fix = "auto", color;
+    std::optional<double> k, alpha;
+
+    void add_to(CLI::App* cmd);
+    Result<LookupOptions> options() const;
+};
+
+/// Overrides of a preset's parameters, shared by synth, lookup and lifetime.
+struct ModelArgs {
+    std::vector<std::string> pairs;
+    std::string file;
+
+    void add_to(CLI::App* cmd);
+    bool given() const { return !pairs.empty() || !file.empty(); }
+    Result<ModelParameters> parameters() const;
+};
+
+/// A camera's pixel pitch, as DPI or micrometres.
+struct PitchArgs {
+    double dpi = 0.0, pixel_um = 0.0;
+
+    void add_to(CLI::App* cmd, const std::string& what);
+    /// The pitch in millimetres, if either option was given.
+    std::optional<double> pitch_mm() const;
+};
+
+/// "A,B" as two finite numbers; the message names `option`.
+Result<std::pair<double, double>> parse_pair(const std::string& text, const std::string& option);
+
+}  // namespace ecoat::cli
