@@ -10,6 +10,12 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(ECOAT_BUILD_TESTS "Build the GoogleTest suite" ON)
+# CI builds with warnings as errors (./run reads ECOAT_WERROR); the code is
+# clean under these warnings, and stays so.
+option(ECOAT_WERROR "Treat compiler warnings as errors" OFF)
+function(ecoat_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wshadow -Wconversion $<$<BOOL:${ECOAT_WERROR}>:-Werror>)
+endfunction()
 
 # Debian's OpenImageIO CMake package names an OpenCV include folder that only
 # exists with libopencv-dev installed; its pkg-config file has no such tie.

@@ -14,7 +14,7 @@ add_library(ecoat_core STATIC
 # osl/ holds ecoat_contract.h, the constants shared with the shader and the add-on.
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/osl)
 target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO Threads::Threads)
-target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
+ecoat_warnings(ecoat_core)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 add_executable(ecoat
@@ -26,8 +26,8 @@ add_executable(ecoat
   cli/import_commands.cpp
 )
 target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
-target_compile_options(ecoat PRIVATE -Wall -Wextra)
+ecoat_warnings(ecoat)
 
 add_executable(ecoat_bench bench/bench.cpp)
 target_link_libraries(ecoat_bench PRIVATE ecoat_core PkgConfig::OIIO)
-target_compile_options(ecoat_bench PRIVATE -Wall -Wextra)
+ecoat_warnings(ecoat_bench)

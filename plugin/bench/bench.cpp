@@ -101,7 +101,7 @@ int main(int argc, char** argv)
         DatasetEvaluator ev(shared);
         auto t0 = Clock::now();
         evaluate_batch(ev, q, res, 1);
-        double lookup_rate = queries / seconds_since(t0);
+        double lookup_rate = double(queries) / seconds_since(t0);
 
         // The bound: the same number of texel reads at random places.
         const int n = texels_per_lookup(r);
@@ -119,7 +119,7 @@ int main(int argc, char** argv)
                 sink += shared->texels[t * 3] + shared->texels[t * 3 + 1] + shared->texels[t * 3 + 2];
             }
         }
-        double bound_rate = queries / seconds_since(t0);
+        double bound_rate = double(queries) / seconds_since(t0);
         std::printf("bench: %-22s %8d %14.0f %14.0f %7.2f%s\n", std::string(representation_name(r)).c_str(),
                     d.slot_count(), lookup_rate, bound_rate, lookup_rate / bound_rate, sink < 0 ? " " : "");
         if (r == Representation::btf) packed_one = std::move(d);

@@ -30,7 +30,9 @@ TEST(Angles, SphericalRoundTrip)
         for (double phi : {0.0, 30.0, 181.0, 359.0}) {
             SphericalDeg s = spherical_angles_deg(direction_deg(theta, phi));
             EXPECT_NEAR(s.theta, theta, 1e-9);
-            if (theta > 0) EXPECT_NEAR(s.phi, phi, 1e-9);
+            if (theta > 0) {
+                EXPECT_NEAR(s.phi, phi, 1e-9);
+            }
         }
 }
 

@@ -33,8 +33,8 @@ INSTANTIATE_TEST_SUITE_P(HalfDifference, EveryRepresentation,
                          ::testing::Values(Representation::isotropic, Representation::bivariate_isotropic,
                                            Representation::anisotropic,
                                            Representation::bivariate_anisotropic),
-                         [](const auto& info) {
-                             std::string name(representation_name(info.param));
+                         [](const auto& test_info) {
+                             std::string name(representation_name(test_info.param));
                              std::replace(name.begin(), name.end(), '-', '_');
                              return name;
                          });

@@ -73,7 +73,9 @@ TEST(Plan, BivariateAnisotropicCounts)
     ASSERT_TRUE(sep.ok()) << sep.error();
     for (const auto& s : sep->samples) {
         EXPECT_NEAR(s.theta_i, s.theta_v, 1e-9);
-        if (s.theta_h > 1.0) EXPECT_NEAR(std::remainder(s.phi_i - s.phi_v, 360.0), 15.0, 1e-6);
+        if (s.theta_h > 1.0) {
+            EXPECT_NEAR(std::remainder(s.phi_i - s.phi_v, 360.0), 15.0, 1e-6);
+        }
     }
 }
 
@@ -110,8 +112,9 @@ TEST(Plan, SamplesAreCaptureRecipes)
             EXPECT_NEAR(a.theta_h, s.theta_h, 1e-6);
             EXPECT_NEAR(a.theta_d, s.theta_d, 1e-6);
         }
-        if (r == Representation::bivariate_isotropic)
+        if (r == Representation::bivariate_isotropic) {
             for (const auto& s : p.samples) EXPECT_DOUBLE_EQ(s.phi_d, 90.0);
+        }
     }
 }
 
@@ -159,7 +162,9 @@ TEST(Plan, TheFixedPhiDCanBeChosen)
     auto p = make_sampling_plan(o);
     ASSERT_TRUE(p.ok()) << p.error();
     for (const auto& s : p->samples) {
-        if (s.theta_d > 0) EXPECT_DOUBLE_EQ(s.phi_d, 30.0);
+        if (s.theta_d > 0) {
+            EXPECT_DOUBLE_EQ(s.phi_d, 30.0);
+        }
         HalfDiffDeg a =
             half_diff_from_directions(direction_deg(s.theta_i, s.phi_i), direction_deg(s.theta_v, s.phi_v));
         EXPECT_NEAR(a.theta_h, s.theta_h, 1e-6);
