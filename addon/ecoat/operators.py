@@ -41,9 +41,10 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
     )
     page_size: IntProperty(
         name="Texture page size",
-        description="Edge of one packed texture page in pixels (lower it for GPUs with small texture limits)",
-        default=4096,
-        min=64,
+        description="Edge of one packed texture page in pixels (lower it for GPUs with small texture limits); "
+        "0: the pack's default",
+        default=0,
+        min=0,
         max=16384,
     )
 
@@ -89,7 +90,7 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             wm = context.window_manager
             wm.progress_begin(0, 1)
             try:
-                pack = packing.ensure_pack(self._dataset(), page_size=self.page_size)
+                pack = packing.ensure_pack(self._dataset(), page_size=self.page_size or None)
             finally:
                 wm.progress_end()
             return self._assign(context, targets, pack)
@@ -103,9 +104,9 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
 
         def step():
             self._targets(context)
-            if packing.cached_pack(self._dataset(), page_size=self.page_size) is not None:
+            if packing.cached_pack(self._dataset(), page_size=self.page_size or None) is not None:
                 return self.execute(context)
-            self._job = packing.start_pack(self._dataset(), page_size=self.page_size)
+            self._job = packing.start_pack(self._dataset(), page_size=self.page_size or None)
             wm = context.window_manager
             wm.progress_begin(0, 1)
             self._timer = wm.event_timer_add(0.1, window=context.window)
