@@ -26,7 +26,36 @@ SCENE_INPUTS = ("tiles_per_uv", "light_strata")
 def build_material(
     name: str, pack: packing.Pack, dataset: str, tiles_per_uv: float, mapping: str = "UV"
 ) -> bpy.types.Material:
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    """The coating material for `dataset`, built in a fresh datablock: a
+    failure at any step removes it and leaves every existing material as it
+    was. A coating material of the same name showing the same dataset is
+    then replaced by the new one everywhere it is used; one showing another
+    dataset (another file of the same name) is kept, and the new one gets a
+    name of its own."""
+    existing = bpy.data.materials.get(name)
+    mat = bpy.data.materials.new(name)
+    try:
+        _fill_material(mat, pack, dataset, tiles_per_uv, mapping)
+    except BaseException:
+        bpy.data.materials.remove(mat)
+        raise
+    if existing is not None and is_coating(existing) and _same_file(existing.ecoat.dataset, dataset):
+        existing.user_remap(mat)
+        bpy.data.materials.remove(existing)
+        mat.name = name
+    return mat
+
+
+def _same_file(a: str, b: str) -> bool:
+    from pathlib import Path
+
+    try:
+        return Path(bpy.path.abspath(a)).resolve() == Path(bpy.path.abspath(b)).resolve()
+    except OSError:
+        return False
+
+
+def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str, tiles_per_uv: float, mapping: str):
     tree = render.node_tree(mat)
     tree.nodes.clear()
     coords = tree.nodes.new("ShaderNodeTexCoord")
@@ -62,7 +91,6 @@ def build_material(
     mat.ecoat.mapping = mapping
     apply_mapping(mat)
     _drive_artistic_controls(mat, script)
-    return mat
 
 
 def apply_pack(script, pack: packing.Pack) -> None:
@@ -160,8 +188,9 @@ def relink_packs() -> list[str]:
         script = mat.node_tree.nodes.get(SCRIPT_NODE)
         if script is None:
             continue
-        files = [script.inputs["atlas0"].default_value, script.inputs["cells"].default_value]
-        if all(Path(f).is_file() for f in files):
+        # Verified by content (sizes and checksums the pack recorded), not only
+        # by the files being there: a truncated or zeroed pack is made again.
+        if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None:
             continue
         dataset = Path(bpy.path.abspath(mat.ecoat.dataset))
         try:

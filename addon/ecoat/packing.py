@@ -3,16 +3,23 @@
 No bpy here. A pack is made by ``ecoat pack`` (the C++ side) into a folder of
 the cache named by the SHA-256 of the dataset's bytes, so a changed file gets a
 new pack and an unchanged one is reused. ``ecoat pack`` writes the manifest
-``ecoat_pack.json`` last, so a pack without a valid manifest is incomplete and
-is made again.
+``ecoat_pack.json`` last, with the size and SHA-1 of every file it wrote; a
+pack whose manifest or files do not match (incomplete, truncated, emptied,
+zeroed) is made again. Packs run with a timeout, end with the process that
+started them, and concurrent packs of one dataset into one cache take turns.
 """
 
 from __future__ import annotations
 
+import atexit
+import fcntl
 import hashlib
 import json
+import os
 import shutil
 import subprocess
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +27,7 @@ from . import contract, paths
 from .errors import EcoatError
 
 MANIFEST = "ecoat_pack.json"
+LOCKS = ".ecoat-locks"  # the cache's folder of lock files
 # Representations the shader's lookup handles: all five.
 SHADER_REPRESENTATIONS = ("btf", "isotropic", "bivariate-isotropic", "anisotropic", "bivariate-anisotropic")
 
@@ -46,69 +54,241 @@ def file_digest(path: Path) -> str:
     return digest.hexdigest()
 
 
-def read_pack(folder: Path) -> Pack | None:
-    """The pack in `folder`, or None when it is missing, partial or stale."""
+# Manifest keys the add-on reads; a manifest without one of them is broken.
+MANIFEST_KEYS = (
+    *("representation", "slot_count", "tile_size_mm", "atlas_pages", "cells"),
+    *("shader_inputs", "shader_file_inputs", "files"),
+)
+_verified: dict[tuple[str, int, int], str] = {}  # (path, size, mtime_ns) -> sha1, checked this session
+
+
+def _sha1(path: Path) -> str:
+    stat = path.stat()
+    key = (str(path), stat.st_size, stat.st_mtime_ns)
+    if key not in _verified:
+        digest = hashlib.sha1(usedforsecurity=False)
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+        _verified[key] = digest.hexdigest()
+    return _verified[key]
+
+
+def pack_problem(folder: Path) -> str | None:
+    """Why the pack in `folder` cannot be used (missing, partial, stale or
+    damaged), or None when it is whole: its manifest has every key and the
+    current format, and every file it names has the size and SHA-1 that
+    ``ecoat pack`` recorded when it wrote it."""
     try:
         manifest = json.loads((folder / MANIFEST).read_text())
-    except (OSError, ValueError):
+    except OSError:
+        return "no manifest"
+    except ValueError:
+        return "the manifest is not valid JSON"
+    if not isinstance(manifest, dict):
+        return "the manifest is not a JSON object"
+    if manifest.get("format_version") != contract.get("PACK_FORMAT_VERSION"):
+        return (
+            f"format version {manifest.get('format_version')} (this add-on reads {contract.get('PACK_FORMAT_VERSION')})"
+        )
+    missing = [key for key in MANIFEST_KEYS if key not in manifest]
+    if missing:
+        return f"the manifest lacks {', '.join(missing)}"
+    pages, files = manifest["atlas_pages"], manifest["files"]
+    if not isinstance(pages, list) or not pages or len(pages) > contract.get("MAX_ATLAS_PAGES"):
+        return "the manifest's atlas pages are not a list of 1 to MAX_ATLAS_PAGES names"
+    if not isinstance(manifest["shader_inputs"], dict) or not isinstance(manifest["shader_file_inputs"], list):
+        return "the manifest's shader inputs are malformed"
+    if not isinstance(files, dict):
+        return "the manifest's file records are malformed"
+    named = {*pages, manifest["cells"], *(manifest["shader_inputs"].get(k) for k in manifest["shader_file_inputs"])}
+    for name in sorted(named, key=str):
+        record = files.get(name) if isinstance(name, str) else None
+        if not isinstance(record, dict) or "/" in name or name.startswith("."):
+            return f"the manifest has no record of '{name}'"
+        path = folder / name
+        try:
+            if path.stat().st_size != record.get("bytes"):
+                return f"'{name}' is {path.stat().st_size} bytes, the pack wrote {record.get('bytes')}"
+            if _sha1(path) != str(record.get("sha1", "")).lower():
+                return f"'{name}' does not have the checksum the pack recorded (damaged)"
+        except OSError as e:
+            return f"'{name}': {e.strerror}"
+    return None
+
+
+def read_pack(folder: Path) -> Pack | None:
+    """The pack in `folder`, or None when it cannot be used (see pack_problem)."""
+    if pack_problem(folder) is not None:
         return None
-    if not isinstance(manifest, dict) or manifest.get("format_version") != contract.get("PACK_FORMAT_VERSION"):
-        return None
-    pack = Pack(folder, manifest)
-    try:
-        pages = pack.pages
-        if not pages or len(pages) > contract.get("MAX_ATLAS_PAGES"):
-            return None
-        if not all(p.is_file() for p in pages) or not pack.cells.is_file():
-            return None
-        if not isinstance(manifest["shader_inputs"], dict) or not isinstance(manifest["shader_file_inputs"], list):
-            return None
-    except (KeyError, TypeError):
-        return None
-    return pack
+    return Pack(folder, json.loads((folder / MANIFEST).read_text()))
 
 
 def default_page_size() -> int:
     return contract.get("DEFAULT_PAGE_SIZE")
 
 
+def pack_timeout() -> float:
+    """Seconds a pack may run before it is stopped: ECOAT_PACK_TIMEOUT, else
+    30 minutes (the 6561-image BTF packs in a few seconds)."""
+    try:
+        return float(os.environ.get("ECOAT_PACK_TIMEOUT", "1800"))
+    except ValueError:
+        raise EcoatError(
+            f"ECOAT_PACK_TIMEOUT is '{os.environ['ECOAT_PACK_TIMEOUT']}', not a number of seconds"
+        ) from None
+
+
+def _tied_to_this_process(command: list) -> list:
+    """The command, killed when this process (Blender) exits, where
+    util-linux's setpriv can arrange it (Linux); no Python runs in the child.
+    SIGKILL, because Blender's threads may block SIGTERM and a child inherits
+    the mask; the temporary folder a killed pack leaves is removed by the next
+    pack of the same dataset (_remove_stale_partials)."""
+    setpriv = shutil.which("setpriv") if sys.platform.startswith("linux") else None
+    return [setpriv, "--pdeathsig", "KILL", "--", *command] if setpriv else command
+
+
+def _remove_stale_partials(folder: Path) -> None:
+    """ecoat pack's own temporary folders for `folder` (.partial-NAME-PID)
+    whose process is gone: a pack killed with Blender leaves one."""
+    for partial in folder.parent.glob(f".partial-{folder.name}-*"):
+        pid = partial.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not Path(f"/proc/{pid}").exists() and partial.is_dir():
+            shutil.rmtree(partial, ignore_errors=True)
+
+
+_running: set[subprocess.Popen] = set()
+
+
+@atexit.register
+def _stop_running_packs() -> None:
+    for process in list(_running):
+        if process.poll() is None:
+            process.kill()
+
+
+class _Lock:
+    """An exclusive lock on a pack folder shared by every process that packs
+    into the same cache: one packs, the others wait and then use its pack."""
+
+    def __init__(self, folder: Path):
+        # Lock files stay (removing one another process waits on would break
+        # the lock); they are empty and live in one folder of the cache.
+        locks = folder.parent / LOCKS
+        locks.mkdir(parents=True, exist_ok=True)
+        self._file = open(locks / f"{folder.name}.lock", "a+")  # noqa: SIM115 (held across calls)
+
+    def acquire(self, block: bool) -> bool:
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
+            return True
+        except BlockingIOError:
+            return False
+
+    def release(self) -> None:
+        if not self._file.closed:
+            fcntl.flock(self._file, fcntl.LOCK_UN)
+            self._file.close()
+
+
 class PackJob:
     """`ecoat pack` running in the background, so a UI can show progress and
     cancel it. The pack appears only when complete: ecoat writes it into a
-    temporary folder renamed at the end; a cancelled job's folder is removed."""
+    temporary folder renamed at the end; a cancelled job's folder is removed.
+    While another process packs the same dataset into the same cache, the job
+    waits for it and then uses its pack (the lock is the folder's)."""
 
-    def __init__(self, dataset: Path, folder: Path, page_size: int | None = None):
-        page_size = page_size or default_page_size()
+    def __init__(self, dataset: Path, folder: Path, page_size: int | None = None, timeout: float | None = None):
         self.dataset, self.folder = dataset, folder
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        command = [paths.ecoat_binary(), "--log-level", "error", "pack", dataset, "--out", folder]
+        self._page_size = page_size or default_page_size()
+        self._timeout = pack_timeout() if timeout is None else timeout
+        self._started = time.monotonic()
+        self._process: subprocess.Popen | None = None
+        self._pack: Pack | None = None
+        self._lock = _Lock(folder)
+        self._poll_lock()
+
+    def _poll_lock(self) -> None:
+        """Takes the lock if it is free; then uses a pack made meanwhile, or starts one."""
+        if self._process is not None or self._pack is not None or not self._lock.acquire(block=False):
+            return
+        self._pack = read_pack(self.folder)
+        if self._pack is not None:
+            self._lock.release()
+            return
+        _remove_stale_partials(self.folder)
+        command = [paths.ecoat_binary(), "--log-level", "error", "pack", self.dataset, "--out", self.folder]
         self._process = subprocess.Popen(
-            [str(arg) for arg in (*command, "--page-size", page_size)],
+            _tied_to_this_process([str(arg) for arg in (*command, "--page-size", self._page_size)]),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
         )
+        _running.add(self._process)
+
+    def _timed_out(self) -> bool:
+        return time.monotonic() - self._started > self._timeout
 
     def done(self) -> bool:
-        return self._process.poll() is not None
+        self._poll_lock()
+        if self._pack is not None:
+            return True
+        if self._process is None:
+            return self._timed_out()
+        return self._process.poll() is not None or self._timed_out()
 
     def result(self) -> Pack:
-        """Waits for the pack; raises EcoatError when it failed."""
-        _, stderr = self._process.communicate()
-        if self._process.returncode != 0:
-            message = (stderr or "").strip().removeprefix("ecoat: error: ")
-            raise EcoatError(message or f"dataset '{self.dataset}': ecoat pack failed ({self._process.returncode})")
-        pack = read_pack(self.folder)
-        if pack is None:
-            raise EcoatError(f"dataset '{self.dataset}': ecoat pack left no valid pack in '{self.folder}'")
-        return check_representation(pack, self.dataset)
+        """Waits for the pack (at most the timeout); raises EcoatError when it
+        failed or took too long."""
+        while self._process is None and self._pack is None:
+            if self._timed_out():
+                self._lock.release()
+                raise EcoatError(
+                    f"dataset '{self.dataset}': another process has been packing it into '{self.folder}' "
+                    f"for over {self._timeout:.0f} s"
+                )
+            time.sleep(0.05)
+            self._poll_lock()
+        if self._pack is not None:
+            return check_representation(self._pack, self.dataset)
+        try:
+            remaining = max(0.0, self._timeout - (time.monotonic() - self._started))
+            _, stderr = self._process.communicate(timeout=remaining)
+        except subprocess.TimeoutExpired:
+            self.cancel()
+            raise EcoatError(
+                f"dataset '{self.dataset}': ecoat pack did not finish within {self._timeout:.0f} s and was stopped "
+                "(set ECOAT_PACK_TIMEOUT for more)"
+            ) from None
+        finally:
+            _running.discard(self._process)
+        try:
+            if self._process.returncode != 0:
+                message = (stderr or "").strip().removeprefix("ecoat: error: ")
+                raise EcoatError(message or f"dataset '{self.dataset}': ecoat pack failed ({self._process.returncode})")
+            problem = pack_problem(self.folder)
+            if problem is not None:
+                raise EcoatError(
+                    f"dataset '{self.dataset}': ecoat pack left no valid pack in '{self.folder}': {problem}"
+                )
+            return check_representation(read_pack(self.folder), self.dataset)
+        finally:
+            self._lock.release()
 
     def cancel(self) -> None:
-        if self._process.poll() is None:
-            self._process.terminate()
-            self._process.wait()
-        partial = self.folder.parent / f".partial-{self.folder.name}-{self._process.pid}"
-        shutil.rmtree(partial, ignore_errors=True)
+        if self._process is not None:
+            if self._process.poll() is None:
+                self._process.terminate()
+                try:
+                    self._process.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    self._process.kill()
+                    self._process.wait()
+            _running.discard(self._process)
+            partial = self.folder.parent / f".partial-{self.folder.name}-{self._process.pid}"
+            shutil.rmtree(partial, ignore_errors=True)
+        self._lock.release()
 
 
 def pack_folder(dataset: Path, cache: Path | None, page_size: int | None) -> Path:

@@ -1,7 +1,9 @@
 #include "ecoat/pack.h"
 
+#include <OpenImageIO/hash.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/strutil.h>
 
 #include <unistd.h>
 #include <array>
@@ -11,6 +13,7 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <vector>
 
 #include "ecoat/log.h"
 
@@ -53,6 +56,26 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
     fs::rename(tmp, target, ec);
     if (ec) return Status::failure("cannot write texture '" + target.string() + "': " + ec.message());
     return {};
+}
+
+// Size and SHA-1 of a file the pack wrote, read back from the disk: the
+// manifest records them so that a reader can tell a complete file from a
+// truncated, emptied or zeroed one.
+Result<nlohmann::json> file_record(const fs::path& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    OIIO::SHA1 sha;
+    std::vector<char> block(1 << 20);
+    size_t bytes = 0;
+    while (in) {
+        in.read(block.data(), std::streamsize(block.size()));
+        const auto got = size_t(in.gcount());
+        sha.append(block.data(), got);
+        bytes += got;
+    }
+    if (!in.eof() || bytes == 0)
+        return Result<nlohmann::json>::failure("cannot read back '" + path.string() + "' after writing it");
+    return nlohmann::json{{"bytes", bytes}, {"sha1", OIIO::Strutil::lower(sha.digest())}};
 }
 
 // Where the tiles go: pages of at most page_size^2 px, all of one size.
@@ -157,6 +180,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     PackStatistics stats;
     const size_t texels = size_t(tw) * th;
     nlohmann::json page_names = nlohmann::json::array();
+    nlohmann::json files = nlohmann::json::object();
     std::vector<float> tiles;
     for (int p = 0; p < pl.pages; ++p) {
         int first = p * pl.slots_per_page, count = std::min(pl.slots_per_page, d.slot_count() - first);
@@ -171,6 +195,9 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         }
         std::string name = "ecoat_atlas_" + std::to_string(p) + ".exr";
         if (Status st = make_tx(page, dir / name, true); !st) return st;
+        auto record = file_record(dir / name);
+        if (!record) return Status::failure(record.error());
+        files[name] = *record;
         page_names.push_back(name);
         progress.step(p + 1);
     }
@@ -198,6 +225,9 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
                 }
         }
         if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return st;
+        auto record = file_record(dir / "ecoat_cells.exr");
+        if (!record) return Status::failure(record.error());
+        files["ecoat_cells.exr"] = *record;
     }
 
     auto albedo = stats.albedo();
@@ -254,6 +284,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
         {"shader_inputs", inputs},
         {"shader_file_inputs", file_inputs},
+        {"files", files},
     };
     fs::path manifest = dir / "ecoat_pack.json";
     fs::path tmp = dir / ".partial-ecoat_pack.json";

@@ -5,6 +5,7 @@ osl/ecoat_contract.h alone."""
 from __future__ import annotations
 
 import re
+import sys
 
 import bpy
 import pytest
@@ -77,3 +78,17 @@ def test_a_bad_contract_line_is_named():
     with pytest.raises(EcoatError, match="line 2: ECOAT_X"):
         contract.parse("// ok\n#define ECOAT_X forty\n", "c.h")
     assert contract.parse("#define ECOAT_A 3\n#define ECOAT_B {1, 2}\n") == {"A": 3, "B": (1, 2)}
+
+
+def test_the_shader_compiles_without_a_warning():
+    """Warnings are errors: Blender's own OSL compiler, as ./run lint runs it."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import osl_check
+    finally:
+        sys.path.remove(str(ROOT / "tools"))
+    ok, messages, oso = osl_check.compile_shader(paths.shader_path())
+    assert ok and oso, messages
+    assert "warning" not in messages.lower() and "error" not in messages.lower(), messages
+    # One light loop, not eight expansions of it: the .oso stays under 2 MB (it was 6.9 MB).
+    assert len(oso) < 2_000_000, len(oso)

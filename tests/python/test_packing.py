@@ -35,7 +35,12 @@ def test_partial_or_stale_pack_is_rebuilt(tmp_path, metallic_dataset, damage):
         manifest.write_text(json.dumps(dict(pack.manifest, format_version=0)))
     assert packing.read_pack(pack.folder) is None
     rebuilt = packing.ensure_pack(metallic_dataset, cache)
-    assert rebuilt.pages[0].is_file() and rebuilt.manifest == pack.manifest
+    # The same pack again; only the files' checksums may differ (OpenEXR
+    # headers carry the time they were written).
+    assert packing.pack_problem(rebuilt.folder) is None
+    assert {k: v for k, v in rebuilt.manifest.items() if k != "files"} == {
+        k: v for k, v in pack.manifest.items() if k != "files"
+    }
 
 
 def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
@@ -64,6 +69,7 @@ def test_a_cancelled_pack_leaves_nothing(tmp_path):
     job = packing.start_pack(big, cache)
     job.cancel()
     assert not job.folder.exists()
-    assert [p.name for p in cache.iterdir()] == []  # no partial folder either
+    # No partial folder either; only the cache's (empty) lock files.
+    assert [p.name for p in cache.iterdir()] == [packing.LOCKS]
     assert packing.cached_pack(big, cache) is None
     assert packing.ensure_pack(big, cache).manifest["slot_count"] == 6561  # and it packs afterwards

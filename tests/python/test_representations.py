@@ -174,3 +174,39 @@ def test_a_grid_inside_the_clear_coat_renders_like_its_lookup(scene, tmp_path):
     value = psnr(image, expected)
     print(f"parity refracted grid: {value:.1f} dB")
     assert value >= 40.0
+
+
+def test_refraction_is_the_same_for_every_light_of_a_shading_point(scene, tmp_path):
+    """The refracting lookup must not change its caller's directions (OSL
+    passes arguments by reference): one 200 W light renders as two 100 W
+    lights at the same place, and an area light as two of half its power.
+    Before the shader treated its inputs as read-only, the second light saw
+    already-refracted directions and the means differed by 29%."""
+    dataset = tmp_path / "refracted.exr"
+    r = run_ecoat(
+        *"--log-level warning synth --preset metallic --representation bivariate-isotropic".split(),
+        *"--refraction-ior 1.5 --tile-size 8 --seed 2 --out".split(),
+        str(dataset),
+    )
+    assert r.returncode == 0, r.stderr
+
+    def shot(name, powers, kind):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        _scene(bpy.context.scene, "sphere")
+        for k, power in enumerate(powers):
+            if kind == "POINT":
+                render.add_point_light(bpy.context.scene, f"{name}{k}", POINT["location"], power)
+            else:
+                light = bpy.data.objects.new(f"{name}{k}", bpy.data.lights.new(f"{name}{k}", "AREA"))
+                light.data.energy, light.data.size = power, 0.6
+                light.location = POINT["location"]
+                bpy.context.scene.collection.objects.link(light)
+        assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=TILES_PER_UV) == {"FINISHED"}
+        return read_exr(render.render_still(bpy.context.scene, tmp_path / f"{name}.exr"))
+
+    for kind in ("POINT", "AREA"):
+        one, two = shot(f"one-{kind}", [200.0], kind), shot(f"two-{kind}", [100.0, 100.0], kind)
+        assert one.mean() > 1e-3, f"{kind}: nothing rendered"
+        # The same strata and shadow rays for both lights: equal to float rounding.
+        assert two.mean() == pytest.approx(one.mean(), rel=1e-4), kind
+        assert np.abs(two - one).max() <= 1e-4 * max(one.max(), 1.0), kind
