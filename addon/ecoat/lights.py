@@ -77,6 +77,12 @@ def warnings(scene: bpy.types.Scene) -> list[str]:
     spread = [o.name for o in known[:limit] if o.data.type == "AREA" and o.data.spread < math.pi - 1e-5]
     if spread:
         notes.append(f"area light spread is taken as 180 degrees for: {', '.join(spread)}")
+    linked = [o.name for o in known[:limit] if own_linking(o)]
+    if linked:
+        notes.append(
+            f"light linking of your own is kept, so these lights also reach the coating's clear coat and base "
+            f"(counted twice): {', '.join(linked)}"
+        )
     return notes
 
 
@@ -137,14 +143,23 @@ def drive(mat: bpy.types.Material, lights: list[bpy.types.Object]) -> None:
             _driver(inputs["spot_blend"], None, light, "property", "spot_blend")
 
 
+def own_linking(light: bpy.types.Object) -> bool:
+    """Whether the light has light linking of the artist's own, which the
+    add-on leaves as it is."""
+    receivers = light.light_linking.receiver_collection
+    return receivers is not None and receivers.name != EXCLUDE_COLLECTION
+
+
 def exclude_coated_objects(objects, lights) -> None:
-    """Light linking: the driven lights do not reach the coated objects' closures."""
+    """Light linking: the driven lights do not reach the coated objects'
+    closures. Only the add-on's own collection is used and changed; a light
+    with receivers of the artist's own keeps them (warnings() names it)."""
     shared = bpy.data.collections.get(EXCLUDE_COLLECTION) or bpy.data.collections.new(EXCLUDE_COLLECTION)
     for light in lights:
-        receivers = light.light_linking.receiver_collection
-        if receivers is None:
-            light.light_linking.receiver_collection = shared
-            receivers = shared
+        if own_linking(light):
+            continue
+        light.light_linking.receiver_collection = shared
+        receivers = shared
         for obj in objects:
             if obj.name not in receivers.objects:
                 receivers.objects.link(obj)

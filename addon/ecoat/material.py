@@ -17,32 +17,35 @@ from . import packing, paths, render
 SCRIPT_NODE = "ecoat_coating"
 # Shader inputs linked from the Texture Coordinate and Tangent nodes.
 LINKED_INPUTS = ("uv", "tangent", "object_position", "object_normal")
-# Shader inputs the material's ecoat settings set (driven or written).
-ARTISTIC_INPUTS = ("exposure", "tint", "flake_scale", "mapping", "tile_mm", "randomize", "blend_width", "random_seed")
-# Shader inputs the add-on sets from the assign operator and keeps at their defaults.
-SCENE_INPUTS = ("tiles_per_uv", "light_strata")
+# The material's ecoat settings the shader reads, each driven into the input
+# of the same name (a driver reads an enum as its index and a bool as 0/1,
+# which are the shader's codes); (name, components).
+DRIVEN_SETTINGS = (
+    *(("exposure", 1), ("tint", 3), ("flake_scale", 1), ("mapping", 1), ("tiles_per_uv", 1), ("tile_mm", 1)),
+    *(("randomize", 1), ("blend_width", 1), ("random_seed", 1)),
+)
+ARTISTIC_INPUTS = tuple(name for name, _ in DRIVEN_SETTINGS)
+# Shader inputs left at the shader's defaults.
+SCENE_INPUTS = ("light_strata",)
 
 
-def build_material(
-    name: str, pack: packing.Pack, dataset: str, tiles_per_uv: float, mapping: str = "UV"
-) -> bpy.types.Material:
+def build_material(name: str, pack: packing.Pack, dataset: str, share: bool = False) -> bpy.types.Material:
     """The coating material for `dataset`, built in a fresh datablock: a
     failure at any step removes it and leaves every existing material as it
-    was. A coating material of the same name showing the same dataset is
-    then replaced by the new one everywhere it is used; one showing another
-    dataset (another file of the same name) is kept, and the new one gets a
-    name of its own."""
-    existing = bpy.data.materials.get(name)
+    was. Each call makes its own material (Blender numbers the name when it
+    is taken), so objects coated one after the other keep their own
+    settings; with `share`, an existing coating material of the same
+    dataset is returned instead, as it is."""
+    if share:
+        for existing in coating_materials():
+            if _same_file(existing.ecoat.dataset, dataset):
+                return existing
     mat = bpy.data.materials.new(name)
     try:
-        _fill_material(mat, pack, dataset, tiles_per_uv, mapping)
+        _fill_material(mat, pack, dataset)
     except BaseException:
         bpy.data.materials.remove(mat)
         raise
-    if existing is not None and is_coating(existing) and _same_file(existing.ecoat.dataset, dataset):
-        existing.user_remap(mat)
-        bpy.data.materials.remove(existing)
-        mat.name = name
     return mat
 
 
@@ -55,7 +58,7 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
-def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str, tiles_per_uv: float, mapping: str):
+def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str) -> None:
     tree = render.node_tree(mat)
     tree.nodes.clear()
     coords = tree.nodes.new("ShaderNodeTexCoord")
@@ -66,8 +69,8 @@ def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str, ti
     script = tree.nodes.new("ShaderNodeScript")
     script.name = SCRIPT_NODE
     script.mode = "EXTERNAL"
-    script.filepath = str(paths.shader_path())
     script.location = (-100, 0)
+    _compile_shader(script)
     output = tree.nodes.new("ShaderNodeOutputMaterial")
     output.location = (250, 0)
     if "BSDF" not in script.outputs:
@@ -76,7 +79,6 @@ def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str, ti
             "(is Cycles' oslquery module on sys.path?)"
         )
     apply_pack(script, pack)
-    script.inputs["tiles_per_uv"].default_value = tiles_per_uv
     tree.links.new(coords.outputs["UV"], script.inputs["uv"])
     tree.links.new(coords.outputs["Object"], script.inputs["object_position"])
     tree.links.new(coords.outputs["Normal"], script.inputs["object_normal"])
@@ -88,9 +90,22 @@ def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str, ti
     mat.ecoat.representation = pack.manifest["representation"]
     mat.ecoat.images = pack.manifest["slot_count"]
     mat.ecoat.tile_mm = pack.manifest["tile_size_mm"]
-    mat.ecoat.mapping = mapping
-    apply_mapping(mat)
-    _drive_artistic_controls(mat, script)
+    drive_settings(mat)
+
+
+def _compile_shader(script) -> None:
+    """Points the Script node at the shader. Blender compiles it (and gives
+    the node its sockets) only while Cycles is the scene's engine, so Cycles
+    is the engine for that moment and the artist's engine is put back."""
+    scene = bpy.context.scene
+    engine = scene.render.engine if scene else None
+    try:
+        if scene is not None:
+            scene.render.engine = "CYCLES"
+        script.filepath = str(paths.shader_path())
+    finally:
+        if scene is not None:
+            scene.render.engine = engine
 
 
 def apply_pack(script, pack: packing.Pack) -> None:
@@ -101,23 +116,13 @@ def apply_pack(script, pack: packing.Pack) -> None:
         socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
 
 
-def apply_mapping(mat: bpy.types.Material) -> None:
-    """Writes the material's mapping settings into the shader."""
-    script = mat.node_tree.nodes.get(SCRIPT_NODE) if mat.node_tree else None
-    if script is None:
-        return
-    script.inputs["mapping"].default_value = 1 if mat.ecoat.mapping == "TRIPLANAR" else 0
-    script.inputs["tile_mm"].default_value = mat.ecoat.tile_mm
-    script.inputs["randomize"].default_value = 1 if mat.ecoat.randomize else 0
-    script.inputs["blend_width"].default_value = mat.ecoat.blend_width
-    script.inputs["random_seed"].default_value = float(mat.ecoat.random_seed)
-
-
-def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:
-    """The shader's artistic inputs follow the material's settings (keyframable)."""
-    for name, size in (("exposure", None), ("flake_scale", None), ("tint", 3)):
+def drive_settings(mat: bpy.types.Material) -> None:
+    """Every setting of the material's ecoat group drives the shader input of
+    its name, so keyframes render frame by frame."""
+    script = mat.node_tree.nodes[SCRIPT_NODE]
+    for name, size in DRIVEN_SETTINGS:
         socket = script.inputs[name]
-        for index in range(size) if size else (None,):
+        for index in range(size) if size > 1 else (None,):
             fcurve = (
                 socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
             )
@@ -128,6 +133,47 @@ def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:
             var.targets[0].id_type = "MATERIAL"
             var.targets[0].id = mat
             var.targets[0].data_path = f"ecoat.{name}" + (f"[{index}]" if index is not None else "")
+
+
+def uv_metres_per_unit(obj: bpy.types.Object) -> float:
+    """World-space metres one unit of the object's active UV map spans: the
+    square root of the mesh's world area over its UV area (object scale and
+    the scene's unit scale included). Raises EcoatError naming the object
+    when it has no UV map or a degenerate one."""
+    import numpy as np
+
+    mesh = obj.data
+    if not mesh.uv_layers.active:
+        raise packing.EcoatError(f"mesh '{obj.name}' has no UV map: use triplanar mapping or set tiles per UV")
+    mesh.calc_loop_triangles()
+    tris = len(mesh.loop_triangles)
+    if tris == 0:
+        raise packing.EcoatError(f"mesh '{obj.name}' has no faces to coat")
+    verts = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", verts)
+    verts = verts.reshape(-1, 3) @ np.array(obj.matrix_world)[:3, :3].T
+    tri_verts = np.empty(tris * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tri_verts)
+    tri_loops = np.empty(tris * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("loops", tri_loops)
+    uv = np.empty(len(mesh.loops) * 2)
+    mesh.uv_layers.active.data.foreach_get("uv", uv)
+    p = verts[tri_verts].reshape(-1, 3, 3)
+    t = uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+    world = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    if not uv_area > 1e-12 or not world > 0:
+        raise packing.EcoatError(f"mesh '{obj.name}': its UV map covers no area: unwrap it or use triplanar mapping")
+    scale = bpy.context.scene.unit_settings.scale_length if bpy.context.scene else 1.0
+    return float(np.sqrt(world / uv_area)) * scale
+
+
+def physical_tiles_per_uv(objects, tile_mm: float) -> float:
+    """Tiles per UV unit that give the tile its measured size on `objects`
+    (their mean, weighted alike, when their UV densities differ)."""
+    metres = [uv_metres_per_unit(obj) for obj in objects]
+    return sum(metres) / len(metres) * 1000.0 / tile_mm
 
 
 def is_coating(mat: bpy.types.Material | None) -> bool:
@@ -148,18 +194,46 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
     ]
 
 
+def osl_problems(scene: bpy.types.Scene) -> list[str]:
+    """Why the coating would not render its data in this scene, for a report."""
+    problems = []
+    if scene.render.engine != "CYCLES" or not scene.cycles.shading_system:
+        problems.append("the coating renders its data in Cycles with Open Shading Language, which this scene has off")
+    if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
+        problems.append("Cycles runs OSL on the CPU (and on OptiX GPUs); on other GPUs the coating renders black")
+    return problems
+
+
 def use_cycles_osl(scene: bpy.types.Scene) -> None:
+    """Cycles with OSL; the render device stays as the artist set it."""
     scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
     scene.cycles.shading_system = True
 
 
-def assign(objects, mat: bpy.types.Material) -> None:
+def target_slots(obj: bpy.types.Object, which: str, indices: list[int] | None = None) -> list[int]:
+    """The material slots of `obj` an assignment coats: the active one, all,
+    or the listed indices; a mesh without slots gets one."""
+    if indices:
+        bad = [i for i in indices if not 0 <= i < len(obj.material_slots)]
+        if bad:
+            raise packing.EcoatError(
+                f"mesh '{obj.name}' has {len(obj.material_slots)} material slot(s), no slot {bad[0]}"
+            )
+        return sorted(set(indices))
+    if not obj.material_slots:
+        return [0]
+    return list(range(len(obj.material_slots))) if which == "ALL" else [obj.active_material_index]
+
+
+def assign(objects, mat: bpy.types.Material, which: str = "ACTIVE", indices: list[int] | None = None) -> None:
+    """Puts `mat` into the chosen slots of each object, and nowhere else."""
     for obj in objects:
+        slots = target_slots(obj, which, indices)
         if not obj.material_slots:
             obj.data.materials.append(mat)
-        for slot in obj.material_slots:
-            slot.material = mat
+            continue
+        for index in slots:
+            obj.material_slots[index].material = mat
 
 
 def revive_drivers() -> int:

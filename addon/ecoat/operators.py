@@ -20,8 +20,53 @@ def _sync_lights(operator, scene) -> int:
     return count
 
 
+SLOT_CHOICES = (
+    ("ACTIVE", "Active Slot", "Coat each mesh's active material slot only"),
+    ("ALL", "All Slots", "Coat every material slot of each mesh"),
+)
+
+
+class _SceneState:
+    """What an assignment may change, recorded before it and put back if it
+    fails: the meshes' material slots and lists, the add-on's light-linking
+    collection and the lights' receivers. (It changes no engine, no device,
+    and no material it did not make.)"""
+
+    def __init__(self, objects, scene):
+        from . import lights
+
+        self.slots = {o: [s.material for s in o.material_slots] for o in objects}
+        self.mesh_materials = {o.data: list(o.data.materials) for o in objects}
+        self.receivers = {o: o.light_linking.receiver_collection for o in scene.objects if o.type == "LIGHT"}
+        own = bpy.data.collections.get(lights.EXCLUDE_COLLECTION)
+        self.collection = None if own is None else (own, list(own.objects))
+        self.materials = set(bpy.data.materials)
+
+    def restore(self) -> None:
+        from . import lights
+
+        for mesh, mats in self.mesh_materials.items():
+            while len(mesh.materials) > len(mats):
+                mesh.materials.pop()
+        for obj, mats in self.slots.items():
+            for slot, mat in zip(obj.material_slots, mats, strict=False):
+                slot.material = mat
+        for light, receivers in self.receivers.items():
+            light.light_linking.receiver_collection = receivers
+        own = bpy.data.collections.get(lights.EXCLUDE_COLLECTION)
+        if self.collection is None and own is not None:
+            bpy.data.collections.remove(own)
+        elif self.collection is not None:
+            collection, objects = self.collection
+            for obj in list(collection.objects):
+                if obj not in objects:
+                    collection.objects.unlink(obj)
+        for mat in set(bpy.data.materials) - self.materials:
+            bpy.data.materials.remove(mat)
+
+
 class ECOAT_OT_assign_coating(bpy.types.Operator):
-    """Assign a measured coating to the selected meshes"""
+    """Assign a measured coating to the chosen material slots of the selected meshes"""
 
     bl_idname = "ecoat.assign_coating"
     bl_label = "Assign Effect Coating"
@@ -29,27 +74,48 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
 
     filepath: StringProperty(name="Dataset", description="ecoat dataset (.exr)", subtype="FILE_PATH")
     tiles_per_uv: FloatProperty(
-        name="Tiles per UV unit",
-        description="How many coating tiles span one unit of the mesh's UV map",
-        default=1.0,
-        min=1e-4,
+        name="Tiles per UV Unit",
+        description="UV mapping: coating tiles per unit of the mesh's UV map; 0 sets it from the mesh's UV "
+        "density and the tile's size in mm, so the flakes have their measured size",
+        default=0.0,
+        min=0.0,
     )
     mapping: EnumProperty(
         name="Mapping",
         items=(("UV", "UV", "The mesh's UV map"), ("TRIPLANAR", "Triplanar", "Object space, the tile's size in mm")),
         default="UV",
     )
+    slots: EnumProperty(name="Slots", description="Which material slots to coat", items=SLOT_CHOICES, default="ACTIVE")
+    slot_indices: StringProperty(
+        name="Slot Indices",
+        description="Comma-separated material slot indices to coat (overrides Slots), e.g. '0,2'",
+        default="",
+    )
+    share: bpy.props.BoolProperty(
+        name="Share Material",
+        description="Use the material other objects already show this dataset with (one set of settings for all), "
+        "instead of a material of their own",
+        default=False,
+    )
     page_size: IntProperty(
-        name="Texture page size",
+        name="Texture Page Size",
         description="Edge of one packed texture page in pixels (lower it for GPUs with small texture limits); "
         "0: the pack's default",
         default=0,
         min=0,
         max=16384,
+        subtype="PIXEL",
     )
 
     _timer = None
     _job = None
+
+    @classmethod
+    def poll(cls, context):
+        if any(o.type == "MESH" for o in context.selected_objects):
+            return True
+        cls.poll_message_set("select at least one mesh to assign the coating to")
+        return False
 
     def _targets(self, context):
         targets = [o for o in context.selected_objects if o.type == "MESH"]
@@ -60,17 +126,53 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
     def _dataset(self) -> Path:
         return Path(bpy.path.abspath(self.filepath))
 
-    def _assign(self, context, targets, pack):
-        from . import material
+    def _indices(self) -> list[int] | None:
+        if not self.slot_indices.strip():
+            return None
+        try:
+            return [int(part) for part in self.slot_indices.replace(" ", "").split(",") if part]
+        except ValueError:
+            raise EcoatError(f"slot indices '{self.slot_indices}': expected numbers like '0,2'") from None
 
-        material.use_cycles_osl(context.scene)
+    def _assign(self, context, targets, pack):
+        from . import lights, material
+
+        scene = context.scene
         dataset = self._dataset()
-        mat = material.build_material(
-            f"ecoat: {dataset.stem}", pack, str(dataset), self.tiles_per_uv, mapping=self.mapping
+        indices = self._indices()
+        for obj in targets:
+            material.target_slots(obj, self.slots, indices)  # refuses a slot that is not there
+        tiles = self.tiles_per_uv
+        if tiles <= 0 and self.mapping == "UV":
+            tiles = material.physical_tiles_per_uv(targets, pack.manifest["tile_size_mm"])
+        state = _SceneState(targets, scene)
+        try:
+            mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), share=self.share)
+            if mat in state.materials:  # shared: its settings stay as they are
+                shared = True
+            else:
+                shared = False
+                mat.ecoat.mapping = self.mapping
+                if tiles > 0:
+                    mat.ecoat.tiles_per_uv = tiles
+            driven = lights.scene_lights(scene)
+            lights.drive(mat, driven)
+            material.assign(targets, mat, self.slots, indices)
+            lights.exclude_coated_objects(material.coated_objects(scene), driven)
+            scene.ecoat.light_signature = lights.signature(scene)
+        except BaseException:
+            state.restore()
+            raise
+        for warning in (*lights.warnings(scene), *material.osl_problems(scene)):
+            self.report({"WARNING"}, f"ecoat: {warning}")
+        if material.osl_problems(scene):
+            self.report({"WARNING"}, "ecoat: Effect Coating panel > Use Cycles OSL turns it on (the device stays)")
+        scale = "shared settings" if shared else f"{mat.ecoat.tiles_per_uv:.4g} tiles per UV unit"
+        self.report(
+            {"INFO"},
+            f"ecoat: {dataset.name} on {len(targets)} mesh(es) as '{mat.name}' ({scale}), "
+            f"{len(driven)} light(s) driven",
         )
-        material.assign(targets, mat)
-        count = _sync_lights(self, context.scene)
-        self.report({"INFO"}, f"ecoat: {dataset.name} on {len(targets)} mesh(es), {count} light(s) driven")
         return {"FINISHED"}
 
     def _guarded(self, step):
@@ -123,7 +225,10 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             self._stop(wm)
             self.report({"WARNING"}, "ecoat: packing cancelled; nothing changed")
             return {"CANCELLED"}
-        if event.type != "TIMER" or not self._job.done():
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if not self._job.done():
+            wm.progress_update(self._job.progress())
             return {"PASS_THROUGH"}
         self._stop(wm)
         return self._guarded(lambda: self._assign(context, self._targets(context), self._job.result()))
@@ -133,12 +238,66 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         wm.progress_end()
 
 
+class ECOAT_OT_use_osl(bpy.types.Operator):
+    """Render with Cycles and Open Shading Language, which the coating needs (the render device stays)"""
+
+    bl_idname = "ecoat.use_osl"
+    bl_label = "Use Cycles OSL"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        scene = context.scene
+        return scene.render.engine != "CYCLES" or not scene.cycles.shading_system
+
+    def execute(self, context):
+        from . import material
+
+        material.use_cycles_osl(context.scene)
+        for problem in material.osl_problems(context.scene):
+            self.report({"WARNING"}, f"ecoat: {problem}")
+        return {"FINISHED"}
+
+
+class ECOAT_OT_physical_scale(bpy.types.Operator):
+    """Set the coating's tiles per UV unit from the active mesh's UV density and the tile's size in mm"""
+
+    bl_idname = "ecoat.physical_scale"
+    bl_label = "Scale from Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        from . import material
+
+        obj = context.object
+        return obj is not None and obj.type == "MESH" and material.is_coating(obj.active_material)
+
+    def execute(self, context):
+        from . import material
+
+        mat = context.object.active_material
+        try:
+            mat.ecoat.tiles_per_uv = material.physical_tiles_per_uv([context.object], mat.ecoat.tile_mm)
+        except EcoatError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"ecoat: {mat.ecoat.tiles_per_uv:.4g} tiles per UV unit")
+        return {"FINISHED"}
+
+
 class ECOAT_OT_refresh_lights(bpy.types.Operator):
     """Drive the coating materials from the scene's current lights"""
 
     bl_idname = "ecoat.refresh_lights"
     bl_label = "Refresh Coating Lights"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        from . import material
+
+        return bool(material.coating_materials())
 
     def execute(self, context):
         try:
@@ -150,4 +309,4 @@ class ECOAT_OT_refresh_lights(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (ECOAT_OT_assign_coating, ECOAT_OT_refresh_lights)
+classes = (ECOAT_OT_assign_coating, ECOAT_OT_use_osl, ECOAT_OT_physical_scale, ECOAT_OT_refresh_lights)

@@ -16,9 +16,11 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -206,6 +208,7 @@ class PackJob:
         self._started = time.monotonic()
         self._process: subprocess.Popen | None = None
         self._pack: Pack | None = None
+        self._fraction, self._errors = 0.0, []
         self._lock = _Lock(folder)
         self._poll_lock()
 
@@ -218,7 +221,9 @@ class PackJob:
             self._lock.release()
             return
         _remove_stale_partials(self.folder)
-        command = [paths.ecoat_binary(), "--log-level", "error", "pack", self.dataset, "--out", self.folder]
+        # Info level: ecoat reports "packing: NN% (k/n)" lines, read by a
+        # thread so that the pipe never fills and progress() can show them.
+        command = [paths.ecoat_binary(), "--log-level", "info", "pack", self.dataset, "--out", self.folder]
         self._process = subprocess.Popen(
             _tied_to_this_process([str(arg) for arg in (*command, "--page-size", self._page_size)]),
             stdout=subprocess.DEVNULL,
@@ -226,6 +231,21 @@ class PackJob:
             text=True,
         )
         _running.add(self._process)
+        self._reader = threading.Thread(target=self._read_log, daemon=True)
+        self._reader.start()
+
+    def _read_log(self) -> None:
+        for line in self._process.stderr:
+            line = line.rstrip("\n")
+            match = re.search(r": (\d+)% \(", line)
+            if match and "packing" in line:
+                self._fraction = int(match.group(1)) / 100.0
+            elif line.startswith("ecoat: error: "):
+                self._errors.append(line.removeprefix("ecoat: error: "))
+
+    def progress(self) -> float:
+        """How far the pack is, 0 to 1 (1 when it is done)."""
+        return 1.0 if self._pack is not None else self._fraction
 
     def _timed_out(self) -> bool:
         return time.monotonic() - self._started > self._timeout
@@ -254,7 +274,8 @@ class PackJob:
             return check_representation(self._pack, self.dataset)
         try:
             remaining = max(0.0, self._timeout - (time.monotonic() - self._started))
-            _, stderr = self._process.communicate(timeout=remaining)
+            self._process.wait(timeout=remaining)
+            self._reader.join(timeout=10)
         except subprocess.TimeoutExpired:
             self.cancel()
             raise EcoatError(
@@ -265,7 +286,7 @@ class PackJob:
             _running.discard(self._process)
         try:
             if self._process.returncode != 0:
-                message = (stderr or "").strip().removeprefix("ecoat: error: ")
+                message = "; ".join(self._errors)
                 raise EcoatError(message or f"dataset '{self.dataset}': ecoat pack failed ({self._process.returncode})")
             problem = pack_problem(self.folder)
             if problem is not None:

@@ -1,7 +1,8 @@
 """Settings that live in the .blend: per coating material and per scene.
 
-The artistic controls are driven into the shader's inputs by drivers that read
-these properties, so they can be keyframed and render frame by frame.
+Every setting of a material's ``ecoat`` group that the shader reads is driven
+into its input by a driver that reads the property, so each can be keyframed
+and renders frame by frame (material.DRIVEN_SETTINGS).
 """
 
 from __future__ import annotations
@@ -13,12 +14,6 @@ MAPPINGS = (
     ("UV", "UV", "Tiles follow the mesh's UV map (tiles per UV unit)"),
     ("TRIPLANAR", "Triplanar", "Object-space projection with the tile's physical size, for meshes without good UVs"),
 )
-
-
-def _on_mapping(self, context):
-    from . import material
-
-    material.apply_mapping(self.id_data)
 
 
 class EcoatMaterialSettings(bpy.types.PropertyGroup):
@@ -48,19 +43,28 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
         min=0.01,
         soft_max=10.0,
     )
-    mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS, default="UV", update=_on_mapping)
+    mapping: bpy.props.EnumProperty(
+        name="Mapping", description="How the coating's tiles are laid on the surface", items=MAPPINGS, default="UV"
+    )
+    tiles_per_uv: FloatProperty(
+        name="Tiles per UV Unit",
+        description="UV mapping: how many coating tiles span one unit of the UV map (set from the mesh's UV "
+        "density and the tile's size in mm when the coating is assigned, so flakes have their measured size)",
+        default=1.0,
+        min=1e-4,
+        soft_max=10000.0,
+    )
     tile_mm: FloatProperty(
         name="Tile Size (mm)",
-        description="Triplanar: the physical size of one tile (from the dataset)",
+        description="Triplanar: the physical size of one tile in millimetres (from the dataset; object scale is "
+        "taken into account)",
         default=5.0,
         min=0.001,
-        update=_on_mapping,
     )
     randomize: bpy.props.BoolProperty(
         name="Randomize Tiles",
         description="Turn and shift each tile cell at random, blended at the borders, to hide repetition",
         default=False,
-        update=_on_mapping,
     )
     blend_width: FloatProperty(
         name="Blend Width",
@@ -68,11 +72,8 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
         default=0.1,
         min=0.001,
         max=0.5,
-        update=_on_mapping,
     )
-    random_seed: IntProperty(
-        name="Seed", description="Seed of the tiles' turns and shifts", default=0, update=_on_mapping
-    )
+    random_seed: IntProperty(name="Seed", description="Seed of the tiles' turns and shifts", default=0)
 
 
 def _library_items(self, context):
@@ -96,10 +97,11 @@ class EcoatSceneSettings(bpy.types.PropertyGroup):
         update=_on_library_choice,
     )
     tiles_per_uv: FloatProperty(
-        name="Tiles per UV unit",
-        description="How many coating tiles span one unit of the UV map",
-        default=1.0,
-        min=1e-4,
+        name="Tiles per UV Unit",
+        description="Scale of the next assignment: tiles per unit of the UV map; 0 sets it from the mesh's UV "
+        "density and the tile's size in mm (the flakes' measured size)",
+        default=0.0,
+        min=0.0,
     )
     light_signature: StringProperty(
         name="Light Signature",

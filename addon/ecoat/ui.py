@@ -8,7 +8,8 @@ from . import material
 
 
 def _draw(layout, context) -> None:
-    scene_settings = context.scene.ecoat
+    scene = context.scene
+    scene_settings = scene.ecoat
     col = layout.column()
     col.template_icon_view(scene_settings, "library_choice", show_labels=True, scale=5.0)
     row = col.row(align=True)
@@ -20,19 +21,32 @@ def _draw(layout, context) -> None:
     op.filepath = scene_settings.dataset
     op.tiles_per_uv = scene_settings.tiles_per_uv
     col.operator("ecoat.refresh_lights", icon="LIGHT")
+    problems = material.osl_problems(scene)
+    if problems:
+        box = col.box()
+        for problem in problems:
+            box.label(text=problem, icon="ERROR")
+        box.operator("ecoat.use_osl", icon="CHECKMARK")
     obj = context.object
     mat = obj.active_material if obj else None
     if mat is not None and material.is_coating(mat):
         box = layout.box()
         box.label(text=f"Assigned: {bpy.path.basename(mat.ecoat.dataset)}", icon="SHADING_RENDERED")
-        box.label(text=f"{mat.ecoat.representation}, {mat.ecoat.images} images")
+        box.label(text=f"{mat.ecoat.representation}, {mat.ecoat.images} images, {mat.ecoat.tile_mm:g} mm tiles")
+        if mat.users > 1:
+            box.label(text=f"Shared by {mat.users} users", icon="LINKED")
         box.prop(mat.ecoat, "mapping")
         if mat.ecoat.mapping == "TRIPLANAR":
             box.prop(mat.ecoat, "tile_mm")
+        else:
+            row = box.row(align=True)
+            row.prop(mat.ecoat, "tiles_per_uv")
+            row.operator("ecoat.physical_scale", text="", icon="DRIVER_DISTANCE")
         box.prop(mat.ecoat, "randomize")
-        if mat.ecoat.randomize:
-            box.prop(mat.ecoat, "blend_width")
-            box.prop(mat.ecoat, "random_seed")
+        sub = box.column()
+        sub.active = mat.ecoat.randomize
+        sub.prop(mat.ecoat, "blend_width")
+        sub.prop(mat.ecoat, "random_seed")
         box.prop(mat.ecoat, "exposure")
         box.prop(mat.ecoat, "tint")
         box.prop(mat.ecoat, "flake_scale")

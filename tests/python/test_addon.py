@@ -8,7 +8,7 @@ from pathlib import Path
 import bpy
 import pytest
 
-from ecoat import lights, render
+from ecoat import lights, packing, render
 
 import scenes
 from conftest import select_only
@@ -31,6 +31,9 @@ def test_assignment_wires_material_lights_and_linking(scene, metallic_dataset):
     added = [render.add_point_light(scene, f"light{k}", (k * 0.3, 0.2, 1.0), 10.0 + k) for k in range(3)]
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=3.0) == {"FINISHED"}
 
+    # The engine stays as the artist set it; one click turns Cycles' OSL on.
+    assert scene.render.engine == "BLENDER_WORKBENCH" and not scene.cycles.shading_system
+    assert bpy.ops.ecoat.use_osl() == {"FINISHED"}
     assert scene.render.engine == "CYCLES" and scene.cycles.shading_system
     mat = obj.material_slots[0].material
     assert mat.cycles.emission_sampling == "NONE"
@@ -97,6 +100,8 @@ def test_bad_datasets_are_reported_and_change_nothing(scene, tmp_path, metallic_
         assert _state(scene) == before
     # No pack, complete or half-written, was left for the bad files.
     for folder in cache.iterdir():
+        if folder.name == packing.LOCKS:  # the cache's empty lock files
+            continue
         manifest = folder / "ecoat_pack.json"
         assert manifest.is_file(), f"partial pack left in {folder}"
         assert not [p for p in folder.iterdir() if p.name.startswith(".partial")]
