@@ -4,9 +4,11 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 #include "ecoat/angles.h"
+#include "ecoat/log.h"
 
 namespace ecoat {
 
@@ -29,21 +31,26 @@ constexpr NamedRepresentation kRepresentations[] = {
 // Samples k * step < range (k = 0, 1, ...): range / step when the step
 // divides the range, else the next whole number (the paper's 4, 8 and 14
 // degree steps do not divide 90). With `must_divide` (the periodic phi_h,
-// whose last step must close the circle) an uneven step is refused.
-Result<int> steps_in(double range, double step, std::string_view option, bool must_divide = false)
+// whose last step must close the circle) an uneven step is refused. The count
+// is bounded before it is converted to int: a step of 1e-9 would overflow it.
+Result<int> steps_in(double range, double step, std::string_view field, bool must_divide = false)
 {
     std::ostringstream msg;
+    msg << field << ": step " << step;
     if (!(step > 0.0) || !std::isfinite(step) || step > range) {
-        msg << "option " << option << ": step " << step << " must be a positive number of degrees up to "
-            << range;
+        msg << " must be a positive number of degrees up to " << range;
         return Result<int>::failure(msg.str());
     }
     double n = range / step;
+    if (n > kMaxAxisSamples + 0.5) {
+        msg << " degrees gives " << n << " samples over " << range << " degrees, more than the "
+            << kMaxAxisSamples << " a plan allows";
+        return Result<int>::failure(msg.str());
+    }
     double rounded = std::round(n);
     if (std::fabs(n - rounded) <= 1e-6) return static_cast<int>(rounded);
     if (!must_divide) return static_cast<int>(std::ceil(n));
-    msg << "option " << option << ": step " << step << " degrees must divide " << range
-        << " degrees into a whole number of steps";
+    msg << " degrees must divide " << range << " degrees into a whole number of steps";
     return Result<int>::failure(msg.str());
 }
 
@@ -73,68 +80,78 @@ bool within_device(const Sample& s, double max_elevation)
     return s.theta_i <= max_elevation + kAngleEps && s.theta_v <= max_elevation + kAngleEps;
 }
 
-// Index distance between two cells, with phi_h wrapping.
-double cell_distance2(const AngularGrid& g, const int a[4], const int b[4])
-{
-    double d2 = 0.0;
-    for (int k = 0; k < 3; ++k) d2 += double(a[k] - b[k]) * double(a[k] - b[k]);
-    int dp = std::abs(a[3] - b[3]);
-    if (g.phi_h.kind == AxisKind::periodic) dp = std::min(dp, g.phi_h.count - dp);
-    return d2 + double(dp) * double(dp);
-}
-
+// For every cell the captured cell nearest in index space (squared Euclidean
+// distance, phi_h wrapping), ties to the lower slot. Squared distance is a sum
+// over axes, so the search runs one axis at a time: after the pass along axis
+// k each cell holds the best (distance, slot) over the captured cells that
+// differ from it in axes 0..k only. Each pass looks outwards along a line and
+// stops once the offset alone exceeds the best distance, so the whole fill
+// costs about cells x the typical gap, not cells x captured cells.
 void fill_nearest_slots(SamplingPlan& plan)
 {
     const AngularGrid& g = plan.grid;
-    std::vector<std::array<int, 4>> captured;  // indices of captured cells
-    std::vector<int> captured_slot;
-    auto decode = [&](int cell, int out[4]) {
-        out[3] = cell % g.phi_h.count;
-        cell /= g.phi_h.count;
-        out[2] = cell % g.phi_d.count;
-        cell /= g.phi_d.count;
-        out[1] = cell % g.theta_d.count;
-        out[0] = cell / g.theta_d.count;
-    };
-    for (int c = 0; c < g.cell_count(); ++c) {
-        if (plan.cell_slot[c] < 0) continue;
-        std::array<int, 4> idx{};
-        decode(c, idx.data());
-        captured.push_back(idx);
-        captured_slot.push_back(plan.cell_slot[c]);
-    }
-    plan.nearest_slot.assign(g.cell_count(), -1);
-    for (int c = 0; c < g.cell_count(); ++c) {
-        if (plan.cell_slot[c] >= 0) {
-            plan.nearest_slot[c] = plan.cell_slot[c];
-            continue;
-        }
-        int idx[4];
-        decode(c, idx);
-        double best = std::numeric_limits<double>::infinity();
-        int best_slot = -1;
-        for (size_t k = 0; k < captured.size(); ++k) {
-            double d2 = cell_distance2(g, idx, captured[k].data());
-            if (d2 < best || (d2 == best && captured_slot[k] < best_slot)) {
-                best = d2;
-                best_slot = captured_slot[k];
+    const int counts[4] = {g.theta_h.count, g.theta_d.count, g.phi_d.count, g.phi_h.count};
+    const bool periodic[4] = {false, false, false, g.phi_h.kind == AxisKind::periodic};
+    const size_t cells = size_t(g.cell_count());
+    constexpr long long kNone = std::numeric_limits<long long>::max();
+    std::vector<long long> dist(cells, kNone);
+    std::vector<int> slot(plan.cell_slot);
+    for (size_t c = 0; c < cells; ++c)
+        if (slot[c] >= 0) dist[c] = 0;
+
+    std::vector<long long> line_dist;
+    std::vector<int> line_slot;
+    size_t stride = cells;
+    for (int axis = 0; axis < 4; ++axis) {
+        const int n = counts[axis];
+        stride /= size_t(n);  // cells between neighbours along this axis
+        if (n == 1) continue;
+        line_dist.resize(n);
+        line_slot.resize(n);
+        const int reach = periodic[axis] ? n / 2 : n - 1;
+        for (size_t base = 0; base < cells; ++base) {
+            if ((base / stride) % size_t(n) != 0) continue;  // one line per start cell
+            for (int k = 0; k < n; ++k) {
+                line_dist[k] = dist[base + size_t(k) * stride];
+                line_slot[k] = slot[base + size_t(k) * stride];
+            }
+            for (int x = 0; x < n; ++x) {
+                long long best = line_dist[x];
+                int best_slot = line_slot[x];
+                for (int r = 1; r <= reach && (best == kNone || (long long)r * r <= best); ++r) {
+                    const int ys[2] = {x - r, x + r};
+                    for (int y : ys) {
+                        if (periodic[axis])
+                            y = (y + n) % n;
+                        else if (y < 0 || y >= n)
+                            continue;
+                        if (line_dist[y] == kNone) continue;
+                        long long d = line_dist[y] + (long long)r * r;
+                        if (d < best || (d == best && line_slot[y] < best_slot)) {
+                            best = d;
+                            best_slot = line_slot[y];
+                        }
+                    }
+                }
+                dist[base + size_t(x) * stride] = best;
+                slot[base + size_t(x) * stride] = best_slot;
             }
         }
-        plan.nearest_slot[c] = best_slot;
     }
+    plan.nearest_slot = std::move(slot);
 }
 
 Result<AngularGrid> make_grid(const PlanOptions& o)
 {
     AngularGrid g;
     auto fail = [](const std::string& m) { return Result<AngularGrid>::failure(m); };
-    auto nh = steps_in(90.0, o.step_theta_h, "--step-theta-h");
+    auto nh = steps_in(90.0, o.step_theta_h, "step_theta_h");
     if (!nh) return fail(nh.error());
-    auto nd = steps_in(90.0, o.step_theta_d, "--step-theta-d");
+    auto nd = steps_in(90.0, o.step_theta_d, "step_theta_d");
     if (!nd) return fail(nd.error());
-    auto npd = steps_in(90.0, o.step_phi_d, "--step-phi-d");  // checks the step
+    auto npd = steps_in(90.0, o.step_phi_d, "step_phi_d");  // checks the step
     if (!npd) return fail(npd.error());
-    auto nph = steps_in(360.0, o.step_phi_h, "--step-phi-h", true);
+    auto nph = steps_in(360.0, o.step_phi_h, "step_phi_h", true);
     if (!nph) return fail(nph.error());
 
     Axis sqrt_theta_h{AxisKind::square_root, *nh, o.step_theta_h, 0.0};
@@ -167,6 +184,16 @@ Result<AngularGrid> make_grid(const PlanOptions& o)
         }
         case Representation::btf:
             break;
+    }
+    // Each axis is bounded, their product not yet: 4 tables of int per cell
+    // and the loop over cells below must stay within a budget.
+    const double cells = double(g.theta_h.count) * g.theta_d.count * g.phi_d.count * g.phi_h.count;
+    if (cells > double(kMaxGridCells)) {
+        std::ostringstream msg;
+        msg << "step_theta_h, step_theta_d, step_phi_d, step_phi_h: the grid of " << g.theta_h.count << " x "
+            << g.theta_d.count << " x " << g.phi_d.count << " x " << g.phi_h.count << " = " << cells
+            << " cells exceeds the " << kMaxGridCells << " a plan allows";
+        return fail(msg.str());
     }
     return g;
 }
@@ -290,17 +317,16 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
 {
     auto fail = [](const std::string& m) { return Result<SamplingPlan>::failure(m); };
     if (!(o.max_elevation > 0.0 && o.max_elevation <= 90.0))
-        return fail("option --max-elevation: " + std::to_string(o.max_elevation) +
-                    " degrees must lie in (0, 90]");
+        return fail("max_elevation: " + std::to_string(o.max_elevation) + " degrees must lie in (0, 90]");
     if (o.refraction_ior != 0.0 &&
         (!(o.refraction_ior > 1.0 && o.refraction_ior < 4.0) || o.representation == Representation::btf))
-        return fail(
-            "option --refraction-ior: must be 0 (off) or an index in (1, 4), for half-difference "
-            "representations");
+        return fail("refraction_ior: " + std::to_string(o.refraction_ior) +
+                    " must be 0 (off) or an index in (1, 4), for half-difference representations");
     if (!(o.phi_d >= 0.0 && o.phi_d <= 90.0))
-        return fail("option --phi-d: " + std::to_string(o.phi_d) + " degrees must lie in [0, 90]");
+        return fail("phi_d: " + std::to_string(o.phi_d) + " degrees must lie in [0, 90]");
     if (!(o.azimuth_separation >= 0.0 && o.azimuth_separation < 180.0))
-        return fail("option --azimuth-separation: must lie in [0, 180) degrees");
+        return fail("azimuth_separation: " + std::to_string(o.azimuth_separation) +
+                    " degrees must lie in [0, 180)");
 
     SamplingPlan plan;
     plan.options = o;
@@ -325,7 +351,12 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
     plan.grid_count = g.cell_count();
     plan.cell_slot.assign(g.cell_count(), -1);
 
-    for (int ih = 0; ih < g.theta_h.count; ++ih)
+    // Large grids take a second or more: say how far along they are.
+    std::optional<Progress> progress;
+    if (g.cell_count() > 1'000'000)
+        progress.emplace("planning " + std::to_string(g.cell_count()) + " grid cells", g.theta_h.count);
+    for (int ih = 0; ih < g.theta_h.count; ++ih) {
+        if (progress) progress->step(ih + 1);
         for (int id = 0; id < g.theta_d.count; ++id)
             for (int ipd = 0; ipd < g.phi_d.count; ++ipd)
                 for (int iph = 0; iph < g.phi_h.count; ++iph) {
@@ -342,7 +373,8 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
                     plan.cell_slot[cell] = static_cast<int>(plan.samples.size());
                     plan.samples.push_back(s);
                 }
-    if (plan.samples.empty()) return fail("the plan captures no sample: raise --max-elevation");
+    }
+    if (plan.samples.empty()) return fail("max_elevation: the plan captures no sample; raise it");
     fill_nearest_slots(plan);
     return plan;
 }

@@ -149,7 +149,7 @@ TEST(Plan, StepsThatDoNotDivideNinetyCoverTheRange)
     o.step_phi_h = 25.0;
     auto c = make_sampling_plan(o);
     ASSERT_FALSE(c.ok());
-    EXPECT_NE(c.error().find("--step-phi-h"), std::string::npos) << c.error();
+    EXPECT_NE(c.error().find("step_phi_h"), std::string::npos) << c.error();
 }
 
 TEST(Plan, TheFixedPhiDCanBeChosen)
@@ -174,7 +174,7 @@ TEST(Plan, BadOptionsAreRefusedWithTheirName)
     o.step_theta_h = 0.0;
     auto p = make_sampling_plan(o);
     ASSERT_FALSE(p.ok());
-    EXPECT_NE(p.error().find("--step-theta-h"), std::string::npos) << p.error();
+    EXPECT_NE(p.error().find("step_theta_h"), std::string::npos) << p.error();
     o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
     o.step_theta_d = -1.0;
     EXPECT_FALSE(make_sampling_plan(o).ok());
@@ -182,7 +182,7 @@ TEST(Plan, BadOptionsAreRefusedWithTheirName)
     o.max_elevation = 95.0;
     auto q = make_sampling_plan(o);
     ASSERT_FALSE(q.ok());
-    EXPECT_NE(q.error().find("--max-elevation"), std::string::npos);
+    EXPECT_NE(q.error().find("max_elevation"), std::string::npos);
     auto r = parse_representation("spherical");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.error().find("bivariate-isotropic"), std::string::npos);
@@ -208,4 +208,91 @@ TEST(Plan, ARefractedGridLiesInsideTheCoat)
     }
     o.representation = Representation::btf;
     EXPECT_FALSE(make_sampling_plan(o).ok());
+}
+
+TEST(Plan, TinyStepsAreRefusedBeforeAnythingIsBuilt)
+{
+    // 90 / 1e-9 samples overflows an int: refused with the field's name.
+    for (double step : {1e-9, 1e-3, -5.0, std::numeric_limits<double>::quiet_NaN()}) {
+        PlanOptions o = PlanOptions::paper_defaults(Representation::isotropic);
+        o.step_theta_h = step;
+        auto p = make_sampling_plan(o);
+        ASSERT_FALSE(p.ok()) << step;
+        EXPECT_EQ(p.error().rfind("step_theta_h: ", 0), 0u) << p.error();
+    }
+    // Each axis within bounds, their product not: 0.1 degrees everywhere.
+    PlanOptions o = PlanOptions::paper_defaults(Representation::isotropic);
+    o.step_theta_h = o.step_theta_d = o.step_phi_d = 0.1;
+    auto p = make_sampling_plan(o);
+    ASSERT_FALSE(p.ok());
+    EXPECT_NE(p.error().find("cells exceeds"), std::string::npos) << p.error();
+}
+
+// The nearest captured cell by brute force: squared index distance, phi_h
+// wrapping, ties to the lower slot (what the axis-by-axis fill must match).
+std::vector<int> nearest_by_brute_force(const SamplingPlan& plan)
+{
+    const AngularGrid& g = plan.grid;
+    auto decode = [&](int c, int out[4]) {
+        out[3] = c % g.phi_h.count;
+        c /= g.phi_h.count;
+        out[2] = c % g.phi_d.count;
+        c /= g.phi_d.count;
+        out[1] = c % g.theta_d.count;
+        out[0] = c / g.theta_d.count;
+    };
+    std::vector<int> out(g.cell_count(), -1);
+    for (int c = 0; c < g.cell_count(); ++c) {
+        int a[4];
+        decode(c, a);
+        long long best = -1;
+        for (int k = 0; k < g.cell_count(); ++k) {
+            if (plan.cell_slot[k] < 0) continue;
+            int b[4];
+            decode(k, b);
+            long long d2 = 0;
+            for (int i = 0; i < 3; ++i) d2 += (long long)(a[i] - b[i]) * (a[i] - b[i]);
+            int dp = std::abs(a[3] - b[3]);
+            if (g.phi_h.kind == AxisKind::periodic) dp = std::min(dp, g.phi_h.count - dp);
+            d2 += (long long)dp * dp;
+            if (best < 0 || d2 < best || (d2 == best && plan.cell_slot[k] < out[c])) {
+                best = d2;
+                out[c] = plan.cell_slot[k];
+            }
+        }
+    }
+    return out;
+}
+
+TEST(Plan, NearestSlotsMatchABruteForceSearch)
+{
+    // Exact equality: both are integer distances with the same tie rule.
+    std::vector<PlanOptions> cases;
+    for (auto r : {Representation::isotropic, Representation::bivariate_isotropic,
+                   Representation::anisotropic, Representation::bivariate_anisotropic})
+        cases.push_back(PlanOptions::paper_defaults(r));
+    PlanOptions low = PlanOptions::paper_defaults(Representation::anisotropic);
+    low.max_elevation = 20.0;  // few captured cells: long gaps, phi_h wrapping
+    low.step_phi_h = 45.0;
+    cases.push_back(low);
+    PlanOptions coat = PlanOptions::paper_defaults(Representation::isotropic);
+    coat.refraction_ior = 1.5;
+    coat.step_theta_d = 10.0;
+    cases.push_back(coat);
+    for (const PlanOptions& o : cases) {
+        auto p = make_sampling_plan(o);
+        ASSERT_TRUE(p.ok()) << p.error();
+        EXPECT_EQ(p->nearest_slot, nearest_by_brute_force(*p)) << representation_name(o.representation);
+    }
+}
+
+TEST(Plan, AOneDegreeIsotropicGridIsBuilt)
+{
+    // 90 x 90 x 91 cells: the fill used to be quadratic in them (minutes).
+    PlanOptions o = PlanOptions::paper_defaults(Representation::isotropic);
+    o.step_theta_h = o.step_theta_d = o.step_phi_d = 1.0;
+    auto p = make_sampling_plan(o);
+    ASSERT_TRUE(p.ok()) << p.error();
+    EXPECT_EQ(p->grid_count, 90 * 90 * 91);
+    for (int s : p->nearest_slot) ASSERT_GE(s, 0);
 }

@@ -95,7 +95,17 @@ struct SamplingPlan {
     int valid_count = 0;            ///< cells with both directions on or above the horizon
 };
 
-/// Builds the plan, or says which option is wrong and why.
+/// Bounds on a plan's size, so that a step of 1e-9 (from a command line or a
+/// file's header) is refused before anything is computed or allocated: at
+/// most this many samples along one axis (0.025 degrees over 90) ...
+inline constexpr int kMaxAxisSamples = 3600;
+/// ... and this many grid cells in all (a 1 degree isotropic grid has 737 100).
+inline constexpr long kMaxGridCells = 4'000'000;
+
+/// Builds the plan, or says which field is wrong and why. A message starts
+/// with the PlanOptions field(s) at fault ("step_theta_h: step -5 must be
+/// ..."), so that the caller names them as its user knows them: a command-line
+/// option, a dataset's header attribute.
 Result<SamplingPlan> make_sampling_plan(const PlanOptions& options);
 
 }  // namespace ecoat
