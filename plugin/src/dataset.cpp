@@ -1,5 +1,6 @@
 #include "ecoat/dataset.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imageio.h>
 
@@ -8,8 +9,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <new>
 #include <sstream>
 #include <thread>
+#include <utility>
+
+#include <unistd.h>
 
 #include "ecoat/log.h"
 
@@ -62,7 +67,16 @@ Result<Dataset> make_layout(const DatasetHeader& header)
 Result<Dataset> make_empty_dataset(const DatasetHeader& header)
 {
     auto d = make_layout(header);
-    if (d) d->texels.assign(size_t(d->slot_count()) * header.tile_width * header.tile_height * 3, 0.f);
+    if (!d) return d;
+    const size_t values = size_t(d->slot_count()) * header.tile_width * header.tile_height * 3;
+    try {
+        d->texels.assign(values, 0.f);
+    } catch (const std::bad_alloc&) {
+        return Result<Dataset>::failure("out of memory for " + std::to_string(d->slot_count()) +
+                                        " images of " + std::to_string(header.tile_width) + "x" +
+                                        std::to_string(header.tile_height) + " px (" +
+                                        std::to_string(values * sizeof(float) / 1000000) + " MB)");
+    }
     return d;
 }
 
@@ -176,10 +190,12 @@ Status write_dataset(const Dataset& d, const std::string& path)
 }
 
 struct DatasetReader::Input {
+    std::unique_ptr<OIIO::Filesystem::IOProxy> proxy;  // must outlive `image`
     std::unique_ptr<OIIO::ImageInput> image;
     ~Input()
     {
         if (image) image->close();
+        image.reset();
     }
 };
 
@@ -202,7 +218,8 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
 {
     using R = Result<DatasetReader>;
     std::error_code ec;
-    if (!fs::exists(path, ec)) {
+    const fs::file_status status = fs::status(path, ec);
+    if (!fs::exists(status)) {
         if (path.rfind("synth:", 0) == 0)
             return R::failure(bad(path,
                                   "file not found; synth:NAME is a procedural model, evaluated where "
@@ -210,110 +227,308 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
                                       path.substr(6) + "` first"));
         return R::failure(bad(path, "file not found"));
     }
-    auto in = OIIO::ImageInput::open(path);
-    if (!in) return R::failure(bad(path, "not a readable OpenEXR image: " + OIIO::geterror()));
-    const ImageSpec spec = in->spec();
-    if (std::string(in->format_name()) != "openexr")
-        return R::failure(bad(path, std::string("is a ") + in->format_name() + " image, not OpenEXR"));
-
-    // Every header attribute is required; the names of all missing ones are
-    // collected so that one message lists them.
-    std::string missing;
-    auto find = [&](const char* name, TypeDesc type) {
-        const OIIO::ParamValue* p = spec.find_attribute(name, type);
-        if (!p) missing += (missing.empty() ? "" : ", ") + std::string(name);
-        return p;
-    };
-    auto get_int = [&](const char* name, int& v) {
-        if (auto* p = find(name, TypeDesc::INT)) v = p->get_int();
-    };
-    auto get_float = [&](const char* name, double& v) {
-        if (auto* p = find(name, TypeDesc::FLOAT)) v = p->get_float();
-    };
-    auto get_string = [&](const char* name, std::string& v) {
-        if (auto* p = find(name, TypeDesc::STRING)) v = p->get_string();
-    };
-
-    int version = 0;
-    get_int("ecoat:format_version", version);
-    if (!missing.empty()) return R::failure(bad(path, "not an ecoat dataset (no ecoat:format_version)"));
-    if (version != kDatasetFormatVersion)
-        return R::failure(bad(path, "format version " + std::to_string(version) +
-                                        " is not supported (this build reads version " +
-                                        std::to_string(kDatasetFormatVersion) + ")"));
-
-    DatasetHeader h;
-    std::string rep, colorspace, quantity, units;
-    int slots = 0, cols = 0;
-    get_string("ecoat:representation", rep);
-    get_float("ecoat:step_theta_h", h.plan.step_theta_h);
-    get_float("ecoat:step_theta_d", h.plan.step_theta_d);
-    get_float("ecoat:step_phi_d", h.plan.step_phi_d);
-    get_float("ecoat:step_phi_h", h.plan.step_phi_h);
-    get_float("ecoat:max_elevation", h.plan.max_elevation);
-    get_float("ecoat:azimuth_separation", h.plan.azimuth_separation);
-    get_int("ecoat:slot_count", slots);
-    get_int("ecoat:tile_width", h.tile_width);
-    get_int("ecoat:tile_height", h.tile_height);
-    get_int("ecoat:atlas_columns", cols);
-    get_float("ecoat:tile_size_mm", h.tile_size_mm);
-    get_string("ecoat:colorspace", colorspace);
-    get_string("ecoat:quantity", quantity);
-    get_string("ecoat:units", units);
-    get_string("ecoat:source", h.source);
-    if (!missing.empty()) return R::failure(bad(path, "header lacks " + missing));
-    if (spec.find_attribute("ecoat:phi_d", TypeDesc::FLOAT)) get_float("ecoat:phi_d", h.plan.phi_d);
-    if (spec.find_attribute("ecoat:refraction_ior", TypeDesc::FLOAT))
-        get_float("ecoat:refraction_ior", h.plan.refraction_ior);
-    if (spec.find_attribute("ecoat:specular_k", TypeDesc::FLOAT)) {
-        double r = 0, g = 0, b = 0;
-        get_float("ecoat:specular_k", h.specular.k);
-        get_float("ecoat:specular_color_r", r);
-        get_float("ecoat:specular_color_g", g);
-        get_float("ecoat:specular_color_b", b);
-        get_float("ecoat:specular_alpha", h.specular.alpha);
-        if (!missing.empty()) return R::failure(bad(path, "header lacks " + missing));
-        h.specular.color = {float(r), float(g), float(b)};
-        h.specular.enabled = true;
-        if (!(h.specular.k >= 0.0) || !(h.specular.alpha > 0.0) || !std::isfinite(h.specular.k) ||
-            !std::isfinite(h.specular.alpha))
-            return R::failure(bad(path, "specular lobe needs k >= 0 and alpha > 0"));
+    // A FIFO or a device (/dev/zero) would block or never end: refused before
+    // anything opens it.
+    if (!fs::is_regular_file(status))
+        return R::failure(bad(path, std::string("is ") +
+                                        (fs::is_directory(status) ? "a folder" : "not a regular file") +
+                                        " (a FIFO, socket or device): a dataset is an OpenEXR file"));
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) return R::failure(bad(path, "cannot read its size: " + ec.message()));
+    auto input = std::make_unique<Input>();
+    try {
+        input->image = OIIO::ImageInput::open(path);
+    } catch (const std::exception& e) {
+        return R::failure(bad(path, std::string("not a readable OpenEXR image: ") + e.what()));
     }
+    if (!input->image) return R::failure(bad(path, "not a readable OpenEXR image: " + OIIO::geterror()));
+    return open_input(path, std::move(input), size);
+}
 
-    auto r = parse_representation(rep);
-    if (!r) return R::failure(bad(path, r.error()));
-    h.plan.representation = *r;
-    if (colorspace != kDatasetColorspace)
-        return R::failure(bad(path, "colour space '" + colorspace + "' is not supported (expected " +
-                                        kDatasetColorspace + ")"));
-    if (quantity != kDatasetQuantity || units != kDatasetUnits)
-        return R::failure(bad(path, "stores '" + quantity + "' in '" + units + "', expected " +
-                                        kDatasetQuantity + " in " + kDatasetUnits));
-    if (spec.nchannels < 3)
-        return R::failure(bad(path, "has " + std::to_string(spec.nchannels) + " channels, needs RGB"));
+Result<DatasetReader> DatasetReader::open_memory(const std::string& name, const void* data, size_t size)
+{
+    using R = Result<DatasetReader>;
+    auto input = std::make_unique<Input>();
+    input->proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(data, size);
+    try {
+        input->image = OIIO::ImageInput::open(name, nullptr, input->proxy.get());
+    } catch (const std::exception& e) {
+        return R::failure(bad(name, std::string("not a readable OpenEXR image: ") + e.what()));
+    }
+    if (!input->image) return R::failure(bad(name, "not a readable OpenEXR image: " + OIIO::geterror()));
+    return open_input(name, std::move(input), size);
+}
 
-    auto made = make_layout(h);
-    if (!made) return R::failure(bad(path, made.error()));
-    Dataset d = made.take();
-    if (slots != d.slot_count())
-        return R::failure(bad(path, "header says " + std::to_string(slots) + " images but its grid (" + rep +
-                                        ") captures " + std::to_string(d.slot_count())));
-    if (cols != d.atlas_columns())
-        return R::failure(bad(path, "atlas has " + std::to_string(cols) + " columns, expected " +
-                                        std::to_string(d.atlas_columns())));
-    const int rows = (slots + cols - 1) / cols;
-    if (spec.width != cols * h.tile_width || spec.height != rows * h.tile_height)
-        return R::failure(
-            bad(path, "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
-                          " px, expected " + std::to_string(cols * h.tile_width) + "x" +
-                          std::to_string(rows * h.tile_height) + " for " + std::to_string(slots) + " tiles"));
+namespace {
 
-    DatasetReader reader;
-    reader.path_ = path;
-    reader.layout_ = std::move(d);
-    reader.input_ = std::make_unique<Input>();
-    reader.input_->image = std::move(in);
-    return reader;
+const char* type_words(TypeDesc t)
+{
+    if (t == TypeDesc::INT) return "an int";
+    if (t == TypeDesc::FLOAT || t == TypeDesc::DOUBLE) return "a float";
+    if (t == TypeDesc::STRING) return "a string";
+    return nullptr;
+}
+
+// A plan's message starts with the PlanOptions fields at fault
+// ("step_theta_h: ..."); in a file they are header attributes.
+std::string as_header_problem(const std::string& plan_error, const PlanOptions& o)
+{
+    const std::pair<const char*, double> fields[] = {
+        {"step_theta_h", o.step_theta_h},     {"step_theta_d", o.step_theta_d},
+        {"step_phi_d", o.step_phi_d},         {"step_phi_h", o.step_phi_h},
+        {"max_elevation", o.max_elevation},   {"phi_d", o.phi_d},
+        {"refraction_ior", o.refraction_ior}, {"azimuth_separation", o.azimuth_separation},
+    };
+    const size_t colon = plan_error.find(": ");
+    if (colon == std::string::npos) return plan_error;
+    std::string named, rest = plan_error.substr(0, colon);
+    int count = 0;
+    while (!rest.empty()) {
+        size_t comma = rest.find(", ");
+        std::string field = rest.substr(0, comma);
+        rest = comma == std::string::npos ? "" : rest.substr(comma + 2);
+        bool known = false;
+        for (const auto& [name, value] : fields)
+            if (field == name) {
+                std::ostringstream m;
+                m << (count++ ? ", " : "") << "ecoat:" << name << " = " << value;
+                named += m.str();
+                known = true;
+            }
+        if (!known) return plan_error;
+    }
+    return std::string(count > 1 ? "header attributes " : "header attribute ") + named +
+           plan_error.substr(colon);
+}
+
+// No OpenEXR compression of real data comes near this ratio (deflate's limit
+// is about 1032:1); a tiny file that claims more pixels is refused before
+// anything is allocated for them.
+constexpr double kMaxCompressionRatio = 10000.0;
+
+// Half the machine's memory: what read_dataset may allocate for texels.
+double memory_budget_bytes()
+{
+    const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+    if (pages <= 0 || page <= 0) return 8e9;
+    return 0.5 * double(pages) * double(page);
+}
+
+std::string gigabytes(double bytes)
+{
+    std::ostringstream m;
+    m.precision(3);
+    m << bytes / 1e9 << " GB";
+    return m.str();
+}
+
+}  // namespace
+
+Result<DatasetReader> DatasetReader::open_input(const std::string& path, std::unique_ptr<Input> input,
+                                                std::uintmax_t file_size)
+{
+    using R = Result<DatasetReader>;
+    try {
+        OIIO::ImageInput& in = *input->image;
+        const ImageSpec spec = in.spec();
+        if (std::string(in.format_name()) != "openexr")
+            return R::failure(bad(path, std::string("is a ") + in.format_name() + " image, not OpenEXR"));
+        if (spec.deep)
+            return R::failure(bad(path,
+                                  "is a deep OpenEXR image (many samples per pixel); a dataset is a flat "
+                                  "RGB image"));
+
+        // Every header attribute is required; the names of all missing ones
+        // (and of those of the wrong type) are collected so that one message
+        // lists them.
+        std::string missing, wrong_type;
+        auto find = [&](const char* name, TypeDesc type) -> const OIIO::ParamValue* {
+            const OIIO::ParamValue* p = spec.find_attribute(name);
+            if (!p) {
+                missing += (missing.empty() ? "" : ", ") + std::string(name);
+                return nullptr;
+            }
+            TypeDesc t = p->type();
+            // A float may come as an int (oiiotool writes "5" as one) or a double.
+            bool fits =
+                t == type || (type == TypeDesc::FLOAT && (t == TypeDesc::INT || t == TypeDesc::DOUBLE));
+            if (!fits) {
+                const char* words = type_words(t);
+                wrong_type += (wrong_type.empty() ? "" : ", ") + std::string(name) + " is " +
+                              (words ? words : "of type " + std::string(t.c_str())) + ", expected " +
+                              type_words(type);
+                return nullptr;
+            }
+            return p;
+        };
+        auto get_int = [&](const char* name, int& v) {
+            if (auto* p = find(name, TypeDesc::INT)) v = p->get_int();
+        };
+        auto get_float = [&](const char* name, double& v) {
+            if (auto* p = find(name, TypeDesc::FLOAT)) v = p->get_float();
+        };
+        auto get_string = [&](const char* name, std::string& v) {
+            if (auto* p = find(name, TypeDesc::STRING)) v = p->get_string();
+        };
+        auto header_faults = [&] {
+            std::string m;
+            if (!missing.empty()) m = "header lacks " + missing;
+            if (!wrong_type.empty())
+                m += (m.empty() ? "header attribute " : "; header attribute ") + wrong_type;
+            return m;
+        };
+
+        int version = 0;
+        get_int("ecoat:format_version", version);
+        if (!missing.empty()) return R::failure(bad(path, "not an ecoat dataset (no ecoat:format_version)"));
+        if (!wrong_type.empty()) return R::failure(bad(path, header_faults()));
+        if (version != kDatasetFormatVersion)
+            return R::failure(bad(path, "format version " + std::to_string(version) +
+                                            " is not supported (this build reads version " +
+                                            std::to_string(kDatasetFormatVersion) + ")"));
+
+        DatasetHeader h;
+        std::string rep, colorspace, quantity, units;
+        int slots = 0, cols = 0;
+        get_string("ecoat:representation", rep);
+        get_float("ecoat:step_theta_h", h.plan.step_theta_h);
+        get_float("ecoat:step_theta_d", h.plan.step_theta_d);
+        get_float("ecoat:step_phi_d", h.plan.step_phi_d);
+        get_float("ecoat:step_phi_h", h.plan.step_phi_h);
+        get_float("ecoat:max_elevation", h.plan.max_elevation);
+        get_float("ecoat:azimuth_separation", h.plan.azimuth_separation);
+        get_int("ecoat:slot_count", slots);
+        get_int("ecoat:tile_width", h.tile_width);
+        get_int("ecoat:tile_height", h.tile_height);
+        get_int("ecoat:atlas_columns", cols);
+        get_float("ecoat:tile_size_mm", h.tile_size_mm);
+        get_string("ecoat:colorspace", colorspace);
+        get_string("ecoat:quantity", quantity);
+        get_string("ecoat:units", units);
+        get_string("ecoat:source", h.source);
+        if (spec.find_attribute("ecoat:phi_d")) get_float("ecoat:phi_d", h.plan.phi_d);
+        if (spec.find_attribute("ecoat:refraction_ior"))
+            get_float("ecoat:refraction_ior", h.plan.refraction_ior);
+        double color[3] = {0, 0, 0};
+        const bool lobe = spec.find_attribute("ecoat:specular_k") != nullptr;
+        if (lobe) {
+            get_float("ecoat:specular_k", h.specular.k);
+            get_float("ecoat:specular_color_r", color[0]);
+            get_float("ecoat:specular_color_g", color[1]);
+            get_float("ecoat:specular_color_b", color[2]);
+            get_float("ecoat:specular_alpha", h.specular.alpha);
+        }
+        if (!missing.empty() || !wrong_type.empty()) return R::failure(bad(path, header_faults()));
+        if (lobe) {
+            // A NaN, infinite or negative lobe would look up to nan, inf or a
+            // negative BRDF, and reach the pack's manifest as null.
+            std::string faults;
+            auto check = [&](const char* name, double v, bool ok) {
+                if (ok) return;
+                std::ostringstream m;
+                m << (faults.empty() ? "" : "; ") << "header attribute " << name << " = " << v;
+                faults += m.str();
+            };
+            check("ecoat:specular_k", h.specular.k, std::isfinite(h.specular.k) && h.specular.k >= 0.0);
+            check("ecoat:specular_color_r", color[0], std::isfinite(color[0]) && color[0] >= 0.0);
+            check("ecoat:specular_color_g", color[1], std::isfinite(color[1]) && color[1] >= 0.0);
+            check("ecoat:specular_color_b", color[2], std::isfinite(color[2]) && color[2] >= 0.0);
+            check("ecoat:specular_alpha", h.specular.alpha,
+                  std::isfinite(h.specular.alpha) && h.specular.alpha > 0.0 && h.specular.alpha <= 1e6);
+            if (!faults.empty())
+                return R::failure(bad(path, faults +
+                                                ": the specular lobe needs finite k >= 0, colour >= 0 and "
+                                                "alpha in (0, 1e6]"));
+            h.specular.color = {float(color[0]), float(color[1]), float(color[2])};
+            h.specular.enabled = true;
+        }
+
+        auto r = parse_representation(rep);
+        if (!r) return R::failure(bad(path, "header attribute ecoat:representation: " + r.error()));
+        h.plan.representation = *r;
+        if (colorspace != kDatasetColorspace)
+            return R::failure(bad(path, "colour space '" + colorspace + "' is not supported (expected " +
+                                            kDatasetColorspace + ")"));
+        if (quantity != kDatasetQuantity || units != kDatasetUnits)
+            return R::failure(bad(path, "stores '" + quantity + "' in '" + units + "', expected " +
+                                            kDatasetQuantity + " in " + kDatasetUnits));
+
+        // The pixels: R, G, B first (as OpenImageIO orders them), half or float.
+        std::string names;
+        for (int c = 0; c < spec.nchannels; ++c) names += (c ? ", " : "") + std::string(spec.channel_name(c));
+        if (spec.nchannels < 3 || spec.channel_name(0) != "R" || spec.channel_name(1) != "G" ||
+            spec.channel_name(2) != "B") {
+            bool xyz = names.find('X') != std::string::npos && names.find('Z') != std::string::npos;
+            return R::failure(bad(path, "has channels " + names + ", needs R, G, B (linear Rec.709)" +
+                                            (xyz ? "; CIE XYZ data must be converted to RGB first" : "")));
+        }
+        for (int c = 0; c < 3; ++c) {
+            TypeDesc t = spec.channelformat(c);
+            if (t != TypeDesc::HALF && t != TypeDesc::FLOAT)
+                return R::failure(bad(path, "channel " + std::string(spec.channel_name(c)) + " stores " +
+                                                t.c_str() +
+                                                " pixels; a dataset stores half or float BRDF values"));
+        }
+        if (spec.x != 0 || spec.y != 0 || spec.z != 0 || spec.depth != 1)
+            return R::failure(bad(path, "data window starts at (" + std::to_string(spec.x) + ", " +
+                                            std::to_string(spec.y) + "), expected (0, 0)"));
+
+        // The grid's size, checked from the header alone before a plan is built
+        // or anything allocated (a tiny header can claim any size).
+        if (h.tile_width < 1 || h.tile_height < 1 || h.tile_width > 4096 || h.tile_height > 4096)
+            return R::failure(bad(path, "header attributes ecoat:tile_width x ecoat:tile_height = " +
+                                            std::to_string(h.tile_width) + " x " +
+                                            std::to_string(h.tile_height) + " px must lie in 1..4096"));
+        if (slots < 1 || slots > kMaxGridCells)
+            return R::failure(bad(path, "header attribute ecoat:slot_count = " + std::to_string(slots) +
+                                            " must lie in 1.." + std::to_string(kMaxGridCells)));
+        if (cols != columns_for(slots))
+            return R::failure(bad(path, "header attribute ecoat:atlas_columns = " + std::to_string(cols) +
+                                            ", expected " + std::to_string(columns_for(slots)) + " for " +
+                                            std::to_string(slots) + " images"));
+        const long long rows = (slots + cols - 1) / cols;
+        const long long want_w = (long long)cols * h.tile_width, want_h = rows * h.tile_height;
+        if (spec.width != want_w || spec.height != want_h)
+            return R::failure(bad(path, "image is " + std::to_string(spec.width) + "x" +
+                                            std::to_string(spec.height) + " px, expected " +
+                                            std::to_string(want_w) + "x" + std::to_string(want_h) + " for " +
+                                            std::to_string(slots) + " tiles"));
+        const double stored = double(want_w) * double(want_h) * spec.nchannels * spec.channel_bytes();
+        if (stored > kMaxCompressionRatio * double(file_size))
+            return R::failure(bad(path, "header claims " + std::to_string(slots) + " tiles of " +
+                                            std::to_string(h.tile_width) + "x" +
+                                            std::to_string(h.tile_height) + " px (" + gigabytes(stored) +
+                                            " of pixels) in a file of " + std::to_string(file_size) +
+                                            " bytes: truncated or corrupt"));
+        const double texel_bytes = double(slots) * h.tile_width * h.tile_height * 3 * sizeof(float);
+        if (texel_bytes > memory_budget_bytes())
+            return R::failure(bad(path, std::to_string(slots) + " tiles of " + std::to_string(h.tile_width) +
+                                            "x" + std::to_string(h.tile_height) + " px need " +
+                                            gigabytes(texel_bytes) + " of memory, more than the " +
+                                            gigabytes(memory_budget_bytes()) + " this machine allows"));
+        if (!(h.tile_size_mm > 0.0) || !std::isfinite(h.tile_size_mm))
+            return R::failure(
+                bad(path, "header attribute ecoat:tile_size_mm = " + std::to_string(h.tile_size_mm) +
+                              " must be a positive number of millimetres"));
+
+        auto made = make_layout(h);
+        if (!made) return R::failure(bad(path, as_header_problem(made.error(), h.plan)));
+        Dataset d = made.take();
+        if (slots != d.slot_count())
+            return R::failure(bad(path, "header attribute ecoat:slot_count = " + std::to_string(slots) +
+                                            " but its grid (" + rep + ") captures " +
+                                            std::to_string(d.slot_count()) + " images"));
+
+        DatasetReader reader;
+        reader.path_ = path;
+        reader.layout_ = std::move(d);
+        reader.input_ = std::move(input);
+        return reader;
+    } catch (const std::bad_alloc&) {
+        return R::failure(bad(path, "out of memory while reading its header"));
+    } catch (const std::exception& e) {
+        return R::failure(bad(path, std::string("unreadable: ") + e.what()));
+    }
 }
 
 Status DatasetReader::read_slots(int first, int count, std::vector<float>& out)
@@ -325,11 +540,21 @@ Status DatasetReader::read_slots(int first, int count, std::vector<float>& out)
         return Status::failure(bad(path_, "images " + std::to_string(first) + ".." +
                                               std::to_string(first + count) + " asked for, the file has " +
                                               std::to_string(layout_.slot_count())));
-    out.assign(size_t(count) * tw * th * 3, 0.f);
+    try {
+        out.assign(size_t(count) * tw * th * 3, 0.f);
+    } catch (const std::bad_alloc&) {
+        return Status::failure(bad(path_, "out of memory for " + std::to_string(count) + " images of " +
+                                              std::to_string(tw) + "x" + std::to_string(th) + " px"));
+    }
     if (count == 0) return {};
     // One row of tiles at a time: the buffer holds th scanlines, not the image.
     const int row0 = first / cols, row1 = (first + count - 1) / cols;
-    std::vector<float> band(size_t(th) * width * 3);
+    std::vector<float> band;
+    try {
+        band.resize(size_t(th) * width * 3);
+    } catch (const std::bad_alloc&) {
+        return Status::failure(bad(path_, "out of memory for a row of tiles"));
+    }
     for (int row = row0; row <= row1; ++row) {
         if (!input_->image->read_scanlines(0, 0, row * th, (row + 1) * th, 0, 0, 3, TypeDesc::FLOAT,
                                            band.data()))

@@ -21,6 +21,7 @@
 //   ecoat:specular_color_r/g/b, ecoat:specular_alpha (float).
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -84,7 +85,13 @@ class DatasetReader {
 public:
     /// Opens and checks the header; `layout()` then has the header and the plan
     /// but no texels.
+    /// A path that is not a regular file (a folder, FIFO, /dev/zero) is refused
+    /// before it is opened, and the header's grid is checked against the
+    /// file's size and a memory budget before anything is planned or allocated.
     static Result<DatasetReader> open(const std::string& path);
+    /// The same from a file held in memory (`data` must outlive the reader);
+    /// `name` stands for the file in messages and should end in ".exr".
+    static Result<DatasetReader> open_memory(const std::string& name, const void* data, size_t size);
     const Dataset& layout() const { return layout_; }
     /// The texels of slots [first, first + count), slot-major as in Dataset,
     /// every value checked; the message names the file, image and pixel.
@@ -97,6 +104,8 @@ public:
 private:
     DatasetReader();
     struct Input;  // the open image; OpenImageIO stays private to dataset.cpp
+    static Result<DatasetReader> open_input(const std::string& path, std::unique_ptr<Input> input,
+                                            std::uintmax_t file_size);
     std::string path_;
     Dataset layout_;
     std::unique_ptr<Input> input_;
