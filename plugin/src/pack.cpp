@@ -3,9 +3,16 @@
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
+
 #include <array>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -22,6 +29,174 @@ using OIIO::ImageSpec;
 using OIIO::TypeDesc;
 
 namespace {
+
+// ---- The output folder -------------------------------------------------------
+// `--out` may name nothing yet, an empty folder or an earlier ecoat pack; a
+// pack is replaced by rename from a fresh folder beside it, and nothing that
+// ecoat did not write is ever deleted.
+
+// The names ecoat writes into a pack folder (pack.h), and its temporaries.
+bool is_pack_file_name(const std::string& name)
+{
+    if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name.rfind(".partial-", 0) == 0)
+        return true;
+    const std::string prefix = "ecoat_atlas_", suffix = ".exr";
+    if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
+        return false;
+    const std::string number = name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());
+    return number.find_first_not_of("0123456789") == std::string::npos;
+}
+
+// Files in `dir` that ecoat did not write (at most a few, for a message);
+// fails when the folder cannot be listed.
+Result<std::vector<std::string>> foreign_entries(const fs::path& dir)
+{
+    std::vector<std::string> foreign;
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (!is_pack_file_name(name) || !it->is_regular_file(ec)) foreign.push_back(name);
+    }
+    if (ec) return Result<std::vector<std::string>>::failure(ec.message());
+    return foreign;
+}
+
+// Removes a folder that holds only what ecoat writes; anything else stays.
+void remove_pack_folder(const fs::path& dir)
+{
+    std::error_code ec;
+    auto foreign = foreign_entries(dir);
+    if (!foreign || !foreign->empty()) return;
+    std::vector<fs::path> files;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+        files.push_back(it->path());
+    for (const auto& f : files) fs::remove(f, ec);
+    fs::remove(dir, ec);  // only if now empty
+}
+
+// Where a pack goes: the absolute target, checked to be absent, an empty folder
+// or an ecoat pack (a folder holding ecoat_pack.json and only ecoat's files).
+Result<fs::path> pack_target(const std::string& out_dir)
+{
+    using R = Result<fs::path>;
+    std::error_code ec;
+    fs::path target = fs::absolute(out_dir, ec).lexically_normal();
+    if (ec) return R::failure("cannot pack into '" + out_dir + "': " + ec.message());
+    if (target.filename().empty()) target = target.parent_path();  // "dir/" or "."
+    if (target == target.root_path())
+        return R::failure("cannot pack into '" + out_dir + "': a pack needs a folder of its own");
+    const fs::file_status st = fs::symlink_status(target, ec);
+    if (!fs::exists(st)) return target;
+    const std::string refused = "cannot pack into '" + out_dir + "': ";
+    if (fs::is_symlink(st))
+        return R::failure(refused + "it is a symbolic link; name a new folder or an ecoat pack");
+    if (!fs::is_directory(st))
+        return R::failure(refused + "it is a file, not a folder; name a new folder or an ecoat pack");
+    auto foreign = foreign_entries(target);
+    if (!foreign) return R::failure(refused + foreign.error());
+    if (!foreign->empty()) {
+        std::string names;
+        for (size_t k = 0; k < foreign->size() && k < 3; ++k) names += (k ? ", " : "") + (*foreign)[k];
+        if (foreign->size() > 3) names += ", ...";
+        return R::failure(refused + "the folder exists and is not an ecoat pack (it holds " + names +
+                          "); ecoat replaces only its own packs: name a new or empty folder");
+    }
+    if (!fs::is_empty(target, ec) && !fs::is_regular_file(target / "ecoat_pack.json", ec))
+        return R::failure(refused +
+                          "the folder holds ecoat files but no ecoat_pack.json: not a complete pack; "
+                          "name a new or empty folder");
+    return target;
+}
+
+// A fresh temporary folder beside the target, named as the add-on expects
+// (.partial-NAME-PID, removed when it cancels a job). Left-overs of packs
+// into the same target whose process is gone are removed first.
+Result<fs::path> make_partial_folder(const fs::path& target)
+{
+    std::error_code ec;
+    const fs::path parent = target.parent_path();
+    fs::create_directories(parent, ec);
+    if (ec)
+        return Result<fs::path>::failure("cannot create folder '" + parent.string() + "': " + ec.message());
+    const std::string prefix = ".partial-" + target.filename().string() + "-";
+    std::vector<fs::path> stale;
+    for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        if (name.rfind(prefix, 0) != 0) continue;
+        const std::string pid = name.substr(prefix.size());
+        if (pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos) continue;
+        const long id = std::strtol(pid.c_str(), nullptr, 10);
+        if (id == ::getpid() || (::kill(pid_t(id), 0) != 0 && errno == ESRCH)) stale.push_back(it->path());
+    }
+    for (const auto& p : stale) remove_pack_folder(p);
+    fs::path dir = parent / (prefix + std::to_string(::getpid()));
+    if (!fs::create_directory(dir, ec) || ec)
+        return Result<fs::path>::failure(
+            "cannot create pack folder '" + dir.string() +
+            "': " + (ec ? ec.message() : "it exists and holds files ecoat did not write"));
+    return dir;
+}
+
+// Moves the finished pack into place: a plain rename where nothing is, an
+// atomic exchange with an earlier pack (whose files are then removed).
+Status move_pack_into_place(const fs::path& dir, const fs::path& target, const std::string& out_dir)
+{
+    std::error_code ec;
+    if (auto checked = pack_target(out_dir); !checked) return Status::failure(checked.error());
+    if (!fs::exists(fs::symlink_status(target, ec)) || fs::is_empty(target, ec)) {
+        fs::rename(dir, target, ec);  // replaces an empty folder
+        if (ec) return Status::failure("cannot move the pack into '" + out_dir + "': " + ec.message());
+        return {};
+    }
+    if (::renameat2(AT_FDCWD, dir.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0) {
+        // No exchange on this file system: the old pack aside, the new in.
+        const fs::path aside = dir.string() + "-old";
+        fs::rename(target, aside, ec);
+        if (ec) return Status::failure("cannot replace the pack in '" + out_dir + "': " + ec.message());
+        fs::rename(dir, target, ec);
+        if (ec) {
+            std::error_code back;
+            fs::rename(aside, target, back);
+            return Status::failure("cannot move the pack into '" + out_dir + "': " + ec.message());
+        }
+        remove_pack_folder(aside);
+        return {};
+    }
+    remove_pack_folder(dir);  // now the earlier pack
+    return {};
+}
+
+// ---- Checked writes --------------------------------------------------------
+
+// Bytes free for this user in the folder holding `path`.
+double free_bytes(const fs::path& dir)
+{
+    struct statvfs v {};
+    if (::statvfs(dir.c_str(), &v) != 0) return -1.0;
+    return double(v.f_bavail) * double(v.f_frsize);
+}
+
+// Writes `text` to `path`, every byte checked, flushed to the disk.
+Status write_file_checked(const fs::path& path, const std::string& text)
+{
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0) return Status::failure("cannot write '" + path.string() + "': " + std::strerror(errno));
+    size_t done = 0;
+    while (done < text.size()) {
+        ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            const std::string why = n < 0 ? std::strerror(errno) : "nothing written";
+            ::close(fd);
+            return Status::failure("cannot write '" + path.string() + "': " + why);
+        }
+        done += size_t(n);
+    }
+    if (::fsync(fd) != 0 || ::close(fd) != 0)
+        return Status::failure("cannot write '" + path.string() + "': " + std::strerror(errno));
+    return {};
+}
 
 std::string_view axis_kind_name(AxisKind k)
 {
@@ -46,9 +221,35 @@ nlohmann::json axis_json(const Axis& a)
             {"fixed_value", a.fixed_value}};
 }
 
+// The most a tiled texture of `spec` can take on disk: OpenEXR stores a tile
+// uncompressed when compression would not shrink it, so the raw size of every
+// MIP level, plus each tile's header and offset, bounds the file.
+double texture_bytes_bound(const ImageSpec& spec, bool mipmap)
+{
+    constexpr int kTile = 64;  // maketx's default tile size
+    double bytes = 65536.0;    // header
+    for (int w = spec.width, h = spec.height;; w = std::max(1, w / 2), h = std::max(1, h / 2)) {
+        const double tiles = std::ceil(w / double(kTile)) * std::ceil(h / double(kTile));
+        bytes += tiles * (double(kTile) * kTile * spec.pixel_bytes() + 28.0);
+        if (!mipmap || (w == 1 && h == 1)) break;
+    }
+    return bytes;
+}
+
 Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
 {
     fs::path tmp = target.parent_path() / (".partial-" + target.filename().string());
+    // OpenEXR's tile writer deadlocks when a write fails (OpenEXR 3.1: a full
+    // disk hangs `pack` for ever), so a texture is written only where it fits
+    // whatever its compression.
+    const double need = texture_bytes_bound(image.spec(), mipmap), free = free_bytes(target.parent_path());
+    if (free >= 0.0 && free < need) {
+        std::ostringstream m;
+        m.precision(3);
+        m << "cannot write texture '" << target.string() << "': the disk is full or nearly (" << free / 1e6
+          << " MB free, the texture may take up to " << need / 1e6 << " MB)";
+        return Status::failure(m.str());
+    }
     ImageSpec config;
     config.attribute("maketx:fileformatname", "openexr");
     config.attribute("maketx:nomipmap", mipmap ? 0 : 1);
@@ -62,6 +263,24 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
         fs::remove(tmp, ec);
         return Status::failure("cannot write texture '" + target.string() + "': " + OIIO::geterror() + " " +
                                messages.str());
+    }
+    // Read back: the header, and the last MIP level's pixels (the end of the file).
+    auto in = OIIO::ImageInput::open(tmp.string());
+    bool readable = in && in->spec().width == image.spec().width && in->spec().height == image.spec().height;
+    if (readable) {
+        int levels = 0;
+        while (in->seek_subimage(0, levels)) ++levels;
+        readable = levels > 0 && in->seek_subimage(0, levels - 1);
+        std::vector<float> last(readable ? in->spec().image_pixels() * in->spec().nchannels : 0);
+        readable =
+            readable && in->read_image(0, levels - 1, 0, in->spec().nchannels, TypeDesc::FLOAT, last.data());
+    }
+    if (in) in->close();
+    if (!readable) {
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        return Status::failure("cannot write texture '" + target.string() +
+                               "': the written file does not read back (disk full?)");
     }
     std::error_code ec;
     fs::rename(tmp, target, ec);
@@ -147,21 +366,18 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     // Everything is written into a fresh folder beside the target, renamed into
     // place at the end: a failure never leaves a half-written pack behind.
     std::error_code ec;
-    fs::path target = fs::absolute(out_dir);
-    if (target.filename().empty()) target = target.parent_path();
-    fs::create_directories(target.parent_path(), ec);
-    fs::path dir =
-        target.parent_path() / (".partial-" + target.filename().string() + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir, ec);
-    fs::create_directories(dir, ec);
-    if (ec) return Status::failure("cannot create pack folder '" + out_dir + "': " + ec.message());
+    auto checked_target = pack_target(out_dir);
+    if (!checked_target) return Status::failure(checked_target.error());
+    const fs::path target = *checked_target;
+    auto partial = make_partial_folder(target);
+    if (!partial) return Status::failure(partial.error());
+    const fs::path dir = *partial;
     struct Cleanup {
         fs::path path;
         bool keep = false;
         ~Cleanup()
         {
-            std::error_code e;
-            if (!keep) fs::remove_all(path, e);
+            if (!keep) remove_pack_folder(path);
         }
     } cleanup{dir};
 
@@ -253,16 +469,10 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     };
     fs::path manifest = dir / "ecoat_pack.json";
     fs::path tmp = dir / ".partial-ecoat_pack.json";
-    {
-        std::ofstream f(tmp);
-        f << j.dump(2) << "\n";
-        if (!f) return Status::failure("cannot write '" + manifest.string() + "'");
-    }
+    if (Status st = write_file_checked(tmp, j.dump(2) + "\n"); !st) return st;
     fs::rename(tmp, manifest, ec);
     if (ec) return Status::failure("cannot write '" + manifest.string() + "': " + ec.message());
-    fs::remove_all(target, ec);
-    fs::rename(dir, target, ec);
-    if (ec) return Status::failure("cannot move the pack into '" + out_dir + "': " + ec.message());
+    if (Status st = move_pack_into_place(dir, target, out_dir); !st) return st;
     cleanup.keep = true;
     return {};
 }

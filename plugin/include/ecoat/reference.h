@@ -25,7 +25,8 @@ Image render_sphere(const Evaluator& coating, int size, Vec3 to_light, double ti
 
 /// Writes an 8-bit sRGB PNG of a linear image: scaled so that its 99th
 /// percentile maps to white, then converted with OpenImageIO's colour
-/// management (OpenColorIO). Written to a temporary file and renamed.
+/// management (OpenColorIO). Written to a temporary file, read back and
+/// compared with what was meant (a full disk fails here), then renamed.
 Status write_preview_png(const Image& image, const std::string& path);
 
 }  // namespace ecoat
