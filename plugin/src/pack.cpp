@@ -112,7 +112,7 @@ Result<fs::path> pack_target(const std::string& out_dir)
 // A fresh temporary folder beside the target, named as the add-on expects
 // (.partial-NAME-PID, removed when it cancels a job). Left-overs of packs
 // into the same target whose process is gone are removed first.
-Result<fs::path> make_partial_folder(const fs::path& target)
+Result<fs::path> make_partial_folder(const fs::path& target, const std::string& out_dir)
 {
     std::error_code ec;
     const fs::path parent = target.parent_path();
@@ -133,7 +133,7 @@ Result<fs::path> make_partial_folder(const fs::path& target)
     fs::path dir = parent / (prefix + std::to_string(::getpid()));
     if (!fs::create_directory(dir, ec) || ec)
         return Result<fs::path>::failure(
-            "cannot create pack folder '" + dir.string() +
+            "cannot pack into '" + out_dir + "': cannot create folder '" + dir.string() +
             "': " + (ec ? ec.message() : "it exists and holds files ecoat did not write"));
     return dir;
 }
@@ -369,7 +369,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     auto checked_target = pack_target(out_dir);
     if (!checked_target) return Status::failure(checked_target.error());
     const fs::path target = *checked_target;
-    auto partial = make_partial_folder(target);
+    auto partial = make_partial_folder(target, out_dir);
     if (!partial) return Status::failure(partial.error());
     const fs::path dir = *partial;
     struct Cleanup {

@@ -7,6 +7,9 @@
 #include <Imath/half.h>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+
+#include <sys/stat.h>
 
 #include "test_util.h"
 
@@ -134,4 +137,108 @@ TEST(Dataset, FillFromModelSamplesTexelCentres)
                            direction_deg(smp.theta_v, smp.phi_v));
         EXPECT_EQ(d.texel(s, 3, 5)[0], c.r);
     }
+}
+
+namespace {
+
+// Rewrites a dataset's header with one attribute set to a value of any type.
+template <class T>
+void rewrite_with_value(const fs::path& from, const fs::path& to, const std::string& name, T value)
+{
+    OIIO::ImageBuf buf(from.string());
+    ASSERT_TRUE(buf.read());
+    buf.specmod().attribute(name, value);
+    ASSERT_TRUE(buf.write(to.string()));
+}
+
+}  // namespace
+
+TEST(Dataset, HeaderFaultsNameTheAttributeNotAnOption)
+{
+    fs::path dir = test::temp_dir("dataset_header_faults");
+    Dataset d = test::numbered_dataset();
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    // A step that would hang the plan (90 000 samples) is refused by name.
+    rewrite_with_value(dir / "d.exr", dir / "step.exr", "ecoat:step_theta_h", 0.001f);
+    auto a = read_dataset((dir / "step.exr").string());
+    ASSERT_FALSE(a.ok());
+    EXPECT_TRUE(contains(a.error(), "step.exr': header attribute ecoat:step_theta_h = 0.001")) << a.error();
+    EXPECT_FALSE(contains(a.error(), "option")) << a.error();
+    // A wrong type is a wrong type, not a missing attribute.
+    rewrite_with_value(dir / "d.exr", dir / "type.exr", "ecoat:tile_width", std::string("4"));
+    auto b = read_dataset((dir / "type.exr").string());
+    ASSERT_FALSE(b.ok());
+    EXPECT_TRUE(contains(b.error(), "ecoat:tile_width is a string, expected an int")) << b.error();
+    EXPECT_FALSE(contains(b.error(), "lacks")) << b.error();
+}
+
+TEST(Dataset, ANonFiniteSpecularLobeIsRefused)
+{
+    fs::path dir = test::temp_dir("dataset_lobe");
+    Dataset d = test::numbered_dataset(Representation::btf, 2);
+    d.header.specular.enabled = true;
+    d.header.specular.k = 1.0;
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    ASSERT_TRUE(read_dataset((dir / "d.exr").string()).ok());
+    for (float bad : {std::nanf(""), INFINITY, -50.f}) {
+        rewrite_with_value(dir / "d.exr", dir / "bad.exr", "ecoat:specular_color_g", bad);
+        auto r = read_dataset((dir / "bad.exr").string());
+        ASSERT_FALSE(r.ok()) << bad;
+        EXPECT_TRUE(contains(r.error(), "ecoat:specular_color_g")) << r.error();
+    }
+}
+
+TEST(Dataset, OnlyRegularFilesAreOpened)
+{
+    fs::path dir = test::temp_dir("dataset_special");
+    // A FIFO would block the open for ever, /dev/zero never end.
+    ASSERT_EQ(::mkfifo((dir / "fifo.exr").c_str(), 0600), 0);
+    for (const fs::path& p : {dir / "fifo.exr", fs::path("/dev/zero"), dir}) {
+        auto r = read_dataset(p.string());
+        ASSERT_FALSE(r.ok()) << p;
+        EXPECT_TRUE(contains(r.error(), p.string())) << r.error();
+        EXPECT_TRUE(contains(r.error(), "a dataset is an OpenEXR file")) << r.error();
+    }
+}
+
+TEST(Dataset, NonRgbOrNonFloatPixelsAreRefused)
+{
+    fs::path dir = test::temp_dir("dataset_pixels");
+    Dataset d = test::numbered_dataset();
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    OIIO::ImageBuf buf((dir / "d.exr").string());
+    ASSERT_TRUE(buf.read());
+    // X, Y, Z are not read as R, G, B.
+    OIIO::ImageBuf xyz = buf;
+    xyz.specmod().channelnames = {"X", "Y", "Z"};
+    ASSERT_TRUE(xyz.write((dir / "xyz.exr").string()));
+    auto a = read_dataset((dir / "xyz.exr").string());
+    ASSERT_FALSE(a.ok());
+    EXPECT_TRUE(contains(a.error(), "X, Y, Z")) << a.error();
+    // UINT pixels are refused, not read as tiny floats.
+    ASSERT_TRUE(buf.write((dir / "uint.exr").string(), OIIO::TypeDesc::UINT));
+    auto b = read_dataset((dir / "uint.exr").string());
+    ASSERT_FALSE(b.ok());
+    EXPECT_TRUE(contains(b.error(), "uint")) << b.error();
+}
+
+TEST(Dataset, ReadsTheSameFromMemory)
+{
+    fs::path dir = test::temp_dir("dataset_memory");
+    Dataset d = test::numbered_dataset();
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    std::ifstream f(dir / "d.exr", std::ios::binary);
+    std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    auto from_file = read_dataset((dir / "d.exr").string());
+    auto reader = DatasetReader::open_memory("memory.exr", bytes.data(), bytes.size());
+    ASSERT_TRUE(from_file.ok() && reader.ok()) << reader.error();
+    std::vector<float> texels;
+    ASSERT_TRUE(reader->read_slots(0, reader->layout().slot_count(), texels).ok());
+    EXPECT_EQ(texels, from_file->texels);  // exact: the same half values
+    // Cut short in memory: refused, named.
+    auto cut = DatasetReader::open_memory("cut.exr", bytes.data(), bytes.size() / 3);
+    if (cut)
+        EXPECT_FALSE(cut->read_slots(0, cut->layout().slot_count(), texels).ok());
+    else
+        EXPECT_TRUE(contains(cut.error(), "cut.exr")) << cut.error();
 }

@@ -107,3 +107,58 @@ TEST(Pack, TooManyPagesAreRefusedWithTheReason)
     ASSERT_FALSE(s.ok());
     EXPECT_NE(s.error().find("more than the 16"), std::string::npos) << s.error();
 }
+
+namespace {
+
+std::string slurp(const fs::path& p)
+{
+    std::ifstream f(p, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+}  // namespace
+
+TEST(Pack, WhatIsNotAPackIsNeverReplaced)
+{
+    fs::path dir = test::temp_dir("pack_refused");
+    Dataset d = test::numbered_dataset();
+    // A folder of the user's files, a plain file, and the folder itself as "dir/.".
+    fs::create_directories(dir / "user");
+    std::ofstream(dir / "user" / "notes.txt") << "mine";
+    std::ofstream(dir / "plain") << "mine too";
+    for (const fs::path& out : {dir / "user", dir / "plain", dir / "user" / ".", dir / "."}) {
+        Status s = pack_dataset(d, out.string(), "");
+        ASSERT_FALSE(s.ok()) << out;
+        EXPECT_NE(s.error().find(out.string()), std::string::npos) << s.error();
+    }
+    EXPECT_EQ(slurp(dir / "user" / "notes.txt"), "mine");
+    EXPECT_EQ(slurp(dir / "plain"), "mine too");
+    // Nothing ecoat wrote is left beside them.
+    for (const auto& e : fs::directory_iterator(dir))
+        EXPECT_EQ(e.path().filename().string().rfind(".partial", 0), std::string::npos) << e.path();
+}
+
+TEST(Pack, AnEarlierPackIsReplacedAndItsExtraFilesKept)
+{
+    fs::path dir = test::temp_dir("pack_replaced");
+    Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 8);
+    PackOptions small;
+    small.page_size = 32;  // 6 pages
+    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "", {}, small).ok());
+    ASSERT_TRUE(fs::exists(dir / "pack" / "ecoat_atlas_5.exr"));
+    // Replaced by one page: the old pages go with the old pack.
+    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    EXPECT_TRUE(fs::exists(dir / "pack" / "ecoat_atlas_0.exr"));
+    EXPECT_FALSE(fs::exists(dir / "pack" / "ecoat_atlas_5.exr"));
+    int entries = 0;
+    for (const auto& e : fs::directory_iterator(dir)) {
+        EXPECT_EQ(e.path().filename(), "pack");
+        ++entries;
+    }
+    EXPECT_EQ(entries, 1);
+    // A pack the user added a file to is no longer only ecoat's: refused, kept.
+    std::ofstream(dir / "pack" / "notes.txt") << "mine";
+    EXPECT_FALSE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    EXPECT_EQ(slurp(dir / "pack" / "notes.txt"), "mine");
+    EXPECT_TRUE(fs::exists(dir / "pack" / "ecoat_pack.json"));
+}
