@@ -10,6 +10,15 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(ECOAT_BUILD_TESTS "Build the GoogleTest suite" ON)
+# The reader's libFuzzer target, with AddressSanitizer and UBSan over the whole
+# library; needs clang; configured by `./run fuzz` in its own build-fuzz/.
+option(ECOAT_FUZZ "Build the fuzz target (clang, sanitizers) instead of the tests and samples" OFF)
+if(ECOAT_FUZZ)
+  set(ECOAT_BUILD_TESTS OFF)
+  add_compile_options(-g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fsanitize=fuzzer-no-link)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Debian's OpenImageIO CMake package names an OpenCV include folder that only
 # exists with libopencv-dev installed; its pkg-config file has no such tie.
@@ -24,6 +33,10 @@ add_subdirectory(plugin)
 if(ECOAT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
+endif()
+if(ECOAT_FUZZ)
+  add_subdirectory(tests/fuzz)
+  return()  # no sample coatings: the sanitized ecoat would make them slowly
 endif()
 
 # Sample coatings for the add-on's library, made by the build (not committed):

@@ -4,6 +4,7 @@
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -301,6 +302,10 @@ std::string as_header_problem(const std::string& plan_error, const PlanOptions& 
            plan_error.substr(colon);
 }
 
+// Floats read_slots reads in one call at most (16 MB), unless one row of
+// tiles is larger.
+constexpr size_t kBandValues = size_t(1) << 22;
+
 // No OpenEXR compression of real data comes near this ratio (deflate's limit
 // is about 1032:1); a tiny file that claims more pixels is refused before
 // anything is allocated for them.
@@ -547,24 +552,29 @@ Status DatasetReader::read_slots(int first, int count, std::vector<float>& out)
                                               std::to_string(tw) + "x" + std::to_string(th) + " px"));
     }
     if (count == 0) return {};
-    // One row of tiles at a time: the buffer holds th scanlines, not the image.
+    // A band of rows of tiles at a time: the buffer holds at most a few rows'
+    // worth of scanlines (or one row), not the image; each read_scanlines call
+    // costs OpenEXR a set-up, so small tiles are read many rows together.
     const int row0 = first / cols, row1 = (first + count - 1) / cols;
+    const size_t row_values = size_t(th) * width * 3;
+    const int band_rows = int(std::clamp<size_t>(kBandValues / row_values, 1, size_t(row1 - row0 + 1)));
     std::vector<float> band;
     try {
-        band.resize(size_t(th) * width * 3);
+        band.resize(row_values * band_rows);
     } catch (const std::bad_alloc&) {
         return Status::failure(bad(path_, "out of memory for a row of tiles"));
     }
-    for (int row = row0; row <= row1; ++row) {
-        if (!input_->image->read_scanlines(0, 0, row * th, (row + 1) * th, 0, 0, 3, TypeDesc::FLOAT,
+    for (int band0 = row0; band0 <= row1; band0 += band_rows) {
+        const int band1 = std::min(row1 + 1, band0 + band_rows);
+        if (!input_->image->read_scanlines(0, 0, band0 * th, band1 * th, 0, 0, 3, TypeDesc::FLOAT,
                                            band.data()))
             return Status::failure(
                 bad(path_, "pixel data unreadable (truncated or corrupt): " + input_->image->geterror()));
-        int s_begin = std::max(first, row * cols), s_end = std::min(first + count, (row + 1) * cols);
+        int s_begin = std::max(first, band0 * cols), s_end = std::min(first + count, band1 * cols);
         for (int s = s_begin; s < s_end; ++s) {
-            int c = s % cols;
+            const int c = s % cols, r = s / cols - band0;
             for (int y = 0; y < th; ++y) {
-                const float* src = band.data() + (size_t(y) * width + size_t(c) * tw) * 3;
+                const float* src = band.data() + (size_t(r * th + y) * width + size_t(c) * tw) * 3;
                 float* dst = out.data() + ((size_t(s - first) * th + y) * tw) * 3;
                 for (int x = 0; x < tw * 3; ++x) {
                     float v = src[x];

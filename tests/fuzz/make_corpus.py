@@ -71,7 +71,7 @@ def with_header(data: bytes, attrs: list[tuple[str, str, bytes]]) -> bytes:
     return bytes(head) + b"\0" + data[end:]
 
 
-def make(ecoat: str, out: Path) -> dict[str, str]:
+def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     out.mkdir(parents=True, exist_ok=True)
     base, btf = out / "valid-bivariate.exr", out / "valid-btf.exr"
     synth = [ecoat, "--log-level", "warning", "synth", "--seed", "1"]
@@ -101,8 +101,9 @@ def make(ecoat: str, out: Path) -> dict[str, str]:
     attr("step-theta-d-1e-9.exr", "ecoat:step_theta_d", *setf("step_theta_d", "1e-9"))
     attr("step-phi-d-nan.exr", "ecoat:step_phi_d", *sets("representation", "isotropic"), *setf("step_phi_d", "nan"))
     attr("step-phi-h-25.exr", "ecoat:step_phi_h", *sets("representation", "anisotropic"), *setf("step_phi_h", "25"))
-    attr("grid-one-degree.exr", "ecoat:slot_count", *sets("representation", "isotropic"),
-         *setf("step_theta_h", "1"), *setf("step_theta_d", "1"), *setf("step_phi_d", "1"))  # fmt: skip
+    if not fuzz_seeds:  # a legal 1 degree grid: 0.3 s to plan, ten times that under the sanitizers
+        attr("grid-one-degree.exr", "ecoat:slot_count", *sets("representation", "isotropic"),
+             *setf("step_theta_h", "1"), *setf("step_theta_d", "1"), *setf("step_phi_d", "1"))  # fmt: skip
     attr("grid-too-many-cells.exr", "cells", *sets("representation", "isotropic"),
          *setf("step_theta_h", "0.1"), *setf("step_theta_d", "0.1"), *setf("step_phi_d", "0.1"))  # fmt: skip
     for label, value in [("0", "0"), ("95", "95"), ("nan", "nan")]:
@@ -202,9 +203,10 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ecoat", required=True, help="the ecoat binary")
     parser.add_argument("--out", required=True, help="folder to write the corpus into")
+    parser.add_argument("--fuzz-seeds", action="store_true", help="leave out the inputs that are slow to read")
     args = parser.parse_args(argv)
     out = Path(args.out)
-    expect = make(args.ecoat, out)
+    expect = make(args.ecoat, out, args.fuzz_seeds)
     (out / "corpus.json").write_text(json.dumps(expect, indent=1, sort_keys=True) + "\n")
     print(f"make_corpus: {len(expect)} malformed files in {out}")
     return 0

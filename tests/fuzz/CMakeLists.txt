@@ -1,0 +1,5 @@
+# The reader's fuzz target (./run fuzz): only in a build configured with
+# -DECOAT_FUZZ=ON and clang (build-fuzz/), never in the normal build.
+add_executable(ecoat_dataset_fuzz dataset_fuzz.cpp)
+target_link_libraries(ecoat_dataset_fuzz PRIVATE ecoat_core)
+target_link_options(ecoat_dataset_fuzz PRIVATE -fsanitize=fuzzer)
