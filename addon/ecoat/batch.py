@@ -19,9 +19,11 @@ Options:
     --job FILE.json       many renders: {"blend": ..., "out": ..., "coatings": [...], "objects": [...],
                           "cameras": [...], "frames": "1-4", "samples": 16, "resolution": "320x180"};
                           every coating x camera x frame is rendered
-Frames whose EXR and PNG already exist are skipped, so an interrupted job resumes.
+Frames whose EXR and PNG already exist and read back complete are skipped, so an
+interrupted job resumes; a frame is written under temporary names, checked, then renamed.
+Ctrl-C (SIGINT) stops after the frame being rendered. At most MAX_FRAMES renders a run.
 On a Flamenco farm, the job type in farm/ecoat_batch.js runs this script per chunk of frames.
-Exit codes: 0 done, 1 a render or file failed, 2 bad options.
+Exit codes: 0 done, 1 a render or file failed, 2 bad options, 130 stopped by Ctrl-C.
 """
 
 from __future__ import annotations
@@ -30,8 +32,12 @@ import argparse
 import itertools
 import json
 import math
+import os
+import signal
+import struct
 import sys
 import time
+import zlib
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script by Blender (-P): make the package importable
@@ -51,11 +57,35 @@ class OptionError(BatchError):
     """A wrong option: exit 2."""
 
 
+class Interrupted(BatchError):
+    """Stopped by Ctrl-C after a frame: exit 130."""
+
+
+# Renders one run may ask for (frames x coatings x cameras): a typo such as
+# 1-1000000000 is refused before anything is listed or rendered.
+MAX_FRAMES = 100_000
+MAX_SAMPLES = 1 << 20
+MAX_RESOLUTION = 65_536
+
+# Set by the SIGINT handler: the batch stops once the current frame is written.
+_stop_requested = False
+
+
+def _request_stop(signum, frame) -> None:
+    global _stop_requested
+    if _stop_requested:  # a second Ctrl-C: stop now
+        raise KeyboardInterrupt
+    _stop_requested = True
+    print("batch: Ctrl-C: stopping after this frame (again to stop now)", file=sys.stderr, flush=True)
+
+
 def parse_frames(text: str | None, scene) -> list[int]:
     """'47', '1-30' or '3, 5-10, 47' (Flamenco's chunks) into frame numbers."""
-    if not text:
+    if text is None or text == "":
         return [scene.frame_current]
-    frames: list[int] = []
+    if isinstance(text, bool) or not isinstance(text, (str, int)):
+        raise OptionError(f"--frames: expected N, A-B or a comma-separated list of them, got {text!r}")
+    ranges: list[tuple[int, int]] = []
     try:
         for part in str(text).split(","):
             part = part.strip()
@@ -63,22 +93,108 @@ def parse_frames(text: str | None, scene) -> list[int]:
                 a, b = (int(v) for v in part.split("-", 1))
                 if b < a:
                     raise ValueError
-                frames.extend(range(a, b + 1))
             else:
-                frames.append(int(part))
+                a = b = int(part)
+            ranges.append((a, b))
     except ValueError:
         raise OptionError(f"--frames: expected N, A-B or a comma-separated list of them, got '{text}'") from None
-    return frames
+    # Counted before any list is built: 1-1000000000 would not fit in memory.
+    count = sum(b - a + 1 for a, b in ranges)
+    if count > MAX_FRAMES:
+        raise OptionError(f"--frames: '{text}' is {count} frames, more than the {MAX_FRAMES} a batch renders")
+    return [f for a, b in ranges for f in range(a, b + 1)]
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
     try:
+        if not isinstance(text, str):
+            raise ValueError
         w, h = (int(v) for v in text.lower().split("x"))
-        if w <= 0 or h <= 0:
+        if not (0 < w <= MAX_RESOLUTION and 0 < h <= MAX_RESOLUTION):
             raise ValueError
         return w, h
     except ValueError:
-        raise OptionError(f"--resolution: expected WIDTHxHEIGHT, got '{text}'") from None
+        raise OptionError(f"--resolution: expected WIDTHxHEIGHT, each 1 to {MAX_RESOLUTION}, got {text!r}") from None
+
+
+def check_samples(value) -> int:
+    """Cycles samples: a whole number from 1 (a bool or "abc" is not one)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_SAMPLES:
+        raise OptionError(f"--samples: expected a whole number from 1 to {MAX_SAMPLES}, got {value!r}")
+    return value
+
+
+# ---- Verified outputs: a frame is done only when both files read back whole.
+
+# Scanlines per compressed chunk, by OpenEXR compression code.
+_EXR_LINES_PER_CHUNK = {0: 1, 1: 1, 2: 1, 3: 16, 4: 32, 5: 16, 6: 32, 7: 32, 8: 32, 9: 256}
+
+
+def exr_problem(path: Path) -> str | None:
+    """Why an OpenEXR file is not complete (header, offset table, every chunk
+    inside the file), or None. Reads the container, not the pixels."""
+    try:
+        data = path.read_bytes()
+        if len(data) < 8 or data[:4] != b"\x76\x2f\x31\x01":
+            return "not an OpenEXR file"
+        flags = struct.unpack_from("<I", data, 4)[0]
+        if flags & 0x1A00:  # tiled, deep or multi-part: not what Blender writes here
+            return None if len(data) > 1024 else "too short"
+        pos, attrs = 8, {}
+        while data[pos] != 0:
+            name_end = data.index(b"\0", pos)
+            type_end = data.index(b"\0", name_end + 1)
+            (size,) = struct.unpack_from("<i", data, type_end + 1)
+            attrs[data[pos:name_end]] = data[type_end + 5 : type_end + 5 + size]
+            pos = type_end + 5 + size
+        pos += 1
+        _, ymin, _, ymax = struct.unpack("<4i", attrs[b"dataWindow"])
+        lines = _EXR_LINES_PER_CHUNK.get(attrs[b"compression"][0], 1)
+        chunks = (ymax - ymin + lines) // lines
+        offsets = struct.unpack_from(f"<{chunks}Q", data, pos)
+        for offset in offsets:
+            (size,) = struct.unpack_from("<i", data, offset + 4)
+            if offset < pos or size < 0 or offset + 8 + size > len(data):
+                return "truncated: a chunk lies beyond the end of the file"
+    except (OSError, KeyError, IndexError, ValueError, struct.error) as e:
+        return f"unreadable: {e or 'truncated'}"
+    return None
+
+
+def png_problem(path: Path) -> str | None:
+    """Why a PNG is not complete (every chunk's CRC, IEND, the image data
+    decompresses), or None."""
+    try:
+        data = path.read_bytes()
+        if data[:8] != b"\x89PNG\r\n\x1a\n":
+            return "not a PNG file" if data else "empty"
+        pos, idat, ended = 8, [], False
+        while pos < len(data) and not ended:
+            size, kind = struct.unpack_from(">I4s", data, pos)
+            body = data[pos + 8 : pos + 8 + size]
+            if len(body) != size or pos + 12 + size > len(data):
+                return "truncated"
+            if zlib.crc32(kind + body) != struct.unpack_from(">I", data, pos + 8 + size)[0]:
+                return f"chunk {kind.decode(errors='replace')} is corrupt"
+            idat += [body] if kind == b"IDAT" else []
+            ended = kind == b"IEND"
+            pos += 12 + size
+        if not ended or not idat:
+            return "truncated"
+        zlib.decompress(b"".join(idat))
+    except (OSError, struct.error, zlib.error) as e:
+        return f"unreadable: {e}"
+    return None
+
+
+def frame_problem(exr: Path, png: Path) -> str | None:
+    for path, check in ((exr, exr_problem), (png, png_problem)):
+        if not path.is_file():
+            return f"'{path.name}' is missing"
+        problem = check(path)
+        if problem:
+            return f"'{path.name}' {problem}"
+    return None
 
 
 def add_turntable(scene, turn: str, frames: int) -> list[int]:
@@ -148,17 +264,36 @@ def render_frames(scene, frames: list[int], out: Path, stem: str, progress: tupl
         exr = out / f"{stem}_{frame:04d}.exr"
         png = exr.with_suffix(".png")
         if exr.is_file() and png.is_file():
-            print(f"batch: [{done}/{total}] {exr.name} exists, skipped", flush=True)
-            skipped += 1
-            continue
+            problem = frame_problem(exr, png)
+            if problem is None:
+                print(f"batch: [{done}/{total}] {exr.name} exists, skipped", flush=True)
+                skipped += 1
+                continue
+            print(f"batch: [{done}/{total}] {problem}: rendering the frame again", flush=True)
         scene.frame_set(frame)
         start = time.perf_counter()
+        # Rendered under temporary names and renamed only once both read back
+        # whole: a full disk or a kill never leaves a frame that looks done.
+        tmp_exr, tmp_png = out / f".partial-{exr.name}", out / f".partial-{png.name}"
         try:
-            render.render_still(scene, exr, png)
-        except Exception as e:  # Blender's render errors arrive as RuntimeError
+            out.mkdir(parents=True, exist_ok=True)
+            render.render_still(scene, tmp_exr, tmp_png)
+            problem = frame_problem(tmp_exr, tmp_png)
+            if problem:
+                raise BatchError(f"frame {frame}: the render was not written whole ({problem}; disk full?)")
+            os.replace(tmp_exr, exr)
+            os.replace(tmp_png, png)
+        except BatchError:
+            raise
+        except Exception as e:  # Blender's render errors arrive as RuntimeError; OSError from the disk
             raise BatchError(f"frame {frame}: render failed: {e}") from None
+        finally:
+            for tmp in (tmp_exr, tmp_png):
+                tmp.unlink(missing_ok=True)
         print(f"batch: [{done}/{total}] {exr.name} in {time.perf_counter() - start:.1f} s", flush=True)
         rendered += 1
+        if _stop_requested:
+            raise Interrupted(f"stopped by Ctrl-C after frame {frame} ({done}/{total})")
     return rendered, skipped
 
 
@@ -177,13 +312,58 @@ def open_blend(path: str | None) -> None:
             raise BatchError(f"--blend: cannot open '{path}': {e}") from None
 
 
-def run_job(job: dict, job_path: str) -> None:
-    known = {"blend", "out", "coatings", "objects", "materials", "cameras", "frames", "samples", "resolution"}
-    unknown = set(job) - known
+# The job file's schema: each key, the JSON type it takes, and what it means.
+JOB_SCHEMA = {
+    "blend": (str, "the .blend to open"),
+    "out": (str, "the folder for EXR and PNG files (required)"),
+    "coatings": (list, "a list of dataset paths"),
+    "objects": (list, "a list of object names"),
+    "materials": (list, "a list of material names"),
+    "cameras": (list, "a list of camera names"),
+    "frames": ((str, int), 'frames: 47, "1-30" or "3,5-10"'),
+    "samples": (int, f"Cycles samples, 1 to {MAX_SAMPLES}"),
+    "resolution": (str, '"WIDTHxHEIGHT"'),
+}
+
+
+def check_job(job: dict, job_path: str) -> None:
+    """Every key known and of its type, lists of non-empty strings, numbers in
+    range; one message lists every fault (exit 2)."""
+    where = f"job '{job_path}'"
+    unknown = set(job) - set(JOB_SCHEMA)
     if unknown:
-        raise OptionError(f"job '{job_path}': unknown keys {sorted(unknown)} (allowed: {sorted(known)})")
+        raise OptionError(f"{where}: unknown keys {sorted(unknown)} (allowed: {sorted(JOB_SCHEMA)})")
+    faults = []
     if "out" not in job:
-        raise OptionError(f"job '{job_path}': 'out' is required")
+        faults.append("'out' is required")
+    for key, value in job.items():
+        kind, meaning = JOB_SCHEMA[key]
+        # A string where a list belongs would be iterated letter by letter; a
+        # bool is an int to Python but not to a job file.
+        if isinstance(value, bool) or not isinstance(value, kind):
+            faults.append(f"'{key}' must be {meaning}, got {json.dumps(value)}")
+        elif kind is list and not all(isinstance(v, str) and v for v in value):
+            faults.append(f"'{key}' must be {meaning} (non-empty strings), got {json.dumps(value)}")
+        elif kind is str and not value:
+            faults.append(f"'{key}' must be {meaning}, got an empty string")
+    if faults:
+        raise OptionError(f"{where}: " + "; ".join(faults))
+    try:
+        if "samples" in job:
+            check_samples(job["samples"])
+        if "resolution" in job:
+            parse_resolution(job["resolution"])
+        if "frames" in job:
+            frames = parse_frames(job["frames"], None)
+            renders = len(frames) * max(1, len(job.get("coatings", []))) * max(1, len(job.get("cameras", [])))
+            if renders > MAX_FRAMES:
+                raise OptionError(f"{renders} renders (frames x coatings x cameras), more than {MAX_FRAMES}")
+    except OptionError as e:
+        raise OptionError(f"{where}: {e}") from None
+
+
+def run_job(job: dict, job_path: str) -> None:
+    check_job(job, job_path)
     coatings = job.get("coatings") or [None]
     cameras = job.get("cameras") or [None]
     combos = list(itertools.product(coatings, cameras))
@@ -204,7 +384,7 @@ def run_job(job: dict, job_path: str) -> None:
 
 def apply_overrides(scene, samples, resolution, camera) -> None:
     if samples is not None:
-        scene.cycles.samples = int(samples)
+        scene.cycles.samples = check_samples(samples)
     if resolution:
         scene.render.resolution_x, scene.render.resolution_y = parse_resolution(resolution)
     if camera:
@@ -235,6 +415,25 @@ def main(argv: list[str]) -> int:
     except SystemExit as e:
         return 2 if e.code else 0
     try:
+        previous = signal.signal(signal.SIGINT, _request_stop)
+    except ValueError:  # not the main thread (called from a test or an add-on): no Ctrl-C to catch
+        previous = None
+    try:
+        return _run(args)
+    except KeyboardInterrupt:
+        print("batch: stopped by Ctrl-C", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _run(args) -> int:
+    try:
+        if args.turntable is not None and not 2 <= args.turntable <= MAX_FRAMES:
+            raise OptionError(f"--turntable: expected 2 to {MAX_FRAMES} frames, got {args.turntable}")
+        if args.samples is not None:
+            check_samples(args.samples)
         if args.job:
             try:
                 job = json.loads(Path(args.job).read_text())
@@ -262,6 +461,9 @@ def main(argv: list[str]) -> int:
         rendered, skipped = render_frames(scene, frames, Path(args.out), stem, (0, len(frames)))
         print(f"batch: {rendered} rendered, {skipped} skipped", flush=True)
         return 0
+    except Interrupted as e:
+        print(f"batch: {e}", file=sys.stderr)
+        return 130
     except (BatchError, EcoatError) as e:
         print(f"batch: error: {e}", file=sys.stderr)
         return 2 if isinstance(e, OptionError) else 1
