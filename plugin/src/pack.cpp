@@ -230,7 +230,7 @@ double texture_bytes_bound(const ImageSpec& spec, bool mipmap)
     double bytes = 65536.0;    // header
     for (int w = spec.width, h = spec.height;; w = std::max(1, w / 2), h = std::max(1, h / 2)) {
         const double tiles = std::ceil(w / double(kTile)) * std::ceil(h / double(kTile));
-        bytes += tiles * (double(kTile) * kTile * spec.pixel_bytes() + 28.0);
+        bytes += double(w) * h * spec.pixel_bytes() + tiles * 28.0;  // edge tiles hold their part only
         if (!mipmap || (w == 1 && h == 1)) break;
     }
     return bytes;

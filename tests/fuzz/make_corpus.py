@@ -108,7 +108,7 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
          *setf("step_theta_h", "0.1"), *setf("step_theta_d", "0.1"), *setf("step_phi_d", "0.1"))  # fmt: skip
     for label, value in [("0", "0"), ("95", "95"), ("nan", "nan")]:
         attr(f"max-elevation-{label}.exr", "ecoat:max_elevation", *setf("max_elevation", value))
-    attr("max-elevation-tiny.exr", "ecoat:max_elevation", *setf("max_elevation", "0.001"))
+    attr("max-elevation-tiny.exr", "ecoat:slot_count", *setf("max_elevation", "0.001"))
     attr("phi-d-120.exr", "ecoat:phi_d", *setf("phi_d", "120"))
     attr("refraction-ior-7.exr", "ecoat:refraction_ior", *setf("refraction_ior", "7"))
     attr("refraction-ior-nan.exr", "ecoat:refraction_ior", *setf("refraction_ior", "nan"))
