@@ -207,12 +207,16 @@ DatasetReader::~DatasetReader() = default;
 
 Result<Dataset> read_dataset(const std::string& path)
 {
-    auto reader = DatasetReader::open(path);
-    if (!reader) return Result<Dataset>::failure(reader.error());
-    Dataset d = reader->layout();
-    if (Status st = reader->read_slots(0, d.slot_count(), d.texels); !st)
-        return Result<Dataset>::failure(st.error());
-    return d;
+    try {
+        auto reader = DatasetReader::open(path);
+        if (!reader) return Result<Dataset>::failure(reader.error());
+        Dataset d = reader->layout();
+        if (Status st = reader->read_slots(0, d.slot_count(), d.texels); !st)
+            return Result<Dataset>::failure(st.error());
+        return d;
+    } catch (const std::bad_alloc&) {
+        return Result<Dataset>::failure(bad(path, "out of memory while reading it"));
+    }
 }
 
 Result<DatasetReader> DatasetReader::open(const std::string& path)

@@ -246,8 +246,8 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
     if (free >= 0.0 && free < need) {
         std::ostringstream m;
         m.precision(3);
-        m << "cannot write texture '" << target.string() << "': the disk is full or nearly (" << free / 1e6
-          << " MB free, the texture may take up to " << need / 1e6 << " MB)";
+        m << "cannot write texture '" << target.filename().string() << "': the disk is full or nearly ("
+          << free / 1e6 << " MB free, the texture may take up to " << need / 1e6 << " MB)";
         return Status::failure(m.str());
     }
     ImageSpec config;
@@ -261,8 +261,8 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
                                           &messages)) {
         std::error_code ec;
         fs::remove(tmp, ec);
-        return Status::failure("cannot write texture '" + target.string() + "': " + OIIO::geterror() + " " +
-                               messages.str());
+        return Status::failure("cannot write texture '" + target.filename().string() +
+                               "': " + OIIO::geterror() + " " + messages.str());
     }
     // Read back: the header, and the last MIP level's pixels (the end of the file).
     auto in = OIIO::ImageInput::open(tmp.string());
@@ -279,12 +279,13 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
     if (!readable) {
         std::error_code ec;
         fs::remove(tmp, ec);
-        return Status::failure("cannot write texture '" + target.string() +
+        return Status::failure("cannot write texture '" + target.filename().string() +
                                "': the written file does not read back (disk full?)");
     }
     std::error_code ec;
     fs::rename(tmp, target, ec);
-    if (ec) return Status::failure("cannot write texture '" + target.string() + "': " + ec.message());
+    if (ec)
+        return Status::failure("cannot write texture '" + target.filename().string() + "': " + ec.message());
     return {};
 }
 
@@ -380,6 +381,9 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             if (!keep) remove_pack_folder(path);
         }
     } cleanup{dir};
+    auto in_pack = [&](const Status& st) {
+        return Status::failure("cannot pack into '" + out_dir + "': " + st.error());
+    };
 
     log_info("packing " + std::to_string(d.slot_count()) + " images into " + std::to_string(pl.pages) +
              " page(s) in " + out_dir);
@@ -400,7 +404,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             page.set_pixels(OIIO::ROI(x0, x0 + tw, y0, y0 + th, 0, 1, 0, 3), TypeDesc::FLOAT, tile);
         }
         std::string name = "ecoat_atlas_" + std::to_string(p) + ".exr";
-        if (Status st = make_tx(page, dir / name, true); !st) return st;
+        if (Status st = make_tx(page, dir / name, true); !st) return in_pack(st);
         page_names.push_back(name);
         progress.step(p + 1);
     }
@@ -427,7 +431,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
                     cells.setpixel(ih, rest, px, 3);
                 }
         }
-        if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return st;
+        if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return in_pack(st);
     }
 
     auto albedo = stats.albedo();
@@ -469,7 +473,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     };
     fs::path manifest = dir / "ecoat_pack.json";
     fs::path tmp = dir / ".partial-ecoat_pack.json";
-    if (Status st = write_file_checked(tmp, j.dump(2) + "\n"); !st) return st;
+    if (Status st = write_file_checked(tmp, j.dump(2) + "\n"); !st) return in_pack(st);
     fs::rename(tmp, manifest, ec);
     if (ec) return Status::failure("cannot write '" + manifest.string() + "': " + ec.message());
     if (Status st = move_pack_into_place(dir, target, out_dir); !st) return st;
