@@ -8,7 +8,9 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <new>
 #include <sstream>
@@ -219,6 +221,62 @@ Result<Dataset> read_dataset(const std::string& path)
     }
 }
 
+namespace {
+
+// OpenEXR allocates each header attribute at the size the file declares before
+// reading it: 8 KB declaring a 2 GB string take 2 GB. So the header's layout is
+// walked first, and a size beyond the end of the file refused. `read(pos, n,
+// out)` gives the file's bytes; a file that is not OpenEXR passes (OpenImageIO
+// then says what it is).
+template <class Read>
+std::string exr_header_problem(Read read, std::uint64_t size)
+{
+    unsigned char head[8];
+    if (size < 8 || !read(0, 8, head) || head[0] != 0x76 || head[1] != 0x2f || head[2] != 0x31 ||
+        head[3] != 0x01)
+        return {};
+    const bool multipart = head[5] & 0x10;
+    std::uint64_t pos = 8;
+    // A NUL-terminated name of at most 255 bytes (OpenEXR's long-name limit).
+    auto token = [&](std::string& out) {
+        out.clear();
+        char c;
+        while (pos < size && read(pos++, 1, &c)) {
+            if (c == '\0') return true;
+            if (out.size() >= 255) return false;
+            out += c;
+        }
+        return false;
+    };
+    for (int header = 0;; ++header) {
+        std::string name, type;
+        for (int attrs = 0;; ++attrs) {
+            if (!token(name)) return "header is cut short or corrupt";
+            if (name.empty()) break;  // end of this header
+            if (!token(type) || type.empty()) return "header attribute " + name + " is cut short or corrupt";
+            unsigned char b[4];
+            if (pos + 4 > size || !read(pos, 4, b)) return "header attribute " + name + " is cut short";
+            pos += 4;
+            const std::int64_t bytes =
+                std::int32_t(b[0] | b[1] << 8 | b[2] << 16 | std::uint32_t(b[3]) << 24);
+            if (bytes < 0 || std::uint64_t(bytes) > size - pos)
+                return "header attribute " + name + " declares " + std::to_string(bytes) +
+                       " bytes, more than the " + std::to_string(size - pos) +
+                       " left in the file: truncated or corrupt";
+            pos += std::uint64_t(bytes);
+        }
+        if (!multipart) break;
+        // Multi-part: headers follow one another until an empty one.
+        char c;
+        if (pos >= size || !read(pos, 1, &c)) return "header is cut short";
+        if (c == '\0') break;
+        if (header > 1000) return "more than 1000 parts";
+    }
+    return {};
+}
+
+}  // namespace
+
 Result<DatasetReader> DatasetReader::open(const std::string& path)
 {
     using R = Result<DatasetReader>;
@@ -240,6 +298,15 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
                                         " (a FIFO, socket or device): a dataset is an OpenEXR file"));
     const std::uintmax_t size = fs::file_size(path, ec);
     if (ec) return R::failure(bad(path, "cannot read its size: " + ec.message()));
+    {
+        std::ifstream f(path, std::ios::binary);
+        auto read = [&](std::uint64_t at, size_t n, void* out) {
+            f.seekg(std::streamoff(at));
+            return bool(f.read(static_cast<char*>(out), std::streamsize(n)));
+        };
+        if (std::string problem = exr_header_problem(read, size); !problem.empty())
+            return R::failure(bad(path, problem));
+    }
     auto input = std::make_unique<Input>();
     try {
         input->image = OIIO::ImageInput::open(path);
@@ -253,6 +320,13 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
 Result<DatasetReader> DatasetReader::open_memory(const std::string& name, const void* data, size_t size)
 {
     using R = Result<DatasetReader>;
+    auto read = [&](std::uint64_t at, size_t n, void* out) {
+        if (at > size || n > size - at) return false;
+        std::memcpy(out, static_cast<const unsigned char*>(data) + at, n);
+        return true;
+    };
+    if (std::string problem = exr_header_problem(read, size); !problem.empty())
+        return R::failure(bad(name, problem));
     auto input = std::make_unique<Input>();
     input->proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(data, size);
     try {

@@ -196,6 +196,9 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
                                         "ecoat:tile_width": struct.pack("<i", 4096),
                                         "ecoat:tile_height": struct.pack("<i", 4096)}))  # fmt: skip
     raw("claims-2g-lines.exr", "", patched({"dataWindow": struct.pack("<4i", 0, 0, 79, 2**31 - 2)}))
+    # An attribute declaring 2 GB: OpenEXR allocates what it declares before reading.
+    at = data.index(b"ecoat:source\0string\0") + len(b"ecoat:source\0string\0")
+    raw("attribute-declares-2gb.exr", "declares", data[:at] + struct.pack("<i", 2**31 - 1) + data[at + 4 :])
     return expect
 
 
