@@ -223,11 +223,14 @@ Result<Dataset> read_dataset(const std::string& path)
 
 namespace {
 
-// OpenEXR allocates each header attribute at the size the file declares before
-// reading it: 8 KB declaring a 2 GB string take 2 GB. So the header's layout is
-// walked first, and a size beyond the end of the file refused. `read(pos, n,
-// out)` gives the file's bytes; a file that is not OpenEXR passes (OpenImageIO
-// then says what it is).
+// OpenEXR allocates some header attributes at a size the file declares before
+// it reads them: 8 KB declaring a 2 GB string (or a preview image of 2^32
+// pixels) take that much memory. So the header is walked first, the way
+// OpenEXR 3.1 reads it (fixed-size types by their own size, a channel list
+// to its end, strings, string vectors and previews by their declared sizes),
+// and a size beyond the end of the file is refused. `read(pos, n, out)` gives
+// the file's bytes; a file that is not OpenEXR passes (OpenImageIO then says
+// what it is).
 template <class Read>
 std::string exr_header_problem(Read read, std::uint64_t size)
 {
@@ -236,41 +239,100 @@ std::string exr_header_problem(Read read, std::uint64_t size)
         head[3] != 0x01)
         return {};
     const bool multipart = head[5] & 0x10;
+    const int max_name = (head[5] & 0x04) ? 255 : 31;  // the long-names flag
     std::uint64_t pos = 8;
-    // A NUL-terminated name of at most 255 bytes (OpenEXR's long-name limit).
-    auto token = [&](std::string& out) {
+    // A NUL-terminated name of at most `limit` bytes (OpenEXR reads no further).
+    auto token = [&](std::string& out, int limit) {
         out.clear();
         char c;
         while (pos < size && read(pos++, 1, &c)) {
             if (c == '\0') return true;
-            if (out.size() >= 255) return false;
+            if (int(out.size()) >= limit) return false;
             out += c;
         }
         return false;
     };
-    for (int header = 0;; ++header) {
+    auto int32_at = [&](std::int64_t& v) {
+        unsigned char b[4];
+        if (pos + 4 > size || !read(pos, 4, b)) return false;
+        pos += 4;
+        v = std::int32_t(b[0] | b[1] << 8 | b[2] << 16 | std::uint32_t(b[3]) << 24);
+        return true;
+    };
+    auto skip = [&](std::uint64_t n) {
+        if (n > size - pos) return false;
+        pos += n;
+        return true;
+    };
+    static const std::pair<const char*, int> fixed[] = {
+        {"int", 4},
+        {"float", 4},
+        {"double", 8},
+        {"compression", 1},
+        {"envmap", 1},
+        {"lineOrder", 1},
+        {"deepImageState", 1},
+        {"tiledesc", 9},
+        {"rational", 8},
+        {"keycode", 28},
+        {"timecode", 8},
+        {"chromaticities", 32},
+        {"box2i", 16},
+        {"box2f", 16},
+        {"v2i", 8},
+        {"v2f", 8},
+        {"v2d", 16},
+        {"v3i", 12},
+        {"v3f", 12},
+        {"v3d", 24},
+        {"m33f", 36},
+        {"m33d", 72},
+        {"m44f", 64},
+        {"m44d", 128},
+    };
+    for (int part = 0;; ++part) {
         std::string name, type;
-        for (int attrs = 0;; ++attrs) {
-            if (!token(name)) return "header is cut short or corrupt";
-            if (name.empty()) break;  // end of this header
-            if (!token(type) || type.empty()) return "header attribute " + name + " is cut short or corrupt";
-            unsigned char b[4];
-            if (pos + 4 > size || !read(pos, 4, b)) return "header attribute " + name + " is cut short";
-            pos += 4;
-            const std::int64_t bytes =
-                std::int32_t(b[0] | b[1] << 8 | b[2] << 16 | std::uint32_t(b[3]) << 24);
-            if (bytes < 0 || std::uint64_t(bytes) > size - pos)
-                return "header attribute " + name + " declares " + std::to_string(bytes) +
-                       " bytes, more than the " + std::to_string(size - pos) +
-                       " left in the file: truncated or corrupt";
-            pos += std::uint64_t(bytes);
+        for (;;) {
+            if (!token(name, max_name)) return "header is cut short or corrupt";
+            if (name.empty()) break;  // the end of this header
+            const std::string what = "header attribute " + name;
+            if (!token(type, max_name) || type.empty()) return what + " is cut short or corrupt";
+            std::int64_t bytes = 0;
+            if (!int32_at(bytes) || bytes < 0) return what + " is cut short or corrupt";
+            bool ok = true;
+            int fixed_size = -1;
+            for (const auto& [t, n] : fixed)
+                if (type == t) fixed_size = n;
+            if (fixed_size >= 0) {
+                ok = skip(std::uint64_t(fixed_size));
+            } else if (type == "chlist") {
+                std::string channel;
+                while (ok && (ok = token(channel, 255)) && !channel.empty()) ok = skip(16);
+            } else if (type == "stringvector") {
+                for (std::int64_t done = 0; ok && done < bytes;) {
+                    std::int64_t n = 0;
+                    ok = int32_at(n) && n >= 0 && skip(std::uint64_t(n));
+                    done += 4 + n;
+                }
+            } else if (type == "preview") {
+                std::int64_t w = 0, h = 0;
+                ok = int32_at(w) && int32_at(h) &&
+                     skip(std::uint64_t(std::uint32_t(w)) * std::uint32_t(h) * 4);
+            } else if (type == "idmanifest") {
+                return what + " is an ID manifest, which a dataset does not use";
+            } else {
+                ok = skip(std::uint64_t(bytes));  // string, floatvector and unknown types: as declared
+            }
+            if (!ok)
+                return what + " (" + type + ", " + std::to_string(bytes) +
+                       " bytes declared) runs past the end of the file: truncated or corrupt";
         }
         if (!multipart) break;
         // Multi-part: headers follow one another until an empty one.
         char c;
         if (pos >= size || !read(pos, 1, &c)) return "header is cut short";
         if (c == '\0') break;
-        if (header > 1000) return "more than 1000 parts";
+        if (part > 1000) return "more than 1000 parts";
     }
     return {};
 }

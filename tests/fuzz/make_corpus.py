@@ -198,7 +198,7 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     raw("claims-2g-lines.exr", "", patched({"dataWindow": struct.pack("<4i", 0, 0, 79, 2**31 - 2)}))
     # An attribute declaring 2 GB: OpenEXR allocates what it declares before reading.
     at = data.index(b"ecoat:source\0string\0") + len(b"ecoat:source\0string\0")
-    raw("attribute-declares-2gb.exr", "declares", data[:at] + struct.pack("<i", 2**31 - 1) + data[at + 4 :])
+    raw("attribute-declares-2gb.exr", "bytes declared", data[:at] + struct.pack("<i", 2**31 - 1) + data[at + 4 :])
     return expect
 
 
