@@ -37,7 +37,7 @@ public:
         auto o = plan_.options();
         if (!o) return fail(o);
         auto plan = make_sampling_plan(*o);
-        if (!plan) return fail(plan.error(), 2);
+        if (!plan) return fail(PlanArgs::in_option_words(plan.error()), 2);
         if (format_ == "csv") {
             std::printf("theta_i,phi_i,theta_v,phi_v,theta_h,theta_d,phi_h,phi_d\n");
             for (const auto& s : plan->samples)
@@ -97,7 +97,7 @@ public:
         options_.parameters = *params;
         options_.pixel_pitch_mm = pitch_.pitch_mm();
         auto d = synthesize_dataset(options_);
-        if (!d) return fail(d);
+        if (!d) return fail(PlanArgs::in_option_words(d.error()), d.invalid_argument() ? 2 : 1);
         if (Status st = write_dataset(*d, out_); !st) return fail(st);
         log_info("wrote " + out_ + " (" + std::to_string(d->slot_count()) + " images of " +
                  std::to_string(options_.tile_size) + "x" + std::to_string(options_.tile_size) + " px)");

@@ -25,6 +25,9 @@ struct PlanArgs {
     void add_to(CLI::App* cmd, bool representation_required);
     /// The plan options; fails naming the option at fault.
     Result<PlanOptions> options() const;
+    /// A plan message from the library ("step_theta_h: ...") in the command
+    /// line's words ("option --step-theta-h: ..."); other messages as they are.
+    static std::string in_option_words(const std::string& message);
 };
 
 /// The BTF specular fix, shared by lookup and pack.
