@@ -75,7 +75,7 @@ public:
     {
         auto* cmd = app.add_subcommand("synth", "sample a procedural coating into a dataset");
         cmd->add_option("--preset", options_.preset,
-                        "lambert, metallic, vmp, silverdollar, utp, polychromatic, pearl")
+                        "lambert, ggx, metallic, vmp, silverdollar, utp, polychromatic, pearl")
             ->required();
         model_.add_to(cmd);
         plan_.add_to(cmd, false);

@@ -48,6 +48,72 @@ public:
     double tile_size_mm() const override { return 5.0; }
 };
 
+// Cycles' Glossy BSDF with GGX distribution, exactly (the calibration preset
+// `ggx`): f = c D G2 / (4 cos theta_i cos theta_o), alpha = roughness^2,
+// D = alpha^2 / (pi (1 + (alpha^2 - 1) cos^2 theta_h)^2), height-correlated
+// Smith G2 = 1 / (1 + Lambda_i + Lambda_o) with
+// Lambda = (sqrt(1 + alpha^2 tan^2 theta) - 1) / 2, no Fresnel.
+struct GgxParams {
+    double roughness = 0.5;
+    Rgb color = {1.f, 1.f, 1.f};
+};
+
+class GgxModel final : public CoatingModel {
+public:
+    explicit GgxModel(const GgxParams& p) : p_(p), alpha2_(std::pow(p.roughness, 4.0)) {}
+    Rgb brdf(double, double, Vec3 wi, Vec3 wv) const override
+    {
+        if (wi.z <= 0.0 || wv.z <= 0.0) return {};
+        const Vec3 h = normalize(wi + wv);
+        const double c2 = h.z * h.z;
+        const double denom = 1.0 + (alpha2_ - 1.0) * c2;
+        // alpha = 0 is a mirror: no finite BRDF a dataset could sample.
+        const double d = alpha2_ / (kPi * std::max(denom * denom, 1e-300));
+        const double g2 = 1.0 / (1.0 + lambda(wi.z) + lambda(wv.z));
+        const double f = d * g2 / (4.0 * wi.z * wv.z);
+        return {float(p_.color.r * f), float(p_.color.g * f), float(p_.color.b * f)};
+    }
+    double tile_size_mm() const override { return 5.0; }
+
+private:
+    double lambda(double cos_theta) const
+    {
+        const double c2 = cos_theta * cos_theta;
+        const double tan2 = std::max(0.0, 1.0 - c2) / std::max(c2, 1e-300);
+        return 0.5 * (std::sqrt(1.0 + alpha2_ * tan2) - 1.0);
+    }
+    GgxParams p_;
+    double alpha2_;
+};
+
+Status set_ggx_param(GgxParams& p, const std::string& key, const std::string& value)
+{
+    auto bad = [&](const std::string& why) {
+        return Status::invalid("model parameter " + key + "=" + value + ": " + why);
+    };
+    std::istringstream in(value);
+    std::string rest;
+    if (key == "roughness") {
+        double v;
+        if (!(in >> v) || (in >> rest)) return bad("not a number");
+        if (!(v > 0.0 && v <= 1.0))
+            return bad("must lie in (0, 1] (0 is a mirror, which no dataset can sample)");
+        p.roughness = v;
+        return {};
+    }
+    if (key == "color") {
+        double r, g, b;
+        char c1 = 0, c2 = 0;
+        if (!(in >> r >> c1 >> g >> c2 >> b) || c1 != ',' || c2 != ',' || (in >> rest))
+            return bad("expected three numbers R,G,B");
+        for (double x : {r, g, b})
+            if (!(x >= 0.0 && std::isfinite(x))) return bad("each value must be finite and >= 0");
+        p.color = {float(r), float(g), float(b)};
+        return {};
+    }
+    return Status::invalid("unknown model parameter '" + key + "' of preset ggx (allowed: roughness, color)");
+}
+
 struct MetallicParams {
     double coat_f0 = 0.04;                 // clear coat, n = 1.5
     double coat_alpha = 0.05;              // clear coat roughness (GGX)
@@ -159,7 +225,7 @@ std::optional<std::string> synth_preset(std::string_view spec)
 
 std::vector<std::string> coating_preset_names()
 {
-    return {"lambert", "metallic", "vmp", "silverdollar", "utp", "polychromatic", "pearl"};
+    return {"lambert", "ggx", "metallic", "vmp", "silverdollar", "utp", "polychromatic", "pearl"};
 }
 
 Result<ModelParameters> read_model_parameters(const std::string& path)
@@ -203,6 +269,12 @@ Result<std::shared_ptr<const CoatingModel>> make_coating_model(std::string_view 
         for (const auto& [key, value] : overrides)
             if (Status st = set_physical_param(params, key, value); !st) return R::failure(st.error());
         return R(make_physical_model(params, seed));
+    }
+    if (name == "ggx") {
+        GgxParams p;
+        for (const auto& [key, value] : overrides)
+            if (Status st = set_ggx_param(p, key, value); !st) return R::failure(st.error());
+        return R(std::make_shared<GgxModel>(p));
     }
     if (!overrides.empty() && (name == "lambert" || name == "metallic"))
         return R::failure("preset '" + name +

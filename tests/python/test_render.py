@@ -109,3 +109,35 @@ def test_a_pack_of_many_pages_renders_the_same(scene, tmp_path, metallic_dataset
         assert len(pages) == (1 if page_size == 4096 else 10)
         images.append(render_to_array(scene, tmp_path, f"pages-{page_size}"))
     assert np.array_equal(images[0], images[1])
+
+
+def test_ggx_dataset_matches_cycles_glossy_bsdf_under_a_point_light(scene, tmp_path):
+    """A dataset sampled from the `ggx` preset (Cycles' Glossy BSDF's formula)
+    renders as Cycles' own Glossy BSDF (GGX, roughness 0.5) under a lamp: the
+    calibration of the measured path against Cycles itself."""
+    dataset = tmp_path / "ggx.exr"
+    r = run_ecoat(
+        *"--log-level warning synth --preset ggx --param roughness=0.5 --representation isotropic".split(),
+        *"--step-theta-h 2 --step-theta-d 2 --tile-size 1 --out".split(),
+        str(dataset),
+    )
+    assert r.returncode == 0, r.stderr
+    obj = scenes.top_down_scene(scene, resolution=48, samples=4)
+    render.add_point_light(scene, "light", (0.5, 0.3, 1.2), LIGHT_POWER)
+    glossy = bpy.data.materials.new("glossy")
+    tree = render.node_tree(glossy)
+    tree.nodes.clear()
+    bsdf = tree.nodes.new("ShaderNodeBsdfAnisotropic")  # Cycles' Glossy BSDF
+    bsdf.distribution = "GGX"
+    bsdf.inputs["Roughness"].default_value = 0.5
+    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    obj.data.materials.append(glossy)
+    reference = render_to_array(scene, tmp_path, "glossy")
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    image = render_to_array(scene, tmp_path, "ggx")
+    assert reference.max() > 0.05
+    value = psnr(image, reference)
+    print(f"ggx dataset against Cycles' Glossy BSDF: {value:.1f} dB")
+    assert value >= 40.0, f"PSNR {value:.1f} dB against Cycles' Glossy BSDF"

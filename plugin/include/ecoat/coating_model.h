@@ -56,6 +56,9 @@ Result<ModelParameters> read_model_parameters(const std::string& path);
 
 /// Builds a preset:
 ///   lambert        white Lambertian, 1/pi everywhere (the calibration coating)
+///   ggx            Cycles' Glossy BSDF (GGX, height-correlated Smith, no
+///                  Fresnel) exactly: parameters roughness (alpha = roughness^2)
+///                  and color R,G,B (the calibration against Cycles' own closure)
 ///   metallic       a simple clear coat over point-sampled metallic flakes
 ///   vmp, silverdollar, utp, polychromatic, pearl
 ///                  the physical model (physical_model.cpp) set up after the
