@@ -16,11 +16,17 @@ Options:
     --materials M,N       ... to the objects using these materials (default: the objects already coated)
     --camera NAME         render through this camera
     --resolution WxH, --samples N
+    --overwrite           render frames whose outputs exist again (default: skip them)
     --job FILE.json       many renders: {"blend": ..., "out": ..., "coatings": [...], "objects": [...],
-                          "cameras": [...], "frames": "1-4", "samples": 16, "resolution": "320x180"};
-                          every coating x camera x frame is rendered
-Frames whose EXR and PNG already exist and read back complete are skipped, so an
-interrupted job resumes; a frame is written under temporary names, checked, then renamed.
+                          "cameras": [...], "frames": "1-4", "samples": 16, "resolution": "320x180",
+                          "turntable": 72, "turn": "object:Car", "overwrite": false};
+                          every coating x camera x frame is rendered; paths are relative
+                          to the job file
+Outputs are named <blend>_<coating>_<camera>_<frame>.exr/.png (coating and camera
+when given). A coating override keeps each slot's settings (mapping, scale,
+randomize, exposure, tint, flake scale). Frames whose EXR and PNG already exist and
+read back complete are skipped, so an interrupted job resumes; a frame is written
+under temporary names, checked, then renamed.
 Ctrl-C (SIGINT) stops after the frame being rendered. At most MAX_FRAMES renders a run.
 On a Flamenco farm, the job type in farm/ecoat_batch.js runs this script per chunk of frames.
 Exit codes: 0 done, 1 a render or file failed, 2 bad options, 130 stopped by Ctrl-C.
@@ -226,7 +232,23 @@ def add_turntable(scene, turn: str, frames: int) -> list[int]:
     return list(range(start, start + frames))  # the last frame (a full turn) equals the first
 
 
+# The shot's settings a coating override keeps (the dataset's own tile size
+# comes with the new coating).
+SHOT_SETTINGS = (
+    "mapping",
+    "tiles_per_uv",
+    "randomize",
+    "blend_width",
+    "random_seed",
+    "exposure",
+    "tint",
+    "flake_scale",
+)
+
+
 def assign_coating(dataset: str, objects: list[str], materials: list[str] | None = None) -> None:
+    """Puts `dataset` where the shot shows a coating (or the named materials),
+    object by object, slot by slot, keeping each slot's settings."""
     from ecoat import material
 
     if materials:
@@ -239,31 +261,60 @@ def assign_coating(dataset: str, objects: list[str], materials: list[str] | None
             for o in bpy.context.scene.objects
             if o.type == "MESH" and any(s.material and s.material.name in wanted for s in o.material_slots)
         ]
-    names = objects or [o.name for o in material.coated_objects(bpy.context.scene)]
+    names = list(dict.fromkeys(objects)) or [o.name for o in material.coated_objects(bpy.context.scene)]
     targets = [bpy.data.objects.get(n) for n in names]
     missing = [n for n, o in zip(names, targets, strict=True) if o is None or o.type != "MESH"]
     if missing or not targets:
         raise OptionError(f"--objects: no mesh named {', '.join(missing) or '(none given, none coated)'}")
-    bpy.ops.object.select_all(action="DESELECT")
     for obj in targets:
-        obj.select_set(True)
-    bpy.context.view_layer.objects.active = targets[0]
-    try:
-        result = bpy.ops.ecoat.assign_coating(filepath=dataset)
-    except RuntimeError as e:
-        raise BatchError(str(e).strip()) from None
-    if result != {"FINISHED"}:
-        raise BatchError(f"assigning '{dataset}' failed")
+        # The slots to replace: those showing the named materials, else those
+        # showing a coating, else the active one.
+        slots = [
+            i
+            for i, s in enumerate(obj.material_slots)
+            if s.material
+            and (s.material.name in (materials or ()) or (not materials and material.is_coating(s.material)))
+        ]
+        for index in slots or [None]:
+            old = obj.material_slots[index].material if index is not None else None
+            settings = {k: getattr(old.ecoat, k) for k in SHOT_SETTINGS} if material.is_coating(old) else {}
+            if "tint" in settings:
+                settings["tint"] = tuple(settings["tint"])
+            bpy.ops.object.select_all(action="DESELECT")
+            obj.select_set(True)
+            bpy.context.view_layer.objects.active = obj
+            try:
+                result = bpy.ops.ecoat.assign_coating(
+                    filepath=dataset,
+                    slot_indices="" if index is None else str(index),
+                    mapping=settings.get("mapping", "UV"),
+                    tiles_per_uv=settings.get("tiles_per_uv", 0.0),
+                )
+            except RuntimeError as e:
+                raise BatchError(str(e).strip()) from None
+            if result != {"FINISHED"}:
+                raise BatchError(f"assigning '{dataset}' failed")
+            new = obj.material_slots[index if index is not None else obj.active_material_index].material
+            for key, value in settings.items():
+                setattr(new.ecoat, key, value)
 
 
-def render_frames(scene, frames: list[int], out: Path, stem: str, progress: tuple[int, int]) -> tuple[int, int]:
+def output_stem(blend: str | None, coating: str | None, camera: str | None) -> str:
+    """<blend>_<coating>_<camera>: every render of a job has a name of its own."""
+    parts = (Path(blend or bpy.data.filepath or "render").stem, Path(coating).stem if coating else "", camera or "")
+    return "_".join(p for p in parts if p)
+
+
+def render_frames(
+    scene, frames: list[int], out: Path, stem: str, progress: tuple[int, int], overwrite: bool = False
+) -> tuple[int, int]:
     done, total = progress
     rendered = skipped = 0
     for frame in frames:
         done += 1
         exr = out / f"{stem}_{frame:04d}.exr"
         png = exr.with_suffix(".png")
-        if exr.is_file() and png.is_file():
+        if exr.is_file() and png.is_file() and not overwrite:
             problem = frame_problem(exr, png)
             if problem is None:
                 print(f"batch: [{done}/{total}] {exr.name} exists, skipped", flush=True)
@@ -323,6 +374,9 @@ JOB_SCHEMA = {
     "frames": ((str, int), 'frames: 47, "1-30" or "3,5-10"'),
     "samples": (int, f"Cycles samples, 1 to {MAX_SAMPLES}"),
     "resolution": (str, '"WIDTHxHEIGHT"'),
+    "turntable": (int, f"frames of a full turn, 2 to {MAX_FRAMES}"),
+    "turn": (str, '"object:NAME" or "light:NAME", what the turntable turns'),
+    "overwrite": (bool, "true renders frames that exist again"),
 }
 
 
@@ -340,15 +394,19 @@ def check_job(job: dict, job_path: str) -> None:
         kind, meaning = JOB_SCHEMA[key]
         # A string where a list belongs would be iterated letter by letter; a
         # bool is an int to Python but not to a job file.
-        if isinstance(value, bool) or not isinstance(value, kind):
+        if (isinstance(value, bool) and kind is not bool) or not isinstance(value, kind):
             faults.append(f"'{key}' must be {meaning}, got {json.dumps(value)}")
         elif kind is list and not all(isinstance(v, str) and v for v in value):
             faults.append(f"'{key}' must be {meaning} (non-empty strings), got {json.dumps(value)}")
         elif kind is str and not value:
             faults.append(f"'{key}' must be {meaning}, got an empty string")
+    if ("turntable" in job) != ("turn" in job):
+        faults.append("'turntable' and 'turn' go together")
     if faults:
         raise OptionError(f"{where}: " + "; ".join(faults))
     try:
+        if "turntable" in job and not 2 <= job["turntable"] <= MAX_FRAMES:
+            raise OptionError(f"'turntable' must be 2 to {MAX_FRAMES} frames, got {job['turntable']}")
         if "samples" in job:
             check_samples(job["samples"])
         if "resolution" in job:
@@ -362,13 +420,28 @@ def check_job(job: dict, job_path: str) -> None:
         raise OptionError(f"{where}: {e}") from None
 
 
+def _relative_to(job_path: str, value: str) -> str:
+    """A path of the job file, relative to the job file's folder."""
+    return str((Path(job_path).resolve().parent / value).resolve()) if value else value
+
+
 def run_job(job: dict, job_path: str) -> None:
     check_job(job, job_path)
+    job = dict(job)
+    for key in ("blend", "out"):
+        if key in job:
+            job[key] = _relative_to(job_path, job[key])
+    if "coatings" in job:
+        job["coatings"] = [_relative_to(job_path, c) for c in job["coatings"]]
     coatings = job.get("coatings") or [None]
     cameras = job.get("cameras") or [None]
     combos = list(itertools.product(coatings, cameras))
     open_blend(job.get("blend"))
     frames = parse_frames(job.get("frames"), bpy.context.scene)
+    if "turntable" in job:
+        frames = list(range(bpy.context.scene.frame_start, bpy.context.scene.frame_start + job["turntable"]))
+    if len(combos) * len(frames) > MAX_FRAMES:
+        raise OptionError(f"job '{job_path}': {len(combos) * len(frames)} renders, more than {MAX_FRAMES}")
     total = len(combos) * len(frames)
     done = 0
     for coating, camera in combos:
@@ -377,8 +450,10 @@ def run_job(job: dict, job_path: str) -> None:
         apply_overrides(scene, job.get("samples"), job.get("resolution"), camera)
         if coating:
             assign_coating(coating, job.get("objects") or [], job.get("materials") or [])
-        stem = "_".join(p for p in (Path(coating).stem if coating else "scene", camera or "") if p)
-        render_frames(scene, frames, Path(job["out"]), stem, (done, total))
+        if "turntable" in job:
+            add_turntable(scene, job["turn"], job["turntable"])
+        stem = output_stem(job.get("blend"), coating, camera)
+        render_frames(scene, frames, Path(job["out"]), stem, (done, total), job.get("overwrite", False))
         done += len(frames)
 
 
@@ -410,6 +485,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--resolution")
     parser.add_argument("--samples", type=int)
     parser.add_argument("--job")
+    parser.add_argument("--overwrite", action="store_true")
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
@@ -457,8 +533,8 @@ def _run(args) -> int:
                 args.coating, [n for n in args.objects.split(",") if n], [m for m in args.materials.split(",") if m]
             )
         frames = add_turntable(scene, args.turn, args.turntable) if args.turntable else parse_frames(args.frames, scene)
-        stem = Path(args.blend or bpy.data.filepath or "render").stem
-        rendered, skipped = render_frames(scene, frames, Path(args.out), stem, (0, len(frames)))
+        stem = output_stem(args.blend, args.coating, args.camera)
+        rendered, skipped = render_frames(scene, frames, Path(args.out), stem, (0, len(frames)), args.overwrite)
         print(f"batch: {rendered} rendered, {skipped} skipped", flush=True)
         return 0
     except Interrupted as e:

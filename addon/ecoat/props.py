@@ -17,7 +17,12 @@ MAPPINGS = (
 
 
 class EcoatMaterialSettings(bpy.types.PropertyGroup):
-    dataset: StringProperty(name="Dataset", description="The measured coating this material shows", subtype="FILE_PATH")
+    dataset: StringProperty(
+        name="Dataset",
+        description="The measured coating this material shows (relative to the .blend when saved)",
+        subtype="FILE_PATH",
+        options={"PATH_SUPPORTS_BLEND_RELATIVE"},
+    )
     representation: StringProperty(name="Representation", description="How the dataset was captured")
     images: IntProperty(name="Images", description="Images (light/camera pairs) in the dataset")
     exposure: FloatProperty(
@@ -89,7 +94,12 @@ def _on_library_choice(self, context):
 
 
 class EcoatSceneSettings(bpy.types.PropertyGroup):
-    dataset: StringProperty(name="Coating", description="Dataset to assign (.exr)", subtype="FILE_PATH")
+    dataset: StringProperty(
+        name="Coating",
+        description="Dataset to assign (.exr)",
+        subtype="FILE_PATH",
+        options={"PATH_SUPPORTS_BLEND_RELATIVE"},
+    )
     library_choice: bpy.props.EnumProperty(
         name="Library",
         description="Coatings of the library, with previews made from their data",

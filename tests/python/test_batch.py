@@ -19,8 +19,8 @@ from conftest import ROOT, psnr, read_exr
 
 def run_batch(*args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-    return subprocess.run([sys.executable, "-m", "ecoat.batch", *args], capture_output=True, text=True, env=env,
-                          timeout=600, check=False)  # fmt: skip
+    command = [sys.executable, "-m", "ecoat.batch", *args]
+    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=600, check=False)
 
 
 @pytest.fixture
@@ -66,19 +66,21 @@ def test_turntable_turns_the_light_a_full_circle(blend, tmp_path):
 def test_job_renders_every_coating_and_frame(blend, tmp_path, lambert_dataset, metallic_dataset):
     job = tmp_path / "job.json"
     out = tmp_path / "job"
-    job.write_text(json.dumps({"blend": str(blend), "out": str(out), "frames": "1-2", "objects": ["Plane"],
-                               "coatings": [str(lambert_dataset), str(metallic_dataset)]}))  # fmt: skip
+    coatings = [str(lambert_dataset), str(metallic_dataset)]
+    job.write_text(
+        json.dumps({"blend": str(blend), "out": str(out), "frames": "1-2", "objects": ["Plane"], "coatings": coatings})
+    )
     r = run_batch("--job", str(job))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.exr"))
-    assert names == ["lambert_0001.exr", "lambert_0002.exr", "metallic_0001.exr", "metallic_0002.exr"]
-    assert psnr(read_exr(out / "metallic_0001.exr"), read_exr(out / "lambert_0001.exr")) < 30.0
+    assert names == [f"scene_{c}_{f:04d}.exr" for c in ("lambert", "metallic") for f in (1, 2)]
+    assert psnr(read_exr(out / "scene_metallic_0001.exr"), read_exr(out / "scene_lambert_0001.exr")) < 30.0
 
 
 def test_override_by_material(blend, tmp_path, metallic_dataset):
     out = tmp_path / "by-material"
-    r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1", "--coating", str(metallic_dataset),
-                  "--materials", "ecoat: lambert")  # fmt: skip
+    common = ("--blend", str(blend), "--out", str(out), "--frames", "1")
+    r = run_batch(*common, "--coating", str(metallic_dataset), "--materials", "ecoat: lambert")
     assert r.returncode == 0, r.stderr
     plain = tmp_path / "plain"
     assert run_batch("--blend", str(blend), "--out", str(plain), "--frames", "1").returncode == 0
