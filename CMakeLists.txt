@@ -15,6 +15,8 @@ option(ECOAT_BUILD_TESTS "Build the GoogleTest suite" ON)
 # exists with libopencv-dev installed; its pkg-config file has no such tie.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
+pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)

@@ -1,6 +1,10 @@
 add_library(ecoat_core STATIC
   src/analysis.cpp
   src/btf.cpp
+  src/capture_io.cpp
+  src/capture_sim.cpp
+  src/import_images.cpp
+  src/import_merl.cpp
   src/log.cpp
   src/plan.cpp
   src/coating_model.cpp
@@ -11,7 +15,7 @@ add_library(ecoat_core STATIC
   src/reference.cpp
 )
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO Threads::Threads)
+target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO PkgConfig::OCIO Threads::Threads)
 target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 

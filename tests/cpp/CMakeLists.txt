@@ -5,6 +5,7 @@ include(GoogleTest)
 add_executable(ecoat_tests
   angles_test.cpp
   btf_test.cpp
+  import_test.cpp
   plan_test.cpp
   coating_model_test.cpp
   dataset_test.cpp
