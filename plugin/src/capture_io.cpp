@@ -56,7 +56,7 @@ colorspaces:
     family: display
     encoding: sdr-video
     isdata: false
-    to_scene_reference: !<ExponentWithLinearTransform> {gamma: 2.4, offset: 0.055, direction: inverse}
+    to_scene_reference: !<ExponentWithLinearTransform> {gamma: 2.4, offset: 0.055}
   - !<ColorSpace>
     name: Linear CIE-XYZ D65
     aliases: [XYZ, xyz, CIE-XYZ-D65, xyz_d65]

@@ -14,6 +14,7 @@
 #include <fstream>
 
 #include "ecoat/analysis.h"
+#include "ecoat/btf.h"
 #include "ecoat/capture.h"
 #include "ecoat/dataset.h"
 #include "test_util.h"
@@ -113,7 +114,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0)
 // The camera is 10 m and the light 5 m away: at 1 m / 0.6 m the directions
 // vary by +-0.25 degrees over the 5 mm tile and the coat's highlight at 75
 // degrees loses 20% against the exact directions synth uses.
-TEST(ImportRoundTrip, BivariateIsotropicFromMarkedPngPhotos)
+TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
 {
     auto dir = test::temp_dir("import_roundtrip_bi");
     SimulateCaptureOptions sim;
@@ -150,6 +151,142 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedPngPhotos)
     EXPECT_GE(dense.min_psnr, 26.0);
     EXPECT_LE(dense.mean_error, 0.02);
     EXPECT_LE(plain.mean_error, 0.02);
+}
+
+// BTF: all 81 x 81 pairs, tiny photos (48 x 36 px, 2 px tiles) of the
+// Lambertian preset, the tile given by the table's corners, 8-bit PNG with
+// noise and exposure jitter. Tolerances from the issue: >= 30 dB per tile,
+// mean BRDF within 2% of synth.
+TEST(ImportRoundTrip, BtfFromTinyPngPhotos)
+{
+    auto dir = test::temp_dir("import_roundtrip_btf");
+    SimulateCaptureOptions sim;
+    sim.preset = "lambert";
+    sim.plan = PlanOptions::paper_defaults(Representation::btf);
+    sim.camera_width = 48;
+    sim.camera_height = 36;
+    sim.supersampling = 1;
+    sim.format = SimulateCaptureOptions::Format::png;
+    sim.exposure_jitter = 1.0;
+    sim.threads = 2;
+    auto t0 = std::chrono::steady_clock::now();
+    ASSERT_TRUE(simulate_capture(sim, dir.string()).ok());
+    double t_sim = seconds_since(t0);
+    ImportImagesOptions imp;
+    imp.table = (dir / "captures.csv").string();
+    imp.white_reference = (dir / "white.csv").string();
+    imp.geometry.mode = TileGeometry::Mode::corners;
+    imp.tile_size = 2;
+    imp.threads = 2;
+    t0 = std::chrono::steady_clock::now();
+    auto got = import_images(imp);
+    double t_imp = seconds_since(t0);
+    ASSERT_TRUE(got.ok()) << got.error();
+    ASSERT_EQ(got->header.plan.representation, Representation::btf);  // inferred
+    ASSERT_EQ(got->slot_count(), 6561);
+    Agreement a = compare(*got, synth_of(sim.preset, sim.plan, 2));
+    std::printf("BTF round trip: tile PSNR min %.2f median %.2f dB, mean BRDF error %.3f%%; simulate %.1f s, import "
+                "%.1f s\n",
+                a.min_psnr, a.median_psnr, 100 * a.mean_error, t_sim, t_imp);
+    EXPECT_GE(a.min_psnr, 30.0);
+    EXPECT_LE(a.mean_error, 0.02);
+}
+
+// A MERL file written here from the published layout: green and blue hold a
+// white Lambertian (1/pi after the channel scales), red encodes its cell's
+// theta_h index, so the import's square-root index mapping is checked
+// against the mapping computed here. Tolerance: half-float storage (1e-3).
+TEST(ImportMerl, ReadsThePublishedLayout)
+{
+    auto dir = test::temp_dir("import_merl");
+    const int nh = 90, nd = 90, np = 180;
+    const size_t cells = size_t(nh) * nd * np;
+    std::vector<double> v(3 * cells);
+    for (int ih = 0; ih < nh; ++ih)
+        for (size_t k = 0; k < size_t(nd) * np; ++k) {
+            size_t c = size_t(ih) * nd * np + k;
+            v[c] = (0.01 * (ih + 1)) * 1500.0;
+            v[c + cells] = (1.0 / kPi) * 1500.0 / 1.15;
+            v[c + 2 * cells] = (1.0 / kPi) * 1500.0 / 1.66;
+        }
+    const auto path = (dir / "white.binary").string();
+    {
+        std::ofstream out(path, std::ios::binary);
+        std::int32_t dims[3] = {nh, nd, np};
+        out.write(reinterpret_cast<const char*>(dims), sizeof dims);
+        out.write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(double)));
+    }
+    auto d = import_merl(path, PlanOptions::paper_defaults(Representation::isotropic), 1);
+    ASSERT_TRUE(d.ok()) << d.error();
+    EXPECT_EQ(d->slot_count(), 3485);
+    for (int s = 0; s < d->slot_count(); ++s) {
+        const float* t = d->texel(s, 0, 0);
+        int ih = std::min(89, int(std::floor(std::sqrt(d->plan.samples[s].theta_h / 90.0) * 90.0 + 1e-6)));
+        ASSERT_NEAR(t[0], 0.01 * (ih + 1), 1e-3 * 0.01 * (ih + 1)) << "slot " << s;
+        ASSERT_NEAR(t[1], 1.0 / kPi, 1e-3) << "slot " << s;
+        ASSERT_NEAR(t[2], 1.0 / kPi, 1e-3) << "slot " << s;
+    }
+    // A truncated file is refused with its name.
+    std::filesystem::resize_file(path, 1000);
+    auto bad = import_merl(path, PlanOptions::paper_defaults(Representation::bivariate_isotropic), 1);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().find("white.binary"), std::string::npos) << bad.error();
+}
+
+// Writes one 2 x 2 image of a single colour: 16-bit PNG in sRGB or float EXR
+// in CIE XYZ (D65), encoded here from the published formulas, not by OCIO.
+void write_colour_image(const std::string& path, const float rec709[3], bool exr)
+{
+    float px[3];
+    if (exr) {
+        // linear Rec.709 -> XYZ (D65), IEC 61966-2-1's matrix.
+        const double m[3][3] = {{0.4124564, 0.3575761, 0.1804375},
+                                {0.2126729, 0.7151522, 0.0721750},
+                                {0.0193339, 0.1191920, 0.9503041}};
+        for (int r = 0; r < 3; ++r) px[r] = float(m[r][0] * rec709[0] + m[r][1] * rec709[1] + m[r][2] * rec709[2]);
+    } else {
+        for (int c = 0; c < 3; ++c) {
+            double x = rec709[c];
+            px[c] = float(x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1.0 / 2.4) - 0.055);
+        }
+    }
+    std::vector<float> pixels;
+    for (int k = 0; k < 4; ++k) pixels.insert(pixels.end(), px, px + 3);
+    OIIO::ImageSpec spec(2, 2, 3, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT16);
+    auto out = OIIO::ImageOutput::create(path);
+    ASSERT_TRUE(out && out->open(path, spec) && out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) && out->close());
+}
+
+// A UTIA folder written here (one folder per view, 81 x 81 names), half the
+// images sRGB PNG and half XYZ EXR of the same colour: every slot must come
+// out as that linear Rec.709 colour within 1% (the issue's colour test),
+// whatever its file's colour space.
+TEST(ImportUtia, SrgbAndXyzImagesImportToTheSameRec709)
+{
+    auto dir = test::temp_dir("import_utia");
+    const float colour[3] = {0.40f, 0.20f, 0.05f};
+    const auto& ring = btf_ring_directions();
+    char name[64];
+    int k = 0;
+    for (const auto& v : ring) {
+        std::snprintf(name, sizeof name, "tv%03d_pv%03d", int(v.theta), int(v.phi));
+        auto view = dir / name;
+        std::filesystem::create_directories(view);
+        for (const auto& i : ring) {
+            bool exr = (k++ % 2) == 1;
+            std::snprintf(name, sizeof name, "tl%03d_pl%03d_tv%03d_pv%03d.%s", int(i.theta), int(i.phi),
+                          int(v.theta), int(v.phi), exr ? "exr" : "png");
+            write_colour_image((view / name).string(), colour, exr);
+        }
+    }
+    UtiaOptions o;
+    o.threads = 2;
+    auto d = import_utia(dir.string(), o);
+    ASSERT_TRUE(d.ok()) << d.error();
+    ASSERT_EQ(d->slot_count(), 6561);
+    for (int s = 0; s < d->slot_count(); ++s)
+        for (int c = 0; c < 3; ++c)
+            ASSERT_NEAR(d->texel(s, 1, 1)[c], colour[c], 0.01 * colour[c]) << "slot " << s << " channel " << c;
 }
 
 }  // namespace
