@@ -106,14 +106,15 @@ double seconds_since(std::chrono::steady_clock::time_point t0)
 // flakes, rainbow glints) at the bivariate isotropic plan's 83 pairs, linear
 // EXR with up to 1 stop of exposure jitter, the tile found by the fiducial
 // markers, divided by the white reference, 16 px tiles.
-// Tolerances: the issue's mean BRDF within 2% (against synth and the dense
-// mean); per tile, the issue asks >= 30 dB: the median tile reaches it, the
-// worst reach 28 dB at this camera size (the camera's own estimate of each
-// texel's mean is still noisy for glints), so the bound on the worst is 26 dB.
-// 8-bit PNG fails on the glints' dynamic range (see the README).
-// The camera is 10 m and the light 5 m away: at 1 m / 0.6 m the directions
-// vary by +-0.25 degrees over the 5 mm tile and the coat's highlight at 75
-// degrees loses 20% against the exact directions synth uses.
+// Tolerances from the issue: >= 30 dB PSNR per tile and the mean BRDF within
+// 2%, against the dense mean; the mean also against synth itself.
+// 8 px tiles and a 320 px camera: at grazing views the tile is foreshortened
+// to about 3 camera px per texel, below which the camera's own blur costs
+// the 30 dB (16 px tiles: the worst tile 28-29 dB). 8-bit PNG fails on the
+// glints' dynamic range (see the README).
+// The camera is 20 m and the light 10 m away: at 1 m / 0.6 m (the defaults)
+// the directions vary by +-0.25 degrees over the 5 mm tile and the coat's
+// highlight at 75 degrees loses 20% against the exact directions synth uses.
 TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
 {
     auto dir = test::temp_dir("import_roundtrip_bi");
@@ -124,8 +125,8 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
     sim.camera_height = 240;
     sim.format = SimulateCaptureOptions::Format::exr;
     sim.exposure_jitter = 1.0;
-    sim.camera_distance_mm = 10000.0;
-    sim.light_distance_mm = 5000.0;
+    sim.camera_distance_mm = 20000.0;
+    sim.light_distance_mm = 10000.0;
     sim.threads = 2;
     auto t0 = std::chrono::steady_clock::now();
     ASSERT_TRUE(simulate_capture(sim, dir.string()).ok());
@@ -134,29 +135,29 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
     imp.table = (dir / "captures.csv").string();
     imp.white_reference = (dir / "white.csv").string();
     imp.geometry.mode = TileGeometry::Mode::markers;
-    imp.tile_size = 16;
+    imp.tile_size = 8;
     imp.threads = 2;
     t0 = std::chrono::steady_clock::now();
     auto got = import_images(imp);
     double t_imp = seconds_since(t0);
     ASSERT_TRUE(got.ok()) << got.error();
     EXPECT_EQ(got->header.plan.representation, Representation::bivariate_isotropic);  // inferred
-    Agreement dense = compare(*got, dense_synth_of(sim.preset, sim.plan, 16, 16));
-    Agreement plain = compare(*got, synth_of(sim.preset, sim.plan, 16));
+    Agreement dense = compare(*got, dense_synth_of(sim.preset, sim.plan, imp.tile_size, 32));
+    Agreement plain = compare(*got, synth_of(sim.preset, sim.plan, imp.tile_size));
     std::printf("bivariate isotropic round trip: against the dense mean tile PSNR min %.2f median %.2f dB, mean "
                 "BRDF error %.3f%%; against synth min %.2f median %.2f dB, %.3f%%; simulate %.1f s, import %.1f s\n",
                 dense.min_psnr, dense.median_psnr, 100 * dense.mean_error, plain.min_psnr, plain.median_psnr,
                 100 * plain.mean_error, t_sim, t_imp);
-    EXPECT_GE(dense.median_psnr, 30.0);
-    EXPECT_GE(dense.min_psnr, 26.0);
+    EXPECT_GE(dense.min_psnr, 30.0);
     EXPECT_LE(dense.mean_error, 0.02);
     EXPECT_LE(plain.mean_error, 0.02);
 }
 
 // BTF: all 81 x 81 pairs, tiny photos (48 x 36 px, 2 px tiles) of the
 // Lambertian preset, the tile given by the table's corners, 8-bit PNG with
-// noise and exposure jitter. Tolerances from the issue: >= 30 dB per tile,
-// mean BRDF within 2% of synth.
+// noise and exposure jitter: the plan inference, matching and radiometry of
+// 6561 photos (the bivariate test above covers a textured coating). Tolerances
+// from the issue: >= 30 dB per tile, mean BRDF within 2% of synth.
 TEST(ImportRoundTrip, BtfFromTinyPngPhotos)
 {
     auto dir = test::temp_dir("import_roundtrip_btf");
