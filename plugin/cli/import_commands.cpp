@@ -34,8 +34,10 @@ struct PlanArgs {
         cmd->add_option("--step-phi-d", step_phi_d, "phi_d step, degrees (paper: 5)");
         cmd->add_option("--step-phi-h", step_phi_h, "phi_h step, degrees (paper: 15)");
         cmd->add_option("--max-elevation", max_elevation, "device's maximum elevation, degrees (paper: 75)");
-        cmd->add_option("--phi-d", phi_d, "phi_d the bivariate isotropic and anisotropic grids fix (paper: 90)");
-        cmd->add_option("--refraction-ior", refraction_ior, "grid inside a clear coat of this index (0: off)");
+        cmd->add_option("--phi-d", phi_d,
+                        "phi_d the bivariate isotropic and anisotropic grids fix (paper: 90)");
+        cmd->add_option("--refraction-ior", refraction_ior,
+                        "grid inside a clear coat of this index (0: off)");
         cmd->add_option("--azimuth-separation", azimuth_separation,
                         "bivariate anisotropic: azimuth between light and camera, degrees (0: coaxial)");
     }
@@ -79,8 +81,9 @@ struct ColorArgs {
     std::string color_space, config;
     void add_to(CLI::App* cmd, const std::string& default_text)
     {
-        cmd->add_option("--color-space", color_space,
-                        "colour space of the photos, a name in the OCIO config (default: " + default_text + ")");
+        cmd->add_option(
+            "--color-space", color_space,
+            "colour space of the photos, a name in the OCIO config (default: " + default_text + ")");
         cmd->add_option("--ocio-config", config,
                         "OCIO config file (default: $OCIO, else Blender's from bpy, else the built-in one)");
     }
@@ -104,8 +107,8 @@ Result<std::vector<double>> parse_numbers(const std::string& text, size_t count,
     double x;
     while (in >> x) v.push_back(x);
     if (!in.eof() || v.size() != count)
-        return Result<std::vector<double>>::failure("option " + option + ": expected " + std::to_string(count) +
-                                                    " numbers, got '" + text + "'");
+        return Result<std::vector<double>>::failure("option " + option + ": expected " +
+                                                    std::to_string(count) + " numbers, got '" + text + "'");
     return v;
 }
 
@@ -123,27 +126,33 @@ public:
     CLI::App* add_to(CLI::App& parent) override
     {
         auto* c = parent.add_subcommand("images", "captured photographs (a CSV or JSON table) to a dataset");
-        c->add_option("table", table_, "CSV or JSON: file, theta_i, phi_i, theta_v, phi_v [, exposure, corners]")
+        c->add_option("table", table_,
+                      "CSV or JSON: file, theta_i, phi_i, theta_v, phi_v [, exposure, corners]")
             ->required();
         c->add_option("--out", out_, "dataset file to write (.exr)")->required();
         plan_.add_to(c, " (default: inferred from the table's angles)");
-        c->add_option("--tolerance", tolerance_, "degrees between a photo's directions and its sample's (default 0.5)")
+        c->add_option("--tolerance", tolerance_,
+                      "degrees between a photo's directions and its sample's (default 0.5)")
             ->check(CLI::Range(1e-6, 45.0));
         c->add_flag("--allow-missing", allow_missing_, "fill missing samples from the nearest photographed");
         color_.add_to(c, "the file's, else sRGB for 8/16-bit and linear Rec.709 for float");
         auto* crop = c->add_option("--crop", crop_, "the tile is this rectangle X,Y,W,H (px)");
         auto* corners =
-            c->add_flag("--corners", corners_, "the tile's corners are the table's 'corners' column")->excludes(crop);
+            c->add_flag("--corners", corners_, "the tile's corners are the table's 'corners' column")
+                ->excludes(crop);
         c->add_option("--markers", markers_, "auto: find the four fiducial markers in each photo")
             ->check(CLI::IsMember({"auto"}))
             ->excludes(crop)
             ->excludes(corners);
         c->add_option("--tile-size", tile_size_, "tile edge, px (default 64)")->check(CLI::Range(1, 4096));
-        c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 5)")->check(CLI::Range(1e-3, 1e4));
-        auto* white = c->add_option("--white-reference", white_, "table of a white reference at the same geometry");
+        c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 5)")
+            ->check(CLI::Range(1e-3, 1e4));
+        auto* white =
+            c->add_option("--white-reference", white_, "table of a white reference at the same geometry");
         c->add_option("--white-albedo", albedo_, "the white reference's albedo (default 0.99)")
             ->check(CLI::Range(1e-3, 1.0));
-        c->add_option("--calibration", calibration_, "BRDF = pixel / exposure x this, without a white reference")
+        c->add_option("--calibration", calibration_,
+                      "BRDF = pixel / exposure x this, without a white reference")
             ->check(CLI::PositiveNumber)
             ->excludes(white);
         c->add_option("--threads", threads_, "threads (0: all cores)");
@@ -165,7 +174,8 @@ public:
         if (!crop_.empty()) {
             auto v = parse_numbers(crop_, 4, "--crop");
             if (!v) return fail(v.error(), 2);
-            if ((*v)[2] <= 0 || (*v)[3] <= 0) return fail("option --crop: width and height must be positive", 2);
+            if ((*v)[2] <= 0 || (*v)[3] <= 0)
+                return fail("option --crop: width and height must be positive", 2);
             o.geometry.mode = TileGeometry::Mode::crop;
             o.geometry.crop = {(*v)[0], (*v)[1], (*v)[2], (*v)[3]};
         } else if (corners_) {
@@ -202,7 +212,8 @@ public:
         c->add_option("file", file_, "MERL .binary file")->required();
         c->add_option("--out", out_, "dataset file to write (.exr)")->required();
         plan_.add_to(c, " (isotropic or bivariate-isotropic; default bivariate-isotropic)");
-        c->add_option("--tile-size", tile_size_, "edge of the uniform tile, px (default 1)")->check(CLI::Range(1, 4096));
+        c->add_option("--tile-size", tile_size_, "edge of the uniform tile, px (default 1)")
+            ->check(CLI::Range(1, 4096));
         c->add_option("--tile-mm", tile_mm_, "tile edge, mm (default 5)")->check(CLI::Range(1e-3, 1e4));
         return c;
     }
@@ -210,8 +221,10 @@ public:
     {
         auto p = plan_.options("bivariate-isotropic");
         if (!p) return fail(p.error(), 2);
-        if (p->representation != Representation::isotropic && p->representation != Representation::bivariate_isotropic)
-            return fail("option --representation: MERL data are isotropic: isotropic or bivariate-isotropic", 2);
+        if (p->representation != Representation::isotropic &&
+            p->representation != Representation::bivariate_isotropic)
+            return fail("option --representation: MERL data are isotropic: isotropic or bivariate-isotropic",
+                        2);
         auto d = import_merl(file_, *p, tile_size_, tile_mm_);
         if (!d) return fail(d.error());
         if (Status st = write_out(*d, out_); !st) return fail(st.error());
@@ -229,13 +242,16 @@ class ImportUtia final : public Command {
 public:
     CLI::App* add_to(CLI::App& parent) override
     {
-        auto* c = parent.add_subcommand("utia", "a UTIA BTF folder (tl*_pl*_tv*_pv* images) to a BTF dataset");
+        auto* c =
+            parent.add_subcommand("utia", "a UTIA BTF folder (tl*_pl*_tv*_pv* images) to a BTF dataset");
         c->add_option("dir", dir_, "the folder (one subfolder per view, or all images in it)")->required();
         c->add_option("--out", out_, "dataset file to write (.exr)")->required();
         color_.add_to(c, "sRGB for PNG, CIE XYZ (D65) for EXR");
-        c->add_option("--tolerance", tolerance_, "degrees between a name's directions and the ring's (default 0.5)")
+        c->add_option("--tolerance", tolerance_,
+                      "degrees between a name's directions and the ring's (default 0.5)")
             ->check(CLI::Range(1e-6, 45.0));
-        c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 10)")->check(CLI::Range(1e-3, 1e4));
+        c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 10)")
+            ->check(CLI::Range(1e-3, 1e4));
         c->add_option("--scale", scale_, "multiply every value (default 1)")->check(CLI::PositiveNumber);
         c->add_option("--threads", threads_, "threads (0: all cores)");
         return c;
@@ -293,8 +309,8 @@ class SimulateCapture final : public Command {
 public:
     CLI::App* add_to(CLI::App& app) override
     {
-        auto* c = app.add_subcommand("simulate-capture",
-                                     "a virtual gonioreflectometer: photographs of a preset and captures.csv");
+        auto* c = app.add_subcommand(
+            "simulate-capture", "a virtual gonioreflectometer: photographs of a preset and captures.csv");
         c->add_option("--preset", preset_, "lambert, metallic, vmp, silverdollar, utp, polychromatic, pearl")
             ->required();
         c->add_option("--param", params_, "override a preset parameter, KEY=VALUE (repeatable)");
@@ -305,10 +321,13 @@ public:
             ->check(CLI::IsMember({"png", "jpg", "exr"}));
         c->add_option("--exposure-jitter", jitter_, "each shot up to this many stops darker (default 0)")
             ->check(CLI::Range(0.0, 10.0));
-        c->add_option("--noise", noise_, "noise, fraction of full scale (default 0.002 for png/jpg, 0 for exr)")
+        c->add_option("--noise", noise_,
+                      "noise, fraction of full scale (default 0.002 for png/jpg, 0 for exr)")
             ->check(CLI::Range(0.0, 1.0));
-        c->add_option("--camera-distance", camera_mm_, "camera to sample, mm (default 1000)")->check(CLI::PositiveNumber);
-        c->add_option("--light-distance", light_mm_, "point light to sample, mm (default 600)")->check(CLI::PositiveNumber);
+        c->add_option("--camera-distance", camera_mm_, "camera to sample, mm (default 1000)")
+            ->check(CLI::PositiveNumber);
+        c->add_option("--light-distance", light_mm_, "point light to sample, mm (default 600)")
+            ->check(CLI::PositiveNumber);
         c->add_flag("--no-white-reference", no_white_, "do not photograph the white reference (white.csv)");
         c->add_option("--threads", threads_, "threads (0: all cores)");
         c->add_option("--out", out_, "folder for photos/, white/, captures.csv and white.csv")->required();
@@ -321,7 +340,8 @@ public:
         o.seed = seed_;
         for (const auto& kv : params_) {
             auto eq = kv.find('=');
-            if (eq == std::string::npos || eq == 0) return fail("option --param: expected KEY=VALUE, got '" + kv + "'", 2);
+            if (eq == std::string::npos || eq == 0)
+                return fail("option --param: expected KEY=VALUE, got '" + kv + "'", 2);
             o.parameters[kv.substr(0, eq)] = kv.substr(eq + 1);
         }
         auto p = plan_.options("bivariate-isotropic");

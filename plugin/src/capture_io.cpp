@@ -2,11 +2,11 @@
 // rectification through OpenImageIO (see capture_io.h).
 #include "capture_io.h"
 
+#include <Imath/ImathMatrix.h>
 #include <OpenColorIO/OpenColorIO.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
-#include <Imath/ImathMatrix.h>
 
 #include <algorithm>
 #include <cmath>
@@ -75,11 +75,13 @@ colorspaces:
 // against whatever config is in use.
 const std::vector<std::string>& aliases_of(std::string_view canonical)
 {
-    static const std::vector<std::string> lin = {"Linear Rec.709", "lin_rec709", "Linear Rec.709 (sRGB)",
-                                                 "Utility - Linear - sRGB", "lin_srgb", "Linear"};
-    static const std::vector<std::string> srgb = {"sRGB", "sRGB - Texture", "srgb_tx", "Utility - sRGB - Texture",
-                                                  "srgb"};
-    static const std::vector<std::string> xyz = {"Linear CIE-XYZ D65", "CIE-XYZ-D65", "Utility - XYZ - D60", "XYZ"};
+    static const std::vector<std::string> lin = {
+        "Linear Rec.709",          "lin_rec709", "Linear Rec.709 (sRGB)",
+        "Utility - Linear - sRGB", "lin_srgb",   "Linear"};
+    static const std::vector<std::string> srgb = {"sRGB", "sRGB - Texture", "srgb_tx",
+                                                  "Utility - sRGB - Texture", "srgb"};
+    static const std::vector<std::string> xyz = {"Linear CIE-XYZ D65", "CIE-XYZ-D65", "Utility - XYZ - D60",
+                                                 "XYZ"};
     static const std::vector<std::string> none;
     if (canonical == "lin_rec709") return lin;
     if (canonical == "srgb") return srgb;
@@ -159,9 +161,10 @@ Result<ColorConverter> ColorConverter::open(const ColorOptions& options)
             break;
         }
     if (c.impl_->linear.empty())
-        return Result<ColorConverter>::failure("OCIO config '" + c.impl_->source +
-                                               "' has no linear Rec.709 colour space (tried 'Linear Rec.709', "
-                                               "'lin_rec709', 'Utility - Linear - sRGB')");
+        return Result<ColorConverter>::failure(
+            "OCIO config '" + c.impl_->source +
+            "' has no linear Rec.709 colour space (tried 'Linear Rec.709', "
+            "'lin_rec709', 'Utility - Linear - sRGB')");
     return c;
 }
 
@@ -174,8 +177,9 @@ Result<std::string> ColorConverter::resolve(std::string_view space) const
     std::string known;
     for (int k = 0; k < cfg->getNumColorSpaces(); ++k)
         known += std::string(k ? ", " : "") + "'" + cfg->getColorSpaceNameByIndex(k) + "'";
-    return Result<std::string>::failure("colour space '" + std::string(space) + "' is not in the OCIO config (" +
-                                        impl_->source + "): known are " + known);
+    return Result<std::string>::failure("colour space '" + std::string(space) +
+                                        "' is not in the OCIO config (" + impl_->source + "): known are " +
+                                        known);
 }
 
 namespace {
@@ -224,8 +228,10 @@ Result<Photo> read_photo(const std::string& path, const ColorConverter& color, c
     std::string space = color_space;
     if (space.empty()) {
         std::string said = spec.get_string_attribute("oiio:ColorSpace");
-        if (!said.empty() && color.resolve(said)) space = said;
-        else space = spec.format.is_floating_point() ? "lin_rec709" : "srgb";
+        if (!said.empty() && color.resolve(said))
+            space = said;
+        else
+            space = spec.format.is_floating_point() ? "lin_rec709" : "srgb";
     }
     Photo p;
     p.width = spec.width;
@@ -240,7 +246,8 @@ Result<Photo> read_photo(const std::string& path, const ColorConverter& color, c
         return R::failure("cannot read photo '" + path + "': " + rgb.geterror());
     for (float v : p.rgb)
         if (!std::isfinite(v)) return R::failure("photo '" + path + "': holds a non-finite value");
-    if (Status st = color.to_linear(p.rgb, space); !st) return R::failure("photo '" + path + "': " + st.error());
+    if (Status st = color.to_linear(p.rgb, space); !st)
+        return R::failure("photo '" + path + "': " + st.error());
     return p;
 }
 
@@ -248,7 +255,8 @@ Status write_photo(const std::string& path, const Photo& photo, SimulateCaptureO
                    const ColorConverter& color)
 {
     using F = SimulateCaptureOptions::Format;
-    OIIO::ImageSpec spec(photo.width, photo.height, 3, format == F::exr ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::UINT8);
+    OIIO::ImageSpec spec(photo.width, photo.height, 3,
+                         format == F::exr ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::UINT8);
     std::vector<float> pixels = photo.rgb;
     if (format == F::exr) {
         spec.attribute("oiio:ColorSpace", "Linear");
@@ -267,8 +275,8 @@ Status write_photo(const std::string& path, const Photo& photo, SimulateCaptureO
     fs::path tmp = target.parent_path() / tmp_name;
     auto out = OIIO::ImageOutput::create(tmp.string());
     if (!out) return Status::failure("cannot write '" + path + "': no writer for this extension");
-    if (!out->open(tmp.string(), spec) ||
-        !out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) || !out->close()) {
+    if (!out->open(tmp.string(), spec) || !out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) ||
+        !out->close()) {
         std::string err = out->geterror();
         std::error_code ec;
         fs::remove(tmp, ec);
@@ -317,12 +325,14 @@ Result<std::vector<float>> rectify(const Photo& photo, const std::array<Point2, 
     // each texel is then the mean of the photo over its footprint.
     double edge = 0.0;
     for (int k = 0; k < 4; ++k)
-        edge = std::max(edge, std::hypot(corners[(k + 1) % 4].x - corners[k].x, corners[(k + 1) % 4].y - corners[k].y));
+        edge = std::max(
+            edge, std::hypot(corners[(k + 1) % 4].x - corners[k].x, corners[(k + 1) % 4].y - corners[k].y));
     const int k = std::clamp(int(std::ceil(edge / tile_size)), 1, 16);
     const double n = double(tile_size) * k;
     std::array<Point2, 4> rect = {Point2{0, 0}, Point2{n, 0}, Point2{n, n}, Point2{0, n}};
     std::array<double, 9> h{};
-    if (!homography(corners, rect, h)) return R::failure("the tile's corners are degenerate (three in a line)");
+    if (!homography(corners, rect, h))
+        return R::failure("the tile's corners are degenerate (three in a line)");
     OIIO::ImageSpec spec(photo.width, photo.height, 3, OIIO::TypeDesc::FLOAT);
     OIIO::ImageBuf src(spec, const_cast<float*>(photo.rgb.data()));
     // OIIO's matrices act on row vectors (p' = p M): the transpose of h.
@@ -339,7 +349,8 @@ Result<std::vector<float>> rectify(const Photo& photo, const std::array<Point2, 
         tile = std::move(warped);
     }
     std::vector<float> out(size_t(tile_size) * tile_size * 3);
-    if (!tile.get_pixels(OIIO::ROI(0, tile_size, 0, tile_size, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, out.data()))
+    if (!tile.get_pixels(OIIO::ROI(0, tile_size, 0, tile_size, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT,
+                         out.data()))
         return R::failure("rectify: " + tile.geterror());
     for (float& v : out) v = std::max(v, 0.f);
     return out;

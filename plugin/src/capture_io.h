@@ -51,7 +51,8 @@ struct Photo {
 /// Reads any image OIIO reads, converts its first three channels (a grey image
 /// is replicated) from `color_space` (empty: the file's own, else sRGB for
 /// integer and linear Rec.709 for float data) to linear Rec.709.
-Result<Photo> read_photo(const std::string& path, const ColorConverter& color, const std::string& color_space);
+Result<Photo> read_photo(const std::string& path, const ColorConverter& color,
+                         const std::string& color_space);
 
 /// Writes a photograph: EXR as half-float linear; PNG/JPEG as 8-bit sRGB
 /// (encoded through OCIO), to a temporary file first and then renamed.

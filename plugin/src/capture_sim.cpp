@@ -32,10 +32,10 @@ using capture::Photo;
 
 namespace {
 
-constexpr double kBoardAlbedo = 0.5;    // grey board around the sample
-constexpr double kMarkerAlbedo = 0.03;  // black marker print
+constexpr double kBoardAlbedo = 0.5;          // grey board around the sample
+constexpr double kMarkerAlbedo = 0.03;        // black marker print
 constexpr double kHoleAlbedo = kBoardAlbedo;  // the markers' holes show the board
-constexpr double kWhiteAlbedo = 0.99;   // the white patch and the white reference
+constexpr double kWhiteAlbedo = 0.99;         // the white patch and the white reference
 
 struct Camera {
     Vec3 position, forward, right, up;
@@ -84,8 +84,8 @@ Camera make_camera(double theta_v, double phi_v, double distance_mm, double tile
     c.up = cross(c.right, c.forward);
     // Fit the layout (markers' outer corners and the white patch) with a 10% margin.
     const double m = kMarkerCentre + 0.5 * kMarkerEdge;
-    const double pts[][2] = {{-m, -m},      {m, -m},       {m, m},        {-m, m},
-                             {kPatchX1, -kPatchHalfHeight}, {kPatchX1, kPatchHalfHeight}};
+    const double pts[][2] = {
+        {-m, -m}, {m, -m}, {m, m}, {-m, m}, {kPatchX1, -kPatchHalfHeight}, {kPatchX1, kPatchHalfHeight}};
     double tx = 1e-9, ty = 1e-9;
     for (auto& p : pts) {
         Vec3 d = Vec3{p[0] * tile_mm, p[1] * tile_mm, 0.0} - c.position;
@@ -184,7 +184,8 @@ Rgb pixel_radiance(const Shot& s, int px, int py)
                     if (!hit(px + (i + 0.5) / n, py + (j + 0.5) / n, q)) continue;
                     double e = irradiance(q, wi);
                     Vec3 wv = normalize(c.position - q);
-                    Rgb f = s.model ? s.model->brdf_pixel(q.x / s.tile_mm + 0.5, q.y / s.tile_mm + 0.5, side, wi, wv)
+                    Rgb f = s.model ? s.model->brdf_pixel(q.x / s.tile_mm + 0.5, q.y / s.tile_mm + 0.5, side,
+                                                          wi, wv)
                                     : Rgb{float(kWhiteAlbedo / kPi), float(kWhiteAlbedo / kPi),
                                           float(kWhiteAlbedo / kPi)};
                     acc[0] += f.r * e, acc[1] += f.g * e, acc[2] += f.b * e;
@@ -200,7 +201,8 @@ Rgb pixel_radiance(const Shot& s, int px, int py)
                 double e = irradiance(p, wi);
                 Vec3 wv = normalize(c.position - p);
                 Rgb f = s.model ? s.model->brdf(p.x / s.tile_mm + 0.5, p.y / s.tile_mm + 0.5, wi, wv)
-                                : Rgb{float(kWhiteAlbedo / kPi), float(kWhiteAlbedo / kPi), float(kWhiteAlbedo / kPi)};
+                                : Rgb{float(kWhiteAlbedo / kPi), float(kWhiteAlbedo / kPi),
+                                      float(kWhiteAlbedo / kPi)};
                 acc[0] += f.r * e, acc[1] += f.g * e, acc[2] += f.b * e;
             }
     }
@@ -241,8 +243,8 @@ const char* extension(SimulateCaptureOptions::Format f)
 }
 
 // Exposes, adds noise and writes one shot; returns its exposure.
-Result<double> expose_and_write(Photo photo, float tile_max, const SimulateCaptureOptions& o, std::uint64_t stream,
-                                const std::string& path, const ColorConverter& color)
+Result<double> expose_and_write(Photo photo, float tile_max, const SimulateCaptureOptions& o,
+                                std::uint64_t stream, const std::string& path, const ColorConverter& color)
 {
     const bool eight_bit = o.format != SimulateCaptureOptions::Format::exr;
     std::mt19937_64 rng(o.seed * 0x9E3779B97F4A7C15ull + stream);
@@ -262,12 +264,14 @@ Result<double> expose_and_write(Photo photo, float tile_max, const SimulateCaptu
         if (noise > 0.0) x += noise * gauss(rng);
         v = float(eight_bit ? std::clamp(x, 0.0, 1.0) : std::max(x, 0.0));
     }
-    if (Status st = capture::write_photo(path, photo, o.format, color); !st) return Result<double>::failure(st.error());
+    if (Status st = capture::write_photo(path, photo, o.format, color); !st)
+        return Result<double>::failure(st.error());
     return exposure;
 }
 
-Status write_table(const std::string& path, const std::vector<std::string>& files, const std::vector<Sample>& samples,
-                   const std::vector<double>& exposures, const std::vector<std::string>& corners)
+Status write_table(const std::string& path, const std::vector<std::string>& files,
+                   const std::vector<Sample>& samples, const std::vector<double>& exposures,
+                   const std::vector<std::string>& corners)
 {
     std::string tmp = path + ".partial";
     {
@@ -277,8 +281,8 @@ Status write_table(const std::string& path, const std::vector<std::string>& file
         char buf[512];
         for (size_t k = 0; k < files.size(); ++k) {
             const Sample& s = samples[k];
-            std::snprintf(buf, sizeof buf, "%s,%.6f,%.6f,%.6f,%.6f,%.9g,%s\n", files[k].c_str(), s.theta_i, s.phi_i,
-                          s.theta_v, s.phi_v, exposures[k], corners[k].c_str());
+            std::snprintf(buf, sizeof buf, "%s,%.6f,%.6f,%.6f,%.6f,%.9g,%s\n", files[k].c_str(), s.theta_i,
+                          s.phi_i, s.theta_v, s.phi_v, exposures[k], corners[k].c_str());
             out << buf;
         }
         if (!out.flush()) return Status::failure("cannot write '" + path + "'");
@@ -294,11 +298,12 @@ Status write_table(const std::string& path, const std::vector<std::string>& file
 Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
 {
     if (o.camera_width < 8 || o.camera_height < 8 || o.camera_width > 8192 || o.camera_height > 8192)
-        return Status::failure("camera size " + std::to_string(o.camera_width) + "x" + std::to_string(o.camera_height) +
-                               " must lie in 8..8192 px");
+        return Status::failure("camera size " + std::to_string(o.camera_width) + "x" +
+                               std::to_string(o.camera_height) + " must lie in 8..8192 px");
     if (!(o.camera_distance_mm > 0.0) || !(o.light_distance_mm > 0.0))
         return Status::failure("camera and light distances must be positive");
-    if (o.supersampling < 1 || o.supersampling > 16) return Status::failure("supersampling must lie in 1..16");
+    if (o.supersampling < 1 || o.supersampling > 16)
+        return Status::failure("supersampling must lie in 1..16");
     if (!(o.exposure_jitter >= 0.0)) return Status::failure("exposure jitter must not be negative");
     auto model = make_coating_model(o.preset, o.seed, o.parameters);
     if (!model) return Status::failure(model.error());
@@ -308,7 +313,8 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     if (!color) return Status::failure(color.error());
     const double tile_mm = (*model)->tile_size_mm();
     if (o.camera_distance_mm < 10.0 * tile_mm || o.light_distance_mm < 3.0 * tile_mm)
-        return Status::failure("the camera must be at least 10 tiles and the light 3 tiles away from the sample");
+        return Status::failure(
+            "the camera must be at least 10 tiles and the light 3 tiles away from the sample");
 
     std::error_code ec;
     fs::create_directories(fs::path(dir) / "photos", ec);
@@ -340,7 +346,8 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
             files[k] = std::string("photos/") + name;
             float tile_max = 0.f;
             Photo photo = render(shot, tile_max);
-            auto e = expose_and_write(std::move(photo), tile_max, o, 2 * std::uint64_t(k), (fs::path(dir) / files[k]).string(), *color);
+            auto e = expose_and_write(std::move(photo), tile_max, o, 2 * std::uint64_t(k),
+                                      (fs::path(dir) / files[k]).string(), *color);
             Result<double> we = 1.0;
             if (e && o.white_reference) {
                 shot.model = nullptr;
@@ -366,11 +373,13 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     worker();
     for (auto& t : pool) t.join();
     if (!error.empty()) return Status::failure(error);
-    if (Status st = write_table((fs::path(dir) / "captures.csv").string(), files, plan->samples, exposures, corners); !st)
+    if (Status st =
+            write_table((fs::path(dir) / "captures.csv").string(), files, plan->samples, exposures, corners);
+        !st)
         return st;
     if (o.white_reference)
-        if (Status st = write_table((fs::path(dir) / "white.csv").string(), white_files, plan->samples, white_exposures,
-                                     corners);
+        if (Status st = write_table((fs::path(dir) / "white.csv").string(), white_files, plan->samples,
+                                    white_exposures, corners);
             !st)
             return st;
     return {};

@@ -10,9 +10,9 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
-#include <cstdio>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -76,9 +76,12 @@ std::vector<std::string> split_csv(const std::string& line)
     for (size_t k = 0; k < line.size(); ++k) {
         char c = line[k];
         if (quoted) {
-            if (c == '"' && k + 1 < line.size() && line[k + 1] == '"') cur += '"', ++k;
-            else if (c == '"') quoted = false;
-            else cur += c;
+            if (c == '"' && k + 1 < line.size() && line[k + 1] == '"')
+                cur += '"', ++k;
+            else if (c == '"')
+                quoted = false;
+            else
+                cur += c;
         } else if (c == '"') {
             quoted = true;
         } else if (c == ',') {
@@ -130,7 +133,8 @@ Status make_row(const Table& table, const Fields& f, Row& row)
         if (!parse_number(*text, *a.value))
             return Status::failure(at + " (photo '" + row.file + "'): " + a.name + " '" + *text +
                                    "' is not a number");
-        bool ok = a.elevation ? (*a.value >= 0.0 && *a.value <= 90.0) : (*a.value >= -360.0 && *a.value <= 360.0);
+        bool ok =
+            a.elevation ? (*a.value >= 0.0 && *a.value <= 90.0) : (*a.value >= -360.0 && *a.value <= 360.0);
         if (!ok)
             return Status::failure(at + " (photo '" + row.file + "'): " + a.name + " = " + trim(*text) +
                                    " degrees is out of range " + (a.elevation ? "[0, 90]" : "[-360, 360]"));
@@ -151,11 +155,13 @@ Status make_row(const Table& table, const Fields& f, Row& row)
         while (in >> token) {
             double x;
             if (!parse_number(token, x))
-                return Status::failure(at + " (photo '" + row.file + "'): corners: '" + token + "' is not a number");
+                return Status::failure(at + " (photo '" + row.file + "'): corners: '" + token +
+                                       "' is not a number");
             v.push_back(x);
         }
         if (v.size() != 8)
-            return Status::failure(at + " (photo '" + row.file + "'): corners: expected 8 numbers (x0 y0 .. x3 y3), got " +
+            return Status::failure(at + " (photo '" + row.file +
+                                   "'): corners: expected 8 numbers (x0 y0 .. x3 y3), got " +
                                    std::to_string(v.size()));
         for (int k = 0; k < 4; ++k) row.corners[k] = {v[2 * k], v[2 * k + 1]};
         row.has_corners = true;
@@ -221,14 +227,15 @@ Result<Table> read_table(const std::string& path)
             if (header.empty()) {
                 for (auto& c : cells) header.push_back(lower(c));
                 if (std::find(header.begin(), header.end(), "file") == header.end())
-                    return R::failure("table '" + path + "': the header row has no 'file' column (got '" + line + "')");
+                    return R::failure("table '" + path + "': the header row has no 'file' column (got '" +
+                                      line + "')");
                 continue;
             }
             Row row;
             row.number = ++number;
             if (cells.size() != header.size())
-                return R::failure(t.where(row) + ": " + std::to_string(cells.size()) + " fields, the header has " +
-                                  std::to_string(header.size()));
+                return R::failure(t.where(row) + ": " + std::to_string(cells.size()) +
+                                  " fields, the header has " + std::to_string(header.size()));
             Fields f;
             for (size_t k = 0; k < header.size(); ++k) f[header[k]] = cells[k];
             if (Status st = make_row(t, f, row); !st) return R::failure(st.error());
@@ -240,8 +247,9 @@ Result<Table> read_table(const std::string& path)
     std::map<std::array<long, 4>, const Row*> seen;
     for (const Row& r : t.rows) {
         // Keyed to 0.001 degrees; azimuths of a pole direction do not count.
-        std::array<long, 4> key = {std::lround(r.theta_i * 1000), r.theta_i < 1e-3 ? 0 : std::lround(r.phi_i * 1000),
-                                   std::lround(r.theta_v * 1000), r.theta_v < 1e-3 ? 0 : std::lround(r.phi_v * 1000)};
+        std::array<long, 4> key = {
+            std::lround(r.theta_i * 1000), r.theta_i < 1e-3 ? 0 : std::lround(r.phi_i * 1000),
+            std::lround(r.theta_v * 1000), r.theta_v < 1e-3 ? 0 : std::lround(r.phi_v * 1000)};
         auto [it, inserted] = seen.emplace(key, &r);
         if (!inserted && it->second->file != r.file)
             return R::failure(t.where(r) + " (photo '" + r.file + "'): the same light/camera pair as row " +
@@ -333,8 +341,10 @@ Matching match(const SamplingPlan& plan, const Table& table, double tolerance_de
         }
     }
     for (int s = 0; s < ns; ++s) {
-        if (m.row_of_sample[s] >= 0) m.sample_of_row[m.row_of_sample[s]] = s;
-        else ++m.missing;
+        if (m.row_of_sample[s] >= 0)
+            m.sample_of_row[m.row_of_sample[s]] = s;
+        else
+            ++m.missing;
     }
     for (int r = 0; r < nr; ++r)
         if (m.sample_of_row[r] < 0) ++m.extras;
@@ -408,8 +418,8 @@ std::string describe_sample(const SamplingPlan& plan, int s)
 {
     const Sample& p = plan.samples[s];
     char buf[160];
-    std::snprintf(buf, sizeof buf, "sample %d (theta_i %.2f, phi_i %.2f, theta_v %.2f, phi_v %.2f)", s, p.theta_i,
-                  p.phi_i, p.theta_v, p.phi_v);
+    std::snprintf(buf, sizeof buf, "sample %d (theta_i %.2f, phi_i %.2f, theta_v %.2f, phi_v %.2f)", s,
+                  p.theta_i, p.phi_i, p.theta_v, p.phi_v);
     return buf;
 }
 
@@ -417,8 +427,10 @@ Result<Matching> choose_plan(const Table& table, const ImportImagesOptions& o)
 {
     using R = Result<Matching>;
     std::vector<PlanOptions> candidates;
-    if (o.plan) candidates.push_back(*o.plan);
-    else candidates = candidate_plans(table);
+    if (o.plan)
+        candidates.push_back(*o.plan);
+    else
+        candidates = candidate_plans(table);
     std::optional<Matching> best;
     for (const PlanOptions& c : candidates) {
         auto plan = make_sampling_plan(c);
@@ -437,21 +449,28 @@ Result<Matching> choose_plan(const Table& table, const ImportImagesOptions& o)
                           std::to_string(o.tolerance_deg) + " degrees of any plan sample)");
     Matching& m = *best;
     const int matched = int(m.plan.samples.size()) - m.missing;
+    std::string first_extra;
+    for (size_t r = 0; r < m.sample_of_row.size() && first_extra.empty(); ++r)
+        if (m.sample_of_row[r] < 0)
+            first_extra = "; the first photo off it is row " + std::to_string(table.rows[r].number) + " ('" +
+                          table.rows[r].file + "')";
     if (!o.plan && (m.extras > matched || (m.missing > 0 && !o.allow_missing)))
         return R::failure("table '" + table.path + "': its angles fit no plan; the closest, " +
                           describe_plan(m.plan.options) + ", misses " + std::to_string(m.missing) + " of " +
-                          std::to_string(m.plan.samples.size()) + " samples and leaves " + std::to_string(m.extras) +
-                          " of " + std::to_string(table.rows.size()) +
-                          " photos unmatched (give --representation and the steps, or --allow-missing)");
+                          std::to_string(m.plan.samples.size()) + " samples and leaves " +
+                          std::to_string(m.extras) + " of " + std::to_string(table.rows.size()) +
+                          " photos unmatched" + first_extra +
+                          " (give --representation and the steps, or --allow-missing)");
     if (m.missing > 0 && !o.allow_missing) {
         std::string list;
         int shown = 0;
         for (size_t s = 0; s < m.row_of_sample.size() && shown < 5; ++s)
             if (m.row_of_sample[s] < 0) list += (shown++ ? "; " : "") + describe_sample(m.plan, int(s));
-        return R::failure("table '" + table.path + "': " + std::to_string(m.missing) + " of " +
-                          std::to_string(m.plan.samples.size()) + " samples of " + describe_plan(m.plan.options) +
-                          " have no photo within " + std::to_string(o.tolerance_deg) + " degrees: " + list +
-                          (m.missing > shown ? "; ..." : "") + " (--allow-missing fills them from the nearest)");
+        return R::failure(
+            "table '" + table.path + "': " + std::to_string(m.missing) + " of " +
+            std::to_string(m.plan.samples.size()) + " samples of " + describe_plan(m.plan.options) +
+            " have no photo within " + std::to_string(o.tolerance_deg) + " degrees: " + list +
+            (m.missing > shown ? "; ..." : "") + " (--allow-missing fills them from the nearest)");
     }
     return std::move(*best);
 }
@@ -459,8 +478,8 @@ Result<Matching> choose_plan(const Table& table, const ImportImagesOptions& o)
 // ---- Fiducial markers ---------------------------------------------------------
 
 struct Blob {
-    double area = 0.0;       // dark pixels
-    double darkness = 0.0;   // sum of darkness weights (pixel units)
+    double area = 0.0;      // dark pixels
+    double darkness = 0.0;  // sum of darkness weights (pixel units)
     double cx = 0.0, cy = 0.0;
     int x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // bounding box, inclusive
 };
@@ -627,7 +646,8 @@ Result<std::vector<float>> tile_of(const Table& table, const Row& row, const Imp
                 corners = *given;
                 break;
             }
-            if (!row.has_corners) return R::failure(at + " (photo '" + row.file + "'): no corners in this row");
+            if (!row.has_corners)
+                return R::failure(at + " (photo '" + row.file + "'): no corners in this row");
             corners = row.corners;
             break;
         case TileGeometry::Mode::markers: {
@@ -666,7 +686,8 @@ Status tiles_of(const Table& table, const std::vector<int>& rows, const ImportIm
     auto worker = [&] {
         for (size_t k; (k = next.fetch_add(1)) < rows.size();) {
             std::array<Point2, 4> corners{};
-            auto t = tile_of(table, table.rows[rows[k]], o, color, given.empty() ? nullptr : &given[k], corners);
+            auto t =
+                tile_of(table, table.rows[rows[k]], o, color, given.empty() ? nullptr : &given[k], corners);
             std::lock_guard<std::mutex> lock(mutex);
             if (!t) {
                 if (k < failed_at) failed_at = k, error = t.error();
@@ -697,7 +718,8 @@ double mean_luminance(const std::vector<float>& t)
 
 namespace {
 
-Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o, const ColorConverter& color_in)
+Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o,
+                             const ColorConverter& color_in)
 {
     using R = Result<Dataset>;
     const Table* table = &table_in;
@@ -706,12 +728,12 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
     if (!matching) return R::failure(matching.error());
     Matching& m = *matching;
     log_info("table '" + table->path + "': " + describe_plan(m.plan.options) + ", " +
-             std::to_string(m.plan.samples.size() - m.missing) + " of " + std::to_string(m.plan.samples.size()) +
-             " samples photographed");
+             std::to_string(m.plan.samples.size() - m.missing) + " of " +
+             std::to_string(m.plan.samples.size()) + " samples photographed");
     for (size_t r = 0; r < table->rows.size(); ++r)
         if (m.sample_of_row[r] < 0)
-            log_warning(table->where(table->rows[r]) + " (photo '" + table->rows[r].file + "') is extra: " +
-                        m.extra_reason[r]);
+            log_warning(table->where(table->rows[r]) + " (photo '" + table->rows[r].file +
+                        "') is extra: " + m.extra_reason[r]);
 
     std::vector<int> samples, rows;
     for (size_t s = 0; s < m.row_of_sample.size(); ++s)
@@ -729,8 +751,8 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
             int wr = wm.row_of_sample[samples[k]];
             if (wr < 0)
                 return R::failure("white reference '" + o.white_reference + "': no photo for " +
-                                  describe_sample(m.plan, samples[k]) + " (" + table->where(table->rows[rows[k]]) +
-                                  ")");
+                                  describe_sample(m.plan, samples[k]) + " (" +
+                                  table->where(table->rows[rows[k]]) + ")");
             white_rows.push_back(wr);
         }
     }
@@ -748,8 +770,9 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
             !st)
             return R::failure(st.error());
     const bool share = white && o.geometry.mode == TileGeometry::Mode::markers;
-    if (Status st = tiles_of(*table, rows, o, *color, tiles, "importing " + std::to_string(rows.size()) + " photos",
-                             share ? white_corners : std::vector<std::array<Point2, 4>>{}, corners);
+    if (Status st =
+            tiles_of(*table, rows, o, *color, tiles, "importing " + std::to_string(rows.size()) + " photos",
+                     share ? white_corners : std::vector<std::array<Point2, 4>>{}, corners);
         !st)
         return R::failure(st.error());
 
@@ -817,7 +840,8 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
             double best = -2.0;
             for (int c : samples) {
                 const Sample& q = m.plan.samples[c];
-                double sim = similarity(ks, key_of(q.theta_i, q.phi_i, q.theta_v, q.phi_v, rep), rep != Representation::btf);
+                double sim = similarity(ks, key_of(q.theta_i, q.phi_i, q.theta_v, q.phi_v, rep),
+                                        rep != Representation::btf);
                 if (sim > best) best = sim, nearest = c;
             }
             std::copy_n(d->texel(nearest, 0, 0), texels, d->texel(int(s), 0, 0));
@@ -826,10 +850,10 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
         log_warning("table '" + table->path + "': " + std::to_string(m.missing) +
                     " samples filled from the nearest photographed: " + names + (named > 5 ? "; ..." : ""));
     }
-    if (m.plan.options.representation == Representation::btf) d->header.specular = fit_btf_specular(*d, nullptr);
+    if (m.plan.options.representation == Representation::btf)
+        d->header.specular = fit_btf_specular(*d, nullptr);
     return d;
 }
-
 
 // UTIA's names: tl{theta_i}_pl{phi_i}_tv{theta_v}_pv{phi_v}, three digits each.
 bool parse_utia_name(const std::string& name, Row& row)
@@ -897,7 +921,8 @@ Result<Dataset> import_images(const ImportImagesOptions& o)
     auto color = ColorConverter::open(o.color);
     if (!color) return R::failure(color.error());
     if (!o.color.color_space.empty())
-        if (auto cs = color->resolve(o.color.color_space); !cs) return R::failure("option --color-space: " + cs.error());
+        if (auto cs = color->resolve(o.color.color_space); !cs)
+            return R::failure("option --color-space: " + cs.error());
     log_debug("OCIO config: " + color->source());
     auto table = read_table(o.table);
     if (!table) return R::failure(table.error());

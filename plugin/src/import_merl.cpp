@@ -41,12 +41,15 @@ Result<Dataset> import_merl(const std::string& path, const PlanOptions& plan, in
 {
     using R = Result<Dataset>;
     const std::string at = "MERL file '" + path + "'";
-    if (plan.representation != Representation::isotropic && plan.representation != Representation::bivariate_isotropic)
-        return R::failure(at + ": MERL data are isotropic; the plan must be isotropic or bivariate-isotropic");
+    if (plan.representation != Representation::isotropic &&
+        plan.representation != Representation::bivariate_isotropic)
+        return R::failure(at +
+                          ": MERL data are isotropic; the plan must be isotropic or bivariate-isotropic");
     std::ifstream in(path, std::ios::binary);
     if (!in) return R::failure("cannot read " + at);
     std::int32_t dims[3];
-    if (!in.read(reinterpret_cast<char*>(dims), sizeof dims)) return R::failure(at + ": shorter than its header");
+    if (!in.read(reinterpret_cast<char*>(dims), sizeof dims))
+        return R::failure(at + ": shorter than its header");
     if (dims[0] != kThetaH || dims[1] != kThetaD || dims[2] != kPhiD)
         return R::failure(at + ": dims " + std::to_string(dims[0]) + " x " + std::to_string(dims[1]) + " x " +
                           std::to_string(dims[2]) + ", expected 90 x 90 x 180");
@@ -55,7 +58,8 @@ Result<Dataset> import_merl(const std::string& path, const PlanOptions& plan, in
         return R::failure(at + ": shorter than 3 x 90 x 90 x 180 float64 values");
     if (in.peek() != std::char_traits<char>::eof()) return R::failure(at + ": longer than its dims say");
     for (size_t k = 0; k < values.size(); ++k)
-        if (!std::isfinite(values[k])) return R::failure(at + ": value " + std::to_string(k) + " is not finite");
+        if (!std::isfinite(values[k]))
+            return R::failure(at + ": value " + std::to_string(k) + " is not finite");
 
     DatasetHeader header;
     header.plan = plan;
@@ -65,8 +69,12 @@ Result<Dataset> import_merl(const std::string& path, const PlanOptions& plan, in
     auto d = make_empty_dataset(header);
     if (!d) return R::failure(d.error());
 
-    auto cell = [](int ih, int id, int ip) { return size_t(ip) + size_t(kPhiD) * (size_t(id) + size_t(kThetaD) * ih); };
-    auto valid = [&](size_t c) { return values[c] >= 0.0 && values[c + kCells] >= 0.0 && values[c + 2 * kCells] >= 0.0; };
+    auto cell = [](int ih, int id, int ip) {
+        return size_t(ip) + size_t(kPhiD) * (size_t(id) + size_t(kThetaD) * ih);
+    };
+    auto valid = [&](size_t c) {
+        return values[c] >= 0.0 && values[c + kCells] >= 0.0 && values[c + 2 * kCells] >= 0.0;
+    };
     int filled = 0;
     for (int s = 0; s < d->slot_count(); ++s) {
         const Sample& smp = d->plan.samples[s];
@@ -83,10 +91,12 @@ Result<Dataset> import_merl(const std::string& path, const PlanOptions& plan, in
                     for (int b = std::max(0, id - r); b <= std::min(kThetaD - 1, id + r); ++b)
                         for (int p = ip - r; p <= ip + r; ++p) {
                             size_t q = cell(a, b, (p + kPhiD) % kPhiD);
-                            long dist = long(a - ih) * (a - ih) + long(b - id) * (b - id) + long(p - ip) * (p - ip);
+                            long dist =
+                                long(a - ih) * (a - ih) + long(b - id) * (b - id) + long(p - ip) * (p - ip);
                             if (valid(q) && (best_d < 0 || dist < best_d)) best = q, best_d = dist;
                         }
-            if (best == SIZE_MAX) return R::failure(at + ": no valid (non-negative) value near " + std::to_string(s));
+            if (best == SIZE_MAX)
+                return R::failure(at + ": no valid (non-negative) value near " + std::to_string(s));
             c = best;
             ++filled;
         }

@@ -25,8 +25,8 @@ namespace {
 namespace fs = std::filesystem;
 
 struct Agreement {
-    double min_psnr = 1e9;     // dB, the worst tile
-    double mean_error = 0.0;   // |mean - mean_ref| / mean_ref over all texels
+    double min_psnr = 1e9;         // dB, the worst tile
+    double mean_error = 0.0;       // |mean - mean_ref| / mean_ref over all texels
     double worst_tile_mean = 0.0;  // the same, worst tile
     double median_psnr = 0.0;      // dB
 };
@@ -38,7 +38,8 @@ Agreement compare(const Dataset& got, const Dataset& ref)
     double sum = 0, sum_ref = 0;
     std::vector<double> psnrs;
     for (int s = 0; s < ref.slot_count(); ++s) {
-        std::vector<float> g(got.texel(s, 0, 0), got.texel(s, 0, 0) + n), r(ref.texel(s, 0, 0), ref.texel(s, 0, 0) + n);
+        std::vector<float> g(got.texel(s, 0, 0), got.texel(s, 0, 0) + n),
+            r(ref.texel(s, 0, 0), ref.texel(s, 0, 0) + n);
         a.min_psnr = std::min(a.min_psnr, psnr(g, r));
         psnrs.push_back(psnr(g, r));
         double mg = 0, mr = 0;
@@ -46,9 +47,9 @@ Agreement compare(const Dataset& got, const Dataset& ref)
         sum += mg, sum_ref += mr;
         a.worst_tile_mean = std::max(a.worst_tile_mean, std::fabs(mg - mr) / mr);
         if (std::getenv("ECOAT_TEST_VERBOSE"))
-            std::printf("slot %d (%.1f %.1f %.1f %.1f): psnr %.1f mean %.4g ref %.4g\n", s, ref.plan.samples[s].theta_i,
-                        ref.plan.samples[s].phi_i, ref.plan.samples[s].theta_v, ref.plan.samples[s].phi_v,
-                        psnr(g, r), mg / n, mr / n);
+            std::printf("slot %d (%.1f %.1f %.1f %.1f): psnr %.1f mean %.4g ref %.4g\n", s,
+                        ref.plan.samples[s].theta_i, ref.plan.samples[s].phi_i, ref.plan.samples[s].theta_v,
+                        ref.plan.samples[s].phi_v, psnr(g, r), mg / n, mr / n);
     }
     a.mean_error = std::fabs(sum - sum_ref) / sum_ref;
     std::sort(psnrs.begin(), psnrs.end());
@@ -87,7 +88,8 @@ Dataset dense_synth_of(const std::string& preset, const PlanOptions& plan, int t
                 double acc[3] = {0, 0, 0};
                 for (int j = 0; j < sub; ++j)
                     for (int i = 0; i < sub; ++i) {
-                        Rgb c = model->brdf((x + (i + 0.5) / sub) / tile, (y + (j + 0.5) / sub) / tile, wi, wv);
+                        Rgb c =
+                            model->brdf((x + (i + 0.5) / sub) / tile, (y + (j + 0.5) / sub) / tile, wi, wv);
                         acc[0] += c.r, acc[1] += c.g, acc[2] += c.b;
                     }
                 float* t = d.texel(s, x, y);
@@ -144,10 +146,11 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
     EXPECT_EQ(got->header.plan.representation, Representation::bivariate_isotropic);  // inferred
     Agreement dense = compare(*got, dense_synth_of(sim.preset, sim.plan, imp.tile_size, 32));
     Agreement plain = compare(*got, synth_of(sim.preset, sim.plan, imp.tile_size));
-    std::printf("bivariate isotropic round trip: against the dense mean tile PSNR min %.2f median %.2f dB, mean "
-                "BRDF error %.3f%%; against synth min %.2f median %.2f dB, %.3f%%; simulate %.1f s, import %.1f s\n",
-                dense.min_psnr, dense.median_psnr, 100 * dense.mean_error, plain.min_psnr, plain.median_psnr,
-                100 * plain.mean_error, t_sim, t_imp);
+    std::printf(
+        "bivariate isotropic round trip: against the dense mean tile PSNR min %.2f median %.2f dB, mean "
+        "BRDF error %.3f%%; against synth min %.2f median %.2f dB, %.3f%%; simulate %.1f s, import %.1f s\n",
+        dense.min_psnr, dense.median_psnr, 100 * dense.mean_error, plain.min_psnr, plain.median_psnr,
+        100 * plain.mean_error, t_sim, t_imp);
     EXPECT_GE(dense.min_psnr, 30.0);
     EXPECT_LE(dense.mean_error, 0.02);
     EXPECT_LE(plain.mean_error, 0.02);
@@ -186,9 +189,10 @@ TEST(ImportRoundTrip, BtfFromTinyPngPhotos)
     ASSERT_EQ(got->header.plan.representation, Representation::btf);  // inferred
     ASSERT_EQ(got->slot_count(), 6561);
     Agreement a = compare(*got, synth_of(sim.preset, sim.plan, 2));
-    std::printf("BTF round trip: tile PSNR min %.2f median %.2f dB, mean BRDF error %.3f%%; simulate %.1f s, import "
-                "%.1f s\n",
-                a.min_psnr, a.median_psnr, 100 * a.mean_error, t_sim, t_imp);
+    std::printf(
+        "BTF round trip: tile PSNR min %.2f median %.2f dB, mean BRDF error %.3f%%; simulate %.1f s, import "
+        "%.1f s\n",
+        a.min_psnr, a.median_psnr, 100 * a.mean_error, t_sim, t_imp);
     EXPECT_GE(a.min_psnr, 30.0);
     EXPECT_LE(a.mean_error, 0.02);
 }
@@ -244,7 +248,8 @@ void write_colour_image(const std::string& path, const float rec709[3], bool exr
         const double m[3][3] = {{0.4124564, 0.3575761, 0.1804375},
                                 {0.2126729, 0.7151522, 0.0721750},
                                 {0.0193339, 0.1191920, 0.9503041}};
-        for (int r = 0; r < 3; ++r) px[r] = float(m[r][0] * rec709[0] + m[r][1] * rec709[1] + m[r][2] * rec709[2]);
+        for (int r = 0; r < 3; ++r)
+            px[r] = float(m[r][0] * rec709[0] + m[r][1] * rec709[1] + m[r][2] * rec709[2]);
     } else {
         for (int c = 0; c < 3; ++c) {
             double x = rec709[c];
@@ -255,7 +260,8 @@ void write_colour_image(const std::string& path, const float rec709[3], bool exr
     for (int k = 0; k < 4; ++k) pixels.insert(pixels.end(), px, px + 3);
     OIIO::ImageSpec spec(2, 2, 3, exr ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT16);
     auto out = OIIO::ImageOutput::create(path);
-    ASSERT_TRUE(out && out->open(path, spec) && out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) && out->close());
+    ASSERT_TRUE(out && out->open(path, spec) && out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) &&
+                out->close());
 }
 
 // A UTIA folder written here (one folder per view, 81 x 81 names), half the
@@ -287,7 +293,8 @@ TEST(ImportUtia, SrgbAndXyzImagesImportToTheSameRec709)
     ASSERT_EQ(d->slot_count(), 6561);
     for (int s = 0; s < d->slot_count(); ++s)
         for (int c = 0; c < 3; ++c)
-            ASSERT_NEAR(d->texel(s, 1, 1)[c], colour[c], 0.01 * colour[c]) << "slot " << s << " channel " << c;
+            ASSERT_NEAR(d->texel(s, 1, 1)[c], colour[c], 0.01 * colour[c])
+                << "slot " << s << " channel " << c;
 }
 
 }  // namespace

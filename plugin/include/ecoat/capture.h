@@ -73,8 +73,8 @@ struct ImportImagesOptions {
     bool allow_missing = false;  ///< fill missing samples from the nearest captured
     ColorOptions color;
     TileGeometry geometry;
-    int tile_size = 64;      ///< px
-    double tile_mm = 5.0;    ///< physical edge of the tile
+    int tile_size = 64;           ///< px
+    double tile_mm = 5.0;         ///< physical edge of the tile
     std::string white_reference;  ///< table of white-reference photos at the same geometry
     double white_albedo = 0.99;
     double calibration = 0.0;  ///< > 0 and no white reference: BRDF = pixel / exposure * calibration

@@ -1,0 +1,217 @@
+"""Captures to datasets through the command line: simulate-capture, import
+images|merl|utia, and the refusals of bad input (exit 1, a message naming the
+file and the row, nothing written).
+
+References come from `ecoat lookup` on synth:NAME or on a synth dataset, not
+from the importer.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import run_ecoat
+
+
+def simulate(out: Path, *opts: str) -> Path:
+    r = run_ecoat("--log-level", "warning", "simulate-capture", "--out", str(out), *opts)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def lambert_capture(tmp_path_factory) -> Path:
+    """A small 8-bit capture of the white Lambertian: 83 photos and their white reference."""
+    return simulate(
+        tmp_path_factory.mktemp("capture") / "lambert", "--preset", "lambert", "--camera", "96x72",
+        "--format", "png", "--exposure-jitter", "1",
+    )  # fmt: skip
+
+
+def texel_values(dataset: Path, tile: int, samples: list[dict]) -> np.ndarray:
+    """Every texel centre of every sample, looked up through the CLI: [sample, texel, rgb]."""
+    lines = []
+    for s in samples:
+        for y in range(tile):
+            for x in range(tile):
+                lines.append(
+                    f"{s['theta_i']} {s['phi_i']} {s['theta_v']} {s['phi_v']} {(x + 0.5) / tile} {(y + 0.5) / tile}"
+                )
+    r = run_ecoat("lookup", "--dataset", str(dataset), stdin="\n".join(lines) + "\n")
+    assert r.returncode == 0, r.stderr
+    v = np.array([[float(t) for t in line.split()] for line in r.stdout.splitlines()])
+    return v.reshape(len(samples), tile * tile, 3)
+
+
+def read_rows(table: Path) -> list[dict]:
+    with table.open() as f:
+        return list(csv.DictReader(f))
+
+
+def write_rows(table: Path, rows: list[dict]) -> Path:
+    with table.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    return table
+
+
+def import_images(table: Path, out: Path, *opts: str):
+    return run_ecoat("import", "images", str(table), "--out", str(out), *opts)
+
+
+def test_round_trip_of_the_white_lambertian(lambert_capture, tmp_path):
+    """Markers, 8-bit sRGB, exposure jitter and the white reference give 1/pi
+    everywhere: each texel within 2% (8-bit noise), the mean within 0.5%."""
+    out = tmp_path / "lambert.exr"
+    r = import_images(
+        lambert_capture / "captures.csv", out, "--markers", "auto",
+        "--white-reference", str(lambert_capture / "white.csv"), "--tile-size", "4",
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    samples = [{k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))} for row in read_rows(
+        lambert_capture / "captures.csv")]  # fmt: skip
+    got = texel_values(out, 4, samples[::7])
+    truth = 1.0 / np.pi  # the lambert preset (synth:lambert)
+    assert np.all(np.abs(got / truth - 1.0) < 0.02), np.abs(got / truth - 1).max()
+    assert abs(got.mean() / truth - 1.0) < 0.005
+
+
+def test_round_trip_of_a_flaky_coating_keeps_the_mean(tmp_path):
+    """polychromatic through linear EXR photos, the camera 20 m and the light
+    10 m away: the mean BRDF within 2% of synth's dataset (the issue's bound),
+    both read back by `ecoat lookup` at the texel centres."""
+    cap = simulate(
+        tmp_path / "poly", "--preset", "polychromatic", "--camera", "160x120", "--format", "exr",
+        "--camera-distance", "20000", "--light-distance", "10000",
+    )  # fmt: skip
+    out = tmp_path / "poly.exr"
+    r = import_images(cap / "captures.csv", out, "--corners", "--white-reference", str(cap / "white.csv"),
+                      "--tile-size", "4")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    ref = tmp_path / "ref.exr"
+    r = run_ecoat("synth", "--preset", "polychromatic", "--representation", "bivariate-isotropic",
+                  "--tile-size", "4", "--out", str(ref))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    samples = [{k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))}
+               for row in read_rows(cap / "captures.csv")]  # fmt: skip
+    got, want = texel_values(out, 4, samples), texel_values(ref, 4, samples)
+    assert abs(got.mean() / want.mean() - 1.0) < 0.02
+
+
+def test_merl_file_of_a_white_lambertian(tmp_path):
+    """A MERL file written from the published layout (int32 90 90 180, then R,
+    G, B float64 planes, scaled by 1/1500, 1.15/1500, 1.66/1500) holding 1/pi
+    imports to 1/pi (half-float storage: 1e-3)."""
+    n = 90 * 90 * 180
+    path = tmp_path / "white.binary"
+    with path.open("wb") as f:
+        f.write(struct.pack("<3i", 90, 90, 180))
+        for scale in (1.0 / 1500, 1.15 / 1500, 1.66 / 1500):
+            f.write(np.full(n, (1 / np.pi) / scale, dtype="<f8").tobytes())
+    out = tmp_path / "merl.exr"
+    r = run_ecoat("import", "merl", str(path), "--representation", "bivariate-isotropic", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    v = texel_values(out, 1, [{"theta_i": 30, "phi_i": 0, "theta_v": 40, "phi_v": 180}])
+    assert np.allclose(v, 1 / np.pi, rtol=1e-3)
+
+
+# ---- Bad input: exit 1, the file and the row named, nothing written ----------
+
+
+def corrupt(capture: Path, tmp_path: Path, change) -> Path:
+    """A copy of the capture's table, edited by `change(rows, folder)`."""
+    folder = tmp_path / "bad"
+    shutil.copytree(capture, folder)
+    rows = read_rows(folder / "captures.csv")
+    change(rows, folder)
+    return write_rows(folder / "captures.csv", rows)
+
+
+def unreadable(rows, folder):
+    (folder / "photos" / "broken.png").write_bytes(b"not a png at all")
+    rows[2]["file"] = "photos/broken.png"
+
+
+def out_of_range(rows, folder):
+    rows[3]["theta_i"] = "95"
+
+
+def not_a_number(rows, folder):
+    rows[4]["theta_v"] = "abc"
+
+
+def same_pair_twice(rows, folder):
+    shutil.copy(folder / rows[5]["file"], folder / "photos" / "again.png")
+    rows.append(dict(rows[5], file="photos/again.png"))
+
+
+def fits_no_plan(rows, folder):
+    for k, row in enumerate(rows):
+        row["theta_i"], row["phi_i"] = str(7.3 + 0.61 * k % 60), str(13.7 * k % 360)
+        row["theta_v"], row["phi_v"] = str(3.1 + 0.43 * k % 70), str(29.3 * k % 360)
+
+
+def no_markers(rows, folder):
+    r = run_ecoat("synth", "--preset", "lambert", "--representation", "btf", "--tile-size", "1",
+                  "--out", str(folder / "x.exr"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    # A plain grey photo: no markers in it.
+    shutil.copy(folder / "x.exr", folder / "photos" / "grey.exr")
+    rows[6]["file"] = "photos/grey.exr"
+
+
+BAD = [
+    (unreadable, "broken.png", "row 3"),
+    (out_of_range, "theta_i = 95", "row 4"),
+    (not_a_number, "'abc' is not a number", "row 5"),
+    (same_pair_twice, "again.png", "row 84"),
+    (fits_no_plan, "fit no plan", "row 1"),
+    (no_markers, "markers cannot be found", "row 7"),
+]
+
+
+@pytest.mark.parametrize(("change", "says", "row"), BAD, ids=[b[0].__name__ for b in BAD])
+def test_bad_input_is_refused(lambert_capture, tmp_path, change, says, row):
+    table = corrupt(lambert_capture, tmp_path, change)
+    out = tmp_path / "out.exr"
+    r = import_images(table, out, "--markers", "auto", "--tile-size", "4")
+    assert r.returncode == 1, r.stderr
+    assert says in r.stderr and row in r.stderr and "captures.csv" in r.stderr, r.stderr
+    assert not out.exists() and not list(tmp_path.glob("*.partial*"))
+
+
+def test_white_reference_darker_than_the_sample_is_refused(lambert_capture, tmp_path):
+    """The white photos' exposures said 8x longer than they were: the white
+    then reads 8x darker than the white Lambertian it is compared with."""
+    rows = read_rows(lambert_capture / "white.csv")
+    for row in rows:
+        row["exposure"] = str(float(row["exposure"]) * 8)
+    white = write_rows(tmp_path / "white.csv", [dict(r, file=str(lambert_capture / r["file"])) for r in rows])
+    out = tmp_path / "out.exr"
+    r = import_images(lambert_capture / "captures.csv", out, "--markers", "auto", "--white-reference", str(white),
+                      "--tile-size", "4")  # fmt: skip
+    assert r.returncode == 1, r.stderr
+    assert "darker than the sample" in r.stderr and "white.csv' row" in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_missing_samples_are_named_unless_allowed(lambert_capture, tmp_path):
+    """A plan given explicitly with a photo removed: refused, naming the
+    sample; --allow-missing fills it from the nearest and writes the file."""
+    rows = read_rows(lambert_capture / "captures.csv")
+    del rows[10]
+    table = write_rows(tmp_path / "t.csv", [dict(r, file=str(lambert_capture / r["file"])) for r in rows])
+    out = tmp_path / "out.exr"
+    opts = ("--representation", "bivariate-isotropic", "--tile-size", "2", "--calibration", "1")
+    r = import_images(table, out, *opts)
+    assert r.returncode == 1 and "sample 10 " in r.stderr and "t.csv" in r.stderr, r.stderr
+    assert not out.exists()
+    r = import_images(table, out, *opts, "--allow-missing")
+    assert r.returncode == 0, r.stderr
+    assert out.exists() and "filled from the nearest" in r.stderr
