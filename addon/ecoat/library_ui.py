@@ -7,10 +7,10 @@ from pathlib import Path
 
 import bpy
 import bpy.utils.previews
-from bpy.props import StringProperty
+from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import library
+from . import captures, library
 from .errors import EcoatError
 
 _previews = None
@@ -154,7 +154,99 @@ class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-classes = (EcoatPreferences, ECOAT_OT_library_refresh, ECOAT_OT_import_dataset)
+def add_to_library(context, path: Path) -> None:
+    """Previews a new dataset, adds it to the library and makes it the scene's coating."""
+    thumbnail = library.make_thumbnail(path)  # reads and checks the whole dataset
+    if str(path) not in [item[0] for item in _items]:
+        load_library(
+            [
+                *(library.Coating(Path(i[0]).stem, Path(i[0]), None) for i in _items),
+                library.Coating(path.stem, path, thumbnail),
+            ]
+        )
+    context.scene.ecoat.dataset = str(path)
+
+
+class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
+    """Turn a table of captured photographs (CSV or JSON) into a coating dataset (Esc cancels)"""
+
+    bl_idname = "ecoat.import_captures"
+    bl_label = "Import Captures"
+    filename_ext = ".csv"
+    filter_glob: StringProperty(default="*.csv;*.json", options={"HIDDEN"})
+    white_reference: StringProperty(
+        name="White reference", description="Table of a white reference at the same geometry", subtype="FILE_PATH"
+    )
+    markers: BoolProperty(name="Find markers", description="Find the four fiducial markers in each photo", default=True)
+    tile_size: IntProperty(name="Tile size", description="Tile edge in pixels", default=64, min=1, max=4096)
+    tile_mm: FloatProperty(name="Tile size (mm)", description="Tile edge on the sample", default=5.0, min=0.001)
+    output: StringProperty(
+        name="Dataset", description="Dataset to write (default: beside the table)", subtype="FILE_PATH"
+    )
+
+    _timer = None
+    _job = None
+
+    def _start(self):
+        options = captures.CaptureOptions(
+            white_reference=Path(bpy.path.abspath(self.white_reference)) if self.white_reference else None,
+            markers=self.markers,
+            tile_size=self.tile_size,
+            tile_mm=self.tile_mm,
+        )
+        out = bpy.path.abspath(self.output) if self.output else None
+        return captures.start_import(Path(self.filepath), out, options)
+
+    def _finish_job(self, context, job) -> set[str]:
+        try:
+            path = job.result()
+            add_to_library(context, path)
+        except EcoatError as e:
+            self.report({"ERROR"}, f"ecoat: {e}")
+            return {"CANCELLED"}
+        for warning in job.warnings():
+            self.report({"WARNING"}, f"ecoat: {warning}")
+        self.report({"INFO"}, f"ecoat: {path.name} imported from {Path(self.filepath).name}")
+        return {"FINISHED"}
+
+    def execute(self, context):
+        # Without a window (background mode, scripts): wait for the import.
+        try:
+            job = self._start()
+        except EcoatError as e:
+            self.report({"ERROR"}, f"ecoat: {e}")
+            return {"CANCELLED"}
+        if bpy.app.background or context.window is None:
+            return self._finish_job(context, job)
+        self._job = job
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        wm = context.window_manager
+        if event.type == "ESC":
+            self._job.cancel()
+            self._end(context)
+            self.report({"WARNING"}, "ecoat: import of captures cancelled")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        wm.progress_update(int(100 * self._job.progress()))
+        if not self._job.done():
+            return {"RUNNING_MODAL"}
+        self._end(context)
+        return self._finish_job(context, self._job)
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+
+
+classes = (EcoatPreferences, ECOAT_OT_library_refresh, ECOAT_OT_import_dataset, ECOAT_OT_import_captures)
 
 
 def unregister_previews() -> None:

@@ -14,6 +14,7 @@ def _draw(layout, context) -> None:
     row = col.row(align=True)
     row.operator("ecoat.library_refresh", icon="FILE_REFRESH", text="Refresh")
     row.operator("ecoat.import_dataset", icon="IMPORT", text="Import")
+    row.operator("ecoat.import_captures", icon="IMAGE_DATA", text="Captures")
     col.prop(scene_settings, "dataset")
     col.prop(scene_settings, "tiles_per_uv")
     op = col.operator("ecoat.assign_coating", icon="MATERIAL")

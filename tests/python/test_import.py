@@ -216,3 +216,46 @@ def test_missing_samples_are_named_unless_allowed(lambert_capture, tmp_path):
     r = import_images(table, out, *opts, "--allow-missing")
     assert r.returncode == 0, r.stderr
     assert out.exists() and "filled from the nearest" in r.stderr
+
+
+# ---- The add-on: "Import Captures…" -----------------------------------------
+
+
+def test_import_job_reports_progress_and_writes_the_dataset(lambert_capture, tmp_path):
+    """captures.ImportJob (no bpy) runs `ecoat import images` in the background."""
+    from ecoat import captures
+
+    out = tmp_path / "job.exr"
+    job = captures.start_import(
+        lambert_capture / "captures.csv",
+        out,
+        captures.CaptureOptions(white_reference=lambert_capture / "white.csv", tile_size=2),
+    )
+    assert job.result() == out and out.is_file()
+    assert job.progress() == pytest.approx(1.0)  # both passes seen to the end
+
+
+def test_cancelled_import_job_leaves_nothing(lambert_capture, tmp_path):
+    from ecoat import captures
+
+    out = tmp_path / "cancelled.exr"
+    job = captures.start_import(lambert_capture / "captures.csv", out, captures.CaptureOptions(tile_size=2))
+    job.cancel()
+    assert not out.exists() and not list(tmp_path.glob(".*partial*"))
+
+
+def test_import_captures_operator(scene, lambert_capture, tmp_path):
+    """The operator (no window: it waits) adds the dataset and selects it; a
+    bad table is reported with its name."""
+    import bpy
+
+    table = tmp_path / "captures.csv"
+    rows = read_rows(lambert_capture / "captures.csv")
+    write_rows(table, [dict(r, file=str(lambert_capture / r["file"])) for r in rows])
+    assert bpy.ops.ecoat.import_captures(
+        filepath=str(table), white_reference=str(lambert_capture / "white.csv"), tile_size=2
+    ) == {"FINISHED"}
+    assert scene.ecoat.dataset == str(tmp_path / "captures.exr")
+    bad = write_rows(tmp_path / "bad.csv", [dict(rows[0], theta_i="95", file="x.png")])
+    with pytest.raises(RuntimeError, match="bad.csv"):
+        bpy.ops.ecoat.import_captures(filepath=str(bad))

@@ -1,0 +1,119 @@
+"""Captured photographs to a dataset (no bpy): `ecoat import images` running
+in the background, so that a UI can show its progress and cancel it, as
+packing.PackJob does for packs. The dataset appears only when complete:
+ecoat writes a temporary file and renames it at the end; a cancelled job's
+temporary file is removed.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import paths
+from .errors import EcoatError
+
+# ecoat's progress lines: "ecoat: info: importing 83 photos: 40% (34/83)".
+_PROGRESS = re.compile(r"importing (\d+) (white-reference )?photos: \d+% \((\d+)/\d+\)")
+
+
+@dataclass(frozen=True)
+class CaptureOptions:
+    """What `ecoat import images` takes besides the table (see its --help)."""
+
+    white_reference: Path | None = None
+    markers: bool = True  # find the fiducial markers; False: the whole photo is the tile
+    tile_size: int = 64  # px
+    tile_mm: float = 5.0  # the tile's edge on the sample
+    allow_missing: bool = False
+
+    def arguments(self) -> list[str]:
+        args = ["--tile-size", str(self.tile_size), "--tile-mm", repr(float(self.tile_mm))]
+        if self.white_reference is not None:
+            args += ["--white-reference", str(self.white_reference)]
+        if self.markers:
+            args += ["--markers", "auto"]
+        if self.allow_missing:
+            args.append("--allow-missing")
+        return args
+
+
+def default_output(table: Path) -> Path:
+    """The dataset next to its table: captures.csv -> captures.exr."""
+    return table.with_suffix(".exr")
+
+
+class ImportJob:
+    """`ecoat import images TABLE --out OUT` in the background."""
+
+    def __init__(self, table: Path, out: Path, options: CaptureOptions | None = None):
+        self.table, self.out = Path(table), Path(out)
+        self._lines: list[str] = []
+        self._fraction = 0.0
+        self._lock = threading.Lock()
+        self._process = subprocess.Popen(
+            [str(paths.ecoat_binary()), "--log-level", "info", "import", "images", str(self.table),
+             "--out", str(self.out), *(options or CaptureOptions()).arguments()],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self._process.stderr is not None
+        for line in self._process.stderr:
+            with self._lock:
+                self._lines.append(line.rstrip("\n"))
+                m = _PROGRESS.search(line)
+                if m:
+                    # With a white reference its photos come first: each pass is half the work.
+                    total, white, done = int(m.group(1)), m.group(2) is not None, int(m.group(3))
+                    self._fraction = done / max(total, 1)
+                    self._white_seen = getattr(self, "_white_seen", False) or white
+                    if self._white_seen:
+                        self._fraction = 0.5 * self._fraction + (0.0 if white else 0.5)
+
+    def progress(self) -> float:
+        """Fraction done, 0 to 1, from ecoat's progress lines."""
+        with self._lock:
+            return self._fraction
+
+    def done(self) -> bool:
+        return self._process.poll() is not None
+
+    def result(self) -> Path:
+        """Waits for the import; the dataset's path, or EcoatError with ecoat's message."""
+        self._process.wait()
+        self._reader.join()
+        if self._process.returncode != 0:
+            with self._lock:
+                errors = [ln.removeprefix("ecoat: error: ") for ln in self._lines if ln.startswith("ecoat: error:")]
+            raise EcoatError(
+                errors[-1] if errors else f"table '{self.table}': ecoat import failed ({self._process.returncode})"
+            )
+        if not self.out.is_file():
+            raise EcoatError(f"table '{self.table}': ecoat import wrote no '{self.out}'")
+        return self.out
+
+    def warnings(self) -> list[str]:
+        with self._lock:
+            return [ln.removeprefix("ecoat: warning: ") for ln in self._lines if ln.startswith("ecoat: warning:")]
+
+    def cancel(self) -> None:
+        if self._process.poll() is None:
+            self._process.terminate()
+            self._process.wait()
+        # write_dataset's temporary file, beside the output.
+        (self.out.parent / f".{self.out.name}.partial.exr").unlink(missing_ok=True)
+
+
+def start_import(table: str | Path, out: str | Path | None = None, options: CaptureOptions | None = None) -> ImportJob:
+    table = Path(table)
+    if not table.is_file():
+        raise EcoatError(f"table '{table}': file not found")
+    return ImportJob(table, Path(out) if out else default_output(table), options)
