@@ -9,6 +9,7 @@ from the importer.
 from __future__ import annotations
 
 import csv
+import json
 import shutil
 import struct
 from pathlib import Path
@@ -259,3 +260,27 @@ def test_import_captures_operator(scene, lambert_capture, tmp_path):
     bad = write_rows(tmp_path / "bad.csv", [dict(rows[0], theta_i="95", file="x.png")])
     with pytest.raises(RuntimeError, match="bad.csv"):
         bpy.ops.ecoat.import_captures(filepath=str(bad))
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_plan_output_with_a_file_column_is_a_table(lambert_capture, tmp_path, fmt):
+    """`ecoat plan` (CSV or JSON) plus a file per sample imports as it is: the
+    simulated photos are in plan order, so sample k is photos/k."""
+    r = run_ecoat("plan", "--representation", "bivariate-isotropic", "--format", fmt)
+    assert r.returncode == 0, r.stderr
+    files = [str(lambert_capture / row["file"]) for row in read_rows(lambert_capture / "captures.csv")]
+    table = tmp_path / f"plan.{fmt}"
+    if fmt == "csv":
+        lines = r.stdout.splitlines()
+        table.write_text(
+            "\n".join([lines[0] + ",file"] + [f"{ln},{f}" for ln, f in zip(lines[1:], files, strict=True)])
+        )
+    else:
+        plan = json.loads(r.stdout)
+        for sample, f in zip(plan["samples"], files, strict=True):
+            sample["file"] = f
+        table.write_text(json.dumps(plan))
+    out = tmp_path / "plan.exr"
+    r = import_images(table, out, "--tile-size", "2", "--markers", "auto")
+    assert r.returncode == 0, r.stderr
+    assert "83 of 83 samples photographed" in r.stderr
