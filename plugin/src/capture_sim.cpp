@@ -321,7 +321,18 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     if (o.white_reference) fs::create_directories(fs::path(dir) / "white", ec);
     if (ec) return Status::failure("cannot create '" + dir + "': " + ec.message());
 
-    const int n = int(plan->samples.size());
+    // One photo per distinct light/camera pair: a plan can list one pair more
+    // than once (bivariate anisotropic lists the pair at the normal once per
+    // phi_h), and the importer fills a sample from a photo of the same pair.
+    std::vector<Sample> shots;
+    auto same = [](const Sample& a, const Sample& b) {
+        return dot(direction_deg(a.theta_i, a.phi_i), direction_deg(b.theta_i, b.phi_i)) > 1.0 - 1e-12 &&
+               dot(direction_deg(a.theta_v, a.phi_v), direction_deg(b.theta_v, b.phi_v)) > 1.0 - 1e-12;
+    };
+    for (const Sample& s : plan->samples)
+        if (std::none_of(shots.begin(), shots.end(), [&](const Sample& t) { return same(s, t); }))
+            shots.push_back(s);
+    const int n = int(shots.size());
     std::vector<std::string> files(n), white_files(n);
     std::vector<double> exposures(n), white_exposures(n);
     std::vector<std::string> corners(n);
@@ -331,7 +342,7 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     Progress progress("photographing " + std::to_string(n) + " samples", n);
     auto worker = [&] {
         for (int k; (k = next.fetch_add(1)) < n;) {
-            const Sample& smp = plan->samples[k];
+            const Sample& smp = shots[k];
             Shot shot;
             shot.model = model->get();
             shot.tile_mm = tile_mm;
@@ -373,12 +384,11 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     worker();
     for (auto& t : pool) t.join();
     if (!error.empty()) return Status::failure(error);
-    if (Status st =
-            write_table((fs::path(dir) / "captures.csv").string(), files, plan->samples, exposures, corners);
+    if (Status st = write_table((fs::path(dir) / "captures.csv").string(), files, shots, exposures, corners);
         !st)
         return st;
     if (o.white_reference)
-        if (Status st = write_table((fs::path(dir) / "white.csv").string(), white_files, plan->samples,
+        if (Status st = write_table((fs::path(dir) / "white.csv").string(), white_files, shots,
                                     white_exposures, corners);
             !st)
             return st;

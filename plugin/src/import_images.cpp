@@ -275,6 +275,13 @@ bool rotation_invariant(Representation r)
 
 PairKey key_of(double ti, double pi, double tv, double pv, Representation rep)
 {
+    if (rep == Representation::bivariate_anisotropic) {
+        // Light and camera together: only the half vector counts, so a light
+        // shifted beside a coaxial camera (the table's actual direction)
+        // matches the sample its half vector lands on.
+        Vec3 h = normalize(direction_deg(ti, pi) + direction_deg(tv, pv));
+        return {h, h};
+    }
     if (!rotation_invariant(rep)) return {direction_deg(ti, pi), direction_deg(tv, pv)};
     // With either direction on the pole the azimuth between them is undefined.
     double dphi = (ti < 1e-4 || tv < 1e-4) ? 0.0 : std::fabs(wrap_degrees(pi - pv + 180.0) - 180.0);
@@ -340,11 +347,16 @@ Matching match(const SamplingPlan& plan, const Table& table, double tolerance_de
             m.extra_reason[r] = "sample " + std::to_string(s) + " has a closer photo";
         }
     }
+    for (int s = 0; s < ns; ++s)
+        if (m.row_of_sample[s] >= 0) m.sample_of_row[m.row_of_sample[s]] = s;
+    // A plan may list one pair more than once (bivariate anisotropic: the
+    // pair at the normal once per phi_h): one photo serves them all.
     for (int s = 0; s < ns; ++s) {
-        if (m.row_of_sample[s] >= 0)
-            m.sample_of_row[m.row_of_sample[s]] = s;
-        else
-            ++m.missing;
+        if (m.row_of_sample[s] >= 0) continue;
+        for (int t = 0; t < ns && m.row_of_sample[s] < 0; ++t)
+            if (m.row_of_sample[t] >= 0 && t != s && similarity(sk[s], sk[t], false) > 1.0 - 1e-12)
+                m.row_of_sample[s] = m.row_of_sample[t];
+        if (m.row_of_sample[s] < 0) ++m.missing;
     }
     for (int r = 0; r < nr; ++r)
         if (m.sample_of_row[r] < 0) ++m.extras;

@@ -284,3 +284,22 @@ def test_plan_output_with_a_file_column_is_a_table(lambert_capture, tmp_path, fm
     r = import_images(table, out, "--tile-size", "2", "--markers", "auto")
     assert r.returncode == 0, r.stderr
     assert "83 of 83 samples photographed" in r.stderr
+
+
+def test_coaxial_capture_takes_the_shifted_light_from_the_table(tmp_path):
+    """Bivariate anisotropic (light and camera together): a real setup puts
+    the light beside the camera. Shifting each row's light 1 degree up and
+    the camera 1 degree down keeps the half vector, and every sample still
+    finds its photo (default tolerance 0.5 degrees)."""
+    cap = simulate(tmp_path / "coax", "--preset", "lambert", "--representation", "bivariate-anisotropic",
+                   "--camera", "48x36", "--format", "exr", "--no-white-reference")  # fmt: skip
+    rows = read_rows(cap / "captures.csv")
+    for row in rows:
+        if 1.0 <= float(row["theta_i"]) <= 74.0:
+            row["theta_i"] = str(float(row["theta_i"]) + 1.0)
+            row["theta_v"] = str(float(row["theta_v"]) - 1.0)
+    table = write_rows(cap / "shifted.csv", rows)
+    out = tmp_path / "coax.exr"
+    r = import_images(table, out, "--corners", "--tile-size", "2", "--calibration", "1")
+    assert r.returncode == 0, r.stderr
+    assert "bivariate-anisotropic" in r.stderr and "360 of 360 samples photographed" in r.stderr, r.stderr
