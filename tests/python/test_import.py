@@ -173,7 +173,7 @@ BAD = [
     (out_of_range, "theta_i = 95", "row 4"),
     (not_a_number, "'abc' is not a number", "row 5"),
     (same_pair_twice, "again.png", "row 84"),
-    (fits_no_plan, "fit no plan", "row 1"),
+    (fits_no_plan, "fit no plan", "the first photo off it is row"),
     (no_markers, "markers cannot be found", "row 7"),
 ]
 
