@@ -190,7 +190,8 @@ public:
         o.calibration = calibration_;
         o.threads = threads_;
         auto d = import_images(o);
-        if (!d) return fail(d.error());
+        // The library names a bad option value as "option --NAME: ...": exit 2.
+        if (!d) return fail(d.error(), d.error().rfind("option ", 0) == 0 ? 2 : 1);
         if (Status st = write_out(*d, out_); !st) return fail(st.error());
         return 0;
     }
