@@ -336,7 +336,7 @@ Result<std::vector<float>> rectify(const Photo& photo, const std::array<Point2, 
     OIIO::ImageSpec spec(photo.width, photo.height, 3, OIIO::TypeDesc::FLOAT);
     OIIO::ImageBuf src(spec, const_cast<float*>(photo.rgb.data()));
     // OIIO's matrices act on row vectors (p' = p M): the transpose of h.
-    auto f = [&](int k) { return static_cast<float>(h[k]); };
+    auto f = [&](int i) { return static_cast<float>(h[i]); };
     const Imath::M33f m{f(0), f(3), f(6), f(1), f(4), f(7), f(2), f(5), f(8)};
     OIIO::ImageBuf warped{OIIO::ImageSpec(int(n), int(n), 3, OIIO::TypeDesc::FLOAT)};
     if (!OIIO::ImageBufAlgo::warp(warped, src, m, "triangle", 0.0f, false, OIIO::ImageBuf::WrapClamp, {}, 1))

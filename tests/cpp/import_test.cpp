@@ -49,7 +49,7 @@ Agreement compare(const Dataset& got, const Dataset& ref)
         if (std::getenv("ECOAT_TEST_VERBOSE"))
             std::printf("slot %d (%.1f %.1f %.1f %.1f): psnr %.1f mean %.4g ref %.4g\n", s,
                         ref.plan.samples[s].theta_i, ref.plan.samples[s].phi_i, ref.plan.samples[s].theta_v,
-                        ref.plan.samples[s].phi_v, psnr(g, r), mg / n, mr / n);
+                        ref.plan.samples[s].phi_v, psnr(g, r), mg / double(n), mr / double(n));
     }
     a.mean_error = std::fabs(sum - sum_ref) / sum_ref;
     std::sort(psnrs.begin(), psnrs.end());
