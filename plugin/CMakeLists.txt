@@ -15,7 +15,7 @@ add_library(ecoat_core STATIC
   src/reference.cpp
 )
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO PkgConfig::OCIO Threads::Threads)
+target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO Threads::Threads)
 target_compile_options(ecoat_core PRIVATE -Wall -Wextra)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
@@ -28,3 +28,6 @@ target_compile_options(ecoat PRIVATE -Wall -Wextra)
 add_executable(ecoat_bench bench/bench.cpp)
 target_link_libraries(ecoat_bench PRIVATE ecoat_core PkgConfig::OIIO)
 target_compile_options(ecoat_bench PRIVATE -Wall -Wextra)
+
+# OpenColorIO converts captured photographs to linear Rec.709 (src/capture_io.cpp).
+target_link_libraries(ecoat_core PRIVATE PkgConfig::OCIO)

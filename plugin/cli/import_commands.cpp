@@ -60,18 +60,24 @@ struct PlanArgs {
 };
 
 // Blender's OCIO config shipped with bpy in the project's .venv, if any: the
-// fallback after --ocio-config and $OCIO (ecoat::ColorOptions).
+// fallback after --ocio-config and $OCIO (ecoat::ColorOptions). The project
+// is found from this executable (build/bin/ecoat): the first folder above it
+// with .venv/lib/python3*/site-packages/bpy/*/datafiles/colormanagement/config.ocio.
 std::string blender_ocio_config()
 {
     std::error_code ec;
-    const fs::path lib = fs::path(ECOAT_SOURCE_DIR) / ".venv" / "lib";
-    if (!fs::is_directory(lib, ec)) return "";
-    for (const auto& py : fs::directory_iterator(lib, ec)) {
-        fs::path bpy = py.path() / "site-packages" / "bpy";
-        if (!fs::is_directory(bpy, ec)) continue;
-        for (const auto& version : fs::directory_iterator(bpy, ec)) {
-            fs::path config = version.path() / "datafiles" / "colormanagement" / "config.ocio";
-            if (fs::is_regular_file(config, ec)) return config.string();
+    fs::path dir = fs::read_symlink("/proc/self/exe", ec).parent_path();
+    if (ec) return "";
+    for (int up = 0; up < 4 && !dir.empty(); ++up, dir = dir.parent_path()) {
+        const fs::path lib = dir / ".venv" / "lib";
+        if (!fs::is_directory(lib, ec)) continue;
+        for (const auto& py : fs::directory_iterator(lib, ec)) {
+            fs::path bpy = py.path() / "site-packages" / "bpy";
+            if (!fs::is_directory(bpy, ec)) continue;
+            for (const auto& version : fs::directory_iterator(bpy, ec)) {
+                fs::path config = version.path() / "datafiles" / "colormanagement" / "config.ocio";
+                if (fs::is_regular_file(config, ec)) return config.string();
+            }
         }
     }
     return "";
