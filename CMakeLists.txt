@@ -22,6 +22,8 @@ find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(plugin)
+# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
+target_link_libraries(ecoat_core PRIVATE PkgConfig::OCIO)
 
 if(ECOAT_BUILD_TESTS)
   enable_testing()

@@ -28,6 +28,3 @@ target_compile_options(ecoat PRIVATE -Wall -Wextra)
 add_executable(ecoat_bench bench/bench.cpp)
 target_link_libraries(ecoat_bench PRIVATE ecoat_core PkgConfig::OIIO)
 target_compile_options(ecoat_bench PRIVATE -Wall -Wextra)
-
-# OpenColorIO converts captured photographs to linear Rec.709 (src/capture_io.cpp).
-target_link_libraries(ecoat_core PRIVATE PkgConfig::OCIO)
