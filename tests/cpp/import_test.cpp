@@ -13,7 +13,6 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "ecoat/analysis.h"
 #include "ecoat/btf.h"
 #include "ecoat/capture.h"
 #include "ecoat/dataset.h"
@@ -23,6 +22,19 @@ namespace ecoat {
 namespace {
 
 namespace fs = std::filesystem;
+
+// PSNR in dB on linear values, the reference's maximum as the peak.
+double psnr(const std::vector<float>& image, const std::vector<float>& reference)
+{
+    double mse = 0.0, peak = 0.0;
+    for (size_t k = 0; k < reference.size(); ++k) {
+        double e = double(image[k]) - double(reference[k]);
+        mse += e * e;
+        peak = std::max(peak, double(reference[k]));
+    }
+    mse /= double(std::max<size_t>(1, reference.size()));
+    return mse <= 0.0 ? 1e9 : 10.0 * std::log10(peak * peak / mse);
+}
 
 struct Agreement {
     double min_psnr = 1e9;         // dB, the worst tile
