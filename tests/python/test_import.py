@@ -303,3 +303,16 @@ def test_coaxial_capture_takes_the_shifted_light_from_the_table(tmp_path):
     r = import_images(table, out, "--corners", "--tile-size", "2", "--calibration", "1")
     assert r.returncode == 0, r.stderr
     assert "bivariate-anisotropic" in r.stderr and "360 of 360 samples photographed" in r.stderr, r.stderr
+
+
+def test_extra_photos_are_reported(lambert_capture, tmp_path):
+    """A photo at a pair the plan does not have is named as extra; the import
+    goes on."""
+    rows = read_rows(lambert_capture / "captures.csv")
+    rows = [dict(r, file=str(lambert_capture / r["file"])) for r in rows]
+    rows.append(dict(rows[3], theta_i="50", phi_i="10", theta_v="20", phi_v="200"))
+    table = write_rows(tmp_path / "extra.csv", rows)
+    out = tmp_path / "extra.exr"
+    r = import_images(table, out, "--markers", "auto", "--tile-size", "2", "--calibration", "1")
+    assert r.returncode == 0, r.stderr
+    assert "extra.csv' row 84" in r.stderr and "is extra" in r.stderr, r.stderr
