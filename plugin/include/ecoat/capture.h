@@ -138,7 +138,8 @@ struct SimulateCaptureOptions {
 /// Writes `dir`/photos/NNNN.ext and `dir`/captures.csv (file, angles,
 /// exposure, and the tile's true corners in the photo, which `import images
 /// --corners` reads), and with a white reference `dir`/white/NNNN.ext and
-/// `dir`/white.csv, one photograph per plan sample.
+/// `dir`/white.csv, one photograph per distinct light/camera pair of the plan
+/// (a pair the plan lists twice is photographed once).
 Status simulate_capture(const SimulateCaptureOptions& options, const std::string& dir);
 
 }  // namespace ecoat
