@@ -30,11 +30,15 @@ endif()
 # exists with libopencv-dev installed; its pkg-config file has no such tie.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
+pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(plugin)
+# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
+target_link_libraries(ecoat_core PRIVATE PkgConfig::OCIO)
 
 if(ECOAT_BUILD_TESTS)
   enable_testing()

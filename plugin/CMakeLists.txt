@@ -1,6 +1,10 @@
 add_library(ecoat_core STATIC
   src/analysis.cpp
   src/btf.cpp
+  src/capture_io.cpp
+  src/capture_sim.cpp
+  src/import_images.cpp
+  src/import_merl.cpp
   src/log.cpp
   src/plan.cpp
   src/coating_model.cpp

@@ -6,10 +6,11 @@
 
 namespace ecoat::cli {
 
-void PlanArgs::add_to(CLI::App* cmd, bool representation_required)
+void PlanArgs::add_to(CLI::App* cmd, bool representation_required, const std::string& what)
 {
-    auto* r = cmd->add_option("--representation", representation,
-                              "btf, isotropic, bivariate-isotropic, anisotropic, bivariate-anisotropic");
+    auto* r =
+        cmd->add_option("--representation", representation,
+                        "btf, isotropic, bivariate-isotropic, anisotropic, bivariate-anisotropic" + what);
     if (representation_required) r->required();
     cmd->add_option("--step-theta-h", step_theta_h, "theta_h step, degrees (paper: 5)");
     cmd->add_option("--step-theta-d", step_theta_d, "theta_d step, degrees (paper: 15; isotropic 5)");
@@ -24,9 +25,9 @@ void PlanArgs::add_to(CLI::App* cmd, bool representation_required)
                     "bivariate anisotropic: azimuth between light and camera, degrees (0: coaxial)");
 }
 
-Result<PlanOptions> PlanArgs::options() const
+Result<PlanOptions> PlanArgs::options(std::string_view fallback) const
 {
-    auto rep = parse_representation(representation);
+    auto rep = parse_representation(representation.empty() ? fallback : std::string_view(representation));
     if (!rep) return Result<PlanOptions>::invalid("option --representation: " + rep.error());
     PlanOptions o = PlanOptions::paper_defaults(*rep);
     // Given steps go to the plan as they are: a negative or zero one is refused

@@ -18,13 +18,15 @@ namespace ecoat::cli {
 
 /// The sampling plan: representation and steps (the paper's where not given).
 struct PlanArgs {
-    std::string representation = "bivariate-isotropic";
+    std::string representation;  ///< empty: the caller's fallback
     std::optional<double> step_theta_h, step_theta_d, step_phi_d, step_phi_h;
     double max_elevation = 75.0, azimuth_separation = 0.0, phi_d = 90.0, refraction_ior = 0.0;
 
-    void add_to(CLI::App* cmd, bool representation_required);
-    /// The plan options; fails naming the option at fault.
-    Result<PlanOptions> options() const;
+    /// `what` follows the representation's help (e.g. its default).
+    void add_to(CLI::App* cmd, bool representation_required, const std::string& what = "");
+    /// The plan options, `fallback` the representation when none was given;
+    /// fails naming the option at fault.
+    Result<PlanOptions> options(std::string_view fallback = "bivariate-isotropic") const;
     /// A plan message from the library ("step_theta_h: ...") in the command
     /// line's words ("option --step-theta-h: ..."); other messages as they are.
     static std::string in_option_words(const std::string& message);
