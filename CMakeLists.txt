@@ -48,3 +48,6 @@ foreach(preset utp polychromatic)
   list(APPEND ECOAT_SAMPLES ${sample})
 endforeach()
 add_custom_target(samples ALL DEPENDS ${ECOAT_SAMPLES})
+
+# install(): the tree of the Blender extension (./run package zips it).
+include(cmake/extension.cmake)

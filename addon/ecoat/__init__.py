@@ -31,11 +31,35 @@ def _cycles_oslquery_on_path() -> None:
                 return
 
 
+# Why the native part cannot run (another platform's extension, a missing
+# binary or shader), found on register; None when it is all there. The
+# operators that need it report the same message when they run.
+native_problem: str | None = None
+
+
+def _check_native() -> None:
+    """Says on register, in Blender's console, what to install when the native
+    part is missing; never raises, so the add-on still registers and its
+    operators report the problem instead of a traceback."""
+    global native_problem
+    from . import paths
+    from .errors import EcoatError
+
+    try:
+        paths.ecoat_binary()
+        paths.shader_path()
+        native_problem = None
+    except EcoatError as e:
+        native_problem = str(e)
+        print(f"ecoat: {native_problem}", file=sys.stderr)
+
+
 def register() -> None:
     import bpy
 
     from . import handlers, library_ui, operators, props, ui
 
+    _check_native()
     _cycles_oslquery_on_path()
     props.register()
     for cls in (*operators.classes, *library_ui.classes, *ui.classes):

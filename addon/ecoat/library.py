@@ -2,8 +2,9 @@
 with a preview thumbnail rendered from the data by ecoat's reference
 evaluator (`ecoat thumbnail`), cached by the dataset's content hash.
 
-Folders: the repository's `samples/` and `build/samples/` (made by the build),
-then any the user adds in the add-on's preferences or in ECOAT_LIBRARY
+Folders: the extension's own `samples/` (installed), else the repository's
+`samples/` and `build/samples/` (made by the build; a development fallback,
+see `paths.sample_folders`), then any the user adds in the add-on's preferences or in ECOAT_LIBRARY
 (separated by the platform's path separator).
 """
 
@@ -29,8 +30,7 @@ class Coating:
 
 
 def default_folders() -> list[Path]:
-    root = paths.repository_root()
-    folders = [root / "samples", root / "build" / "samples"]
+    folders = paths.sample_folders()
     extra = os.environ.get("ECOAT_LIBRARY", "")
     folders += [Path(p) for p in extra.split(os.pathsep) if p]
     return folders
