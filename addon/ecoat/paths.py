@@ -61,9 +61,10 @@ def extension_platforms() -> list[str]:
 
 
 def _install_hint() -> str:
+    tag = this_platform()
     return (
-        f"install the ecoat extension built for {this_platform()} "
-        f"(ecoat-VERSION-{this_platform().replace('-', '_')}.zip, made by './run package' on such a machine)"
+        f"install the ecoat extension built for {tag} (ecoat-VERSION-{tag.replace('-', '_')}.zip) "
+        "with Preferences > Get Extensions > Install from Disk"
     )
 
 
