@@ -96,7 +96,7 @@ def ecoat_binary() -> Path:
     if override:
         path = Path(override)
         if not path.is_file() or not os.access(path, os.X_OK):
-            raise EcoatError(f"ECOAT_BIN names '{path}', which is not an executable file")
+            raise EcoatError(f"the ecoat command line was not found at '{path}' (ECOAT_BIN): no executable file there")
         return path
     if repository_root() is None:  # installed: the manifest names what was built
         check_platform()

@@ -140,6 +140,13 @@ try:
     found["assign_missing"] = sorted(bpy.ops.ecoat.assign_coating(filepath=str(dataset)))
 except RuntimeError as e:  # bpy.ops raises the operator's ERROR report as a RuntimeError
     found["assign_missing"] = str(e)
+# Enabled again without it: it registers, and keeps what to install.
+bpy.ops.preferences.addon_disable(module="bl_ext.user_default.ecoat")
+bpy.ops.preferences.addon_enable(module="bl_ext.user_default.ecoat")
+ecoat = importlib.import_module("bl_ext.user_default.ecoat")
+found["reenabled"] = "bl_ext.user_default.ecoat" in bpy.context.preferences.addons
+found["native_problem_missing"] = ecoat.native_problem
+shutil.move(ext / "bin.gone", ext / "bin")
 print("RESULT " + json.dumps(found))
 """
 
@@ -192,7 +199,7 @@ def test_fresh_blender_installs_enables_and_renders_a_library_coating(extension_
     system = ("linux-vdso", "libc.so", "libm.so", "libstdc++", "libgcc_s", "ld-linux", "libpthread", "libresolv")
     for line in ldd.stdout.splitlines():
         name, _, where = line.strip().partition(" => ")
-        if not name.startswith(system):
+        if not Path(name.split()[0]).name.startswith(system):
             assert where.startswith(str(installed / "bin" / ".." / "lib")), line
     assert found["assign"] == ["FINISHED"], output
     assert found["material"] == "ecoat: utp"
@@ -215,6 +222,8 @@ def test_fresh_blender_installs_enables_and_renders_a_library_coating(extension_
     assert isinstance(found["assign_missing"], str), found["assign_missing"]
     assert "install the ecoat extension built for linux-x64" in found["assign_missing"]
     assert "Traceback" not in found["assign_missing"]
+    assert found["reenabled"], output
+    assert "install the ecoat extension built for linux-x64" in (found["native_problem_missing"] or ""), output
 
 
 REFUSE_OTHER_PLATFORM = r"""
