@@ -11,6 +11,12 @@
 # The add-on looks in these folders first (addon/ecoat/paths.py) and in the
 # repository only as a development fallback.
 
+# Without a prefix of its own, the install lays out build/extension (never
+# /usr/local: the tree is an add-on's folder, not a system install).
+if(CMAKE_INSTALL_PREFIX_INITIALIZED_TO_DEFAULT)
+  set(CMAKE_INSTALL_PREFIX "${CMAKE_BINARY_DIR}/extension" CACHE PATH "The extension's folder" FORCE)
+endif()
+
 option(ECOAT_BUNDLE_RUNTIME "Install the non-system shared libraries ecoat links beside it (lib/)" ON)
 
 if(UNIX AND NOT APPLE)

@@ -220,10 +220,12 @@ def test_fresh_blender_installs_enables_and_renders_a_library_coating(extension_
 
     # The binary removed: a report that says what to install.
     assert isinstance(found["assign_missing"], str), found["assign_missing"]
-    assert "install the ecoat extension built for linux-x64" in found["assign_missing"]
+    assert f"install the ecoat extension built for {package.this_platform()}" in found["assign_missing"]
     assert "Traceback" not in found["assign_missing"]
     assert found["reenabled"], output
-    assert "install the ecoat extension built for linux-x64" in (found["native_problem_missing"] or ""), output
+    assert f"install the ecoat extension built for {package.this_platform()}" in (
+        found["native_problem_missing"] or ""
+    ), output
 
 
 REFUSE_OTHER_PLATFORM = r"""
