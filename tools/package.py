@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import platform as host
 import re
 import shutil
 import subprocess
@@ -44,11 +43,12 @@ def blender_ext() -> Path:
 
 
 def this_platform() -> str:
-    """The platform as Blender's extensions name it: linux-x64, windows-x64, macos-arm64, ..."""
-    system = {"darwin": "macos", "win32": "windows"}.get(sys.platform, host.system().lower())
-    machine = host.machine().lower()
-    machine = {"x86_64": "x64", "amd64": "x64", "aarch64": "arm64"}.get(machine, machine)
-    return f"{system}-{machine}"
+    """The platform as Blender's extensions name it (linux-x64, windows-x64,
+    macos-arm64, ...): bl_pkg's own ``platform_from_this_system``."""
+    spec = importlib.util.spec_from_file_location("bl_pkg_blender_ext", blender_ext())
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.platform_from_this_system()
 
 
 def _run(step: str, command: list[str], cwd: Path | None = None) -> str:

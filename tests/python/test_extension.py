@@ -291,6 +291,25 @@ def test_a_missing_native_binary_says_what_to_install(tmp_path, monkeypatch):
         paths.shader_path()
 
 
+def test_the_add_on_names_platforms_as_blender_does():
+    from ecoat import paths
+
+    assert paths.this_platform() == package.this_platform()  # bl_pkg's platform_from_this_system
+
+
+def test_the_bundled_binary_gets_its_execute_bit_back(tmp_path, monkeypatch):
+    # Blender's installer extracts zips without file modes.
+    monkeypatch.delenv("ECOAT_BIN", raising=False)
+    paths, _errors = _copied_addon(tmp_path, "ecoat_no_exec_bit", [package.this_platform()])
+    binary = tmp_path / "ecoat_no_exec_bit" / "bin" / "ecoat"
+    binary.parent.mkdir()
+    binary.write_text("#!/bin/sh\necho ecoat\n")
+    binary.chmod(0o644)
+    assert paths.ecoat_binary() == binary
+    assert os.access(binary, os.X_OK)
+    assert subprocess.run([str(binary)], capture_output=True, text=True, check=True).stdout == "ecoat\n"
+
+
 def test_in_the_repository_the_build_is_the_fallback():
     from ecoat import paths
 
