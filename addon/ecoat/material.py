@@ -262,6 +262,14 @@ def relink_packs() -> list[str]:
         script = mat.node_tree.nodes.get(SCRIPT_NODE)
         if script is None:
             continue
+        # The shader's path was saved as it was on the machine that saved the
+        # .blend (an extension folder, a checkout): point it at this one's.
+        if not Path(bpy.path.abspath(script.filepath)).is_file():
+            try:
+                _compile_shader(script)
+            except EcoatError as e:
+                problems.append(f"{mat.name}: {e}")
+                continue
         # Verified by content (sizes and checksums the pack recorded), not only
         # by the files being there: a truncated or zeroed pack is made again.
         if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None:

@@ -112,6 +112,11 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
+        from . import ui
+
+        if ui.native_problem():
+            cls.poll_message_set(ui.native_problem())
+            return False
         if any(o.type == "MESH" for o in context.selected_objects):
             return True
         cls.poll_message_set("select at least one mesh to assign the coating to")

@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import sys
+
 import bpy
 
 from . import material
 
 
+def native_problem() -> str | None:
+    """What the add-on found missing when it was enabled (its native part)."""
+    return getattr(sys.modules.get(__package__), "native_problem", None)
+
+
 def _draw(layout, context) -> None:
+    problem = native_problem()
+    if problem:
+        layout.label(text=problem, icon="ERROR")
     scene = context.scene
     scene_settings = scene.ecoat
     col = layout.column()
