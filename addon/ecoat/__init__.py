@@ -65,6 +65,7 @@ def register() -> None:
     for cls in (*operators.classes, *library_ui.classes, *ui.classes):
         bpy.utils.register_class(cls)
     handlers.register()
+    library_ui.restore_library()  # the last session's library, until the next refresh
 
 
 def unregister() -> None:

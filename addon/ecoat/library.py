@@ -102,3 +102,55 @@ def scan(
             problems.append("cancelled")
             break
     return coatings, problems
+
+
+def display_names(coatings: Iterable[Coating]) -> list[str]:
+    """Each coating's name for a list; coatings of the same name carry their
+    folder ("utp (samples)", "utp (paints-2026)") so they can be told apart."""
+    coatings = list(coatings)
+    counts: dict[str, int] = {}
+    for c in coatings:
+        counts[c.name] = counts.get(c.name, 0) + 1
+    return [f"{c.name} ({c.dataset.parent.name})" if counts[c.name] > 1 else c.name for c in coatings]
+
+
+def index_path() -> Path:
+    """Where the library's last scan is remembered between sessions."""
+    return paths.cache_root().parent / "library.json"
+
+
+def save_index(coatings: Iterable[Coating], path: Path | None = None) -> None:
+    """Remembers the coatings found (written to a temporary file, then renamed)."""
+    import json
+
+    path = path or index_path()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    entries = [{"name": c.name, "dataset": str(c.dataset), "thumbnail": str(c.thumbnail or "")} for c in coatings]
+    tmp = path.with_name(f".partial-{path.name}-{os.getpid()}")
+    try:
+        tmp.write_text(json.dumps({"coatings": entries}, indent=1))
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise EcoatError(f"cannot remember the library in '{path}': {e.strerror}") from None
+
+
+def load_index(path: Path | None = None) -> list[Coating]:
+    """The coatings of the last scan whose datasets are still there (their
+    previews when those are too); nothing when there was no scan or the
+    index cannot be read."""
+    import json
+
+    path = path or index_path()
+    try:
+        entries = json.loads(path.read_text())["coatings"]
+        coatings = []
+        for e in entries:
+            dataset, thumbnail = Path(e["dataset"]), Path(e["thumbnail"]) if e["thumbnail"] else None
+            if dataset.is_file():
+                coatings.append(
+                    Coating(str(e["name"]), dataset, thumbnail if thumbnail and thumbnail.is_file() else None)
+                )
+        return coatings
+    except (OSError, ValueError, KeyError, TypeError):
+        return []

@@ -26,7 +26,9 @@ class EcoatPreferences(bpy.types.AddonPreferences):
     )
 
     def draw(self, context):
-        self.layout.prop(self, "library_folders")
+        row = self.layout.row(align=True)
+        row.prop(self, "library_folders")
+        row.operator("ecoat.library_add_folder", text="", icon="FILE_FOLDER")
 
 
 def user_folders() -> list[Path]:
@@ -45,12 +47,32 @@ def load_library(coatings: list[library.Coating]) -> None:
     if _previews is None:
         _previews = bpy.utils.previews.new()
     _items.clear()
-    for index, coating in enumerate(coatings):
+    for index, (coating, label) in enumerate(zip(coatings, library.display_names(coatings), strict=True)):
         key = str(coating.dataset)
         if coating.thumbnail is not None and key not in _previews:
             _previews.load(key, str(coating.thumbnail), "IMAGE")
         icon = _previews[key].icon_id if key in _previews else 0
-        _items.append((key, coating.name, key, icon, index))
+        _items.append((key, label, key, icon, index))
+    _coatings[:] = list(coatings)
+    remember_library()
+
+
+_coatings: list[library.Coating] = []
+
+
+def remember_library() -> None:
+    """The library as shown, kept for the next session (never raises)."""
+    try:
+        library.save_index(_coatings)
+    except EcoatError as e:
+        print(f"ecoat: {e}")
+
+
+def restore_library() -> None:
+    """The last session's library, shown until the next refresh."""
+    coatings = library.load_index()
+    if coatings:
+        load_library(coatings)
 
 
 def on_library_choice(self, context) -> None:
@@ -154,6 +176,36 @@ class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
+class ECOAT_OT_library_add_folder(bpy.types.Operator):
+    """Add a folder of coating datasets to the library (kept in the add-on's preferences)"""
+
+    bl_idname = "ecoat.library_add_folder"
+    bl_label = "Add Library Folder"
+
+    directory: StringProperty(name="Folder", description="A folder of coating datasets (.exr)", subtype="DIR_PATH")
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        folder = Path(bpy.path.abspath(self.directory))
+        if not folder.is_dir():
+            self.report({"ERROR"}, f"ecoat: '{folder}' is not a folder")
+            return {"CANCELLED"}
+        addon = context.preferences.addons.get(__package__)
+        if addon is None:
+            self.report({"ERROR"}, "ecoat: the add-on's preferences are not available")
+            return {"CANCELLED"}
+        prefs = addon.preferences
+        folders = [p for p in prefs.library_folders.split(os.pathsep) if p]
+        if str(folder) not in folders:
+            prefs.library_folders = os.pathsep.join([*folders, str(folder)])
+            context.preferences.is_dirty = True  # saved with the preferences (auto-save)
+        self.report({"INFO"}, f"ecoat: {folder} is in the library; Refresh makes its previews")
+        return {"FINISHED"}
+
+
 def add_to_library(context, path: Path) -> None:
     """Previews a new dataset, adds it to the library and makes it the scene's coating."""
     thumbnail = library.make_thumbnail(path)  # reads and checks the whole dataset
@@ -246,7 +298,13 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         wm.progress_end()
 
 
-classes = (EcoatPreferences, ECOAT_OT_library_refresh, ECOAT_OT_import_dataset, ECOAT_OT_import_captures)
+classes = (
+    EcoatPreferences,
+    ECOAT_OT_library_refresh,
+    ECOAT_OT_library_add_folder,
+    ECOAT_OT_import_dataset,
+    ECOAT_OT_import_captures,
+)
 
 
 def unregister_previews() -> None:

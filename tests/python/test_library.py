@@ -70,3 +70,42 @@ def test_import_checks_the_file(scene, tmp_path, metallic_dataset):
         bpy.ops.ecoat.import_dataset(filepath=str(bad))
     assert bpy.ops.ecoat.import_dataset(filepath=str(metallic_dataset)) == {"FINISHED"}
     assert scene.ecoat.dataset == str(metallic_dataset)
+
+
+def test_coatings_of_the_same_name_show_their_folder(tmp_path):
+    coatings = [
+        library.Coating("utp", tmp_path / "samples" / "utp.exr", None),
+        library.Coating("utp", tmp_path / "paints-2026" / "utp.exr", None),
+        library.Coating("pearl", tmp_path / "samples" / "pearl.exr", None),
+    ]
+    assert library.display_names(coatings) == ["utp (samples)", "utp (paints-2026)", "pearl"]
+
+
+def test_the_library_is_remembered_across_sessions(scene, tmp_path, folder):
+    """A refreshed library comes back when the add-on is enabled again (a new
+    session), without a refresh; a dataset deleted meanwhile is left out."""
+    import ecoat
+    from ecoat import library_ui
+
+    coatings, _ = library.scan([folder], cache=tmp_path / "thumbs")
+    library_ui.load_library(coatings)
+    assert library.index_path().is_file()
+    (folder / "lambert.exr").unlink()
+    ecoat.unregister()
+    assert library_ui.library_items()[0][0] == "", "unregistering keeps no library"
+    ecoat.register()
+    keys = [item[0] for item in library_ui.library_items()]
+    assert keys == [str(folder / "metallic.exr")]
+
+
+def test_a_library_folder_is_added_by_the_folder_picker(scene, tmp_path, folder):
+    addons = bpy.context.preferences.addons
+    if "ecoat" not in addons:  # registered by the tests, not enabled: give it its preferences
+        addons.new().module = "ecoat"
+    prefs = addons["ecoat"].preferences
+    prefs.library_folders = ""
+    assert bpy.ops.ecoat.library_add_folder(directory=str(folder)) == {"FINISHED"}
+    assert bpy.ops.ecoat.library_add_folder(directory=str(folder)) == {"FINISHED"}  # not twice
+    assert prefs.library_folders == str(folder)
+    with pytest.raises(RuntimeError, match="is not a folder"):
+        bpy.ops.ecoat.library_add_folder(directory=str(tmp_path / "none"))
