@@ -223,6 +223,11 @@ Result<Dataset> read_dataset(const std::string& path)
 
 namespace {
 
+// No OpenEXR compression of real data comes near this ratio (deflate's limit
+// is about 1032:1); a tiny file that claims more pixels is refused before
+// anything is allocated for them.
+constexpr double kMaxCompressionRatio = 10000.0;
+
 // OpenEXR allocates some header attributes at a size the file declares before
 // it reads them: 8 KB declaring a 2 GB string (or a preview image of 2^32
 // pixels) take that much memory. So the header is walked first, the way
@@ -290,6 +295,10 @@ std::string exr_header_problem(Read read, std::uint64_t size)
         {"m44f", 64},
         {"m44d", 128},
     };
+    // What OpenEXR allocates at open: a buffer for a chunk of scanlines (or a
+    // tile) of the data window's width, whatever the file holds.
+    std::int64_t width = 0, height = 0;
+    double pixel_bytes = 0.0, tile_area = 0.0;
     for (int part = 0;; ++part) {
         std::string name, type;
         for (;;) {
@@ -304,10 +313,28 @@ std::string exr_header_problem(Read read, std::uint64_t size)
             for (const auto& [t, n] : fixed)
                 if (type == t) fixed_size = n;
             if (fixed_size >= 0) {
-                ok = skip(std::uint64_t(fixed_size));
+                unsigned char v[16] = {};
+                if ((name == "dataWindow" && type == "box2i") || (name == "tiles" && type == "tiledesc")) {
+                    ok = pos + std::uint64_t(fixed_size) <= size && read(pos, size_t(fixed_size), v);
+                    auto i32 = [&](int at) {
+                        return std::int64_t(std::int32_t(v[at] | v[at + 1] << 8 | v[at + 2] << 16 |
+                                                         std::uint32_t(v[at + 3]) << 24));
+                    };
+                    if (name == "dataWindow") {
+                        width = i32(8) - i32(0) + 1;
+                        height = i32(12) - i32(4) + 1;
+                    } else {
+                        tile_area = double(std::uint32_t(i32(0))) * double(std::uint32_t(i32(4)));
+                    }
+                }
+                ok = ok && skip(std::uint64_t(fixed_size));
             } else if (type == "chlist") {
                 std::string channel;
-                while (ok && (ok = token(channel, 255)) && !channel.empty()) ok = skip(16);
+                while (ok && (ok = token(channel, 255)) && !channel.empty()) {
+                    unsigned char t[4] = {};
+                    ok = pos + 16 <= size && read(pos, 4, t) && skip(16);
+                    pixel_bytes += t[0] == 1 ? 2 : 4;  // HALF; UINT and FLOAT are 4 bytes
+                }
             } else if (type == "stringvector") {
                 for (std::int64_t done = 0; ok && done < bytes;) {
                     std::int64_t n = 0;
@@ -326,6 +353,19 @@ std::string exr_header_problem(Read read, std::uint64_t size)
             if (!ok)
                 return what + " (" + type + ", " + std::to_string(bytes) +
                        " bytes declared) runs past the end of the file: truncated or corrupt";
+        }
+        // A few kilobytes cannot hold gigapixels (see kMaxCompressionRatio).
+        const double image_bytes = double(std::max<std::int64_t>(width, 0)) *
+                                   double(std::max<std::int64_t>(height, 0)) * pixel_bytes;
+        if (width <= 0 || height <= 0 || width > (1 << 30) || height > (1 << 30))
+            return "data window of " + std::to_string(width) + " x " + std::to_string(height) +
+                   " px is empty or absurd";
+        if (image_bytes > kMaxCompressionRatio * double(size) ||
+            tile_area * pixel_bytes > kMaxCompressionRatio * double(size)) {
+            std::ostringstream m;
+            m << "data window of " << width << " x " << height << " px (" << image_bytes / 1e9
+              << " GB of pixels) in a file of " << size << " bytes: truncated or corrupt";
+            return m.str();
         }
         if (!multipart) break;
         // Multi-part: headers follow one another until an empty one.
@@ -445,11 +485,6 @@ std::string as_header_problem(const std::string& plan_error, const PlanOptions& 
 // Floats read_slots reads in one call at most (16 MB), unless one row of
 // tiles is larger.
 constexpr size_t kBandValues = size_t(1) << 22;
-
-// No OpenEXR compression of real data comes near this ratio (deflate's limit
-// is about 1032:1); a tiny file that claims more pixels is refused before
-// anything is allocated for them.
-constexpr double kMaxCompressionRatio = 10000.0;
 
 // Half the machine's memory: what read_dataset may allocate for texels.
 double memory_budget_bytes()
