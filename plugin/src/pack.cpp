@@ -76,7 +76,8 @@ void remove_pack_folder(const fs::path& dir)
 }
 
 // Where a pack goes: the absolute target, checked to be absent, an empty folder
-// or an ecoat pack (a folder holding ecoat_pack.json and only ecoat's files).
+// or an ecoat pack: a folder of only the files ecoat writes (a broken pack
+// without its manifest included, so that the add-on can pack it again).
 Result<fs::path> pack_target(const std::string& out_dir)
 {
     using R = Result<fs::path>;
@@ -102,10 +103,6 @@ Result<fs::path> pack_target(const std::string& out_dir)
         return R::failure(refused + "the folder exists and is not an ecoat pack (it holds " + names +
                           "); ecoat replaces only its own packs: name a new or empty folder");
     }
-    if (!fs::is_empty(target, ec) && !fs::is_regular_file(target / "ecoat_pack.json", ec))
-        return R::failure(refused +
-                          "the folder holds ecoat files but no ecoat_pack.json: not a complete pack; "
-                          "name a new or empty folder");
     return target;
 }
 

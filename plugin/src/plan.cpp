@@ -16,6 +16,14 @@ namespace {
 
 constexpr double kAngleEps = 1e-9;
 
+// A value as a message shows it: 100, 0.001, nan (not 100.000000).
+std::string number(double v)
+{
+    std::ostringstream m;
+    m << v;
+    return m.str();
+}
+
 struct NamedRepresentation {
     Representation value;
     std::string_view name;
@@ -234,6 +242,30 @@ Sample half_diff_sample(const PlanOptions& o, const AngularGrid& g, int ih, int 
 
 }  // namespace
 
+std::string plan_error_as_option(const std::string& message)
+{
+    // The leading "field[, field...]: " of make_sampling_plan's messages.
+    static const char* const fields[] = {"step_theta_h",   "step_theta_d",      "step_phi_d",
+                                         "step_phi_h",     "max_elevation",     "phi_d",
+                                         "refraction_ior", "azimuth_separation"};
+    const size_t colon = message.find(": ");
+    if (colon == std::string::npos) return message;
+    std::string options, rest = message.substr(0, colon);
+    while (!rest.empty()) {
+        const size_t comma = rest.find(", ");
+        std::string field = rest.substr(0, comma);
+        rest = comma == std::string::npos ? "" : rest.substr(comma + 2);
+        bool known = false;
+        for (const char* f : fields) known = known || field == f;
+        if (!known) return message;
+        for (char& c : field)
+            if (c == '_') c = '-';
+        options += (options.empty() ? "--" : ", --") + field;
+    }
+    return (options.find(',') == std::string::npos ? "option " : "options ") + options +
+           message.substr(colon);
+}
+
 std::string_view representation_name(Representation r)
 {
     for (const auto& n : kRepresentations)
@@ -317,16 +349,15 @@ Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
 {
     auto fail = [](const std::string& m) { return Result<SamplingPlan>::failure(m); };
     if (!(o.max_elevation > 0.0 && o.max_elevation <= 90.0))
-        return fail("max_elevation: " + std::to_string(o.max_elevation) + " degrees must lie in (0, 90]");
+        return fail("max_elevation: " + number(o.max_elevation) + " degrees must lie in (0, 90]");
     if (o.refraction_ior != 0.0 &&
         (!(o.refraction_ior > 1.0 && o.refraction_ior < 4.0) || o.representation == Representation::btf))
-        return fail("refraction_ior: " + std::to_string(o.refraction_ior) +
+        return fail("refraction_ior: " + number(o.refraction_ior) +
                     " must be 0 (off) or an index in (1, 4), for half-difference representations");
     if (!(o.phi_d >= 0.0 && o.phi_d <= 90.0))
-        return fail("phi_d: " + std::to_string(o.phi_d) + " degrees must lie in [0, 90]");
+        return fail("phi_d: " + number(o.phi_d) + " degrees must lie in [0, 90]");
     if (!(o.azimuth_separation >= 0.0 && o.azimuth_separation < 180.0))
-        return fail("azimuth_separation: " + std::to_string(o.azimuth_separation) +
-                    " degrees must lie in [0, 180)");
+        return fail("azimuth_separation: " + number(o.azimuth_separation) + " degrees must lie in [0, 180)");
 
     SamplingPlan plan;
     plan.options = o;

@@ -296,3 +296,17 @@ TEST(Plan, AOneDegreeIsotropicGridIsBuilt)
     EXPECT_EQ(p->grid_count, 90 * 90 * 91);
     for (int s : p->nearest_slot) ASSERT_GE(s, 0);
 }
+
+TEST(Plan, MessagesCanNameTheCommandLineOption)
+{
+    PlanOptions o = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.step_theta_h = -5.0;
+    auto p = make_sampling_plan(o);
+    ASSERT_FALSE(p.ok());
+    EXPECT_EQ(plan_error_as_option(p.error()),
+              "option --step-theta-h: step -5 must be a positive number of "
+              "degrees up to 90");
+    EXPECT_EQ(plan_error_as_option("step_theta_h, step_phi_d: too many"),
+              "options --step-theta-h, --step-phi-d: too many");
+    EXPECT_EQ(plan_error_as_option("unknown: left alone"), "unknown: left alone");
+}

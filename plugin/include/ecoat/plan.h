@@ -108,4 +108,8 @@ inline constexpr long kMaxGridCells = 4'000'000;
 /// option, a dataset's header attribute.
 Result<SamplingPlan> make_sampling_plan(const PlanOptions& options);
 
+/// A make_sampling_plan message as a command line says it: "step_theta_h: ..."
+/// becomes "option --step-theta-h: ..."; other messages are returned as they are.
+std::string plan_error_as_option(const std::string& message);
+
 }  // namespace ecoat
