@@ -10,6 +10,12 @@ endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(ECOAT_BUILD_TESTS "Build the GoogleTest suite" ON)
+# CI builds with warnings as errors (./run reads ECOAT_WERROR); the code is
+# clean under these warnings, and stays so.
+option(ECOAT_WERROR "Treat compiler warnings as errors" OFF)
+function(ecoat_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wshadow -Wconversion $<$<BOOL:${ECOAT_WERROR}>:-Werror>)
+endfunction()
 # The reader's libFuzzer target, with AddressSanitizer and UBSan over the whole
 # library; needs clang; configured by `./run fuzz` in its own build-fuzz/.
 option(ECOAT_FUZZ "Build the fuzz target (clang, sanitizers) instead of the tests and samples" OFF)

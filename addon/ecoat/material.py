@@ -1,13 +1,11 @@
-"""The coating material and the scene wiring it needs (the thin bpy layer).
+"""The coating material (the thin bpy layer).
 
 The material is a Texture Coordinate node (UVs) and a Tangent node (along the
 UV map's U) feeding the ecoat OSL Script node, whose closure goes to the
-output. Each light of the scene (point, sun, spot, area; up to eight) drives
-one set of the shader's light inputs through drivers of type SUM with one
-variable each (no Python expressions, so they run without auto-exec); the
-light's type and shape are set when the lights are synced (on assignment and
-by the refresh operator). Light linking keeps those lights off the coated
-objects' built-in closures, so no light is counted twice.
+output. The Script node's inputs come in three groups, and each has one
+owner: the pack's (``ecoat_pack.json``'s "shader_inputs", copied as they are),
+the scene's (linked coordinates here, lights in ``lights.py``) and the
+artist's (the material's ``ecoat`` settings, driven or written here).
 """
 
 from __future__ import annotations
@@ -16,15 +14,51 @@ import bpy
 
 from . import packing, paths, render
 
-MAX_LIGHTS = 8
-MATERIAL_TAG = "ecoat_dataset"  # custom property: the dataset a material shows
-EXCLUDE_COLLECTION = "ecoat: coated objects"
+SCRIPT_NODE = "ecoat_coating"
+# Shader inputs linked from the Texture Coordinate and Tangent nodes.
+LINKED_INPUTS = ("uv", "tangent", "object_position", "object_normal")
+# The material's ecoat settings the shader reads, each driven into the input
+# of the same name (a driver reads an enum as its index and a bool as 0/1,
+# which are the shader's codes); (name, components).
+DRIVEN_SETTINGS = (
+    *(("exposure", 1), ("tint", 3), ("flake_scale", 1), ("mapping", 1), ("tiles_per_uv", 1), ("tile_mm", 1)),
+    *(("randomize", 1), ("blend_width", 1), ("random_seed", 1)),
+)
+ARTISTIC_INPUTS = tuple(name for name, _ in DRIVEN_SETTINGS)
+# Shader inputs left at the shader's defaults.
+SCENE_INPUTS = ("light_strata",)
 
 
-def build_material(
-    name: str, pack: packing.Pack, dataset: str, tiles_per_uv: float, mapping: str = "UV"
-) -> bpy.types.Material:
-    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+def build_material(name: str, pack: packing.Pack, dataset: str, share: bool = False) -> bpy.types.Material:
+    """The coating material for `dataset`, built in a fresh datablock: a
+    failure at any step removes it and leaves every existing material as it
+    was. Each call makes its own material (Blender numbers the name when it
+    is taken), so objects coated one after the other keep their own
+    settings; with `share`, an existing coating material of the same
+    dataset is returned instead, as it is."""
+    if share:
+        for existing in coating_materials():
+            if _same_file(existing.ecoat.dataset, dataset):
+                return existing
+    mat = bpy.data.materials.new(name)
+    try:
+        _fill_material(mat, pack, dataset)
+    except BaseException:
+        bpy.data.materials.remove(mat)
+        raise
+    return mat
+
+
+def _same_file(a: str, b: str) -> bool:
+    from pathlib import Path
+
+    try:
+        return Path(bpy.path.abspath(a)).resolve() == Path(bpy.path.abspath(b)).resolve()
+    except OSError:
+        return False
+
+
+def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str) -> None:
     tree = render.node_tree(mat)
     tree.nodes.clear()
     coords = tree.nodes.new("ShaderNodeTexCoord")
@@ -33,10 +67,10 @@ def build_material(
     tangent.direction_type = "UV_MAP"
     tangent.location = (-400, -250)
     script = tree.nodes.new("ShaderNodeScript")
-    script.name = "ecoat_coating"
+    script.name = SCRIPT_NODE
     script.mode = "EXTERNAL"
-    script.filepath = str(paths.shader_path())
     script.location = (-100, 0)
+    _compile_shader(script)
     output = tree.nodes.new("ShaderNodeOutputMaterial")
     output.location = (250, 0)
     if "BSDF" not in script.outputs:
@@ -44,44 +78,51 @@ def build_material(
             f"the OSL shader '{script.filepath}' did not compile or its parameters could not be read "
             "(is Cycles' oslquery module on sys.path?)"
         )
-    for key, value in packing.shader_inputs(pack).items():
-        script.inputs[key].default_value = value
-    script.inputs["tiles_per_uv"].default_value = tiles_per_uv
+    apply_pack(script, pack)
     tree.links.new(coords.outputs["UV"], script.inputs["uv"])
     tree.links.new(coords.outputs["Object"], script.inputs["object_position"])
     tree.links.new(coords.outputs["Normal"], script.inputs["object_normal"])
     tree.links.new(tangent.outputs["Tangent"], script.inputs["tangent"])
     tree.links.new(script.outputs["BSDF"], output.inputs["Surface"])
     mat.cycles.emission_sampling = "NONE"
-    mat[MATERIAL_TAG] = str(dataset)
     # Relative to the .blend when there is one, so a project folder moves whole.
     mat.ecoat.dataset = bpy.path.relpath(str(dataset)) if bpy.data.filepath else str(dataset)
     mat.ecoat.representation = pack.manifest["representation"]
     mat.ecoat.images = pack.manifest["slot_count"]
     mat.ecoat.tile_mm = pack.manifest["tile_size_mm"]
-    mat.ecoat.mapping = mapping
-    apply_mapping(mat)
-    _drive_artistic_controls(mat, script)
-    return mat
+    drive_settings(mat)
 
 
-def apply_mapping(mat: bpy.types.Material) -> None:
-    """Writes the material's mapping settings into the shader."""
-    script = mat.node_tree.nodes.get("ecoat_coating") if mat.node_tree else None
-    if script is None:
-        return
-    script.inputs["mapping"].default_value = 1 if mat.ecoat.mapping == "TRIPLANAR" else 0
-    script.inputs["tile_mm"].default_value = mat.ecoat.tile_mm
-    script.inputs["randomize"].default_value = 1 if mat.ecoat.randomize else 0
-    script.inputs["blend_width"].default_value = mat.ecoat.blend_width
-    script.inputs["random_seed"].default_value = float(mat.ecoat.random_seed)
+def _compile_shader(script) -> None:
+    """Points the Script node at the shader. Blender compiles it (and gives
+    the node its sockets) only while Cycles is the scene's engine, so Cycles
+    is the engine for that moment and the artist's engine is put back."""
+    scene = bpy.context.scene
+    engine = scene.render.engine if scene else None
+    try:
+        if scene is not None:
+            scene.render.engine = "CYCLES"
+        script.filepath = str(paths.shader_path())
+    finally:
+        if scene is not None:
+            scene.render.engine = engine
 
 
-def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:
-    """The shader's artistic inputs follow the material's settings (keyframable)."""
-    for name, size in (("exposure", None), ("flake_scale", None), ("tint", 3)):
+def apply_pack(script, pack: packing.Pack) -> None:
+    """Sets the Script node's inputs that the pack decides, as the pack says.
+    Colour sockets hold RGBA; the pack's colours are RGB."""
+    for key, value in packing.shader_inputs(pack).items():
+        socket = script.inputs[key]
+        socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
+
+
+def drive_settings(mat: bpy.types.Material) -> None:
+    """Every setting of the material's ecoat group drives the shader input of
+    its name, so keyframes render frame by frame."""
+    script = mat.node_tree.nodes[SCRIPT_NODE]
+    for name, size in DRIVEN_SETTINGS:
         socket = script.inputs[name]
-        for index in range(size) if size else (None,):
+        for index in range(size) if size > 1 else (None,):
             fcurve = (
                 socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
             )
@@ -94,112 +135,54 @@ def _drive_artistic_controls(mat: bpy.types.Material, script) -> None:
             var.targets[0].data_path = f"ecoat.{name}" + (f"[{index}]" if index is not None else "")
 
 
+def uv_metres_per_unit(obj: bpy.types.Object) -> float:
+    """World-space metres one unit of the object's active UV map spans: the
+    square root of the mesh's world area over its UV area (object scale and
+    the scene's unit scale included). Raises EcoatError naming the object
+    when it has no UV map or a degenerate one."""
+    import numpy as np
+
+    mesh = obj.data
+    if not mesh.uv_layers.active:
+        raise packing.EcoatError(f"mesh '{obj.name}' has no UV map: use triplanar mapping or set tiles per UV")
+    mesh.calc_loop_triangles()
+    tris = len(mesh.loop_triangles)
+    if tris == 0:
+        raise packing.EcoatError(f"mesh '{obj.name}' has no faces to coat")
+    verts = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", verts)
+    verts = verts.reshape(-1, 3) @ np.array(obj.matrix_world)[:3, :3].T
+    tri_verts = np.empty(tris * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tri_verts)
+    tri_loops = np.empty(tris * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("loops", tri_loops)
+    uv = np.empty(len(mesh.loops) * 2)
+    mesh.uv_layers.active.data.foreach_get("uv", uv)
+    p = verts[tri_verts].reshape(-1, 3, 3)
+    t = uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+    world = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    if not uv_area > 1e-12 or not world > 0:
+        raise packing.EcoatError(f"mesh '{obj.name}': its UV map covers no area: unwrap it or use triplanar mapping")
+    scale = bpy.context.scene.unit_settings.scale_length if bpy.context.scene else 1.0
+    return float(np.sqrt(world / uv_area)) * scale
+
+
+def physical_tiles_per_uv(objects, tile_mm: float) -> float:
+    """Tiles per UV unit that give the tile its measured size on `objects`
+    (their mean, weighted alike, when their UV densities differ)."""
+    metres = [uv_metres_per_unit(obj) for obj in objects]
+    return sum(metres) / len(metres) * 1000.0 / tile_mm
+
+
+def is_coating(mat: bpy.types.Material | None) -> bool:
+    """A material made by build_material (its settings name a dataset)."""
+    return bool(mat is not None and mat.ecoat.dataset and mat.node_tree and SCRIPT_NODE in mat.node_tree.nodes)
+
+
 def coating_materials() -> list[bpy.types.Material]:
-    return [m for m in bpy.data.materials if MATERIAL_TAG in m and m.node_tree]
-
-
-LIGHT_TYPES = {"POINT": 1, "SUN": 2, "SPOT": 3, "AREA": 4}
-AREA_SHAPES = {"SQUARE": 0, "RECTANGLE": 1, "DISK": 2, "ELLIPSE": 3}
-# Shader input suffix -> light data property driving it, per light type.
-_SIZE_PROPERTY = {"POINT": "shadow_soft_size", "SPOT": "shadow_soft_size", "SUN": "angle", "AREA": "size"}
-LIGHT_INPUTS = ("type", "position", "rotation", "scale", "color", "power", "size", "size_y", "sphere", "shape",
-                "spot_size", "spot_blend")  # fmt: skip
-
-
-def _driver(socket, index: int | None, light_obj, kind: str, path: str) -> None:
-    fcurve = socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
-    driver = fcurve.driver
-    driver.type = "SUM"
-    while driver.variables:
-        driver.variables.remove(driver.variables[0])
-    var = driver.variables.new()
-    var.name = "v"
-    target = var.targets[0]
-    if kind == "transform":
-        var.type = "TRANSFORMS"
-        target.id = light_obj
-        target.transform_type = path
-        target.transform_space = "WORLD_SPACE"
-        target.rotation_mode = "XYZ"
-    else:
-        var.type = "SINGLE_PROP"
-        target.id_type = "LIGHT"
-        target.id = light_obj.data
-        target.data_path = path
-
-
-def _clear_light_inputs(script) -> None:
-    for i in range(MAX_LIGHTS):
-        for name in LIGHT_INPUTS:
-            socket = script.inputs[f"light{i}_{name}"]
-            socket.driver_remove("default_value")
-        script.inputs[f"light{i}_type"].default_value = 0
-        script.inputs[f"light{i}_power"].default_value = 0.0
-
-
-def scene_lights(scene: bpy.types.Scene) -> list[bpy.types.Object]:
-    """The lights the coating is driven from, in name order."""
-    lights = [o for o in scene.objects if o.type == "LIGHT" and o.data.type in LIGHT_TYPES]
-    return sorted(lights, key=lambda o: o.name)[:MAX_LIGHTS]
-
-
-def light_warnings(scene: bpy.types.Scene) -> list[str]:
-    """What the coating does not render of the scene's lights, for a report."""
-    lights = sorted((o for o in scene.objects if o.type == "LIGHT"), key=lambda o: o.name)
-    notes = []
-    other = [o.name for o in lights if o.data.type not in LIGHT_TYPES]
-    if other:
-        notes.append(f"light type not supported; not driven: {', '.join(other)}")
-    known = [o for o in lights if o.data.type in LIGHT_TYPES]
-    if len(known) > MAX_LIGHTS:
-        notes.append(
-            f"at most {MAX_LIGHTS} lights are driven; left out: {', '.join(o.name for o in known[MAX_LIGHTS:])}"
-        )
-    spread = [o.name for o in known[:MAX_LIGHTS] if o.data.type == "AREA" and o.data.spread < 3.14159]
-    if spread:
-        notes.append(f"area light spread is taken as 180 degrees for: {', '.join(spread)}")
-    return notes
-
-
-def drive_lights(mat: bpy.types.Material, lights: list[bpy.types.Object]) -> None:
-    script = mat.node_tree.nodes["ecoat_coating"]
-    _clear_light_inputs(script)
-    for i, light in enumerate(lights):
-        kind = light.data.type
-        inputs = {name: script.inputs[f"light{i}_{name}"] for name in LIGHT_INPUTS}
-        inputs["type"].default_value = LIGHT_TYPES[kind]
-        for axis, letter in enumerate("XYZ"):
-            _driver(inputs["position"], axis, light, "transform", f"LOC_{letter}")
-            _driver(inputs["rotation"], axis, light, "transform", f"ROT_{letter}")
-            _driver(inputs["scale"], axis, light, "transform", f"SCALE_{letter}")
-        for k in range(3):
-            _driver(inputs["color"], k, light, "property", f"color[{k}]")
-        _driver(inputs["power"], None, light, "property", "energy")
-        _driver(inputs["size"], None, light, "property", _SIZE_PROPERTY[kind])
-        if kind == "AREA":
-            _driver(inputs["size_y"], None, light, "property", "size_y")
-            inputs["shape"].default_value = AREA_SHAPES[light.data.shape]
-        if kind in ("POINT", "SPOT"):
-            inputs["sphere"].default_value = 0 if getattr(light.data, "use_soft_falloff", True) else 1
-        if kind == "SPOT":
-            _driver(inputs["spot_size"], None, light, "property", "spot_size")
-            _driver(inputs["spot_blend"], None, light, "property", "spot_blend")
-
-
-def exclude_from_lights(objects, lights) -> None:
-    """Light linking: the driven lights do not reach the coated objects' closures."""
-    shared = bpy.data.collections.get(EXCLUDE_COLLECTION) or bpy.data.collections.new(EXCLUDE_COLLECTION)
-    for light in lights:
-        receivers = light.light_linking.receiver_collection
-        if receivers is None:
-            light.light_linking.receiver_collection = shared
-            receivers = shared
-        for obj in objects:
-            if obj.name not in receivers.objects:
-                receivers.objects.link(obj)
-            # collection_objects runs parallel to objects and has no name lookup.
-            index = list(receivers.objects).index(obj)
-            receivers.collection_objects[index].light_linking.link_state = "EXCLUDE"
+    return [m for m in bpy.data.materials if is_coating(m)]
 
 
 def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
@@ -211,27 +194,83 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
     ]
 
 
-def sync_scene(scene: bpy.types.Scene) -> int:
-    """Drives every coating material from the scene's lights; returns their count."""
-    from .handlers import SIGNATURE_KEY, light_signature
-
-    lights = scene_lights(scene)
-    for mat in coating_materials():
-        drive_lights(mat, lights)
-    exclude_from_lights(coated_objects(scene), lights)
-    scene[SIGNATURE_KEY] = light_signature(scene)
-    return len(lights)
+def osl_problems(scene: bpy.types.Scene) -> list[str]:
+    """Why the coating would not render its data in this scene, for a report."""
+    problems = []
+    if scene.render.engine != "CYCLES" or not scene.cycles.shading_system:
+        problems.append("the coating renders its data in Cycles with Open Shading Language, which this scene has off")
+    if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
+        problems.append("Cycles runs OSL on the CPU (and on OptiX GPUs); on other GPUs the coating renders black")
+    return problems
 
 
 def use_cycles_osl(scene: bpy.types.Scene) -> None:
+    """Cycles with OSL; the render device stays as the artist set it."""
     scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
     scene.cycles.shading_system = True
 
 
-def assign(objects, mat: bpy.types.Material) -> None:
+def target_slots(obj: bpy.types.Object, which: str, indices: list[int] | None = None) -> list[int]:
+    """The material slots of `obj` an assignment coats: the active one, all,
+    or the listed indices; a mesh without slots gets one."""
+    if indices:
+        bad = [i for i in indices if not 0 <= i < len(obj.material_slots)]
+        if bad:
+            raise packing.EcoatError(
+                f"mesh '{obj.name}' has {len(obj.material_slots)} material slot(s), no slot {bad[0]}"
+            )
+        return sorted(set(indices))
+    if not obj.material_slots:
+        return [0]
+    return list(range(len(obj.material_slots))) if which == "ALL" else [obj.active_material_index]
+
+
+def assign(objects, mat: bpy.types.Material, which: str = "ACTIVE", indices: list[int] | None = None) -> None:
+    """Puts `mat` into the chosen slots of each object, and nowhere else."""
     for obj in objects:
+        slots = target_slots(obj, which, indices)
         if not obj.material_slots:
             obj.data.materials.append(mat)
-        for slot in obj.material_slots:
-            slot.material = mat
+            continue
+        for index in slots:
+            obj.material_slots[index].material = mat
+
+
+def revive_drivers() -> int:
+    """Drivers that failed while the add-on was not registered (a .blend opened
+    before it) are marked invalid and never run again; mark them valid."""
+    revived = 0
+    for mat in coating_materials():
+        anim = mat.node_tree.animation_data
+        for fcurve in anim.drivers if anim else []:
+            if not fcurve.driver.is_valid:
+                fcurve.driver.is_valid = True
+                revived += 1
+    return revived
+
+
+def relink_packs() -> list[str]:
+    """Coatings whose packed textures are missing (a .blend opened on another
+    machine, or a cleared cache) are packed again from their dataset.
+    Returns what could not be relinked, for the console."""
+    from pathlib import Path
+
+    from .errors import EcoatError
+
+    problems = []
+    for mat in coating_materials():
+        script = mat.node_tree.nodes.get(SCRIPT_NODE)
+        if script is None:
+            continue
+        # Verified by content (sizes and checksums the pack recorded), not only
+        # by the files being there: a truncated or zeroed pack is made again.
+        if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None:
+            continue
+        dataset = Path(bpy.path.abspath(mat.ecoat.dataset))
+        try:
+            pack = packing.ensure_pack(dataset)
+        except EcoatError as e:
+            problems.append(f"{mat.name}: {e}")
+            continue
+        apply_pack(script, pack)
+    return problems

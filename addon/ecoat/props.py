@@ -1,7 +1,8 @@
 """Settings that live in the .blend: per coating material and per scene.
 
-The artistic controls are driven into the shader's inputs by drivers that read
-these properties, so they can be keyframed and render frame by frame.
+Every setting of a material's ``ecoat`` group that the shader reads is driven
+into its input by a driver that reads the property, so each can be keyframed
+and renders frame by frame (material.DRIVEN_SETTINGS).
 """
 
 from __future__ import annotations
@@ -15,44 +16,64 @@ MAPPINGS = (
 )
 
 
-def _on_mapping(self, context):
-    from . import material
-
-    material.apply_mapping(self.id_data)
-
-
 class EcoatMaterialSettings(bpy.types.PropertyGroup):
     dataset: StringProperty(name="Dataset", description="The measured coating this material shows", subtype="FILE_PATH")
     representation: StringProperty(name="Representation", description="How the dataset was captured")
     images: IntProperty(name="Images", description="Images (light/camera pairs) in the dataset")
     exposure: FloatProperty(
-        name="Exposure", description="Brightness in stops; 0 shows the data as measured", default=0.0, soft_min=-4,
+        name="Exposure",
+        description="Brightness in stops; 0 shows the data as measured",
+        default=0.0,
+        soft_min=-4,
         soft_max=4,
-    )  # fmt: skip
-    tint: FloatVectorProperty(
-        name="Tint", description="Multiplies the coating's colour; white leaves the data as it is", subtype="COLOR",
-        size=3, default=(1.0, 1.0, 1.0), min=0.0, soft_max=1.0,
-    )  # fmt: skip
-    flake_scale: FloatProperty(
-        name="Flake Scale", description="Scales the flakes on the surface; 1 keeps the measured size", default=1.0,
-        min=0.01, soft_max=10.0,
-    )  # fmt: skip
-    mapping: bpy.props.EnumProperty(name="Mapping", items=MAPPINGS, default="UV", update=_on_mapping)
-    tile_mm: FloatProperty(
-        name="Tile Size (mm)", description="Triplanar: the physical size of one tile (from the dataset)",
-        default=5.0, min=0.001, update=_on_mapping,
-    )  # fmt: skip
-    randomize: bpy.props.BoolProperty(
-        name="Randomize Tiles", description="Turn and shift each tile cell at random, blended at the borders, to hide "
-        "repetition", default=False, update=_on_mapping,
-    )  # fmt: skip
-    blend_width: FloatProperty(
-        name="Blend Width", description="Band at the cell borders where neighbouring tiles blend, in tiles",
-        default=0.1, min=0.001, max=0.5, update=_on_mapping,
-    )  # fmt: skip
-    random_seed: IntProperty(
-        name="Seed", description="Seed of the tiles' turns and shifts", default=0, update=_on_mapping
     )
+    tint: FloatVectorProperty(
+        name="Tint",
+        description="Multiplies the coating's colour; white leaves the data as it is",
+        subtype="COLOR",
+        size=3,
+        default=(1.0, 1.0, 1.0),
+        min=0.0,
+        soft_max=1.0,
+    )
+    flake_scale: FloatProperty(
+        name="Flake Scale",
+        description="Scales the flakes on the surface; 1 keeps the measured size",
+        default=1.0,
+        min=0.01,
+        soft_max=10.0,
+    )
+    mapping: bpy.props.EnumProperty(
+        name="Mapping", description="How the coating's tiles are laid on the surface", items=MAPPINGS, default="UV"
+    )
+    tiles_per_uv: FloatProperty(
+        name="Tiles per UV Unit",
+        description="UV mapping: how many coating tiles span one unit of the UV map (set from the mesh's UV "
+        "density and the tile's size in mm when the coating is assigned, so flakes have their measured size)",
+        default=1.0,
+        min=1e-4,
+        soft_max=10000.0,
+    )
+    tile_mm: FloatProperty(
+        name="Tile Size (mm)",
+        description="Triplanar: the physical size of one tile in millimetres (from the dataset; object scale is "
+        "taken into account)",
+        default=5.0,
+        min=0.001,
+    )
+    randomize: bpy.props.BoolProperty(
+        name="Randomize Tiles",
+        description="Turn and shift each tile cell at random, blended at the borders, to hide repetition",
+        default=False,
+    )
+    blend_width: FloatProperty(
+        name="Blend Width",
+        description="Band at the cell borders where neighbouring tiles blend, in tiles",
+        default=0.1,
+        min=0.001,
+        max=0.5,
+    )
+    random_seed: IntProperty(name="Seed", description="Seed of the tiles' turns and shifts", default=0)
 
 
 def _library_items(self, context):
@@ -70,13 +91,23 @@ def _on_library_choice(self, context):
 class EcoatSceneSettings(bpy.types.PropertyGroup):
     dataset: StringProperty(name="Coating", description="Dataset to assign (.exr)", subtype="FILE_PATH")
     library_choice: bpy.props.EnumProperty(
-        name="Library", description="Coatings of the library, with previews made from their data",
-        items=_library_items, update=_on_library_choice,
-    )  # fmt: skip
+        name="Library",
+        description="Coatings of the library, with previews made from their data",
+        items=_library_items,
+        update=_on_library_choice,
+    )
     tiles_per_uv: FloatProperty(
-        name="Tiles per UV unit", description="How many coating tiles span one unit of the UV map", default=1.0,
-        min=1e-4,
-    )  # fmt: skip
+        name="Tiles per UV Unit",
+        description="Scale of the next assignment: tiles per unit of the UV map; 0 sets it from the mesh's UV "
+        "density and the tile's size in mm (the flakes' measured size)",
+        default=0.0,
+        min=0.0,
+    )
+    light_signature: StringProperty(
+        name="Light Signature",
+        description="The scene's lights as last synced into the coatings (internal)",
+        options={"HIDDEN"},
+    )
 
 
 classes = (EcoatMaterialSettings, EcoatSceneSettings)

@@ -385,11 +385,11 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
     std::error_code ec;
     const fs::file_status status = fs::status(path, ec);
     if (!fs::exists(status)) {
-        if (path.rfind("synth:", 0) == 0)
+        if (auto preset = synth_preset(path))
             return R::failure(bad(path,
                                   "file not found; synth:NAME is a procedural model, evaluated where "
                                   "lookups are made: sample it into a file with `ecoat synth --preset " +
-                                      path.substr(6) + "` first"));
+                                      *preset + "` first"));
         return R::failure(bad(path, "file not found"));
     }
     // A FIFO or a device (/dev/zero) would block or never end: refused before
@@ -673,7 +673,7 @@ Result<DatasetReader> DatasetReader::open_input(const std::string& path, std::un
                                             std::to_string(spec.height) + " px, expected " +
                                             std::to_string(want_w) + "x" + std::to_string(want_h) + " for " +
                                             std::to_string(slots) + " tiles"));
-        const double stored = double(want_w) * double(want_h) * spec.nchannels * spec.channel_bytes();
+        const double stored = double(want_w) * double(want_h) * spec.nchannels * double(spec.channel_bytes());
         if (stored > kMaxCompressionRatio * double(file_size))
             return R::failure(bad(path, "header claims " + std::to_string(slots) + " tiles of " +
                                             std::to_string(h.tile_width) + "x" +

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from ecoat import packing
+from ecoat import contract, packing
 from ecoat.errors import EcoatError
 
 
@@ -35,12 +35,17 @@ def test_partial_or_stale_pack_is_rebuilt(tmp_path, metallic_dataset, damage):
         manifest.write_text(json.dumps(dict(pack.manifest, format_version=0)))
     assert packing.read_pack(pack.folder) is None
     rebuilt = packing.ensure_pack(metallic_dataset, cache)
-    assert rebuilt.pages[0].is_file() and rebuilt.manifest == pack.manifest
+    # The same pack again; only the files' checksums may differ (OpenEXR
+    # headers carry the time they were written).
+    assert packing.pack_problem(rebuilt.folder) is None
+    assert {k: v for k, v in rebuilt.manifest.items() if k != "files"} == {
+        k: v for k, v in pack.manifest.items() if k != "files"
+    }
 
 
 def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
     inputs = packing.shader_inputs(packing.ensure_pack(metallic_dataset, tmp_path))
-    assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == packing.AXIS_KINDS["square_root"]
+    assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == contract.get("AXIS_SQUARE_ROOT") == 1
     assert inputs["phi_d_count"] == inputs["phi_h_count"] == 1
     assert inputs["theta_d_count"] == 6 and inputs["theta_d_step"] == 15.0
     assert inputs["atlas_width"] == inputs["atlas_columns"] * inputs["tile_width"]
@@ -55,13 +60,16 @@ def test_a_cancelled_pack_leaves_nothing(tmp_path):
     from conftest import run_ecoat
 
     big = tmp_path / "btf.exr"
-    r = run_ecoat("--log-level", "warning", "synth", "--preset", "lambert", "--representation", "btf",
-                  "--tile-size", "24", "--out", str(big))  # fmt: skip
+    r = run_ecoat(
+        *"--log-level warning synth --preset lambert --representation btf --tile-size 24 --out".split(),
+        str(big),
+    )
     assert r.returncode == 0, r.stderr
     cache = tmp_path / "cache"
     job = packing.start_pack(big, cache)
     job.cancel()
     assert not job.folder.exists()
-    assert [p.name for p in cache.iterdir()] == []  # no partial folder either
+    # No partial folder either; only the cache's (empty) lock files.
+    assert [p.name for p in cache.iterdir()] == [packing.LOCKS]
     assert packing.cached_pack(big, cache) is None
     assert packing.ensure_pack(big, cache).manifest["slot_count"] == 6561  # and it packs afterwards
