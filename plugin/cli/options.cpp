@@ -1,6 +1,5 @@
 #include "options.h"
 
-#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -41,21 +40,6 @@ Result<PlanOptions> PlanArgs::options(std::string_view fallback) const
     o.phi_d = phi_d;
     o.refraction_ior = refraction_ior;
     return o;
-}
-
-std::string PlanArgs::in_option_words(const std::string& message)
-{
-    static const char* const fields[] = {"step_theta_h",       "step_theta_d",  "step_phi_d",
-                                         "step_phi_h",         "max_elevation", "refraction_ior",
-                                         "azimuth_separation", "phi_d"};
-    for (const char* field : fields) {
-        const std::string prefix = std::string(field) + ":";
-        if (message.rfind(prefix, 0) != 0) continue;
-        std::string option = field;
-        std::replace(option.begin(), option.end(), '_', '-');
-        return "option --" + option + ":" + message.substr(prefix.size());
-    }
-    return message;
 }
 
 void SpecularArgs::add_to(CLI::App* cmd)

@@ -27,9 +27,6 @@ struct PlanArgs {
     /// The plan options, `fallback` the representation when none was given;
     /// fails naming the option at fault.
     Result<PlanOptions> options(std::string_view fallback = "bivariate-isotropic") const;
-    /// A plan message from the library ("step_theta_h: ...") in the command
-    /// line's words ("option --step-theta-h: ..."); other messages as they are.
-    static std::string in_option_words(const std::string& message);
 };
 
 /// The BTF specular fix, shared by lookup and pack.
