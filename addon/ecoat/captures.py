@@ -55,12 +55,18 @@ class ImportJob:
         self._fraction = 0.0
         self._lock = threading.Lock()
         self._process = subprocess.Popen(
-            [str(paths.ecoat_binary()), "--log-level", "info", "import", "images", str(self.table),
-             "--out", str(self.out), *(options or CaptureOptions()).arguments()],
+            [
+                str(paths.ecoat_binary()),
+                *"--log-level info import images".split(),
+                str(self.table),
+                "--out",
+                str(self.out),
+                *(options or CaptureOptions()).arguments(),
+            ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
-        )  # fmt: skip
+        )
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 

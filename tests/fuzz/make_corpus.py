@@ -24,23 +24,12 @@ from pathlib import Path
 
 # The attributes every dataset must carry (plugin/include/ecoat/dataset.h).
 REQUIRED = [
-    "ecoat:format_version",
-    "ecoat:representation",
-    "ecoat:step_theta_h",
-    "ecoat:step_theta_d",
-    "ecoat:step_phi_d",
-    "ecoat:step_phi_h",
-    "ecoat:max_elevation",
-    "ecoat:azimuth_separation",
-    "ecoat:slot_count",
-    "ecoat:tile_width",
-    "ecoat:tile_height",
-    "ecoat:atlas_columns",
-    "ecoat:tile_size_mm",
-    "ecoat:colorspace",
-    "ecoat:quantity",
-    "ecoat:units",
-    "ecoat:source",
+    f"ecoat:{name}"
+    for name in (
+        "format_version representation step_theta_h step_theta_d step_phi_d step_phi_h max_elevation "
+        "azimuth_separation slot_count tile_width tile_height atlas_columns tile_size_mm colorspace quantity "
+        "units source"
+    ).split()
 ]
 
 
@@ -75,10 +64,17 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     out.mkdir(parents=True, exist_ok=True)
     base, btf = out / "valid-bivariate.exr", out / "valid-btf.exr"
     synth = [ecoat, "--log-level", "warning", "synth", "--seed", "1"]
-    subprocess.run([*synth, "--preset", "metallic", "--representation", "bivariate-isotropic", "--tile-size", "8",
-                    "--out", str(base)], check=True)  # fmt: skip
-    subprocess.run([*synth, "--preset", "metallic", "--representation", "btf", "--tile-size", "4",
-                    "--out", str(btf)], check=True)  # fmt: skip
+    subprocess.run(
+        [
+            *synth,
+            *"--preset metallic --representation bivariate-isotropic --tile-size 8 --out".split(),
+            str(base),
+        ],
+        check=True,
+    )
+    subprocess.run(
+        [*synth, "--preset", "metallic", "--representation", "btf", "--tile-size", "4", "--out", str(btf)], check=True
+    )
     expect: dict[str, str] = {}
 
     def attr(name: str, words: str, *edits: str, source: Path = base) -> None:
@@ -95,17 +91,37 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
         return ("--attrib:type=string", f"ecoat:{key}", value)
 
     # The grid: steps that hang, overflow or make no sense.
-    for label, value in [("0.001", "0.001"), ("0.005", "0.005"), ("1e-9", "1e-9"), ("-5", "-5"), ("0", "0"),
-                         ("nan", "nan"), ("inf", "inf"), ("100", "100")]:  # fmt: skip
+    for label, value in [
+        ("0.001", "0.001"),
+        ("0.005", "0.005"),
+        ("1e-9", "1e-9"),
+        ("-5", "-5"),
+        ("0", "0"),
+        ("nan", "nan"),
+        ("inf", "inf"),
+        ("100", "100"),
+    ]:
         attr(f"step-theta-h-{label}.exr", "ecoat:step_theta_h", *setf("step_theta_h", value))
     attr("step-theta-d-1e-9.exr", "ecoat:step_theta_d", *setf("step_theta_d", "1e-9"))
     attr("step-phi-d-nan.exr", "ecoat:step_phi_d", *sets("representation", "isotropic"), *setf("step_phi_d", "nan"))
     attr("step-phi-h-25.exr", "ecoat:step_phi_h", *sets("representation", "anisotropic"), *setf("step_phi_h", "25"))
     if not fuzz_seeds:  # a legal 1 degree grid: 0.3 s to plan, ten times that under the sanitizers
-        attr("grid-one-degree.exr", "ecoat:slot_count", *sets("representation", "isotropic"),
-             *setf("step_theta_h", "1"), *setf("step_theta_d", "1"), *setf("step_phi_d", "1"))  # fmt: skip
-    attr("grid-too-many-cells.exr", "cells", *sets("representation", "isotropic"),
-         *setf("step_theta_h", "0.1"), *setf("step_theta_d", "0.1"), *setf("step_phi_d", "0.1"))  # fmt: skip
+        attr(
+            "grid-one-degree.exr",
+            "ecoat:slot_count",
+            *sets("representation", "isotropic"),
+            *setf("step_theta_h", "1"),
+            *setf("step_theta_d", "1"),
+            *setf("step_phi_d", "1"),
+        )
+    attr(
+        "grid-too-many-cells.exr",
+        "cells",
+        *sets("representation", "isotropic"),
+        *setf("step_theta_h", "0.1"),
+        *setf("step_theta_d", "0.1"),
+        *setf("step_phi_d", "0.1"),
+    )
     for label, value in [("0", "0"), ("95", "95"), ("nan", "nan")]:
         attr(f"max-elevation-{label}.exr", "ecoat:max_elevation", *setf("max_elevation", value))
     attr("max-elevation-tiny.exr", "ecoat:slot_count", *setf("max_elevation", "0.001"))
@@ -139,8 +155,7 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
         attr(f"missing-{key[6:].replace('_', '-')}.exr", words, "--eraseattrib", key)
     # The BTF's specular lobe: NaN, infinite or negative colours are refused.
     for label, value in [("nan", "nan"), ("inf", "inf"), ("-50", "-50")]:
-        attr(f"btf-specular-color-{label}.exr", "ecoat:specular_color_r", *setf("specular_color_r", value),
-             source=btf)  # fmt: skip
+        attr(f"btf-specular-color-{label}.exr", "ecoat:specular_color_r", *setf("specular_color_r", value), source=btf)
     attr("btf-specular-alpha-0.exr", "ecoat:specular_alpha", *setf("specular_alpha", "0"), source=btf)
     attr("btf-specular-k-negative.exr", "ecoat:specular_k", *setf("specular_k", "-1"), source=btf)
     attr("btf-specular-lacks-alpha.exr", "ecoat:specular_alpha", "--eraseattrib", "ecoat:specular_alpha", source=btf)
@@ -192,9 +207,18 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
         return with_header(data, [(n, t, changes.get(n, v)) for n, t, v in attrs])
 
     box = struct.pack("<4i", 0, 0, 10 * 4096 - 1, 9 * 4096 - 1)
-    raw("claims-16gb.exr", "", patched({"dataWindow": box, "displayWindow": box,
-                                        "ecoat:tile_width": struct.pack("<i", 4096),
-                                        "ecoat:tile_height": struct.pack("<i", 4096)}))  # fmt: skip
+    raw(
+        "claims-16gb.exr",
+        "",
+        patched(
+            {
+                "dataWindow": box,
+                "displayWindow": box,
+                "ecoat:tile_width": struct.pack("<i", 4096),
+                "ecoat:tile_height": struct.pack("<i", 4096),
+            }
+        ),
+    )
     raw("claims-2g-lines.exr", "", patched({"dataWindow": struct.pack("<4i", 0, 0, 79, 2**31 - 2)}))
     # An attribute declaring 2 GB: OpenEXR allocates what it declares before reading.
     at = data.index(b"ecoat:source\0string\0") + len(b"ecoat:source\0string\0")

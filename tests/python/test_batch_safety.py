@@ -24,8 +24,14 @@ def batch_env() -> dict[str, str]:
 
 
 def run_batch(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "ecoat.batch", *args], capture_output=True, text=True,
-                          env=batch_env(), timeout=600, check=False)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "ecoat.batch", *args],
+        capture_output=True,
+        text=True,
+        env=batch_env(),
+        timeout=600,
+        check=False,
+    )
 
 
 @pytest.fixture
@@ -101,9 +107,13 @@ def test_a_broken_frame_is_rendered_again(blend, tmp_path):
 
 def test_ctrl_c_stops_after_the_current_frame(blend, tmp_path):
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "ecoat.batch", "--blend", str(blend), "--out", str(out),
-                                "--frames", "1-40"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env=batch_env())  # fmt: skip
+    process = subprocess.Popen(
+        [sys.executable, "-m", "ecoat.batch", "--blend", str(blend), "--out", str(out), "--frames", "1-40"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=batch_env(),
+    )
     seen = 0
     for line in process.stdout:
         if "] scene_" in line:

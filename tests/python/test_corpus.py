@@ -41,8 +41,16 @@ def limit_memory() -> None:
 def run_limited(args: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess:
     """`ecoat ARGS` under the limits; a run past LIMIT_S raises TimeoutExpired (the test fails)."""
     env = dict(os.environ, ECOAT_LOG_LEVEL="error")
-    return subprocess.run([str(ECOAT), *args], capture_output=True, text=True, timeout=LIMIT_S, env=env, cwd=cwd,
-                          preexec_fn=limit_memory, check=False)  # fmt: skip
+    return subprocess.run(
+        [str(ECOAT), *args],
+        capture_output=True,
+        text=True,
+        timeout=LIMIT_S,
+        env=env,
+        cwd=cwd,
+        preexec_fn=limit_memory,
+        check=False,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -50,8 +58,11 @@ def corpus(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     """The malformed files and, for each, words its message must hold; plus a
     FIFO, /dev/zero and a folder, which must never be opened as files."""
     folder = tmp_path_factory.mktemp("corpus")
-    subprocess.run([sys.executable, str(ROOT / "tests" / "fuzz" / "make_corpus.py"), "--ecoat", str(ECOAT),
-                    "--out", str(folder)], check=True, capture_output=True)  # fmt: skip
+    subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "fuzz" / "make_corpus.py"), "--ecoat", str(ECOAT), "--out", str(folder)],
+        check=True,
+        capture_output=True,
+    )
     expect = json.loads((folder / "corpus.json").read_text())
     os.mkfifo(folder / "fifo.exr")
     (folder / "folder.exr").mkdir()
@@ -130,8 +141,9 @@ def full_disk(tmp_path) -> Path:
     """A 1 MB tmpfs, filled to the last byte (mounting needs root)."""
     mount = tmp_path / "tmpfs"
     mount.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)], capture_output=True, text=True,
-                       check=False)  # fmt: skip
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)], capture_output=True, text=True, check=False
+    )
     if r.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs here (needs root): {r.stderr.strip()}")
     try:

@@ -30,9 +30,9 @@ def simulate(out: Path, *opts: str) -> Path:
 def lambert_capture(tmp_path_factory) -> Path:
     """A small 8-bit capture of the white Lambertian: 83 photos and their white reference."""
     return simulate(
-        tmp_path_factory.mktemp("capture") / "lambert", "--preset", "lambert", "--camera", "96x72",
-        "--format", "png", "--exposure-jitter", "1",
-    )  # fmt: skip
+        tmp_path_factory.mktemp("capture") / "lambert",
+        *"--preset lambert --camera 96x72 --format png --exposure-jitter 1".split(),
+    )
 
 
 def texel_values(dataset: Path, tile: int, samples: list[dict]) -> np.ndarray:
@@ -72,12 +72,18 @@ def test_round_trip_of_the_white_lambertian(lambert_capture, tmp_path):
     everywhere: each texel within 2% (8-bit noise), the mean within 0.5%."""
     out = tmp_path / "lambert.exr"
     r = import_images(
-        lambert_capture / "captures.csv", out, "--markers", "auto",
-        "--white-reference", str(lambert_capture / "white.csv"), "--tile-size", "4",
-    )  # fmt: skip
+        lambert_capture / "captures.csv",
+        out,
+        *"--markers auto --white-reference".split(),
+        str(lambert_capture / "white.csv"),
+        "--tile-size",
+        "4",
+    )
     assert r.returncode == 0, r.stderr
-    samples = [{k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))} for row in read_rows(
-        lambert_capture / "captures.csv")]  # fmt: skip
+    samples = [
+        {k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))}
+        for row in read_rows(lambert_capture / "captures.csv")
+    ]
     got = texel_values(out, 4, samples[::7])
     truth = 1.0 / np.pi  # the lambert preset (synth:lambert)
     assert np.all(np.abs(got / truth - 1.0) < 0.02), np.abs(got / truth - 1).max()
@@ -89,19 +95,24 @@ def test_round_trip_of_a_flaky_coating_keeps_the_mean(tmp_path):
     10 m away: the mean BRDF within 2% of synth's dataset (the issue's bound),
     both read back by `ecoat lookup` at the texel centres."""
     cap = simulate(
-        tmp_path / "poly", "--preset", "polychromatic", "--camera", "160x120", "--format", "exr",
-        "--camera-distance", "20000", "--light-distance", "10000",
-    )  # fmt: skip
+        tmp_path / "poly",
+        *"--preset polychromatic --camera 160x120 --format exr --camera-distance 20000 --light-distance 10000".split(),
+    )
     out = tmp_path / "poly.exr"
-    r = import_images(cap / "captures.csv", out, "--corners", "--white-reference", str(cap / "white.csv"),
-                      "--tile-size", "4")  # fmt: skip
+    r = import_images(
+        cap / "captures.csv", out, "--corners", "--white-reference", str(cap / "white.csv"), "--tile-size", "4"
+    )
     assert r.returncode == 0, r.stderr
     ref = tmp_path / "ref.exr"
-    r = run_ecoat("synth", "--preset", "polychromatic", "--representation", "bivariate-isotropic",
-                  "--tile-size", "4", "--out", str(ref))  # fmt: skip
+    r = run_ecoat(
+        *"synth --preset polychromatic --representation bivariate-isotropic --tile-size 4 --out".split(),
+        str(ref),
+    )
     assert r.returncode == 0, r.stderr
-    samples = [{k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))}
-               for row in read_rows(cap / "captures.csv")]  # fmt: skip
+    samples = [
+        {k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))}
+        for row in read_rows(cap / "captures.csv")
+    ]
     got, want = texel_values(out, 4, samples), texel_values(ref, 4, samples)
     assert abs(got.mean() / want.mean() - 1.0) < 0.02
 
@@ -160,8 +171,9 @@ def fits_no_plan(rows, folder):
 
 
 def no_markers(rows, folder):
-    r = run_ecoat("synth", "--preset", "lambert", "--representation", "btf", "--tile-size", "1",
-                  "--out", str(folder / "x.exr"))  # fmt: skip
+    r = run_ecoat(
+        "synth", "--preset", "lambert", "--representation", "btf", "--tile-size", "1", "--out", str(folder / "x.exr")
+    )
     assert r.returncode == 0, r.stderr
     # A plain grey photo: no markers in it.
     shutil.copy(folder / "x.exr", folder / "photos" / "grey.exr")
@@ -196,8 +208,9 @@ def test_white_reference_darker_than_the_sample_is_refused(lambert_capture, tmp_
         row["exposure"] = str(float(row["exposure"]) * 8)
     white = write_rows(tmp_path / "white.csv", [dict(r, file=str(lambert_capture / r["file"])) for r in rows])
     out = tmp_path / "out.exr"
-    r = import_images(lambert_capture / "captures.csv", out, "--markers", "auto", "--white-reference", str(white),
-                      "--tile-size", "4")  # fmt: skip
+    r = import_images(
+        lambert_capture / "captures.csv", out, "--markers", "auto", "--white-reference", str(white), "--tile-size", "4"
+    )
     assert r.returncode == 1, r.stderr
     assert "darker than the sample" in r.stderr and "white.csv' row" in r.stderr, r.stderr
     assert not out.exists()
@@ -291,8 +304,11 @@ def test_coaxial_capture_takes_the_shifted_light_from_the_table(tmp_path):
     the light beside the camera. Shifting each row's light 1 degree up and
     the camera 1 degree down keeps the half vector, and every sample still
     finds its photo (default tolerance 0.5 degrees)."""
-    cap = simulate(tmp_path / "coax", "--preset", "lambert", "--representation", "bivariate-anisotropic",
-                   "--camera", "48x36", "--format", "exr", "--no-white-reference")  # fmt: skip
+    cap = simulate(
+        tmp_path / "coax",
+        *"--preset lambert --representation bivariate-anisotropic".split(),
+        *"--camera 48x36 --format exr --no-white-reference".split(),
+    )
     rows = read_rows(cap / "captures.csv")
     for row in rows:
         if 1.0 <= float(row["theta_i"]) <= 74.0:
