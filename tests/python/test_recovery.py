@@ -139,3 +139,13 @@ def test_a_failed_assign_leaves_the_assigned_coating_alone(scene, tmp_path, monk
     assert first.material_slots[0].material == mat
     assert (sorted(n.bl_idname for n in mat.node_tree.nodes), mat.name, len(bpy.data.materials)) == before
     assert not second.material_slots or second.material_slots[0].material is None
+
+
+def test_pack_progress_moves_with_ecoats_own_report(tmp_path, metallic_dataset):
+    """The progress a pack job shows is read from `ecoat pack`'s own lines:
+    a pack of 96-px pages (ten of them) reaches 100% when it is done."""
+    job = packing.PackJob(metallic_dataset, tmp_path / "cache" / "p", page_size=96)
+    assert 0.0 <= job.progress() < 1.0
+    pack = job.result()
+    assert len(pack.pages) > 4
+    assert job._fraction == pytest.approx(1.0), "ecoat's 100% line was not read"
