@@ -12,7 +12,6 @@ started them, and concurrent packs of one dataset into one cache take turns.
 from __future__ import annotations
 
 import atexit
-import fcntl
 import hashlib
 import json
 import os
@@ -27,6 +26,11 @@ from pathlib import Path
 
 from . import contract, paths
 from .errors import EcoatError
+
+try:
+    import fcntl  # POSIX file locks
+except ImportError:  # Windows: no flock; concurrent packs of one dataset are then not serialised
+    fcntl = None
 
 MANIFEST = "ecoat_pack.json"
 LOCKS = ".ecoat-locks"  # the cache's folder of lock files
@@ -153,7 +157,10 @@ def _tied_to_this_process(command: list) -> list:
 
 def _remove_stale_partials(folder: Path) -> None:
     """ecoat pack's own temporary folders for `folder` (.partial-NAME-PID)
-    whose process is gone: a pack killed with Blender leaves one."""
+    whose process is gone: a pack killed with Blender leaves one. Only where
+    /proc tells which processes live (Linux); elsewhere they stay."""
+    if not Path("/proc/self").exists():
+        return
     for partial in folder.parent.glob(f".partial-{folder.name}-*"):
         pid = partial.name.rsplit("-", 1)[-1]
         if pid.isdigit() and not Path(f"/proc/{pid}").exists() and partial.is_dir():
@@ -182,6 +189,8 @@ class _Lock:
         self._file = open(locks / f"{folder.name}.lock", "a+")  # noqa: SIM115 (held across calls)
 
     def acquire(self, block: bool) -> bool:
+        if fcntl is None:
+            return True
         try:
             fcntl.flock(self._file, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
             return True
@@ -190,7 +199,8 @@ class _Lock:
 
     def release(self) -> None:
         if not self._file.closed:
-            fcntl.flock(self._file, fcntl.LOCK_UN)
+            if fcntl is not None:
+                fcntl.flock(self._file, fcntl.LOCK_UN)
             self._file.close()
 
 

@@ -80,6 +80,10 @@ def test_a_pack_ends_with_the_process_that_started_it(tmp_path, metallic_dataset
         f"import sys; sys.path.insert(0, {str(ROOT / 'addon')!r}); from pathlib import Path; import os\n"
         "from ecoat import packing\n"
         f"job = packing.PackJob(Path({str(metallic_dataset)!r}), Path({str(tmp_path / 'cache' / 'p')!r}))\n"
+        # Once the pack has started (setpriv has set the death signal and
+        # exec'd it): Blender is never gone within microseconds of a pack.
+        "import time\n"
+        "while open(f'/proc/{job._process.pid}/comm').read().strip() != 'sleep': time.sleep(0.01)\n"
         "print(job._process.pid, flush=True); os._exit(0)\n"
     )
     env = dict(os.environ, ECOAT_BIN=str(_hanging_ecoat(tmp_path)))
