@@ -15,6 +15,7 @@ from .errors import EcoatError
 
 _previews = None
 _items: list[tuple] = []  # kept alive: Blender does not copy enum items
+_coatings: list[library.Coating] = []  # what _items shows
 
 
 class EcoatPreferences(bpy.types.AddonPreferences):
@@ -42,7 +43,8 @@ def library_items(_self=None, _context=None) -> list[tuple]:
     return _items or [("", "(no coatings: refresh the library)", "", 0, 0)]
 
 
-def load_library(coatings: list[library.Coating]) -> None:
+def load_library(coatings: list[library.Coating], remember: bool = True) -> None:
+    """Shows `coatings` in the library; `remember` keeps them for the next session."""
     global _previews
     if _previews is None:
         _previews = bpy.utils.previews.new()
@@ -54,10 +56,8 @@ def load_library(coatings: list[library.Coating]) -> None:
         icon = _previews[key].icon_id if key in _previews else 0
         _items.append((key, label, key, icon, index))
     _coatings[:] = list(coatings)
-    remember_library()
-
-
-_coatings: list[library.Coating] = []
+    if remember:
+        remember_library()
 
 
 def remember_library() -> None:
@@ -72,7 +72,7 @@ def restore_library() -> None:
     """The last session's library, shown until the next refresh."""
     coatings = library.load_index()
     if coatings:
-        load_library(coatings)
+        load_library(coatings, remember=False)
 
 
 def on_library_choice(self, context) -> None:
@@ -159,19 +159,10 @@ class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):
     def execute(self, context):
         path = Path(self.filepath)
         try:
-            thumbnail = library.make_thumbnail(path)  # reads and checks the whole dataset
+            add_to_library(context, path)
         except EcoatError as e:
             self.report({"ERROR"}, f"ecoat: {e}")
             return {"CANCELLED"}
-        known = [item[0] for item in _items]
-        if str(path) not in known:
-            load_library(
-                [
-                    *(library.Coating(Path(i[0]).stem, Path(i[0]), None) for i in _items),
-                    library.Coating(path.stem, path, thumbnail),
-                ]
-            )
-        context.scene.ecoat.dataset = str(path)
         self.report({"INFO"}, f"ecoat: {path.name} imported")
         return {"FINISHED"}
 
@@ -209,13 +200,8 @@ class ECOAT_OT_library_add_folder(bpy.types.Operator):
 def add_to_library(context, path: Path) -> None:
     """Previews a new dataset, adds it to the library and makes it the scene's coating."""
     thumbnail = library.make_thumbnail(path)  # reads and checks the whole dataset
-    if str(path) not in [item[0] for item in _items]:
-        load_library(
-            [
-                *(library.Coating(Path(i[0]).stem, Path(i[0]), None) for i in _items),
-                library.Coating(path.stem, path, thumbnail),
-            ]
-        )
+    if all(c.dataset != path for c in _coatings):
+        load_library([*_coatings, library.Coating(path.stem, path, thumbnail)])
     context.scene.ecoat.dataset = str(path)
 
 
@@ -313,3 +299,4 @@ def unregister_previews() -> None:
         bpy.utils.previews.remove(_previews)
         _previews = None
     _items.clear()
+    _coatings.clear()

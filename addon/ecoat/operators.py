@@ -168,9 +168,10 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         except BaseException:
             state.restore()
             raise
-        for warning in (*lights.warnings(scene), *material.osl_problems(scene)):
+        problems = material.osl_problems(scene)
+        for warning in (*lights.warnings(scene), *problems):
             self.report({"WARNING"}, f"ecoat: {warning}")
-        if material.osl_problems(scene):
+        if problems:
             self.report({"WARNING"}, "ecoat: Effect Coating panel > Use Cycles OSL turns it on (the device stays)")
         scale = "shared settings" if shared else f"{mat.ecoat.tiles_per_uv:.4g} tiles per UV unit"
         self.report(

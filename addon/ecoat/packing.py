@@ -80,26 +80,36 @@ def _sha1(path: Path) -> str:
     return _verified[key]
 
 
-def pack_problem(folder: Path) -> str | None:
-    """Why the pack in `folder` cannot be used (missing, partial, stale or
-    damaged), or None when it is whole: its manifest has every key and the
-    current format, and every file it names has the size and SHA-1 that
-    ``ecoat pack`` recorded when it wrote it."""
+def _examine(folder: Path) -> tuple[dict | None, str | None]:
+    """The pack's manifest when it is whole, else why not: its manifest has
+    every key and the current format, and every file it names has the size
+    and SHA-1 that ``ecoat pack`` recorded when it wrote it."""
+    manifest, problem = _read_manifest(folder)
+    if problem is None:
+        problem = _files_problem(folder, manifest)
+    return (manifest, None) if problem is None else (None, problem)
+
+
+def _read_manifest(folder: Path) -> tuple[dict | None, str | None]:
     try:
         manifest = json.loads((folder / MANIFEST).read_text())
     except OSError:
-        return "no manifest"
+        return None, "no manifest"
     except ValueError:
-        return "the manifest is not valid JSON"
+        return None, "the manifest is not valid JSON"
     if not isinstance(manifest, dict):
-        return "the manifest is not a JSON object"
+        return None, "the manifest is not a JSON object"
     if manifest.get("format_version") != contract.get("PACK_FORMAT_VERSION"):
-        return (
+        return None, (
             f"format version {manifest.get('format_version')} (this add-on reads {contract.get('PACK_FORMAT_VERSION')})"
         )
     missing = [key for key in MANIFEST_KEYS if key not in manifest]
     if missing:
-        return f"the manifest lacks {', '.join(missing)}"
+        return None, f"the manifest lacks {', '.join(missing)}"
+    return manifest, None
+
+
+def _files_problem(folder: Path, manifest: dict) -> str | None:
     pages, files = manifest["atlas_pages"], manifest["files"]
     if not isinstance(pages, list) or not pages or len(pages) > contract.get("MAX_ATLAS_PAGES"):
         return "the manifest's atlas pages are not a list of 1 to MAX_ATLAS_PAGES names"
@@ -123,11 +133,16 @@ def pack_problem(folder: Path) -> str | None:
     return None
 
 
+def pack_problem(folder: Path) -> str | None:
+    """Why the pack in `folder` cannot be used (missing, partial, stale or
+    damaged), or None when it is whole."""
+    return _examine(folder)[1]
+
+
 def read_pack(folder: Path) -> Pack | None:
     """The pack in `folder`, or None when it cannot be used (see pack_problem)."""
-    if pack_problem(folder) is not None:
-        return None
-    return Pack(folder, json.loads((folder / MANIFEST).read_text()))
+    manifest, _ = _examine(folder)
+    return None if manifest is None else Pack(folder, manifest)
 
 
 def default_page_size() -> int:
@@ -298,12 +313,12 @@ class PackJob:
             if self._process.returncode != 0:
                 message = "; ".join(self._errors)
                 raise EcoatError(message or f"dataset '{self.dataset}': ecoat pack failed ({self._process.returncode})")
-            problem = pack_problem(self.folder)
+            manifest, problem = _examine(self.folder)
             if problem is not None:
                 raise EcoatError(
                     f"dataset '{self.dataset}': ecoat pack left no valid pack in '{self.folder}': {problem}"
                 )
-            return check_representation(read_pack(self.folder), self.dataset)
+            return check_representation(Pack(self.folder, manifest), self.dataset)
         finally:
             self._lock.release()
 

@@ -401,6 +401,14 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     const size_t texels = size_t(tw) * th;
     nlohmann::json page_names = nlohmann::json::array();
     nlohmann::json files = nlohmann::json::object();
+    // Each texture is written, read back, and its size and SHA-1 recorded.
+    auto write_texture = [&](const ImageBuf& image, const std::string& name, bool mipmap) {
+        if (Status st = make_tx(image, dir / name, mipmap); !st) return in_pack(st);
+        auto record = file_record(dir / name);
+        if (!record) return in_pack(Status::failure(record.error()));
+        files[name] = *record;
+        return Status{};
+    };
     std::vector<float> tiles;
     for (int p = 0; p < pl.pages; ++p) {
         int first = p * pl.slots_per_page, count = std::min(pl.slots_per_page, d.slot_count() - first);
@@ -414,10 +422,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             page.set_pixels(OIIO::ROI(x0, x0 + tw, y0, y0 + th, 0, 1, 0, 3), TypeDesc::FLOAT, tile);
         }
         std::string name = "ecoat_atlas_" + std::to_string(p) + ".exr";
-        if (Status st = make_tx(page, dir / name, true); !st) return in_pack(st);
-        auto record = file_record(dir / name);
-        if (!record) return in_pack(Status::failure(record.error()));
-        files[name] = *record;
+        if (Status st = write_texture(page, name, true); !st) return st;
         page_names.push_back(name);
         progress.step(p + 1);
     }
@@ -444,10 +449,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
                     cells.setpixel(ih, rest, px, 3);
                 }
         }
-        if (Status st = make_tx(cells, dir / "ecoat_cells.exr", false); !st) return in_pack(st);
-        auto record = file_record(dir / "ecoat_cells.exr");
-        if (!record) return in_pack(Status::failure(record.error()));
-        files["ecoat_cells.exr"] = *record;
+        if (Status st = write_texture(cells, "ecoat_cells.exr", false); !st) return st;
     }
 
     auto albedo = stats.albedo();

@@ -5,10 +5,7 @@ and the default scale is the dataset's physical tile size."""
 
 from __future__ import annotations
 
-import math
-
 import bpy
-import numpy as np
 import pytest
 
 from ecoat import lights, material, render
@@ -175,4 +172,3 @@ def test_triplanar_tiles_keep_their_size_on_a_scaled_object(scene, tmp_path, met
     assert images[0].max() > 0.01
     value = psnr(images[1], images[0])
     assert value >= 40.0, f"scaled object's tiles differ: {value:.1f} dB"
-    assert math.isfinite(float(np.mean(images[0])))
