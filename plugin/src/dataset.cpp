@@ -202,6 +202,32 @@ struct DatasetReader::Input {
     }
 };
 
+namespace {
+
+// OpenImageIO's OpenEXR reader and no other: `ImageInput::open` would try
+// every format in turn on a file its OpenEXR reader refuses.
+std::unique_ptr<OIIO::ImageInput> open_exr(const std::string& name, OIIO::Filesystem::IOProxy* proxy,
+                                           std::string& error)
+{
+    auto in = OIIO::ImageInput::create("openexr");
+    if (!in) {
+        error = OIIO::geterror();
+        return nullptr;
+    }
+    if (proxy && !in->set_ioproxy(proxy)) {
+        error = in->geterror();
+        return nullptr;
+    }
+    OIIO::ImageSpec spec;
+    if (!in->open(name, spec)) {
+        error = in->geterror();
+        return nullptr;
+    }
+    return in;
+}
+
+}  // namespace
+
 DatasetReader::DatasetReader() = default;
 DatasetReader::DatasetReader(DatasetReader&&) noexcept = default;
 DatasetReader& DatasetReader::operator=(DatasetReader&&) noexcept = default;
@@ -234,15 +260,16 @@ constexpr double kMaxCompressionRatio = 10000.0;
 // OpenEXR 3.1 reads it (fixed-size types by their own size, a channel list
 // to its end, strings, string vectors and previews by their declared sizes),
 // and a size beyond the end of the file is refused. `read(pos, n, out)` gives
-// the file's bytes; a file that is not OpenEXR passes (OpenImageIO then says
-// what it is).
+// the file's bytes. A file without OpenEXR's magic number is refused here:
+// no other image reader (libpng allocates a chunk at the size it declares,
+// up to 2 GB) ever sees a dataset's bytes.
 template <class Read>
 std::string exr_header_problem(Read read, std::uint64_t size)
 {
     unsigned char head[8];
     if (size < 8 || !read(0, 8, head) || head[0] != 0x76 || head[1] != 0x2f || head[2] != 0x31 ||
         head[3] != 0x01)
-        return {};
+        return "not an OpenEXR file (it does not begin with OpenEXR's magic number)";
     const bool multipart = head[5] & 0x10;
     const int max_name = (head[5] & 0x04) ? 255 : 31;  // the long-names flag
     std::uint64_t pos = 8;
@@ -410,12 +437,13 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
             return R::failure(bad(path, problem));
     }
     auto input = std::make_unique<Input>();
+    std::string error;
     try {
-        input->image = OIIO::ImageInput::open(path);
+        input->image = open_exr(path, nullptr, error);
     } catch (const std::exception& e) {
         return R::failure(bad(path, std::string("not a readable OpenEXR image: ") + e.what()));
     }
-    if (!input->image) return R::failure(bad(path, "not a readable OpenEXR image: " + OIIO::geterror()));
+    if (!input->image) return R::failure(bad(path, "not a readable OpenEXR image: " + error));
     return open_input(path, std::move(input), size);
 }
 
@@ -431,12 +459,13 @@ Result<DatasetReader> DatasetReader::open_memory(const std::string& name, const 
         return R::failure(bad(name, problem));
     auto input = std::make_unique<Input>();
     input->proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(data, size);
+    std::string error;
     try {
-        input->image = OIIO::ImageInput::open(name, nullptr, input->proxy.get());
+        input->image = open_exr(name, input->proxy.get(), error);
     } catch (const std::exception& e) {
         return R::failure(bad(name, std::string("not a readable OpenEXR image: ") + e.what()));
     }
-    if (!input->image) return R::failure(bad(name, "not a readable OpenEXR image: " + OIIO::geterror()));
+    if (!input->image) return R::failure(bad(name, "not a readable OpenEXR image: " + error));
     return open_input(name, std::move(input), size);
 }
 

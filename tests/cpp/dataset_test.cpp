@@ -85,6 +85,24 @@ TEST(Dataset, PlainImageIsNotADataset)
     EXPECT_TRUE(contains(r.error(), "not an ecoat dataset")) << r.error();
 }
 
+// A PNG under a dataset's name never reaches libpng (which allocates a chunk
+// at whatever size the file declares): only OpenEXR's reader opens datasets.
+TEST(Dataset, AnotherFormatUnderAnExrNameIsRefusedByName)
+{
+    fs::path dir = test::temp_dir("dataset_png");
+    OIIO::ImageBuf img(OIIO::ImageSpec(8, 8, 3, OIIO::TypeDesc::UINT8));
+    ASSERT_TRUE(img.write((dir / "photo.png").string()));
+    fs::copy_file(dir / "photo.png", dir / "photo.exr");
+    auto r = read_dataset((dir / "photo.exr").string());
+    ASSERT_FALSE(r.ok());
+    EXPECT_TRUE(contains(r.error(), "photo.exr") && contains(r.error(), "not an OpenEXR file")) << r.error();
+    std::ifstream f(dir / "photo.png", std::ios::binary);
+    std::vector<char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    auto m = DatasetReader::open_memory("memory.exr", bytes.data(), bytes.size());
+    ASSERT_FALSE(m.ok());
+    EXPECT_TRUE(contains(m.error(), "not an OpenEXR file")) << m.error();
+}
+
 TEST(Dataset, InconsistentHeaderIsRefused)
 {
     fs::path dir = test::temp_dir("dataset_inconsistent");
