@@ -7,6 +7,7 @@ add_library(ecoat_core STATIC
   src/import_merl.cpp
   src/log.cpp
   src/plan.cpp
+  src/closure_fit.cpp
   src/coating_model.cpp
   src/dataset.cpp
   src/lookup.cpp

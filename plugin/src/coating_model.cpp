@@ -5,6 +5,8 @@
 // its own normal, tilted from the surface normal by a half-normal angle, and
 // its own reflectance. Each flake reflects in a narrow lobe about its normal.
 #include "ecoat/coating_model.h"
+
+#include "ecoat/closure_fit.h"
 #include "shading.h"
 
 #include <algorithm>
@@ -60,30 +62,17 @@ struct GgxParams {
 
 class GgxModel final : public CoatingModel {
 public:
-    explicit GgxModel(const GgxParams& p) : p_(p), alpha2_(std::pow(p.roughness, 4.0)) {}
+    explicit GgxModel(const GgxParams& p) : p_(p) {}
     Rgb brdf(double, double, Vec3 wi, Vec3 wv) const override
     {
-        if (wi.z <= 0.0 || wv.z <= 0.0) return {};
-        const Vec3 h = normalize(wi + wv);
-        const double c2 = h.z * h.z;
-        const double denom = 1.0 + (alpha2_ - 1.0) * c2;
         // alpha = 0 is a mirror: no finite BRDF a dataset could sample.
-        const double d = alpha2_ / (kPi * std::max(denom * denom, 1e-300));
-        const double g2 = 1.0 / (1.0 + lambda(wi.z) + lambda(wv.z));
-        const double f = d * g2 / (4.0 * wi.z * wv.z);
+        const double f = cycles_ggx_reflection(p_.roughness * p_.roughness, wi, wv);
         return {float(p_.color.r * f), float(p_.color.g * f), float(p_.color.b * f)};
     }
     double tile_size_mm() const override { return 5.0; }
 
 private:
-    double lambda(double cos_theta) const
-    {
-        const double c2 = cos_theta * cos_theta;
-        const double tan2 = std::max(0.0, 1.0 - c2) / std::max(c2, 1e-300);
-        return 0.5 * (std::sqrt(1.0 + alpha2_ * tan2) - 1.0);
-    }
     GgxParams p_;
-    double alpha2_;
 };
 
 Status set_ggx_param(GgxParams& p, const std::string& key, const std::string& value)

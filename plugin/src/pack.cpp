@@ -22,6 +22,7 @@
 #include <sstream>
 #include <vector>
 
+#include "ecoat/closure_fit.h"
 #include "ecoat/log.h"
 
 namespace ecoat {
@@ -328,33 +329,17 @@ Result<PageLayout> page_layout(int slots, int tw, int th, int page_size)
     return p;
 }
 
-// Running statistics for the built-in closures, gathered page by page.
-struct PackStatistics {
-    std::array<double, 3> albedo_sum{0, 0, 0};
-    double albedo_count = 0.0;
-    double top_mean = 0.0;  // mean BRDF of slot 0 (theta_h = theta_d = 0)
-
-    void add(const Dataset& layout, int slot, const float* tile, size_t texels)
+// Each slot's mean over its tile, gathered page by page: what the closures
+// are fitted to (closure_fit.h).
+struct SlotMeans {
+    std::vector<Rgb> means;
+    void add(int slot, const float* tile, size_t texels)
     {
-        double mean = 0.0;
         std::array<double, 3> s{0, 0, 0};
         for (size_t k = 0; k < texels; ++k)
             for (int c = 0; c < 3; ++c) s[c] += tile[k * 3 + c];
-        mean = (s[0] + s[1] + s[2]) / double(texels * 3);
-        if (slot == 0) top_mean = mean;
-        // Diffuse albedo of the base layer: pi times the mean BRDF away from
-        // the highlight (theta_h >= 30 degrees).
-        if (layout.plan.samples[slot].theta_h >= 30.0) {
-            for (int c = 0; c < 3; ++c) albedo_sum[c] += s[c];
-            albedo_count += double(texels);
-        }
-    }
-    std::array<double, 3> albedo() const
-    {
-        std::array<double, 3> a{0, 0, 0};
-        if (albedo_count > 0)
-            for (int c = 0; c < 3; ++c) a[c] = std::min(1.0, kPi * albedo_sum[c] / albedo_count);
-        return a;
+        means[size_t(slot)] = {float(s[0] / double(texels)), float(s[1] / double(texels)),
+                               float(s[2] / double(texels))};
     }
 };
 
@@ -397,7 +382,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     log_info("packing " + std::to_string(d.slot_count()) + " images into " + std::to_string(pl.pages) +
              " page(s) in " + out_dir);
     Progress progress("packing", pl.pages);
-    PackStatistics stats;
+    SlotMeans stats{std::vector<Rgb>(size_t(d.slot_count()))};
     const size_t texels = size_t(tw) * th;
     nlohmann::json page_names = nlohmann::json::array();
     nlohmann::json files = nlohmann::json::object();
@@ -417,7 +402,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         ImageBuf page(spec, OIIO::InitializePixels::Yes);
         for (int k = 0; k < count; ++k) {
             const float* tile = tiles.data() + size_t(k) * texels * 3;
-            stats.add(d, first + k, tile, texels);
+            stats.add(first + k, tile, texels);
             int x0 = (k % pl.columns) * tw, y0 = (k / pl.columns) * th;
             page.set_pixels(OIIO::ROI(x0, x0 + tw, y0, y0 + th, 0, 1, 0, 3), TypeDesc::FLOAT, tile);
         }
@@ -452,10 +437,14 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         if (Status st = write_texture(cells, "ecoat_cells.exr", false); !st) return st;
     }
 
-    auto albedo = stats.albedo();
-    // A clear coat shows as a peak at theta_h = theta_d = 0 well above the base.
-    double base_level = (albedo[0] + albedo[1] + albedo[2]) / (3.0 * kPi);
-    bool has_coat = stats.top_mean > 2.0 * base_level + 1e-6;
+    // Cycles' own closures fitted to the data; the shader's emission adds
+    // only what they miss.
+    auto means = mean_tile_dataset(layout, stats.means);
+    if (!means) return in_pack(Status::failure(means.error()));
+    DatasetEvaluator mean_evaluator(std::make_shared<Dataset>(std::move(*means)), options);
+    const double ior = d.header.plan.refraction_ior > 1.0 ? d.header.plan.refraction_ior : 1.5;
+    const ClosureFit fit = fit_closures(mean_evaluator, fit_directions(d.plan), ior);
+    log_info(closure_fit_summary(fit));
 
     // The shader's inputs that the pack decides, keyed by the shader's own
     // parameter names (osl/ecoat_coating.osl): the add-on copies them onto the
@@ -489,15 +478,18 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     inputs["specular_k"] = lobe.k;
     inputs["specular_color"] = {lobe.color.r, lobe.color.g, lobe.color.b};
     inputs["specular_alpha"] = lobe.alpha;
-    inputs["base_albedo"] = {albedo[0], albedo[1], albedo[2]};
-    inputs["coat_weight"] = has_coat ? 1.0 : 0.0;
-    inputs["coat_ior"] = 1.5;
-    inputs["coat_roughness"] = 0.05;
+    inputs["diffuse_albedo"] = {fit.diffuse.r, fit.diffuse.g, fit.diffuse.b};
+    inputs["glossy_color"] = {fit.glossy.r, fit.glossy.g, fit.glossy.b};
+    inputs["glossy_roughness"] = fit.glossy_roughness;
+    inputs["coat_weight"] = fit.coat_weight;
+    inputs["coat_ior"] = fit.coat_ior;
+    inputs["coat_roughness"] = fit.coat_roughness;
 
     nlohmann::json j = {
         {"format_version", kPackFormatVersion},
         {"representation", representation_name(d.header.plan.representation)},
         {"slot_count", d.slot_count()},
+        {"closure_fit_residual", fit.residual},
         {"tile_size_mm", d.header.tile_size_mm},
         {"max_elevation", d.header.plan.max_elevation},
         {"atlas_pages", page_names},

@@ -7,6 +7,7 @@ add_executable(ecoat_tests
   btf_test.cpp
   import_test.cpp
   plan_test.cpp
+  closure_fit_test.cpp
   coating_model_test.cpp
   dataset_test.cpp
   lookup_test.cpp

@@ -62,15 +62,36 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
         EXPECT_EQ(e.path().filename().string().rfind(".partial", 0), std::string::npos) << e.path();
 }
 
-TEST(Pack, LambertHasFullAlbedoAndNoClearCoat)
+// The closures the pack fits (closure_fit.h): a white Lambertian dataset is
+// Cycles' Diffuse BSDF of albedo 1 and nothing else (tolerance 1e-3), and a
+// metallic paint's clear coat is found.
+TEST(Pack, LambertIsADiffuseBsdfAndNothingElse)
 {
     fs::path dir = test::temp_dir("pack_lambert");
     Dataset d = test::synth_dataset("lambert", 1, 4);
     ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
-    EXPECT_NEAR(j["shader_inputs"]["base_albedo"][0].get<double>(), 1.0, 1e-6);
-    EXPECT_EQ(j["shader_inputs"]["coat_weight"].get<double>(), 0.0);
+    const auto& in = j["shader_inputs"];
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(in["diffuse_albedo"][c].get<double>(), 1.0, 1e-3);
+        EXPECT_NEAR(in["glossy_color"][c].get<double>(), 0.0, 1e-3);
+    }
+    EXPECT_NEAR(in["coat_weight"].get<double>(), 0.0, 1e-3);
+    EXPECT_LT(j["closure_fit_residual"].get<double>(), 1e-3);
+}
+
+TEST(Pack, AMetallicPaintsClearCoatIsFitted)
+{
+    fs::path dir = test::temp_dir("pack_metallic");
+    Dataset d = test::synth_dataset("metallic", 1, 4);
+    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    std::ifstream f(dir / "pack" / "ecoat_pack.json");
+    nlohmann::json j = nlohmann::json::parse(f);
+    const auto& in = j["shader_inputs"];
+    EXPECT_GT(in["coat_weight"].get<double>(), 0.5);
+    EXPECT_LT(in["coat_roughness"].get<double>(), 0.3);
+    EXPECT_LT(j["closure_fit_residual"].get<double>(), 0.1);  // the flakes' glints are left to the data
 }
 
 TEST(Pack, UnwritableFolderIsReported)
