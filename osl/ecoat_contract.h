@@ -10,7 +10,7 @@
 
 // The pack's format: ecoat_pack.json's "format_version". A pack of another
 // version is made again.
-#define ECOAT_PACK_FORMAT_VERSION 3
+#define ECOAT_PACK_FORMAT_VERSION 4
 
 // Atlas pages the shader addresses (its inputs atlas0 .. atlas15), and the
 // default edge of a page in px (a page of half-float RGB stays at 100 MB and
@@ -47,5 +47,11 @@
 #define ECOAT_BTF_RING_STEP_DEG 15
 #define ECOAT_BTF_RING_AZIMUTHS {1, 6, 12, 18, 20, 24}
 #define ECOAT_BTF_DIRECTIONS 81
+
+// The world's light table (`ecoat world`): ECOAT_WORLD_TABLE_SIDE^2 directions
+// drawn from the world's radiance, stratified in the order of its cumulative
+// distribution; rows 0 .. SIDE-1 hold the unit directions (world space), rows
+// SIDE .. 2 SIDE-1 the radiance over the pdf of each.
+#define ECOAT_WORLD_TABLE_SIDE 64
 
 #endif  // ECOAT_CONTRACT_H

@@ -15,6 +15,7 @@ add_library(ecoat_core STATIC
   src/physical_model.cpp
   src/reference.cpp
   src/synth.cpp
+  src/world.cpp
 )
 # osl/ holds ecoat_contract.h, the constants shared with the shader and the add-on.
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/osl)
@@ -29,6 +30,7 @@ add_executable(ecoat
   cli/dataset_commands.cpp
   cli/analysis_commands.cpp
   cli/import_commands.cpp
+  cli/world_command.cpp
 )
 target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
 ecoat_warnings(ecoat)

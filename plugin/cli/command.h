@@ -43,5 +43,6 @@ int fail(const R& failed)
 void add_dataset_commands(Commands& out);   // plan, synth, lookup, pack, fit-specular, thumbnail
 void add_analysis_commands(Commands& out);  // lifetime, report
 void add_import_commands(Commands& out);    // import images|utia|merl, simulate-capture
+void add_world_commands(Commands& out);     // world
 
 }  // namespace ecoat::cli

@@ -23,6 +23,7 @@ int main(int argc, char** argv)
     cli::add_dataset_commands(commands);
     cli::add_analysis_commands(commands);
     cli::add_import_commands(commands);
+    cli::add_world_commands(commands);
     std::vector<CLI::App*> apps;
     for (auto& c : commands) apps.push_back(c->add_to(app));
 

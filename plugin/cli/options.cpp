@@ -5,6 +5,18 @@
 
 namespace ecoat::cli {
 
+std::optional<std::array<double, 3>> parse_triple(const std::string& text)
+{
+    std::array<double, 3> v{};
+    char c1 = 0, c2 = 0;
+    std::istringstream in(text);
+    if (!(in >> v[0] >> c1 >> v[1] >> c2 >> v[2]) || c1 != ',' || c2 != ',' || !(in >> std::ws).eof())
+        return std::nullopt;
+    for (double x : v)
+        if (!std::isfinite(x)) return std::nullopt;
+    return v;
+}
+
 void PlanArgs::add_to(CLI::App* cmd, bool representation_required, const std::string& what)
 {
     auto* r =
@@ -63,13 +75,10 @@ Result<LookupOptions> SpecularArgs::options() const
     o.specular_k = k;
     o.specular_alpha = alpha;
     if (!color.empty()) {
-        float r, g, b;
-        char c1 = 0, c2 = 0;
-        std::istringstream in(color);
-        if (!(in >> r >> c1 >> g >> c2 >> b) || c1 != ',' || c2 != ',' || !(r >= 0) || !(g >= 0) ||
-            !(b >= 0) || !std::isfinite(r) || !std::isfinite(g) || !std::isfinite(b))
+        auto c = parse_triple(color);
+        if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0)
             return R::invalid("option --specular-color: expected R,G,B >= 0, got '" + color + "'");
-        o.specular_color = Rgb{r, g, b};
+        o.specular_color = Rgb{float((*c)[0]), float((*c)[1]), float((*c)[2])};
     }
     return o;
 }

@@ -2,6 +2,8 @@
 // options to a subcommand and turns what was given into library options.
 #pragma once
 
+#include <array>
+#include <optional>
 #include <CLI/CLI.hpp>
 
 #include <optional>
@@ -15,6 +17,9 @@
 #include "ecoat/result.h"
 
 namespace ecoat::cli {
+
+/// Three finite numbers written X,Y,Z; nothing else.
+std::optional<std::array<double, 3>> parse_triple(const std::string& text);
 
 /// The sampling plan: representation and steps (the paper's where not given).
 struct PlanArgs {

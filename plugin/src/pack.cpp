@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "ecoat/closure_fit.h"
+#include "texture_file.h"
 #include "ecoat/log.h"
 
 namespace ecoat {
@@ -226,6 +227,8 @@ double texture_bytes_bound(const ImageSpec& spec, bool mipmap)
     return bytes;
 }
 
+}  // namespace
+
 Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
 {
     fs::path tmp = target.parent_path() / (".partial-" + target.filename().string());
@@ -278,6 +281,8 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
         return Status::failure("cannot write texture '" + target.filename().string() + "': " + ec.message());
     return {};
 }
+
+namespace {
 
 // Size and SHA-1 of a file the pack wrote, read back from the disk: the
 // manifest records them so that a reader can tell a complete file from a

@@ -12,6 +12,7 @@ add_executable(ecoat_tests
   dataset_test.cpp
   lookup_test.cpp
   pack_test.cpp
+  world_test.cpp
   physical_model_test.cpp
 )
 target_link_libraries(ecoat_tests PRIVATE ecoat_core PkgConfig::OIIO Threads::Threads GTest::gtest GTest::gtest_main Imath::Imath)

@@ -1,0 +1,75 @@
+// ecoat_fit.h — the closures fitted to the data (plugin closure_fit.h), as
+// the shader hands them to Cycles and as it evaluates them to subtract from
+// the data: the shader's emission carries only the data minus this sum.
+//   diffuse  kd / pi                                    (Diffuse BSDF)
+//   glossy   ks D G2 / (4 cos_i cos_o)                  (Glossy BSDF, GGX, no Fresnel)
+//   coat     w F(n, wi.h) D G2 / (4 cos_i cos_o)        (a dielectric's reflection)
+// with alpha = roughness^2 and Cycles' height-correlated Smith G2.
+
+struct EcoatFit {
+    color diffuse;
+    color glossy;
+    float glossy_alpha;
+    float coat_weight;
+    float coat_ior;
+    float coat_alpha;
+};
+
+float ecoat_ggx_lambda(float alpha2, float cos_theta)
+{
+    float c2 = cos_theta * cos_theta;
+    float tan2 = max(0.0, 1.0 - c2) / max(c2, 1e-20);
+    return 0.5 * (sqrt(1.0 + alpha2 * tan2) - 1.0);
+}
+
+// Cycles' GGX reflection without Fresnel, for unit wi, wv and normal n.
+float ecoat_ggx_reflection(float alpha, vector wi, vector wv, normal n)
+{
+    float cos_i = dot(n, wi), cos_o = dot(n, wv);
+    if (cos_i <= 0.0 || cos_o <= 0.0)
+        return 0.0;
+    float alpha2 = max(alpha * alpha, 1e-12);
+    float cos_h = dot(n, normalize(wi + wv));
+    float denom = 1.0 + (alpha2 - 1.0) * cos_h * cos_h;
+    float d = alpha2 / (M_PI * max(denom * denom, 1e-20));
+    float g2 = 1.0 / (1.0 + ecoat_ggx_lambda(alpha2, cos_i) + ecoat_ggx_lambda(alpha2, cos_o));
+    return d * g2 / (4.0 * cos_i * cos_o);
+}
+
+// Unpolarised Fresnel reflectance from outside a dielectric of index `ior`.
+float ecoat_fresnel_dielectric(float cos_i, float ior)
+{
+    float c = clamp(cos_i, 0.0, 1.0);
+    float sin_t = sqrt(max(0.0, 1.0 - c * c)) / ior;
+    if (sin_t >= 1.0)
+        return 1.0;
+    float cos_t = sqrt(1.0 - sin_t * sin_t);
+    float rs = (c - ior * cos_t) / (c + ior * cos_t);
+    float rp = (cos_t - ior * c) / (cos_t + ior * c);
+    return 0.5 * (rs * rs + rp * rp);
+}
+
+// The fitted closures' BRDF (1/sr); zero below the surface.
+color ecoat_fit_brdf(EcoatFit f, vector wi, vector wv, normal n)
+{
+    if (dot(n, wi) <= 0.0 || dot(n, wv) <= 0.0)
+        return color(0);
+    color sum = f.diffuse / M_PI + f.glossy * ecoat_ggx_reflection(f.glossy_alpha, wi, wv, n);
+    if (f.coat_weight > 0.0)
+        sum += f.coat_weight * ecoat_fresnel_dielectric(dot(wi, normalize(wi + wv)), f.coat_ior) *
+               ecoat_ggx_reflection(f.coat_alpha, wi, wv, n);
+    return sum;
+}
+
+// The closures themselves: Cycles samples them under every light, the world
+// and bounce light. `artistic` (exposure, tint) scales the base, not the coat.
+closure color ecoat_fit_closures(EcoatFit f, normal n, color artistic)
+{
+    closure color c = artistic * f.diffuse * diffuse(n);
+    if (max(f.glossy[0], max(f.glossy[1], f.glossy[2])) > 0.0)
+        c += artistic * f.glossy * microfacet("ggx", n, f.glossy_alpha, 0.0, 0);
+    if (f.coat_weight > 0.0)
+        c += f.coat_weight * dielectric_bsdf(n, vector(0), color(1), color(0), f.coat_alpha, f.coat_alpha,
+                                             f.coat_ior, "ggx");
+    return c;
+}

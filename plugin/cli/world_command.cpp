@@ -1,0 +1,81 @@
+// world_command.cpp — world: the world's light table for the shader
+// (ecoat/world.h), from an equirectangular image or a uniform colour.
+#include <OpenImageIO/imageio.h>
+
+#include <filesystem>
+
+#include "command.h"
+#include "ecoat/world.h"
+#include "options.h"
+
+namespace ecoat::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+class WorldCommand final : public Command {
+public:
+    CLI::App* add_to(CLI::App& app) override
+    {
+        auto* cmd = app.add_subcommand("world", "the world's light table for the shader, from an environment image");
+        auto* image = cmd->add_option("--image", image_, "equirectangular environment image (any OpenImageIO reads)");
+        auto* color = cmd->add_option("--color", color_, "a uniform world of this colour, R,G,B");
+        image->excludes(color);
+        cmd->add_option("--strength", strength_, "the Background's strength (default 1)");
+        cmd->add_option("--rotation", rotation_, "the Mapping node's rotation, Euler XYZ in radians, X,Y,Z");
+        cmd->add_option("--resolution", resolution_, "rows of the grid the distribution is built on (default 256)")
+            ->check(CLI::Range(4, 4096));
+        cmd->add_option("--out", out_, "the table to write (.exr)")->required();
+        return cmd;
+    }
+
+    int run() override
+    {
+        WorldOptions o;
+        o.image = image_;
+        o.strength = strength_;
+        o.resolution = resolution_;
+        if (image_.empty() && color_.empty()) return fail("option --image or --color is required", 2);
+        if (!color_.empty()) {
+            auto c = parse_triple(color_);
+            if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0)
+                return fail("option --color: expected R,G,B >= 0, got '" + color_ + "'", 2);
+            o.color = Rgb{float((*c)[0]), float((*c)[1]), float((*c)[2])};
+        }
+        if (!rotation_.empty()) {
+            auto r = parse_triple(rotation_);
+            if (!r) return fail("option --rotation: expected X,Y,Z in radians, got '" + rotation_ + "'", 2);
+            o.rotation = {(*r)[0], (*r)[1], (*r)[2]};
+        }
+        if (!(strength_ >= 0.0) || !std::isfinite(strength_))
+            return fail("option --strength: expected a finite number >= 0", 2);
+        if (fs::path(out_).extension() != ".exr") return fail("option --out: the table is an .exr file", 2);
+        // Never overwrites a file ecoat did not write.
+        std::error_code ec;
+        if (fs::exists(out_, ec)) {
+            auto in = OIIO::ImageInput::open(out_);
+            const bool ours = in && in->spec().get_int_attribute("ecoat:world_table", 0) == 1;
+            if (in) in->close();
+            if (!ours) return fail("cannot write '" + out_ + "': it exists and is not an ecoat world table");
+        }
+        auto samples = world_samples(o);
+        if (!samples) return fail(samples);
+        if (Status st = write_world_table(*samples, out_); !st) return fail(st);
+        return 0;
+    }
+
+private:
+    std::string image_, color_, rotation_, out_;
+    double strength_ = 1.0;
+    int resolution_ = 256;
+};
+
+}  // namespace
+
+void add_world_commands(Commands& out)
+{
+    out.push_back(std::make_unique<WorldCommand>());
+}
+
+}  // namespace ecoat::cli

@@ -1,0 +1,50 @@
+// ecoat/world.h — the world's light for the shader: a table of directions
+// drawn from an environment's radiance (ecoat_contract.h,
+// ECOAT_WORLD_TABLE_SIDE), so that the shader can weight the data by the world
+// where the world is bright (README "How the light splits").
+//
+// The environment is an equirectangular image in Cycles' convention (its
+// centre faces +X, its top +Z: u = 0.5 - atan2(y, x) / 2 pi, v = 1 -
+// acos(z) / pi), looked up through a Mapping node's rotation (Euler XYZ,
+// radians: the image is read at R d for world direction d), times the
+// Background's strength; or a uniform colour. Its radiance, averaged onto a
+// 2:1 grid, gives each texel the probability 0.9 luminance x solid angle
+// (normalised) + 0.1 solid angle / 4 pi, so no direction is left out; the
+// table holds SIDE^2 directions drawn with stratified numbers in the
+// cumulative distribution's order, each jittered within its texel, and each
+// one's radiance over its pdf. The mean over the table of
+// f(d) (L / pdf)(d) estimates the integral of f L over the sphere.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ecoat/angles.h"
+#include "ecoat/coating_model.h"
+#include "ecoat/result.h"
+
+namespace ecoat {
+
+struct WorldOptions {
+    std::string image;          ///< an equirectangular image OpenImageIO reads, or empty
+    std::optional<Rgb> color;   ///< a uniform world instead of an image
+    double strength = 1.0;      ///< the Background's strength
+    Vec3 rotation;              ///< the Mapping node's rotation, Euler XYZ, radians
+    int resolution = 256;       ///< rows of the grid the distribution is built on
+    std::uint64_t seed = 1;     ///< the table's jitter
+};
+
+struct WorldSample {
+    Vec3 direction;  ///< unit, world space
+    Rgb weight;      ///< radiance over pdf (W m^-2)
+};
+
+/// The table's SIDE^2 samples, or a message naming the image and its problem.
+Result<std::vector<WorldSample>> world_samples(const WorldOptions& options);
+
+/// Writes the table as a float OpenEXR texture (SIDE x 2 SIDE px), under a
+/// temporary name first, renamed into place.
+Status write_world_table(const std::vector<WorldSample>& samples, const std::string& path);
+
+}  // namespace ecoat

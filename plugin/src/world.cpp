@@ -1,0 +1,169 @@
+#include "ecoat/world.h"
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <numeric>
+
+#include "ecoat/contract.h"
+#include "ecoat/log.h"
+#include "shading.h"
+#include "texture_file.h"
+
+namespace ecoat {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// Blender's Euler XYZ: R = Rz(z) Ry(y) Rx(x); the inverse applies -z, -y, -x.
+Vec3 inverse_euler_xyz(Vec3 d, Vec3 e)
+{
+    auto rx = [](Vec3 v, double a) {
+        return Vec3{v.x, std::cos(a) * v.y - std::sin(a) * v.z, std::sin(a) * v.y + std::cos(a) * v.z};
+    };
+    auto ry = [](Vec3 v, double a) {
+        return Vec3{std::cos(a) * v.x + std::sin(a) * v.z, v.y, -std::sin(a) * v.x + std::cos(a) * v.z};
+    };
+    auto rz = [](Vec3 v, double a) {
+        return Vec3{std::cos(a) * v.x - std::sin(a) * v.y, std::sin(a) * v.x + std::cos(a) * v.y, v.z};
+    };
+    return rx(ry(rz(d, -e.z), -e.y), -e.x);
+}
+
+// The radiance grid: rows from the zenith down, columns in Cycles' u.
+struct Grid {
+    int width = 0, height = 0;
+    std::vector<float> rgb;
+};
+
+Result<Grid> load_grid(const WorldOptions& o)
+{
+    using R = Result<Grid>;
+    Grid g;
+    g.height = std::max(4, o.resolution);
+    g.width = 2 * g.height;
+    g.rgb.assign(size_t(g.width) * g.height * 3, 0.f);
+    if (o.color) {
+        for (size_t k = 0; k < g.rgb.size(); k += 3) {
+            g.rgb[k] = o.color->r;
+            g.rgb[k + 1] = o.color->g;
+            g.rgb[k + 2] = o.color->b;
+        }
+    } else {
+        const std::string what = "world image '" + o.image + "'";
+        std::error_code ec;
+        if (!fs::is_regular_file(o.image, ec)) return R::failure(what + ": no such file");
+        OIIO::ImageBuf src(o.image);
+        if (!src.read(0, 0, true, OIIO::TypeDesc::FLOAT))
+            return R::failure(what + ": not a readable image: " + src.geterror());
+        const OIIO::ImageSpec& spec = src.spec();
+        if (spec.width < 2 || spec.height < 1) return R::failure(what + ": too small to be an environment");
+        OIIO::ImageBuf rgb;
+        if (spec.nchannels >= 3) {
+            rgb = OIIO::ImageBufAlgo::channels(src, 3, {});
+        } else {
+            const int grey[3] = {0, 0, 0};
+            rgb = OIIO::ImageBufAlgo::channels(src, 3, grey);
+        }
+        // A box filter: each grid texel is the mean of the pixels it covers.
+        OIIO::ImageBuf small = OIIO::ImageBufAlgo::resize(rgb, "box", 0.0f, OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3));
+        if (small.has_error() || !small.initialized())
+            return R::failure(what + ": cannot be resampled: " + small.geterror());
+        small.get_pixels(OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, g.rgb.data());
+        // Checked after the filter too: resampling never makes a NaN, but an
+        // image of huge values can overflow.
+        for (float v : g.rgb)
+            if (!std::isfinite(v) || v < 0.f)
+                return R::failure(what + ": holds NaN, infinite or negative pixels");
+    }
+    for (float& v : g.rgb) v = float(v * o.strength);
+    return g;
+}
+
+double luminance(const float* c)
+{
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+}
+
+}  // namespace
+
+Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
+{
+    using R = Result<std::vector<WorldSample>>;
+    if (!(o.strength >= 0.0) || !std::isfinite(o.strength))
+        return R::failure("the world's strength must be a finite number >= 0");
+    if (o.resolution < 4 || o.resolution > 4096) return R::failure("the world's resolution must be 4 .. 4096 rows");
+    auto grid = load_grid(o);
+    if (!grid) return R::failure(grid.error());
+    const Grid& g = *grid;
+    const double dphi = 2.0 * kPi / g.width;
+    // Texel probabilities: luminance times solid angle, mixed with uniform.
+    std::vector<double> omega(size_t(g.height)), p(size_t(g.width) * g.height);
+    double lum_total = 0.0;
+    for (int y = 0; y < g.height; ++y) {
+        omega[size_t(y)] = dphi * (std::cos(kPi * y / g.height) - std::cos(kPi * (y + 1) / g.height));
+        for (int x = 0; x < g.width; ++x) {
+            const size_t k = size_t(y) * g.width + x;
+            p[k] = luminance(&g.rgb[k * 3]) * omega[size_t(y)];
+            lum_total += p[k];
+        }
+    }
+    for (int y = 0; y < g.height; ++y)
+        for (int x = 0; x < g.width; ++x) {
+            const size_t k = size_t(y) * g.width + x;
+            const double uniform = omega[size_t(y)] / (4.0 * kPi);
+            p[k] = lum_total > 0.0 ? 0.9 * p[k] / lum_total + 0.1 * uniform : uniform;
+        }
+    std::vector<double> cdf(p.size());
+    std::partial_sum(p.begin(), p.end(), cdf.begin());
+    const double total = cdf.back();
+    const int n = kWorldTableSide * kWorldTableSide;
+    std::vector<WorldSample> out(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) {
+        auto jitter = [&](std::uint64_t salt) {
+            return double(shading::mix64(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(i) * 4 + salt) >> 11) /
+                   9007199254740992.0;
+        };
+        const double u = (i + jitter(0)) / n * total;
+        const size_t k = size_t(std::lower_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
+        const size_t kk = std::min(k, p.size() - 1);
+        const int y = int(kk / size_t(g.width)), x = int(kk % size_t(g.width));
+        // Uniform in solid angle within the texel.
+        const double c0 = std::cos(kPi * y / g.height), c1 = std::cos(kPi * (y + 1) / g.height);
+        const double cos_t = c0 + jitter(1) * (c1 - c0);
+        const double sin_t = std::sqrt(std::max(0.0, 1.0 - cos_t * cos_t));
+        const double u_img = (x + jitter(2)) / g.width;
+        const double phi = (0.5 - u_img) * 2.0 * kPi;
+        const Vec3 image_dir{sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t};
+        const double pdf = p[kk] / total / omega[size_t(y)];
+        const float* L = &g.rgb[kk * 3];
+        out[size_t(i)].direction = inverse_euler_xyz(image_dir, o.rotation);
+        out[size_t(i)].weight = {float(L[0] / pdf), float(L[1] / pdf), float(L[2] / pdf)};
+    }
+    return out;
+}
+
+Status write_world_table(const std::vector<WorldSample>& samples, const std::string& path)
+{
+    const int side = kWorldTableSide;
+    if (samples.size() != size_t(side) * side) return Status::failure("a world table holds exactly SIDE^2 samples");
+    OIIO::ImageSpec spec(side, 2 * side, 3, OIIO::TypeDesc::FLOAT);
+    spec.attribute("ecoat:world_table", 1);
+    OIIO::ImageBuf table(spec, OIIO::InitializePixels::Yes);
+    for (int i = 0; i < side * side; ++i) {
+        const WorldSample& s = samples[size_t(i)];
+        const float d[3] = {float(s.direction.x), float(s.direction.y), float(s.direction.z)};
+        const float w[3] = {s.weight.r, s.weight.g, s.weight.b};
+        table.setpixel(i % side, i / side, d, 3);
+        table.setpixel(i % side, side + i / side, w, 3);
+    }
+    if (Status st = make_tx(table, fs::path(path), false); !st) return st;
+    log_info("wrote the world's light table " + path);
+    return {};
+}
+
+}  // namespace ecoat
