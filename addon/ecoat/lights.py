@@ -1,14 +1,15 @@
 """The scene's lights as the coating sees them: which lights, their signature,
-the drivers that feed them into the shader, light linking and warnings.
+the drivers that feed them into the shader, the world's table and warnings.
 
 The shader evaluates up to ECOAT_MAX_LIGHTS lights (ecoat_contract.h). Each
 light of the scene (point, sun, spot, area) drives one set of the shader's
 light inputs through drivers of type SUM with one variable each (no Python
 expressions, so they run without auto-exec); the light's type and shape are
 set when the lights are synced (on assignment, by the refresh operator, and
-by the handlers when the scene's light signature changes). Light linking keeps
-those lights off the coated objects' built-in closures, so no light is
-counted twice.
+by the handlers when the scene's light signature changes). The lights reach
+the coating's fitted closures as they reach any material (no light linking):
+the shader's emission adds only the data minus those closures, so no light is
+counted twice. The world is synced with them (``world.py``).
 """
 
 from __future__ import annotations
@@ -17,9 +18,12 @@ import math
 
 import bpy
 
-from . import contract, material
+from . import contract, material, world
 
-EXCLUDE_COLLECTION = "ecoat: coated objects"
+# The light-linking collection of earlier versions, which kept the lights off
+# the closures; a scene synced now is freed of it.
+OLD_EXCLUDE_COLLECTION = "ecoat: coated objects"
+_world_problems: dict[str, str] = {}  # scene name -> what the last sync left out of the world
 # Shader input suffix of light i: light{i}_{suffix}.
 LIGHT_INPUTS = (
     *("type", "position", "rotation", "scale", "color", "power"),
@@ -53,7 +57,7 @@ def scene_lights(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 def signature(scene: bpy.types.Scene) -> str:
     """What the drivers depend on beyond the values they read: which lights,
     their types and shapes. A change means the lights must be synced again."""
-    parts = []
+    parts = [world.signature(scene)]
     for obj in scene_lights(scene):
         data = obj.data
         parts.append(
@@ -77,12 +81,9 @@ def warnings(scene: bpy.types.Scene) -> list[str]:
     spread = [o.name for o in known[:limit] if o.data.type == "AREA" and o.data.spread < math.pi - 1e-5]
     if spread:
         notes.append(f"area light spread is taken as 180 degrees for: {', '.join(spread)}")
-    linked = [o.name for o in known[:limit] if own_linking(o)]
-    if linked:
-        notes.append(
-            f"light linking of your own is kept, so these lights also reach the coating's clear coat and base "
-            f"(counted twice): {', '.join(linked)}"
-        )
+    problem = _world_problems.get(scene.name) or world.describe(scene)[1]
+    if problem:
+        notes.append(problem)
     return notes
 
 
@@ -143,37 +144,31 @@ def drive(mat: bpy.types.Material, lights: list[bpy.types.Object]) -> None:
             _driver(inputs["spot_blend"], None, light, "property", "spot_blend")
 
 
-def own_linking(light: bpy.types.Object) -> bool:
-    """Whether the light has light linking of the artist's own, which the
-    add-on leaves as it is."""
-    receivers = light.light_linking.receiver_collection
-    return receivers is not None and receivers.name != EXCLUDE_COLLECTION
-
-
-def exclude_coated_objects(objects, lights) -> None:
-    """Light linking: the driven lights do not reach the coated objects'
-    closures. Only the add-on's own collection is used and changed; a light
-    with receivers of the artist's own keeps them (warnings() names it)."""
-    shared = bpy.data.collections.get(EXCLUDE_COLLECTION) or bpy.data.collections.new(EXCLUDE_COLLECTION)
-    for light in lights:
-        if own_linking(light):
-            continue
-        light.light_linking.receiver_collection = shared
-        receivers = shared
-        for obj in objects:
-            if obj.name not in receivers.objects:
-                receivers.objects.link(obj)
-            # collection_objects runs parallel to objects and has no name lookup.
-            index = list(receivers.objects).index(obj)
-            receivers.collection_objects[index].light_linking.link_state = "EXCLUDE"
+def release_old_linking(scene: bpy.types.Scene) -> None:
+    """Undoes the light linking earlier versions set (their own collection
+    only; an artist's own linking is never touched)."""
+    for obj in scene.objects:
+        if obj.type == "LIGHT":
+            receivers = obj.light_linking.receiver_collection
+            if receivers is not None and receivers.name == OLD_EXCLUDE_COLLECTION:
+                obj.light_linking.receiver_collection = None
+    old = bpy.data.collections.get(OLD_EXCLUDE_COLLECTION)
+    if old is not None and old.users == 0:
+        bpy.data.collections.remove(old)
 
 
 def sync(scene: bpy.types.Scene) -> int:
     """Drives every coating material from the scene's lights; returns their count."""
     lights = scene_lights(scene)
-    for mat in material.coating_materials():
+    mats = material.coating_materials()
+    for mat in mats:
         drive(mat, lights)
-    exclude_coated_objects(material.coated_objects(scene), lights)
+    release_old_linking(scene)
+    problem = world.sync(scene, [m.node_tree.nodes[material.SCRIPT_NODE] for m in mats])
+    if problem:
+        _world_problems[scene.name] = problem
+    else:
+        _world_problems.pop(scene.name, None)
     scene.ecoat.light_signature = signature(scene)
     return len(lights)
 

@@ -25,8 +25,9 @@ DRIVEN_SETTINGS = (
     *(("randomize", 1), ("blend_width", 1), ("random_seed", 1)),
 )
 ARTISTIC_INPUTS = tuple(name for name, _ in DRIVEN_SETTINGS)
-# Shader inputs left at the shader's defaults.
-SCENE_INPUTS = ("light_strata",)
+# Shader inputs left at the shader's defaults (sampling), and the world's
+# light table, set when the lights are synced (``world.py``).
+SCENE_INPUTS = ("light_strata", "world_samples", "world_table")
 
 
 def build_material(name: str, pack: packing.Pack, dataset: str, share: bool = False) -> bpy.types.Material:

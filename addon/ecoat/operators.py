@@ -28,39 +28,21 @@ SLOT_CHOICES = (
 
 class _SceneState:
     """What an assignment may change, recorded before it and put back if it
-    fails: the meshes' material slots and lists, the add-on's light-linking
-    collection and the lights' receivers. (It changes no engine, no device,
-    and no material it did not make.)"""
+    fails: the meshes' material slots and lists. (It changes no engine, no
+    device, no light linking and no material it did not make.)"""
 
     def __init__(self, objects, scene):
-        from . import lights
-
         self.slots = {o: [s.material for s in o.material_slots] for o in objects}
         self.mesh_materials = {o.data: list(o.data.materials) for o in objects}
-        self.receivers = {o: o.light_linking.receiver_collection for o in scene.objects if o.type == "LIGHT"}
-        own = bpy.data.collections.get(lights.EXCLUDE_COLLECTION)
-        self.collection = None if own is None else (own, list(own.objects))
         self.materials = set(bpy.data.materials)
 
     def restore(self) -> None:
-        from . import lights
-
         for mesh, mats in self.mesh_materials.items():
             while len(mesh.materials) > len(mats):
                 mesh.materials.pop()
         for obj, mats in self.slots.items():
             for slot, mat in zip(obj.material_slots, mats, strict=False):
                 slot.material = mat
-        for light, receivers in self.receivers.items():
-            light.light_linking.receiver_collection = receivers
-        own = bpy.data.collections.get(lights.EXCLUDE_COLLECTION)
-        if self.collection is None and own is not None:
-            bpy.data.collections.remove(own)
-        elif self.collection is not None:
-            collection, objects = self.collection
-            for obj in list(collection.objects):
-                if obj not in objects:
-                    collection.objects.unlink(obj)
         for mat in set(bpy.data.materials) - self.materials:
             bpy.data.materials.remove(mat)
 
@@ -160,11 +142,8 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
                 mat.ecoat.mapping = self.mapping
                 if tiles > 0:
                     mat.ecoat.tiles_per_uv = tiles
-            driven = lights.scene_lights(scene)
-            lights.drive(mat, driven)
             material.assign(targets, mat, self.slots, indices)
-            lights.exclude_coated_objects(material.coated_objects(scene), driven)
-            scene.ecoat.light_signature = lights.signature(scene)
+            lights.sync(scene)  # the lights and the world's table, for every coating
         except BaseException:
             state.restore()
             raise
@@ -177,7 +156,7 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         self.report(
             {"INFO"},
             f"ecoat: {dataset.name} on {len(targets)} mesh(es) as '{mat.name}' ({scale}), "
-            f"{len(driven)} light(s) driven",
+            f"{len(lights.scene_lights(scene))} light(s) driven",
         )
         return {"FINISHED"}
 

@@ -2,9 +2,9 @@
 // options to a subcommand and turns what was given into library options.
 #pragma once
 
+#include <CLI/CLI.hpp>
 #include <array>
 #include <optional>
-#include <CLI/CLI.hpp>
 
 #include <optional>
 #include <string>

@@ -18,14 +18,20 @@ class WorldCommand final : public Command {
 public:
     CLI::App* add_to(CLI::App& app) override
     {
-        auto* cmd = app.add_subcommand("world", "the world's light table for the shader, from an environment image");
-        auto* image = cmd->add_option("--image", image_, "equirectangular environment image (any OpenImageIO reads)");
+        auto* cmd =
+            app.add_subcommand("world", "the world's light table for the shader, from an environment image");
+        auto* image =
+            cmd->add_option("--image", image_, "equirectangular environment image (any OpenImageIO reads)");
         auto* color = cmd->add_option("--color", color_, "a uniform world of this colour, R,G,B");
         image->excludes(color);
         cmd->add_option("--strength", strength_, "the Background's strength (default 1)");
         cmd->add_option("--rotation", rotation_, "the Mapping node's rotation, Euler XYZ in radians, X,Y,Z");
-        cmd->add_option("--resolution", resolution_, "rows of the grid the distribution is built on (default 256)")
+        cmd->add_option("--resolution", resolution_,
+                        "rows of the grid the distribution is built on (default 256)")
             ->check(CLI::Range(4, 4096));
+        cmd->add_option("--colorspace", colorspace_,
+                        "the image's colour space (converted to scene linear with OpenColorIO)");
+        cmd->add_option("--ocio-config", ocio_config_, "the OpenColorIO config naming it (default: $OCIO)");
         cmd->add_option("--out", out_, "the table to write (.exr)")->required();
         return cmd;
     }
@@ -36,6 +42,8 @@ public:
         o.image = image_;
         o.strength = strength_;
         o.resolution = resolution_;
+        o.colorspace = colorspace_;
+        o.ocio_config = ocio_config_;
         if (image_.empty() && color_.empty()) return fail("option --image or --color is required", 2);
         if (!color_.empty()) {
             auto c = parse_triple(color_);
@@ -66,7 +74,7 @@ public:
     }
 
 private:
-    std::string image_, color_, rotation_, out_;
+    std::string image_, color_, rotation_, out_, colorspace_, ocio_config_;
     double strength_ = 1.0;
     int resolution_ = 256;
 };

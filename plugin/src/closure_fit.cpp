@@ -88,12 +88,13 @@ Rgb closure_fit_brdf(const ClosureFit& f, Vec3 wi, Vec3 wv)
 std::string closure_fit_summary(const ClosureFit& f)
 {
     char line[400];
-    std::snprintf(line, sizeof line,
-                  "closures fitted: diffuse (%.3f, %.3f, %.3f), glossy (%.3f, %.3f, %.3f) roughness %.3f, "
-                  "coat %.3f (IOR %.2f, roughness %.3f); the emission carries the rest, %.1f%% RMS of the data",
-                  double(f.diffuse.r), double(f.diffuse.g), double(f.diffuse.b), double(f.glossy.r),
-                  double(f.glossy.g), double(f.glossy.b), f.glossy_roughness, f.coat_weight, f.coat_ior,
-                  f.coat_roughness, 100.0 * f.residual);
+    std::snprintf(
+        line, sizeof line,
+        "closures fitted: diffuse (%.3f, %.3f, %.3f), glossy (%.3f, %.3f, %.3f) roughness %.3f, "
+        "coat %.3f (IOR %.2f, roughness %.3f); the emission carries the rest, %.1f%% RMS of the data",
+        double(f.diffuse.r), double(f.diffuse.g), double(f.diffuse.b), double(f.glossy.r), double(f.glossy.g),
+        double(f.glossy.b), f.glossy_roughness, f.coat_weight, f.coat_ior, f.coat_roughness,
+        100.0 * f.residual);
     return line;
 }
 
@@ -145,7 +146,8 @@ struct Solution {
 
 class Problem {
 public:
-    Problem(std::vector<FitPoint> points, std::vector<Rgb> data) : points_(std::move(points)), data_(std::move(data))
+    Problem(std::vector<FitPoint> points, std::vector<Rgb> data)
+        : points_(std::move(points)), data_(std::move(data))
     {
         for (size_t s = 0; s < points_.size(); ++s)
             for (int c = 0; c < 3; ++c) data_norm_ += points_[s].weight * sq(value(s, c));
@@ -225,7 +227,8 @@ public:
             double num = 0.0, den = 3.0 * A[2][2];
             if (det > 1e-30) {
                 const double a0 = A[0][2], a1 = A[1][2];
-                const double q0 = (A[1][1] * a0 - A[0][1] * a1) / det, q1 = (A[0][0] * a1 - A[0][1] * a0) / det;
+                const double q0 = (A[1][1] * a0 - A[0][1] * a1) / det,
+                             q1 = (A[0][0] * a1 - A[0][1] * a0) / det;
                 den -= 3.0 * (a0 * q0 + a1 * q1);
                 for (int c = 0; c < 3; ++c) num += B[2][c] - (q0 * B[0][c] + q1 * B[1][c]);
             } else {
@@ -273,7 +276,8 @@ double golden_min(F f, double lo, double hi, int steps)
 
 }  // namespace
 
-ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPair> directions, double coat_ior)
+ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPair> directions,
+                        double coat_ior)
 {
     std::vector<FitPoint> points;
     std::vector<LookupQuery> queries;

@@ -23,8 +23,8 @@
 #include <vector>
 
 #include "ecoat/closure_fit.h"
-#include "texture_file.h"
 #include "ecoat/log.h"
+#include "texture_file.h"
 
 namespace ecoat {
 

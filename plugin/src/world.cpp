@@ -1,11 +1,13 @@
 #include "ecoat/world.h"
 
+#include <OpenImageIO/color.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <numeric>
 
 #include "ecoat/contract.h"
@@ -69,8 +71,34 @@ Result<Grid> load_grid(const WorldOptions& o)
             const int grey[3] = {0, 0, 0};
             rgb = OIIO::ImageBufAlgo::channels(src, 3, grey);
         }
-        // A box filter: each grid texel is the mean of the pixels it covers.
-        OIIO::ImageBuf small = OIIO::ImageBufAlgo::resize(rgb, "box", 0.0f, OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3));
+        if (!o.colorspace.empty()) {
+            // Blender's own config where this OpenColorIO reads it (2.1 reads
+            // no config newer than 2.1); else OpenImageIO's built-in spaces,
+            // which know sRGB, Rec709 and linear by those names.
+            auto config = std::make_unique<OIIO::ColorConfig>(o.ocio_config);
+            std::string to = "scene_linear";
+            if (o.ocio_config.empty() || config->has_error()) {
+                config = std::make_unique<OIIO::ColorConfig>("");
+                to = "linear";
+            }
+            const auto names = config->getColorSpaceNames();
+            if (std::find(names.begin(), names.end(), o.colorspace) == names.end())
+                return R::failure(what + ": colour space '" + o.colorspace +
+                                  "' cannot be converted to linear here (OpenColorIO knows " +
+                                  std::to_string(names.size()) + " spaces, not this one)");
+            OIIO::ImageBuf linear;
+            if (!OIIO::ImageBufAlgo::colorconvert(linear, rgb, o.colorspace, to, false, "", "", config.get()))
+                return R::failure(what + ": cannot convert from '" + o.colorspace +
+                                  "' to linear: " + linear.geterror());
+            rgb = std::move(linear);
+        }
+        // A box filter: each grid texel is the mean of the pixels it covers;
+        // never finer than the image (upsampling would blur its edges).
+        g.height = std::min(g.height, std::max(4, spec.height));
+        g.width = 2 * g.height;
+        g.rgb.assign(size_t(g.width) * g.height * 3, 0.f);
+        OIIO::ImageBuf small =
+            OIIO::ImageBufAlgo::resize(rgb, "box", 0.0f, OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3));
         if (small.has_error() || !small.initialized())
             return R::failure(what + ": cannot be resampled: " + small.geterror());
         small.get_pixels(OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, g.rgb.data());
@@ -96,7 +124,8 @@ Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
     using R = Result<std::vector<WorldSample>>;
     if (!(o.strength >= 0.0) || !std::isfinite(o.strength))
         return R::failure("the world's strength must be a finite number >= 0");
-    if (o.resolution < 4 || o.resolution > 4096) return R::failure("the world's resolution must be 4 .. 4096 rows");
+    if (o.resolution < 4 || o.resolution > 4096)
+        return R::failure("the world's resolution must be 4 .. 4096 rows");
     auto grid = load_grid(o);
     if (!grid) return R::failure(grid.error());
     const Grid& g = *grid;
@@ -125,7 +154,8 @@ Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
     std::vector<WorldSample> out(static_cast<size_t>(n));
     for (int i = 0; i < n; ++i) {
         auto jitter = [&](std::uint64_t salt) {
-            return double(shading::mix64(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(i) * 4 + salt) >> 11) /
+            return double(shading::mix64(o.seed * 0x9E3779B97F4A7C15ull + std::uint64_t(i) * 4 + salt) >>
+                          11) /
                    9007199254740992.0;
         };
         const double u = (i + jitter(0)) / n * total;
@@ -150,7 +180,8 @@ Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
 Status write_world_table(const std::vector<WorldSample>& samples, const std::string& path)
 {
     const int side = kWorldTableSide;
-    if (samples.size() != size_t(side) * side) return Status::failure("a world table holds exactly SIDE^2 samples");
+    if (samples.size() != size_t(side) * side)
+        return Status::failure("a world table holds exactly SIDE^2 samples");
     OIIO::ImageSpec spec(side, 2 * side, 3, OIIO::TypeDesc::FLOAT);
     spec.attribute("ecoat:world_table", 1);
     OIIO::ImageBuf table(spec, OIIO::InitializePixels::Yes);

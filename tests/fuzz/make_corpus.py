@@ -178,14 +178,14 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
         (out / name).write_bytes(content)
         expect[name] = words
 
-    raw("empty.exr", "not a readable", b"")
-    raw("one-byte.exr", "not a readable", data[:1])
+    raw("empty.exr", "not an openexr file", b"")
+    raw("one-byte.exr", "not an openexr file", data[:1])
     raw("header-only.exr", "", data[:header_end])
     for percent in (10, 50, 90, 99):
         raw(f"truncated-{percent}.exr", "", data[: len(data) * percent // 100])
     rng = random.Random(14)
-    raw("random-8k.exr", "not a readable", bytes(rng.randrange(256) for _ in range(8192)))
-    raw("zeros-8k.exr", "not a readable", bytes(8192))
+    raw("random-8k.exr", "not an openexr file", bytes(rng.randrange(256) for _ in range(8192)))
+    raw("zeros-8k.exr", "not an openexr file", bytes(8192))
     flipped = bytearray(data)
     for at in range(header_end + 200, len(flipped), 97):
         flipped[at] ^= 0x5A

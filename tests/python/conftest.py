@@ -122,3 +122,12 @@ def select_only(obj) -> None:
     bpy.ops.object.select_all(action="DESELECT")
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
+
+
+def emission_only(script) -> None:
+    """Turns the fitted closures off on a coating's Script node, so the
+    shader's emission carries all of the data: what checks its own light
+    integration (deterministic, so one sample suffices) against Cycles."""
+    script.inputs["diffuse_albedo"].default_value = (0.0, 0.0, 0.0, 1.0)
+    script.inputs["glossy_color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    script.inputs["coat_weight"].default_value = 0.0

@@ -57,13 +57,8 @@ def test_assignment_wires_material_lights_and_linking(scene, metallic_dataset):
         assert script.inputs[f"light{k}_power"].default_value == pytest.approx(light.data.energy)
     assert script.inputs["light3_power"].default_value == 0.0
 
-    # Light linking: every driven light leaves the coated object out of its
-    # built-in closures.
-    for light in added:
-        receivers = light.light_linking.receiver_collection
-        assert receivers is not None
-        index = list(receivers.objects).index(obj)
-        assert receivers.collection_objects[index].light_linking.link_state == "EXCLUDE"
+    # No light linking: the lights reach the fitted closures as any material's.
+    assert all(light.light_linking.receiver_collection is None for light in added)
 
 
 def test_refresh_picks_up_a_new_light(scene, metallic_dataset):
@@ -83,7 +78,7 @@ def _bad_datasets(tmp_path: Path, good: Path) -> dict[str, Path]:
     truncated.write_bytes(data[: len(data) // 2])
     not_exr = tmp_path / "notes.exr"
     not_exr.write_text("this is not an image\n")
-    return {"file not found": tmp_path / "missing.exr", "truncated": truncated, "not a readable": not_exr}
+    return {"file not found": tmp_path / "missing.exr", "truncated": truncated, "not an OpenEXR file": not_exr}
 
 
 def test_bad_datasets_are_reported_and_change_nothing(scene, tmp_path, metallic_dataset):

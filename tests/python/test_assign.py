@@ -94,8 +94,7 @@ def test_assign_changes_no_engine_device_or_light_linking_of_the_artist(scene, l
     assert (scene.render.engine, scene.cycles.device) == ("BLENDER_EEVEE", "GPU")
     assert [o.name for o in mine.objects] == ["bystander"], "the artist's collection was changed"
     assert fill.light_linking.receiver_collection == mine
-    assert key.light_linking.receiver_collection.name == lights.EXCLUDE_COLLECTION
-    assert "fill" in " ".join(lights.warnings(scene))
+    assert key.light_linking.receiver_collection is None  # the add-on links no lights
     assert material.osl_problems(scene), "OSL off must be reported"
     assert bpy.ops.ecoat.use_osl() == {"FINISHED"}
     assert scene.render.engine == "CYCLES" and scene.cycles.shading_system and scene.cycles.device == "GPU"
@@ -110,7 +109,7 @@ def test_a_late_failure_restores_the_scene_exactly(scene, monkeypatch, lambert_d
     def fail(*_args):
         raise RuntimeError("injected failure at the last step")
 
-    monkeypatch.setattr(lights, "exclude_coated_objects", fail)
+    monkeypatch.setattr(lights, "sync", fail)
     with pytest.raises(RuntimeError, match="injected failure"):
         bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0)
     assert _state(scene) == before

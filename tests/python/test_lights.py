@@ -1,7 +1,8 @@
 """Calibration for every light type: the white Lambertian dataset through the
 add-on renders as Cycles' own Diffuse BSDF (white) under the same light,
 PSNR >= 40 dB. The reference is path traced by Cycles (many samples); the
-coating integrates lights with extent over a stratified set of points."""
+coating, its fitted closures off so that the shader's emission carries all of
+the data, integrates lights with extent over a stratified set of points."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 from ecoat import render
 
 import scenes
-from conftest import ALL_REPRESENTATIONS, psnr, read_exr, synth_all
+from conftest import ALL_REPRESENTATIONS, emission_only, psnr, read_exr, synth_all
 
 REFERENCE_SAMPLES = 256
 STRATA = 8
@@ -108,6 +109,7 @@ def test_lambert_matches_diffuse_bsdf(scene, tmp_path, lambert_datasets, name):
         assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_datasets[rep])) == {"FINISHED"}
         script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
         script.inputs["light_strata"].default_value = STRATA
+        emission_only(script)
         coating = read_exr(render.render_still(scene, tmp_path / f"coating-{rep}.exr"))
         value = psnr(coating, reference)
         print(f"calibration {name} {rep}: {value:.1f} dB")
@@ -130,6 +132,7 @@ def test_animated_light_and_object_frame_by_frame(scene, tmp_path, lambert_datas
         scene.frame_set(frame)
         references[frame] = read_exr(render.render_still(scene, tmp_path / f"diffuse-{frame}.exr"))
     assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    emission_only(obj.material_slots[0].material.node_tree.nodes["ecoat_coating"])
     for frame in (1, 8):
         scene.frame_set(frame)
         coating = read_exr(render.render_still(scene, tmp_path / f"coating-{frame}.exr"))
@@ -161,6 +164,7 @@ def test_eight_lights_of_every_type_at_once(scene, tmp_path, lambert_datasets):
     assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_datasets["bivariate-isotropic"])) == {"FINISHED"}
     script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
     script.inputs["light_strata"].default_value = STRATA
+    emission_only(script)
     assert all(script.inputs[f"light{i}_type"].default_value > 0 for i in range(8))
     coating = read_exr(render.render_still(scene, tmp_path / "coating.exr"))
     value = psnr(coating, reference)

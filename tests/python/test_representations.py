@@ -15,7 +15,7 @@ from ecoat import render
 
 import geometry
 import scenes
-from conftest import ALL_REPRESENTATIONS, psnr, read_exr, run_ecoat, select_only, synth_all
+from conftest import ALL_REPRESENTATIONS, emission_only, psnr, read_exr, run_ecoat, select_only, synth_all
 
 REPRESENTATIONS = ALL_REPRESENTATIONS
 RESOLUTION = 48
@@ -202,6 +202,9 @@ def test_refraction_is_the_same_for_every_light_of_a_shading_point(scene, tmp_pa
                 light.location = POINT["location"]
                 bpy.context.scene.collection.objects.link(light)
         assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=TILES_PER_UV) == {"FINISHED"}
+        # The emission alone: the shader's own lookups, deterministic (the
+        # closures would add Cycles' sampling noise of each light).
+        emission_only(bpy.context.active_object.material_slots[0].material.node_tree.nodes["ecoat_coating"])
         return read_exr(render.render_still(bpy.context.scene, tmp_path / f"{name}.exr"))
 
     for kind in ("POINT", "AREA"):

@@ -27,12 +27,17 @@
 namespace ecoat {
 
 struct WorldOptions {
-    std::string image;          ///< an equirectangular image OpenImageIO reads, or empty
-    std::optional<Rgb> color;   ///< a uniform world instead of an image
-    double strength = 1.0;      ///< the Background's strength
-    Vec3 rotation;              ///< the Mapping node's rotation, Euler XYZ, radians
-    int resolution = 256;       ///< rows of the grid the distribution is built on
-    std::uint64_t seed = 1;     ///< the table's jitter
+    std::string image;         ///< an equirectangular image OpenImageIO reads, or empty
+    std::optional<Rgb> color;  ///< a uniform world instead of an image
+    double strength = 1.0;     ///< the Background's strength
+    Vec3 rotation;             ///< the Mapping node's rotation, Euler XYZ, radians
+    int resolution = 256;      ///< rows of the grid the distribution is built on
+    /// The image's colour space as Blender names it (its Image's colour
+    /// space), converted to the config's scene_linear role with OpenColorIO;
+    /// empty: the pixels are scene-linear already.
+    std::string colorspace;
+    std::string ocio_config;  ///< the OpenColorIO config that names it (Blender's); empty: $OCIO
+    std::uint64_t seed = 1;   ///< the table's jitter
 };
 
 struct WorldSample {

@@ -1,0 +1,282 @@
+"""The world and the lamps on the measured data (README "How the light
+splits"), rendered by Cycles and compared with Cycles' own closures:
+
+- a dataset sampled from Cycles' Glossy BSDF (the `ggx` preset) under an HDRI
+  alone (a bright softbox on a dim gradient) renders as that Glossy BSDF, on
+  a plane and on a sphere, >= 40 dB; with its fitted closures off, the
+  emission alone carries it through the world's light table, rotated by a
+  Mapping node (>= 30 dB: the table's noise);
+- its noise at equal samples is at most 1.5x that of Cycles' Glossy;
+- a white Lambertian inside a closed box lit by one area light matches the
+  Diffuse BSDF within 2% (bounce light);
+- an area light shows on a metallic paint's clear coat where and as large as
+  on a Principled BSDF of the same coat IOR and roughness;
+- a missing world image is named in the warnings, and the coating renders.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+from ecoat import lights, render
+
+import scenes
+from conftest import emission_only, psnr, read_exr, run_ecoat, select_only
+
+ROUGHNESS = 0.5
+
+
+@pytest.fixture(scope="module")
+def ggx_dataset(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("ggx") / "ggx.exr"
+    r = run_ecoat(
+        *f"--log-level warning synth --preset ggx --param roughness={ROUGHNESS} --representation isotropic".split(),
+        *"--step-theta-h 2 --step-theta-d 2 --tile-size 1 --out".split(),
+        str(path),
+    )
+    assert r.returncode == 0, r.stderr
+    return path
+
+
+def softbox_hdri(path: Path) -> Path:
+    """An equirectangular HDRI: a dim blue-grey gradient and one bright
+    rectangular softbox 40 degrees above the horizon."""
+    width, height = 256, 128
+    v = (np.arange(height)[:, None] + 0.5) / height  # 0 at the top row
+    u = (np.arange(width)[None, :] + 0.5) / width
+    rgb = np.zeros((height, width, 3), np.float32)
+    rgb[...] = (0.05 + 0.1 * (1.0 - v))[..., None] * np.array([0.8, 0.9, 1.0])
+    box = (np.abs(u - 0.5) < 0.06) & (np.abs(v - (50.0 / 180.0)) < 0.05)
+    rgb[box] = (40.0, 38.0, 36.0)
+    image = bpy.data.images.new("softbox", width, height, alpha=True, float_buffer=True)
+    rgba = np.concatenate([rgb[::-1], np.ones((height, width, 1), np.float32)], axis=2)  # Blender: bottom row first
+    image.pixels.foreach_set(rgba.ravel())
+    image.filepath_raw = str(path)
+    image.file_format = "OPEN_EXR"
+    image.save()
+    bpy.data.images.remove(image)
+    return path
+
+
+def hdri_world(scene, image: Path, rotation=(0.0, 0.0, 0.0), strength: float = 1.0, interpolation="Linear") -> None:
+    world = bpy.data.worlds.new("hdri")
+    tree = render.node_tree(world)
+    env = tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(str(image))
+    env.interpolation = interpolation
+    mapping = tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = rotation
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    tree.links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    background = tree.nodes["Background"]
+    tree.links.new(env.outputs["Color"], background.inputs["Color"])
+    background.inputs["Strength"].default_value = strength
+    scene.world = world
+
+
+def glossy_material(roughness: float) -> bpy.types.Material:
+    mat = bpy.data.materials.new("glossy")
+    tree = render.node_tree(mat)
+    tree.nodes.clear()
+    bsdf = tree.nodes.new("ShaderNodeBsdfAnisotropic")  # Cycles' Glossy BSDF
+    bsdf.distribution = "GGX"
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+def sphere_scene(scene, resolution: int, samples: int) -> bpy.types.Object:
+    render.configure_cycles(scene, (resolution, resolution), samples)
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=64, ring_count=32)
+    obj = bpy.context.active_object
+    for poly in obj.data.polygons:
+        poly.use_smooth = True
+    bpy.ops.object.material_slot_add()
+    select_only(obj)
+    render.add_camera(scene, (0.0, -4.0, 0.0), rotation=(math.pi / 2, 0.0, 0.0), ortho_scale=2.2)
+    return obj
+
+
+def _render(scene, tmp_path: Path, name: str) -> np.ndarray:
+    return read_exr(render.render_still(scene, tmp_path / f"{name}.exr"))
+
+
+def _glossy_and_coating(scene, tmp_path, obj, dataset, name):
+    if obj.material_slots:
+        obj.material_slots[0].material = glossy_material(ROUGHNESS)
+    else:
+        obj.data.materials.append(glossy_material(ROUGHNESS))
+    reference = _render(scene, tmp_path, f"{name}-glossy")
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    return reference, obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+
+
+@pytest.mark.parametrize("shape", ["plane", "sphere"])
+def test_ggx_dataset_under_an_hdri_is_cycles_glossy(scene, tmp_path, ggx_dataset, shape):
+    """Tolerance 40 dB (the issue's): the fitted Glossy closure carries the
+    data, the world's table what little it misses."""
+    if shape == "plane":
+        obj = scenes.top_down_scene(scene, resolution=32, samples=64)
+        scene.cycles.filter_width = 1.5
+    else:
+        obj = sphere_scene(scene, resolution=32, samples=64)
+    hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"))
+    reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, shape)
+    assert script.inputs["world_table"].default_value, "the world was not tabulated"
+    assert script.inputs["glossy_roughness"].default_value == pytest.approx(ROUGHNESS, abs=0.005)
+    coating = _render(scene, tmp_path, f"{shape}-coating")
+    assert reference.max() > 0.05
+    value = psnr(coating, reference)
+    print(f"ggx under an HDRI, {shape}: {value:.1f} dB")
+    assert value >= 40.0
+
+
+def test_the_worlds_table_alone_carries_the_data_under_a_rotated_hdri(scene, tmp_path, ggx_dataset):
+    """The fitted closures off: the emission's world integral (the table,
+    rotated as the Mapping node turns the image, the image decoded from its
+    sRGB colour space) against Cycles' Glossy. The table holds each pixel's
+    radiance as it is, so the Environment Texture reads it the same way
+    (Closest); Cycles' bilinear reconstruction of the softbox's sharp edges
+    gives up to 3% less light than the pixels hold (measured, README).
+    Tolerance: the mean within 1.5%, 30 dB (8 table directions per sample,
+    64 samples)."""
+    obj = scenes.top_down_scene(scene, resolution=24, samples=64)
+    scene.cycles.filter_width = 1.5
+    hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"), rotation=(0.3, -0.2, 2.0), interpolation="Closest")
+    reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, "table")
+    emission_only(script)
+    coating = _render(scene, tmp_path, "table-coating")
+    value = psnr(coating, reference)
+    print(f"world table alone, rotated HDRI: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f} of Glossy's")
+    assert coating.mean() == pytest.approx(reference.mean(), rel=0.015)
+    assert value >= 30.0
+    # Not by chance: the same with the table's world unrotated is far off.
+    unrotated = tmp_path / "unrotated.exr"
+    run = run_ecoat("world", "--image", str(tmp_path / "softbox.exr"), "--out", str(unrotated))
+    assert run.returncode == 0, run.stderr
+    script.inputs["world_table"].default_value = str(unrotated)
+    wrong = _render(scene, tmp_path, "table-wrong")
+    assert psnr(wrong, reference) < value - 10.0
+
+
+def test_noise_at_equal_samples_is_at_most_one_and_a_half_times_cycles_glossy(scene, tmp_path, ggx_dataset):
+    """RMSE against a 1024-sample reference of each, at 16 samples."""
+    obj = sphere_scene(scene, resolution=24, samples=16)
+    hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"))
+    glossy_16, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, "noise")
+    coating_16 = _render(scene, tmp_path, "noise-coating-16")
+    scene.cycles.samples = 1024
+    coating_ref = _render(scene, tmp_path, "noise-coating-1024")
+    obj.material_slots[0].material = glossy_material(ROUGHNESS)
+    glossy_ref = _render(scene, tmp_path, "noise-glossy-1024")
+
+    def rmse(a, b):
+        return float(np.sqrt(np.mean((a - b) ** 2)))
+
+    ours, cycles = rmse(coating_16, coating_ref), rmse(glossy_16, glossy_ref)
+    print(f"noise at 16 samples: coating RMSE {ours:.5f}, Glossy {cycles:.5f}, ratio {ours / cycles:.2f}")
+    assert ours <= 1.5 * cycles
+
+
+def test_bounce_light_in_a_closed_box_is_the_diffuse_bsdfs(scene, tmp_path, lambert_dataset):
+    """Inside a closed box lit by one area light: the mean within 2%."""
+    render.configure_cycles(scene, (32, 32), 64)
+    render.black_world(scene)
+    scene.cycles.max_bounces = 6
+    scene.cycles.diffuse_bounces = 6
+    bpy.ops.mesh.primitive_cube_add(size=4.0)
+    box = bpy.context.active_object
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.flip_normals()  # the walls face inwards
+    bpy.ops.object.mode_set(mode="OBJECT")
+    data = bpy.data.lights.new("panel", "AREA")
+    data.energy, data.size = 200.0, 0.8
+    light = bpy.data.objects.new("panel", data)
+    light.location = (0.0, 0.0, 1.9)
+    scene.collection.objects.link(light)
+    render.add_camera(scene, (0.0, -1.9, 0.0), rotation=(math.pi / 2, 0.0, 0.0), lens=18)
+    scenes.diffuse_white(box)
+    reference = _render(scene, tmp_path, "box-diffuse")
+    select_only(box)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    coating = _render(scene, tmp_path, "box-coating")
+    ratio = coating.mean() / reference.mean()
+    print(f"closed box: coating / Diffuse BSDF = {ratio:.4f}")
+    assert abs(ratio - 1.0) <= 0.02
+
+
+def _highlight(image: np.ndarray) -> tuple[np.ndarray, int]:
+    """Centroid (row, column) and area of the pixels above half the maximum,
+    the image first averaged over 3 x 3 px (the flakes' glints are single pixels)."""
+    grey = image.mean(axis=2)
+    padded = np.pad(grey, 1, mode="edge")
+    grey = sum(padded[dy : dy + grey.shape[0], dx : dx + grey.shape[1]] for dy in range(3) for dx in range(3)) / 9.0
+    mask = grey > 0.5 * grey.max()
+    rows, cols = np.nonzero(mask)
+    return np.array([rows.mean(), cols.mean()]), int(mask.sum())
+
+
+def test_a_softbox_shows_on_the_clear_coat_as_on_a_principled_coat(scene, tmp_path):
+    """A clear coat over a dark binder (the physical model without flakes, coat
+    alpha 0.01): the fit finds the coat, and a rectangular area light shows on
+    it where and as large as on a Principled BSDF's coat of the fitted IOR and
+    roughness. Tolerance: the centroid within 1.5 px, the area within 25%."""
+    dataset = tmp_path / "coat.exr"
+    r = run_ecoat(
+        *"--log-level warning synth --preset vmp --param coverage=0 --param coat_roughness=0.01".split(),
+        *"--representation isotropic --step-theta-h 1 --step-theta-d 5 --tile-size 1 --out".split(),
+        str(dataset),
+    )
+    assert r.returncode == 0, r.stderr
+    obj = scenes.top_down_scene(scene, resolution=64, samples=16)
+    render.add_camera(scene, (0.0, -2.0, 2.0), rotation=(math.radians(45), 0.0, 0.0), ortho_scale=2.0)
+    data = bpy.data.lights.new("softbox", "AREA")
+    data.shape, data.size, data.size_y, data.energy = "RECTANGLE", 0.6, 0.3, 300.0
+    light = bpy.data.objects.new("softbox", data)
+    light.location = (0.2, 2.0, 2.0)
+    light.rotation_euler = (math.radians(-45), 0.0, 0.0)
+    scene.collection.objects.link(light)
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+    ior, roughness = script.inputs["coat_ior"].default_value, script.inputs["coat_roughness"].default_value
+    assert script.inputs["coat_weight"].default_value == pytest.approx(1.0, abs=0.02)
+    assert roughness == pytest.approx(0.1, abs=0.01)
+    coating = _render(scene, tmp_path, "coat-ecoat")
+
+    principled = bpy.data.materials.new("principled coat")
+    bsdf = render.node_tree(principled).nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    bsdf.inputs["Coat Weight"].default_value = 1.0
+    bsdf.inputs["Coat IOR"].default_value = ior
+    bsdf.inputs["Coat Roughness"].default_value = roughness
+    obj.material_slots[0].material = principled
+    reference = _render(scene, tmp_path, "coat-principled")
+    (c_at, c_area), (r_at, r_area) = _highlight(coating), _highlight(reference)
+    print(f"softbox on the coat: ecoat at {c_at} over {c_area} px, Principled at {r_at} over {r_area} px")
+    assert np.abs(c_at - r_at).max() <= 1.5  # px
+    assert abs(c_area - r_area) <= 0.25 * r_area
+
+
+def test_a_missing_world_image_is_named_and_the_lamps_still_render(scene, tmp_path, lambert_dataset):
+    obj = scenes.top_down_scene(scene, resolution=16, samples=1)
+    render.add_point_light(scene, "key", (0.3, 0.2, 1.5), 50.0)
+    image = softbox_hdri(tmp_path / "gone.exr")
+    hdri_world(scene, image)
+    image.unlink()
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    assert "gone.exr" in " ".join(lights.warnings(scene))
+    script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+    assert script.inputs["world_table"].default_value == ""
+    assert _render(scene, tmp_path, "gone").max() > 0.01
