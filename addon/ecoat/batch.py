@@ -51,7 +51,7 @@ if __package__ in (None, ""):  # run as a script by Blender (-P): make the packa
 
 import bpy  # noqa: E402
 
-from ecoat import render  # noqa: E402
+from ecoat import lights, render  # noqa: E402
 from ecoat.errors import EcoatError  # noqa: E402
 
 
@@ -322,6 +322,7 @@ def render_frames(
                 continue
             print(f"batch: [{done}/{total}] {problem}: rendering the frame again", flush=True)
         scene.frame_set(frame)
+        lights.sync(scene)  # the lights and the world's table (a changed world baked)
         start = time.perf_counter()
         # Rendered under temporary names and renamed only once both read back
         # whole: a full disk or a kill never leaves a frame that looks done.

@@ -12,7 +12,7 @@ from __future__ import annotations
 import bpy
 from bpy.app.handlers import persistent
 
-from . import lights, material
+from . import lights, material, world
 
 
 @persistent
@@ -28,6 +28,8 @@ def _on_load(*_args) -> None:
 @persistent
 def _on_update(scene, depsgraph=None) -> None:
     try:
+        if world.baking():  # the world's own bake render: nothing of the scene's
+            return
         lights.sync_if_changed(scene)
     except Exception as e:  # a handler must never break Blender
         print(f"ecoat: could not sync the coating's lights: {e}")

@@ -157,14 +157,16 @@ def release_old_linking(scene: bpy.types.Scene) -> None:
         bpy.data.collections.remove(old)
 
 
-def sync(scene: bpy.types.Scene) -> int:
-    """Drives every coating material from the scene's lights; returns their count."""
+def sync(scene: bpy.types.Scene, can_bake: bool = True) -> int:
+    """Drives every coating material from the scene's lights and points it at
+    the world's table; returns the lights' count. A world that must be baked
+    is baked only when `can_bake` (an operator, not a handler)."""
     lights = scene_lights(scene)
     mats = material.coating_materials()
     for mat in mats:
         drive(mat, lights)
     release_old_linking(scene)
-    problem = world.sync(scene, [m.node_tree.nodes[material.SCRIPT_NODE] for m in mats])
+    problem = world.sync(scene, [m.node_tree.nodes[material.SCRIPT_NODE] for m in mats], can_bake)
     if problem:
         _world_problems[scene.name] = problem
     else:
@@ -177,5 +179,5 @@ def sync_if_changed(scene: bpy.types.Scene) -> bool:
     """Syncs when the lights changed since the last sync; True if it did."""
     if not material.coating_materials() or scene.ecoat.light_signature == signature(scene):
         return False
-    sync(scene)
+    sync(scene, can_bake=False)
     return True

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import subprocess
 from dataclasses import dataclass
@@ -45,6 +46,7 @@ class WorldSource:
     strength: float = 1.0
     rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
     colorspace: str = ""  # the image's, when it is not scene-linear
+    bake: str = ""  # the world to bake into `image` first (a world of other nodes)
 
     def arguments(self) -> list[str]:
         args = ["--strength", repr(self.strength), "--rotation", ",".join(repr(r) for r in self.rotation)]
@@ -56,11 +58,22 @@ class WorldSource:
 
     def key(self) -> str:
         """Names the table by what it is made of: the image's content, not its path."""
-        content = packing.file_digest(Path(self.image)) if self.image else ""
+        content = _digest(Path(self.image)) if self.image else ""
         text = json.dumps(
             [self.color, self.strength, self.rotation, self.colorspace, content, TABLE_RESOLUTION, "world-2"]
         )
         return hashlib.sha1(text.encode(), usedforsecurity=False).hexdigest()
+
+
+_digests: dict[tuple[str, int, int], str] = {}  # (path, size, mtime_ns) -> content digest
+
+
+def _digest(path: Path) -> str:
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key not in _digests:
+        _digests[key] = packing.file_digest(path)
+    return _digests[key]
 
 
 def _linked_node(socket):
@@ -92,17 +105,14 @@ def describe(scene: bpy.types.Scene) -> tuple[WorldSource | None, str | None]:
             f"world '{world.name}': a {background.bl_label} node feeds the World Output; only a Background is read",
         )
     if background.inputs["Strength"].is_linked:
-        return None, f"world '{world.name}': the Background's strength is linked from nodes; it cannot be tabulated"
+        return _baked_source(world)
     strength = float(background.inputs["Strength"].default_value)
     source = _linked_node(background.inputs["Color"])
     if source is None:
         c = tuple(float(v) for v in background.inputs["Color"].default_value[:3])
         return WorldSource(color=c, strength=strength), None
     if source.type != "TEX_ENVIRONMENT":
-        return None, (
-            f"world '{world.name}': a {source.bl_label} node lights it; only an Environment Texture or a colour is "
-            f"tabulated, so the world reaches the coating through its fitted closures only"
-        )
+        return _baked_source(world)
     if source.projection != "EQUIRECTANGULAR":
         return (
             None,
@@ -120,18 +130,117 @@ def describe(scene: bpy.types.Scene) -> tuple[WorldSource | None, str | None]:
     rotation = (0.0, 0.0, 0.0)
     mapping = _linked_node(source.inputs["Vector"])
     if mapping is not None:
-        if mapping.type != "MAPPING" or mapping.vector_type not in ("POINT", "VECTOR"):
-            return (
-                None,
-                f"world '{world.name}': the Environment Texture's vector comes from a {mapping.bl_label}; "
-                "only a Mapping node's rotation is read",
-            )
-        if any(s.is_linked for s in mapping.inputs if s.name in ("Rotation", "Scale")):
-            return None, f"world '{world.name}': the Mapping node's rotation or scale is linked from nodes"
+        if (
+            mapping.type != "MAPPING"
+            or mapping.vector_type not in ("POINT", "VECTOR")
+            or any(s.is_linked for s in mapping.inputs if s.name in ("Rotation", "Scale"))
+        ):
+            return _baked_source(world)
         rotation = tuple(float(v) for v in mapping.inputs["Rotation"].default_value)
     space = image.colorspace_settings.name
     colorspace = "" if space in LINEAR_SPACES else space
     return WorldSource(image=str(path), strength=strength, rotation=rotation, colorspace=colorspace), None
+
+
+BAKE_HEIGHT = 256  # rows of the equirectangular image a world of other nodes is baked to
+BAKE_SAMPLES = 64
+
+
+def _value(value) -> str:
+    if isinstance(value, (int, float, str, bool)) or value is None:
+        return repr(value)
+    if hasattr(value, "name"):
+        return value.name  # an ID (an image, a texture)
+    try:
+        return repr(tuple(value))
+    except TypeError:
+        return repr(value)
+
+
+def _tree_state(world) -> str:
+    """Every setting of every node of the world's tree, and its links: a
+    baked world is made again when any of them changes."""
+    skip = {"location", "width", "height", "select", "name", "label", "color", "hide", "mute"}
+    parts = []
+    for node in sorted(world.node_tree.nodes, key=lambda n: n.name):
+        props = [
+            f"{p.identifier}={_value(getattr(node, p.identifier, None))}"
+            for p in node.bl_rna.properties
+            if not p.is_readonly and p.identifier not in skip
+        ]
+        for socket in node.inputs:
+            if not socket.is_linked and hasattr(socket, "default_value"):
+                props.append(f"{socket.identifier}={_value(socket.default_value)}")
+        parts.append(f"{node.bl_idname}:{node.name}:{';'.join(props)}")
+    links = sorted(
+        f"{k.from_node.name}.{k.from_socket.identifier}>{k.to_node.name}.{k.to_socket.identifier}"
+        for k in world.node_tree.links
+    )
+    return "|".join(parts + links)
+
+
+def _baked_source(world) -> tuple[WorldSource | None, str | None]:
+    """A world of other nodes (a Sky Texture, gradients, a linked strength):
+    baked to an equirectangular image when the lights are synced by an
+    operator (Assign, Refresh Lights, a batch render), then tabulated."""
+    key = hashlib.sha1(_tree_state(world).encode(), usedforsecurity=False).hexdigest()
+    baked = table_folder() / f"baked_{key}.exr"
+    note = None
+    if any(n.type == "LIGHT_PATH" for n in world.node_tree.nodes):
+        note = f"world '{world.name}': it uses a Light Path node; it is baked as the camera sees it"
+    if not baked.is_file():
+        return WorldSource(image=str(baked), bake=world.name), note
+    return WorldSource(image=str(baked)), note
+
+
+_baking = False
+
+
+def baking() -> bool:
+    """True while a world is being baked: the handlers leave that render alone."""
+    return _baking
+
+
+def bake(world, target: Path) -> None:
+    """Renders `world` alone through an equirectangular camera (Cycles, box
+    filter: each pixel the mean radiance over it) into `target`."""
+    global _baking
+    _baking = True
+    scene = bpy.data.scenes.new("ecoat world bake")
+    cam_data = bpy.data.cameras.new("ecoat world bake")
+    cam = bpy.data.objects.new("ecoat world bake", cam_data)
+    try:
+        scene.world = world
+        cam_data.type = "PANO"
+        cam_data.panorama_type = "EQUIRECTANGULAR"
+        # Cycles' panoramic camera, turned so its image is the Environment
+        # Texture's convention (centre towards +X, top towards +Z).
+        cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+        scene.render.engine = "CYCLES"
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = BAKE_SAMPLES
+        scene.cycles.use_denoising = False
+        scene.cycles.pixel_filter_type = "BOX"
+        scene.cycles.filter_width = 1.0
+        scene.render.resolution_x, scene.render.resolution_y = 2 * BAKE_HEIGHT, BAKE_HEIGHT
+        scene.render.resolution_percentage = 100
+        scene.view_settings.view_transform = "Standard"
+        scene.view_settings.look = "None"
+        scene.view_settings.exposure = 0.0
+        scene.view_settings.gamma = 1.0
+        scene.render.image_settings.file_format = "OPEN_EXR"
+        scene.render.image_settings.color_depth = "32"
+        partial = target.with_name(f".partial-{os.getpid()}-{target.name}")
+        scene.render.filepath = str(partial)
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        os.replace(partial, target)
+    finally:
+        _baking = False
+        bpy.data.objects.remove(cam)
+        bpy.data.cameras.remove(cam_data)
+        bpy.data.scenes.remove(scene)
 
 
 def signature(scene: bpy.types.Scene) -> str:
@@ -140,7 +249,7 @@ def signature(scene: bpy.types.Scene) -> str:
     if source is None:
         return f"world:none:{problem}"
     stamp = ""
-    if source.image:
+    if source.image and Path(source.image).is_file():
         st = Path(source.image).stat()
         stamp = f"{st.st_size}:{st.st_mtime_ns}"
     return f"world:{source}:{stamp}"
@@ -169,15 +278,23 @@ def ensure_table(source: WorldSource) -> Path:
     return target
 
 
-def sync(scene: bpy.types.Scene, scripts) -> str | None:
+def sync(scene: bpy.types.Scene, scripts, can_bake: bool = True) -> str | None:
     """Points every Script node in `scripts` at the world's table (or at none);
-    returns a warning for what the table leaves out, if anything."""
+    returns a warning for what the table leaves out, if anything. A world that
+    must be baked is baked only when `can_bake` (not from inside a handler)."""
     from .errors import EcoatError
 
     source, problem = describe(scene)
     table = ""
+    if source is not None and source.bake and not can_bake:
+        problem = f"world '{source.bake}': changed; Refresh Lights bakes it (until then it lights the closures only)"
+        source = None
     if source is not None:
         try:
+            if source.bake:
+                table_folder().mkdir(parents=True, exist_ok=True)
+                bake(bpy.data.worlds[source.bake], Path(source.image))
+                source = WorldSource(image=source.image)
             table = str(ensure_table(source))
         except (EcoatError, OSError, subprocess.SubprocessError) as e:
             problem = f"world '{scene.world.name}': {e}; the coating renders from the lamps and its fitted closures"

@@ -283,6 +283,3 @@ def test_world_light_reaches_the_coat_and_the_base(scene, tmp_path, metallic_dat
     assert coated.max() > 3.0 * base_only.max()  # the sun mirrored in the fitted coat
     assert base_only.max() > 0.0  # the base takes world light too
 
-    # A Sky Texture is not tabulated: the world reaches the closures only, and
-    # the warnings say so.
-    assert "Sky Texture" in " ".join(lights.warnings(scene))

@@ -280,3 +280,35 @@ def test_a_missing_world_image_is_named_and_the_lamps_still_render(scene, tmp_pa
     script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
     assert script.inputs["world_table"].default_value == ""
     assert _render(scene, tmp_path, "gone").max() > 0.01
+
+
+def test_a_sky_texture_is_baked_and_its_table_carries_the_data(scene, tmp_path, ggx_dataset):
+    """A Sky Texture world (Nishita, with its sun) is baked to an
+    equirectangular image when the coating is assigned; with the closures off,
+    the table made of it lights the data as Cycles' Glossy is lit by the sky
+    itself. Tolerance: the mean within 3% (the bake's 64 samples a pixel
+    resolve the sun disc's edge), 25 dB."""
+    obj = scenes.top_down_scene(scene, resolution=24, samples=64)
+    scene.cycles.filter_width = 1.5
+    world = bpy.data.worlds.new("sky")
+    tree = render.node_tree(world)
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sun_elevation = math.radians(50.0)
+    tree.links.new(sky.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    tree.nodes["Background"].inputs["Strength"].default_value = 0.05
+    scene.world = world
+    reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, "sky")
+    assert script.inputs["world_table"].default_value, "the sky was not baked"
+    assert not any("Sky" in w for w in lights.warnings(scene))
+    emission_only(script)
+    coating = _render(scene, tmp_path, "sky-coating")
+    value = psnr(coating, reference)
+    print(f"baked sky, table alone: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f} of Glossy's")
+    assert coating.mean() == pytest.approx(reference.mean(), rel=0.03)
+    assert value >= 25.0
+    # Changed in a handler (no bake there): named, and the closures carry it.
+    sky.sun_elevation = math.radians(30.0)
+    bpy.context.view_layer.update()
+    assert any("Refresh Lights bakes it" in w for w in lights.warnings(scene))
+    assert bpy.ops.ecoat.refresh_lights() == {"FINISHED"}
+    assert script.inputs["world_table"].default_value
