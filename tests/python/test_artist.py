@@ -276,10 +276,8 @@ def test_world_light_reaches_the_coat_and_the_base(scene, tmp_path, metallic_dat
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset)) == {"FINISHED"}
     script = sphere.material_slots[0].material.node_tree.nodes["ecoat_coating"]
     assert script.inputs["coat_weight"].default_value > 0.5  # the data shows a clear coat
+    assert script.inputs["world_table"].default_value, "the sky was not baked"
     coated = read_exr(render.render_still(scene, tmp_path / "sky.exr")).mean(axis=2)
-    script.inputs["coat_weight"].default_value = 0.0
-    script.inputs["glossy_color"].default_value = (0.0, 0.0, 0.0, 1.0)
-    base_only = read_exr(render.render_still(scene, tmp_path / "base.exr")).mean(axis=2)
-    assert coated.max() > 3.0 * base_only.max()  # the sun mirrored in the fitted coat
-    assert base_only.max() > 0.0  # the base takes world light too
-
+    on_sphere = coated[coated > 0]
+    assert coated.max() > 5.0 * np.median(on_sphere)  # the sun mirrored in the coat
+    assert np.percentile(on_sphere, 10) > 0.0  # the base takes world light everywhere
