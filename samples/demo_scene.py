@@ -76,8 +76,6 @@ def build_scene(dataset: str | None, material: str, resolution: tuple[int, int],
         ecoat.register()
     scene = bpy.context.scene
     render.configure_cycles(scene, resolution, samples)
-    # Glints seen through diffuse bounces are fireflies at low sample counts.
-    scene.cycles.sample_clamp_indirect = 4.0
     world = bpy.data.worlds.new("studio")
     render.node_tree(world).nodes["Background"].inputs["Color"].default_value = (0.05, 0.055, 0.06, 1.0)
     scene.world = world

@@ -140,4 +140,4 @@ def test_ggx_dataset_matches_cycles_glossy_bsdf_under_a_point_light(scene, tmp_p
     assert reference.max() > 0.05
     value = psnr(image, reference)
     print(f"ggx dataset against Cycles' Glossy BSDF: {value:.1f} dB")
-    assert value >= 40.0, f"PSNR {value:.1f} dB against Cycles' Glossy BSDF"
+    assert value >= 60.0, f"PSNR {value:.1f} dB against Cycles' Glossy BSDF"

@@ -1,0 +1,64 @@
+"""Benchmark: Cycles render time of the product shot (samples/product_shot.py:
+a rounded coated box beside a Principled car paint box, a studio HDRI and two
+area softboxes, the denoiser on) against the same shot with the coated box
+in the Principled car paint too, at the same resolution and samples. Prints
+the times and their ratio (best of `repeats`).
+
+    .venv/bin/python samples/bench_product.py --dataset FILE [--resolution 320x180] [--samples 16] [--repeats 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bpy  # noqa: E402
+
+import product_shot  # noqa: E402
+
+
+def best_time(repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        bpy.ops.render.render(write_still=False)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", required=True, help="ecoat dataset (.exr)")
+    parser.add_argument("--resolution", default="320x180")
+    parser.add_argument("--samples", type=int, default=16)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--out", default="out/bench", help="folder for the shot's HDRI")
+    args = parser.parse_args(argv)
+    try:
+        resolution = tuple(int(v) for v in args.resolution.lower().split("x"))
+    except ValueError:
+        parser.error(f"--resolution: expected WIDTHxHEIGHT, got '{args.resolution}'")
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    try:
+        product_shot.build_scene(args.dataset, Path(args.out) / "product-hdri.exr", resolution, args.samples)
+    except RuntimeError as e:
+        print(f"bench_product: error: {e}", file=sys.stderr)
+        return 1
+    coated = best_time(args.repeats)
+    box = bpy.data.objects["coated box"]
+    product_shot.car_paint(box)
+    box.material_slots[0].material = box.data.materials[-1]
+    principled = best_time(args.repeats)
+    print(f"product shot {args.resolution}, {args.samples} samples, denoiser on:")
+    print(f"  ecoat coated box     {coated:7.2f} s")
+    print(f"  Principled car paint {principled:7.2f} s")
+    print(f"  ratio                {coated / principled:7.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
