@@ -57,7 +57,7 @@ def scene_lights(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 def signature(scene: bpy.types.Scene) -> str:
     """What the drivers depend on beyond the values they read: which lights,
     their types and shapes. A change means the lights must be synced again."""
-    parts = [world.signature(scene)]
+    parts = [world.signature(scene), f"osl:{material.osl_runs(scene)}"]
     for obj in scene_lights(scene):
         data = obj.data
         parts.append(
@@ -163,8 +163,10 @@ def sync(scene: bpy.types.Scene, can_bake: bool = True) -> int:
     is baked only when `can_bake` (an operator, not a handler)."""
     lights = scene_lights(scene)
     mats = material.coating_materials()
+    osl = material.osl_runs(scene)
     for mat in mats:
         drive(mat, lights)
+        material.route(mat, osl)
     release_old_linking(scene)
     problem = world.sync(scene, [m.node_tree.nodes[material.SCRIPT_NODE] for m in mats], can_bake)
     if problem:

@@ -15,6 +15,10 @@ import bpy
 from . import packing, paths, render
 
 SCRIPT_NODE = "ecoat_coating"
+OUTPUT_NODE = "ecoat output"  # Cycles: the OSL shader, or the fitted closures where OSL cannot run
+EEVEE_OUTPUT_NODE = "ecoat eevee output"  # EEVEE and the viewport: the fitted closures
+# The fitted closures (closure_fit.h) as Cycles' and EEVEE's own nodes.
+FIT_DIFFUSE, FIT_GLOSSY, FIT_COAT, FIT_SUM = "ecoat fit diffuse", "ecoat fit glossy", "ecoat fit coat", "ecoat fit"
 # Shader inputs linked from the Texture Coordinate and Tangent nodes.
 LINKED_INPUTS = ("uv", "tangent", "object_position", "object_normal")
 # The material's ecoat settings the shader reads, each driven into the input
@@ -73,7 +77,10 @@ def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str) ->
     script.location = (-100, 0)
     _compile_shader(script)
     output = tree.nodes.new("ShaderNodeOutputMaterial")
+    output.name = OUTPUT_NODE
+    output.target = "CYCLES"
     output.location = (250, 0)
+    _build_fit(tree)
     if "BSDF" not in script.outputs:
         raise packing.EcoatError(
             f"the OSL shader '{script.filepath}' did not compile or its parameters could not be read "
@@ -109,12 +116,79 @@ def _compile_shader(script) -> None:
             scene.render.engine = engine
 
 
+def _build_fit(tree) -> None:
+    """The fitted closures in plain nodes: a Diffuse BSDF, a Glossy BSDF (GGX)
+    and a Principled BSDF holding only its coat (black base, no specular),
+    added; EEVEE's output shows them, and Cycles' where OSL cannot run."""
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.name = FIT_DIFFUSE
+    glossy = tree.nodes.new("ShaderNodeBsdfAnisotropic")  # Cycles' Glossy BSDF
+    glossy.name = FIT_GLOSSY
+    glossy.distribution = "GGX"
+    coat = tree.nodes.new("ShaderNodeBsdfPrincipled")
+    coat.name = FIT_COAT
+    coat.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    coat.inputs["Specular IOR Level"].default_value = 0.0
+    first = tree.nodes.new("ShaderNodeAddShader")
+    total = tree.nodes.new("ShaderNodeAddShader")
+    total.name = FIT_SUM
+    for k, node in enumerate((diffuse, glossy, coat)):
+        node.location = (-100, -350 - 200 * k)
+    first.location, total.location = (100, -400), (250, -450)
+    tree.links.new(diffuse.outputs["BSDF"], first.inputs[0])
+    tree.links.new(glossy.outputs["BSDF"], first.inputs[1])
+    tree.links.new(first.outputs["Shader"], total.inputs[0])
+    tree.links.new(coat.outputs["BSDF"], total.inputs[1])
+    eevee = tree.nodes.new("ShaderNodeOutputMaterial")
+    eevee.name = EEVEE_OUTPUT_NODE
+    eevee.target = "EEVEE"
+    eevee.location = (450, -450)
+    tree.links.new(total.outputs["Shader"], eevee.inputs["Surface"])
+
+
+def _apply_fit(tree, inputs: dict) -> None:
+    """The pack's fitted closures onto the plain nodes (materials made before
+    the fit existed have none: they keep rendering through OSL only)."""
+    if FIT_SUM not in tree.nodes:
+        return
+    diffuse, glossy, coat = tree.nodes[FIT_DIFFUSE], tree.nodes[FIT_GLOSSY], tree.nodes[FIT_COAT]
+    diffuse.inputs["Color"].default_value = (*inputs["diffuse_albedo"], 1.0)
+    diffuse.inputs["Roughness"].default_value = 0.0
+    glossy.inputs["Color"].default_value = (*inputs["glossy_color"], 1.0)
+    glossy.inputs["Roughness"].default_value = inputs["glossy_roughness"]
+    coat.inputs["Coat Weight"].default_value = min(1.0, inputs["coat_weight"])
+    coat.inputs["Coat IOR"].default_value = inputs["coat_ior"]
+    coat.inputs["Coat Roughness"].default_value = inputs["coat_roughness"]
+
+
+def route(mat: bpy.types.Material, osl: bool) -> None:
+    """Cycles' output takes the OSL shader where OSL runs, else the fitted
+    closures (which need no OSL): never a black object."""
+    tree = mat.node_tree
+    output, script = tree.nodes.get(OUTPUT_NODE), tree.nodes.get(SCRIPT_NODE)
+    if output is None or script is None or FIT_SUM not in tree.nodes:
+        return
+    source = script.outputs["BSDF"] if osl else tree.nodes[FIT_SUM].outputs["Shader"]
+    links = output.inputs["Surface"].links
+    if not links or links[0].from_socket != source:
+        tree.links.new(source, output.inputs["Surface"])
+
+
+def osl_runs(scene: bpy.types.Scene) -> bool:
+    """Whether Cycles runs the OSL shader in this scene (on the CPU: the
+    shader's trace() calls keep it off OptiX)."""
+    return scene.render.engine == "CYCLES" and scene.cycles.shading_system and scene.cycles.device == "CPU"
+
+
 def apply_pack(script, pack: packing.Pack) -> None:
-    """Sets the Script node's inputs that the pack decides, as the pack says.
-    Colour sockets hold RGBA; the pack's colours are RGB."""
-    for key, value in packing.shader_inputs(pack).items():
+    """Sets the Script node's inputs that the pack decides, as the pack says,
+    and the fitted closures' nodes. Colour sockets hold RGBA; the pack's
+    colours are RGB."""
+    inputs = packing.shader_inputs(pack)
+    for key, value in inputs.items():
         socket = script.inputs[key]
         socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
+    _apply_fit(script.id_data, inputs)
 
 
 def drive_settings(mat: bpy.types.Material) -> None:
@@ -199,9 +273,15 @@ def osl_problems(scene: bpy.types.Scene) -> list[str]:
     """Why the coating would not render its data in this scene, for a report."""
     problems = []
     if scene.render.engine != "CYCLES" or not scene.cycles.shading_system:
-        problems.append("the coating renders its data in Cycles with Open Shading Language, which this scene has off")
+        problems.append(
+            "the coating renders its data in Cycles with Open Shading Language, which this scene has off; "
+            "until then it renders its fitted closures (no flakes)"
+        )
     if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
-        problems.append("Cycles runs OSL on the CPU (and on OptiX GPUs); on other GPUs the coating renders black")
+        problems.append(
+            "the coating's shader runs on the CPU (its trace() calls keep it off OptiX); "
+            "on the GPU it renders its fitted closures (no flakes)"
+        )
     return problems
 
 

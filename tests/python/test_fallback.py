@@ -1,0 +1,111 @@
+"""Where the OSL shader cannot run (OSL off, a GPU device) and in EEVEE, the
+coating renders its fitted closures as plain nodes, never black; checked with
+Cycles' SVM on the CPU against the fit's own formula."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from ecoat import lights, material, render
+
+import scenes
+from conftest import psnr, read_exr, run_ecoat, select_only
+
+LIGHT = (0.5, 0.3, 1.2)
+POWER = 50.0
+
+
+def _ggx(alpha: float, wi: np.ndarray, wv: np.ndarray) -> np.ndarray:
+    """Cycles' Glossy BSDF (GGX, no Fresnel) for unit directions (n = +z)."""
+    a2 = alpha * alpha
+    h = wi + wv
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    d = a2 / (math.pi * (1 + (a2 - 1) * h[..., 2] ** 2) ** 2)
+
+    def lam(c):
+        return 0.5 * (np.sqrt(1 + a2 * (1 - c * c) / (c * c)) - 1)
+
+    return d / (1 + lam(wi[..., 2]) + lam(wv[..., 2])) / (4 * wi[..., 2] * wv[..., 2])
+
+
+def test_without_osl_the_fitted_closures_render_as_their_formula(scene, tmp_path):
+    """A `ggx` dataset with Cycles' OSL off: Cycles (SVM) renders the fitted
+    Glossy BSDF, which must be the fit's formula under a point light,
+    >= 40 dB; the report says so, and the device and engine stay."""
+    dataset = tmp_path / "ggx.exr"
+    r = run_ecoat(
+        *"--log-level warning synth --preset ggx --param roughness=0.4 --param color=0.9,0.7,0.5".split(),
+        *"--representation isotropic --step-theta-h 2 --step-theta-d 2 --tile-size 1 --out".split(),
+        str(dataset),
+    )
+    assert r.returncode == 0, r.stderr
+    obj = scenes.top_down_scene(scene, resolution=32, samples=1)
+    render.add_point_light(scene, "light", LIGHT, POWER)
+    scene.cycles.shading_system = False
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    assert scene.cycles.shading_system is False and scene.cycles.device == "CPU"
+    assert any("fitted closures" in p for p in material.osl_problems(scene))
+    mat = obj.material_slots[0].material
+    output = mat.node_tree.nodes[material.OUTPUT_NODE]
+    assert output.inputs["Surface"].links[0].from_node.name == material.FIT_SUM
+    image = read_exr(render.render_still(scene, tmp_path / "svm.exr"))
+
+    glossy = mat.node_tree.nodes[material.FIT_GLOSSY]
+    colour = np.array(glossy.inputs["Color"].default_value[:3])
+    alpha = glossy.inputs["Roughness"].default_value ** 2
+    assert colour == pytest.approx([0.9, 0.7, 0.5], abs=0.01)
+    assert alpha == pytest.approx(0.16, abs=0.002)
+    centres = np.array([(x, y, 0.0) for x, y in scenes.pixel_centres(32)])
+    to_light = np.array(LIGHT) - centres
+    d2 = (to_light**2).sum(axis=1)
+    wi = to_light / np.sqrt(d2)[:, None]
+    wv = np.tile([0.0, 0.0, 1.0], (len(centres), 1))
+    f = _ggx(alpha, wi, wv)
+    expected = (f * POWER / (4 * math.pi * d2) * wi[:, 2])[:, None] * colour
+    value = psnr(image, expected.reshape(32, 32, 3))
+    print(f"fitted closures without OSL against their formula: {value:.1f} dB")
+    assert value >= 40.0
+
+    # OSL on again: the shader is back on Cycles' output at the next sync.
+    scene.cycles.shading_system = True
+    bpy.context.view_layer.update()
+    lights.sync_if_changed(scene)
+    assert output.inputs["Surface"].links[0].from_node.name == material.SCRIPT_NODE
+
+
+def test_a_gpu_device_gets_the_fitted_closures_and_eevee_its_own_output(scene, lambert_dataset):
+    obj = scenes.top_down_scene(scene, resolution=16, samples=1)
+    scene.cycles.device = "GPU"
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    assert scene.cycles.device == "GPU"  # never switched
+    tree = obj.material_slots[0].material.node_tree
+    assert tree.nodes[material.OUTPUT_NODE].inputs["Surface"].links[0].from_node.name == material.FIT_SUM
+    eevee = tree.nodes[material.EEVEE_OUTPUT_NODE]
+    assert eevee.target == "EEVEE" and eevee.inputs["Surface"].links[0].from_node.name == material.FIT_SUM
+    assert tree.nodes[material.FIT_DIFFUSE].inputs["Color"].default_value[0] == pytest.approx(1.0, abs=1e-3)
+    scene.cycles.device = "CPU"
+    bpy.context.view_layer.update()
+    lights.sync_if_changed(scene)
+    assert tree.nodes[material.OUTPUT_NODE].inputs["Surface"].links[0].from_node.name == material.SCRIPT_NODE
+
+
+def test_eevee_renders_the_fitted_closures(scene, tmp_path, lambert_dataset):
+    """EEVEE (the viewport's Material Preview too) shows the fitted Diffuse
+    BSDF of a white Lambertian: its mean within 10% of Cycles' own Diffuse
+    BSDF under the same point light (EEVEE's shading is its own), not black."""
+    obj = scenes.top_down_scene(scene, resolution=32, samples=16)
+    render.add_point_light(scene, "light", LIGHT, POWER)
+    scenes.diffuse_white(obj)
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    scene.render.engine = "BLENDER_EEVEE"
+    image = read_exr(render.render_still(scene, tmp_path / "eevee.exr"))
+    print(f"EEVEE: mean {image.mean():.4f}, Cycles' Diffuse BSDF {reference.mean():.4f}")
+    assert image.mean() == pytest.approx(reference.mean(), rel=0.10)
