@@ -8,13 +8,13 @@ from __future__ import annotations
 import bpy
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
+from test_world import hdri_world, softbox_hdri
 
 import ecoat
 from ecoat import render
 
 import scenes
 from conftest import read_exr, select_only
-from test_world import hdri_world, softbox_hdri
 
 
 def _contrast(image: np.ndarray) -> float:
@@ -42,6 +42,7 @@ def test_the_denoiser_keeps_the_flakes(tmp_path, metallic_dataset):
     hdri = softbox_hdri(tmp_path / "softbox.exr")
     converged = _contrast(_shot(tmp_path, metallic_dataset, hdri, 256, False))
     denoised = _contrast(_shot(tmp_path, metallic_dataset, hdri, 16, True))
-    print(f"flake contrast: denoised at 16 samples {denoised:.3f}, converged {converged:.3f}, kept {denoised / converged:.0%}")
+    kept = denoised / converged
+    print(f"flake contrast: denoised at 16 samples {denoised:.3f}, converged {converged:.3f}, kept {kept:.0%}")
     assert converged > 0.2, "no flakes to keep"
     assert denoised >= 0.7 * converged
