@@ -43,7 +43,8 @@ namespace {
 // The names ecoat writes into a pack folder (pack.h), and its temporaries.
 bool is_pack_file_name(const std::string& name)
 {
-    if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name.rfind(".partial-", 0) == 0)
+    if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_pattern.exr" ||
+        name.rfind(".partial-", 0) == 0)
         return true;
     const std::string prefix = "ecoat_atlas_", suffix = ".exr";
     if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
@@ -334,10 +335,14 @@ Result<PageLayout> page_layout(int slots, int tw, int th, int page_size)
     return p;
 }
 
-// Each slot's mean over its tile, gathered page by page: what the closures
-// are fitted to (closure_fit.h).
+// Each slot's mean over its tile, and the tile's texel pattern (each texel
+// over its slot's mean, averaged over the slots), gathered page by page: what
+// the closures are fitted to (closure_fit.h) and the pattern their base
+// follows in the shader.
 struct SlotMeans {
     std::vector<Rgb> means;
+    std::vector<double> ratio_sum;               // per texel and channel
+    std::array<double, 3> ratio_count{0, 0, 0};  // slots that had light, per channel
     void add(int slot, const float* tile, size_t texels)
     {
         std::array<double, 3> s{0, 0, 0};
@@ -345,6 +350,34 @@ struct SlotMeans {
             for (int c = 0; c < 3; ++c) s[c] += tile[k * 3 + c];
         means[size_t(slot)] = {float(s[0] / double(texels)), float(s[1] / double(texels)),
                                float(s[2] / double(texels))};
+        if (ratio_sum.empty()) ratio_sum.assign(texels * 3, 0.0);
+        for (int c = 0; c < 3; ++c) {
+            const double mean = s[size_t(c)] / double(texels);
+            if (mean <= 1e-9) continue;
+            for (size_t k = 0; k < texels; ++k)
+                ratio_sum[k * 3 + size_t(c)] += tile[k * 3 + size_t(c)] / mean;
+            ratio_count[size_t(c)] += 1.0;
+        }
+    }
+    // The pattern, its mean 1 per channel (1 where no slot had light).
+    std::vector<float> pattern(size_t texels) const
+    {
+        std::vector<float> p(texels * 3, 1.f);
+        for (int c = 0; c < 3; ++c) {
+            if (ratio_count[size_t(c)] <= 0.0) continue;
+            double total = 0.0;
+            for (size_t k = 0; k < texels; ++k) total += ratio_sum[k * 3 + size_t(c)];
+            // At most 16 times the mean (a glint), then the mean made 1 again.
+            double clipped = 0.0;
+            for (size_t k = 0; k < texels; ++k) {
+                const double v = std::min(16.0, ratio_sum[k * 3 + size_t(c)] * double(texels) / total);
+                p[k * 3 + size_t(c)] = float(v);
+                clipped += v;
+            }
+            for (size_t k = 0; k < texels; ++k)
+                p[k * 3 + size_t(c)] = float(p[k * 3 + size_t(c)] * double(texels) / clipped);
+        }
+        return p;
     }
 };
 
@@ -387,7 +420,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     log_info("packing " + std::to_string(d.slot_count()) + " images into " + std::to_string(pl.pages) +
              " page(s) in " + out_dir);
     Progress progress("packing", pl.pages);
-    SlotMeans stats{std::vector<Rgb>(size_t(d.slot_count()))};
+    SlotMeans stats;
+    stats.means.resize(size_t(d.slot_count()));
     const size_t texels = size_t(tw) * th;
     nlohmann::json page_names = nlohmann::json::array();
     nlohmann::json files = nlohmann::json::object();
@@ -441,6 +475,12 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         }
         if (Status st = write_texture(cells, "ecoat_cells.exr", false); !st) return st;
     }
+    {
+        ImageBuf pattern(ImageSpec(tw, th, 3, TypeDesc::HALF), OIIO::InitializePixels::Yes);
+        const std::vector<float> p = stats.pattern(texels);
+        pattern.set_pixels(OIIO::ROI(0, tw, 0, th, 0, 1, 0, 3), TypeDesc::FLOAT, p.data());
+        if (Status st = write_texture(pattern, "ecoat_pattern.exr", false); !st) return st;
+    }
 
     // Cycles' own closures fitted to the data; the shader's emission adds
     // only what they miss.
@@ -464,6 +504,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     }
     inputs["cells"] = "ecoat_cells.exr";
     file_inputs.push_back("cells");
+    inputs["pattern"] = "ecoat_pattern.exr";
+    file_inputs.push_back("pattern");
     inputs["slots_per_page"] = pl.slots_per_page;
     inputs["tile_width"] = tw;
     inputs["tile_height"] = th;

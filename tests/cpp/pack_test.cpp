@@ -1,5 +1,6 @@
 #include "ecoat/pack.h"
 
+#include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
@@ -34,7 +35,8 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     EXPECT_EQ(in["cells_height"], 6);
     EXPECT_EQ(in["atlas0"], "ecoat_atlas_0.exr");
     EXPECT_EQ(in["atlas15"], "ecoat_atlas_0.exr");  // unused pages repeat page 0
-    EXPECT_EQ(j["shader_file_inputs"].size(), size_t(kMaxAtlasPages + 1));
+    EXPECT_EQ(in["pattern"], "ecoat_pattern.exr");
+    EXPECT_EQ(j["shader_file_inputs"].size(), size_t(kMaxAtlasPages + 2));  // the pages, cells, pattern
 
     // The atlas is a tiled, MIP-mapped texture whose top level holds the texels.
     auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_0.exr").string());
@@ -92,6 +94,30 @@ TEST(Pack, AMetallicPaintsClearCoatIsFitted)
     EXPECT_GT(in["coat_weight"].get<double>(), 0.5);
     EXPECT_LT(in["coat_roughness"].get<double>(), 0.3);
     EXPECT_LT(j["closure_fit_residual"].get<double>(), 0.1);  // the flakes' glints are left to the data
+
+    // The texel pattern the fitted base follows: mean 1, and the flakes in it.
+    OIIO::ImageBuf pattern((dir / "pack" / "ecoat_pattern.exr").string());
+    ASSERT_TRUE(pattern.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+    ASSERT_EQ(pattern.spec().width, d.header.tile_width);
+    auto stats = OIIO::ImageBufAlgo::computePixelStats(pattern);
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(stats.avg[size_t(c)], 1.0, 1e-3);
+        EXPECT_GT(stats.stddev[size_t(c)], 0.1);
+    }
+}
+
+TEST(Pack, AUniformTileHasAFlatPattern)
+{
+    fs::path dir = test::temp_dir("pack_flat");
+    Dataset d = test::synth_dataset("lambert", 1, 4);
+    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    OIIO::ImageBuf pattern((dir / "pack" / "ecoat_pattern.exr").string());
+    ASSERT_TRUE(pattern.read(0, 0, true, OIIO::TypeDesc::FLOAT));
+    auto stats = OIIO::ImageBufAlgo::computePixelStats(pattern);
+    for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(stats.min[size_t(c)], 1.0, 1e-3);
+        EXPECT_NEAR(stats.max[size_t(c)], 1.0, 1e-3);
+    }
 }
 
 TEST(Pack, UnwritableFolderIsReported)

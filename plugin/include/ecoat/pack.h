@@ -11,6 +11,9 @@
 //                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
 //                    BTF: 81 x 81, x = camera direction, y = light direction,
 //                    R = G = the slot shown there (the specular fix applied)
+//   ecoat_pattern.exr tiled half RGB, one tile's size: each texel over its
+//                    slot's mean, averaged over the slots (mean 1): the
+//                    texel pattern the fitted closures' base follows
 //   ecoat_pack.json  what the shader and the add-on need to address them,
 //                    written last, so its presence marks a complete pack.
 #pragma once
