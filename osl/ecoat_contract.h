@@ -48,6 +48,11 @@
 #define ECOAT_BTF_RING_AZIMUTHS {1, 6, 12, 18, 20, 24}
 #define ECOAT_BTF_DIRECTIONS 81
 
+// Each tile sits in its atlas page with this many texels of its own wrapped
+// edges around it, so that one bilinear texture() read between any two
+// texels of a tile, across its edge too, never touches a neighbouring tile.
+#define ECOAT_ATLAS_GUTTER 1
+
 // The world's light table (`ecoat world`): ECOAT_WORLD_TABLE_SIDE^2 directions
 // drawn from the world's radiance, stratified in the order of its cumulative
 // distribution; rows 0 .. SIDE-1 hold the unit directions (world space), rows

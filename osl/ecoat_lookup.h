@@ -44,35 +44,18 @@ int ecoat_wrap(int i, int n)
     return r < 0 ? r + n : r;
 }
 
-// One texel of one tile, exactly (no filtering).
-color ecoat_texel(EcoatGrid g, int slot, int x, int y)
+// Bilinear between the four texels around (u, v), wrapping at the tile
+// edges: one bilinear read of the atlas, whose tiles sit inside a gutter of
+// their own wrapped edges (ECOAT_ATLAS_GUTTER), at level 0 (no derivatives).
+color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
 {
     int page = slot / g.slots_per_page;
     int local = slot - page * g.slots_per_page;
-    int ax = (local % g.atlas_columns) * g.tile_width + x;
-    int ay = (local / g.atlas_columns) * g.tile_height + y;
-    return texture(g.pages[page], (ax + 0.5) / g.atlas_width, (ay + 0.5) / g.atlas_height, 0, 0, 0,
-                   0, "interp", "closest", "wrap", "clamp");
-}
-
-// Bilinear between the four texels around (u, v), wrapping at the tile edges.
-color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
-{
-    float x = u * g.tile_width - 0.5;
-    float y = v * g.tile_height - 0.5;
-    float fx = floor(x);
-    float fy = floor(y);
-    float ax = x - fx;
-    float ay = y - fy;
-    int x0 = ecoat_wrap((int)fx, g.tile_width);
-    int x1 = ecoat_wrap((int)fx + 1, g.tile_width);
-    int y0 = ecoat_wrap((int)fy, g.tile_height);
-    int y1 = ecoat_wrap((int)fy + 1, g.tile_height);
-    color a = ecoat_texel(g, slot, x0, y0);
-    color b = ecoat_texel(g, slot, x1, y0);
-    color c = ecoat_texel(g, slot, x0, y1);
-    color d = ecoat_texel(g, slot, x1, y1);
-    return (1 - ay) * ((1 - ax) * a + ax * b) + ay * ((1 - ax) * c + ax * d);
+    int pitch_x = g.tile_width + 2 * ECOAT_ATLAS_GUTTER, pitch_y = g.tile_height + 2 * ECOAT_ATLAS_GUTTER;
+    float x = (local % g.atlas_columns) * pitch_x + ECOAT_ATLAS_GUTTER + (u - floor(u)) * g.tile_width;
+    float y = (local / g.atlas_columns) * pitch_y + ECOAT_ATLAS_GUTTER + (v - floor(v)) * g.tile_height;
+    return texture(g.pages[page], x / g.atlas_width, y / g.atlas_height, 0, 0, 0, 0, "interp", "linear",
+                   "wrap", "clamp");
 }
 
 // R: the cell's slot (-1: not captured); G: the nearest captured slot.

@@ -392,7 +392,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     const bool btf = d.header.plan.representation == Representation::btf;
     const SpecularLobe lobe = options.resolve(d.header);
     const int tw = d.header.tile_width, th = d.header.tile_height;
-    auto pages = page_layout(d.slot_count(), tw, th, pack.page_size);
+    const int pw = tw + 2 * kAtlasGutter, ph = th + 2 * kAtlasGutter;  // a tile's pitch, gutters included
+    auto pages = page_layout(d.slot_count(), pw, ph, pack.page_size);
     if (!pages) return Status::failure("cannot pack into '" + out_dir + "': " + pages.error());
     const PageLayout& pl = *pages;
 
@@ -437,13 +438,23 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     for (int p = 0; p < pl.pages; ++p) {
         int first = p * pl.slots_per_page, count = std::min(pl.slots_per_page, d.slot_count() - first);
         if (Status st = load(first, count, tiles); !st) return st;
-        ImageSpec spec(pl.columns * tw, pl.rows * th, 3, TypeDesc::HALF);
+        ImageSpec spec(pl.columns * pw, pl.rows * ph, 3, TypeDesc::HALF);
         ImageBuf page(spec, OIIO::InitializePixels::Yes);
+        std::vector<float> framed(size_t(pw) * ph * 3);
         for (int k = 0; k < count; ++k) {
             const float* tile = tiles.data() + size_t(k) * texels * 3;
             stats.add(first + k, tile, texels);
-            int x0 = (k % pl.columns) * tw, y0 = (k / pl.columns) * th;
-            page.set_pixels(OIIO::ROI(x0, x0 + tw, y0, y0 + th, 0, 1, 0, 3), TypeDesc::FLOAT, tile);
+            // The tile inside its gutter of wrapped edges.
+            for (int y = 0; y < ph; ++y)
+                for (int x = 0; x < pw; ++x) {
+                    const int sx = ((x - kAtlasGutter) % tw + tw) % tw,
+                              sy = ((y - kAtlasGutter) % th + th) % th;
+                    for (int c = 0; c < 3; ++c)
+                        framed[(size_t(y) * pw + x) * 3 + size_t(c)] =
+                            tile[(size_t(sy) * tw + sx) * 3 + size_t(c)];
+                }
+            int x0 = (k % pl.columns) * pw, y0 = (k / pl.columns) * ph;
+            page.set_pixels(OIIO::ROI(x0, x0 + pw, y0, y0 + ph, 0, 1, 0, 3), TypeDesc::FLOAT, framed.data());
         }
         std::string name = "ecoat_atlas_" + std::to_string(p) + ".exr";
         if (Status st = write_texture(page, name, true); !st) return st;
@@ -510,8 +521,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     inputs["tile_width"] = tw;
     inputs["tile_height"] = th;
     inputs["atlas_columns"] = pl.columns;
-    inputs["atlas_width"] = pl.columns * tw;
-    inputs["atlas_height"] = pl.rows * th;
+    inputs["atlas_width"] = pl.columns * pw;
+    inputs["atlas_height"] = pl.rows * ph;
     inputs["cells_width"] = cw;
     inputs["cells_height"] = ch;
     add_axis_inputs(inputs, "theta_h", g.theta_h);

@@ -42,12 +42,21 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_0.exr").string());
     ASSERT_TRUE(atlas);
     EXPECT_GT(atlas->spec().tile_width, 0);
-    EXPECT_EQ(atlas->spec().width, 80);
+    // Each 8 px tile sits in a gutter of its own wrapped edges: a pitch of 10.
+    const int pitch = 8 + 2 * kAtlasGutter, width = 10 * pitch;
+    EXPECT_EQ(atlas->spec().width, width);
+    EXPECT_EQ(in["atlas_width"], width);
     std::vector<float> px(size_t(atlas->spec().width) * atlas->spec().height * 3);
     ASSERT_TRUE(atlas->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
-    int slot = 37, x = 3, y = 6;
-    int ax = (slot % 10) * 8 + x, ay = (slot / 10) * 8 + y;
-    EXPECT_EQ(px[(size_t(ay) * 80 + ax) * 3 + 1], r.texel(slot, x, y)[1]);
+    auto at = [&](int slot, int x, int y) {  // x, y from -1 to 8: the gutter included
+        const int ax = (slot % 10) * pitch + kAtlasGutter + x, ay = (slot / 10) * pitch + kAtlasGutter + y;
+        return px[(size_t(ay) * size_t(width) + size_t(ax)) * 3 + 1];
+    };
+    EXPECT_EQ(at(37, 3, 6), r.texel(37, 3, 6)[1]);
+    EXPECT_EQ(at(37, -1, 6), r.texel(37, 7, 6)[1]);  // the left gutter: the right edge
+    EXPECT_EQ(at(37, 8, 6), r.texel(37, 0, 6)[1]);   // the right gutter: the left edge
+    EXPECT_EQ(at(37, 3, -1), r.texel(37, 3, 7)[1]);
+    EXPECT_EQ(at(37, -1, 8), r.texel(37, 7, 0)[1]);  // a corner
 
     auto cells = OIIO::ImageInput::open((dir / "pack" / "ecoat_cells.exr").string());
     ASSERT_TRUE(cells);
@@ -135,21 +144,21 @@ TEST(Pack, ManyImagesGoToSeveralPagesReadPageByPage)
     ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
     Dataset r = read_dataset((dir / "d.exr").string()).take();
     PackOptions small;
-    small.page_size = 32;  // 4 x 4 tiles of 8 px a page: 83 images need 6 pages
+    small.page_size = 40;  // 4 x 4 tiles of 8 px (10 with their gutters) a page: 83 images need 6 pages
     ASSERT_TRUE(pack_dataset_file((dir / "d.exr").string(), (dir / "pack").string(), {}, small).ok());
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
     ASSERT_EQ(j["atlas_pages"].size(), 6u);
     EXPECT_EQ(j["shader_inputs"]["slots_per_page"], 16);
-    EXPECT_EQ(j["shader_inputs"]["atlas_width"], 32);
+    EXPECT_EQ(j["shader_inputs"]["atlas_width"], 40);
     EXPECT_EQ(j["shader_inputs"]["atlas5"], "ecoat_atlas_5.exr");
     // Slot 70 is on page 4, local 6: column 2, row 1.
     auto page = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_4.exr").string());
     ASSERT_TRUE(page);
-    std::vector<float> px(32 * 32 * 3);
+    std::vector<float> px(40 * 40 * 3);
     ASSERT_TRUE(page->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
-    int x = 5, y = 2, ax = 2 * 8 + x, ay = 1 * 8 + y;
-    EXPECT_EQ(px[(size_t(ay) * 32 + ax) * 3], r.texel(70, x, y)[0]);
+    int x = 5, y = 2, ax = 2 * 10 + kAtlasGutter + x, ay = 1 * 10 + kAtlasGutter + y;
+    EXPECT_EQ(px[(size_t(ay) * 40 + ax) * 3], r.texel(70, x, y)[0]);
 }
 
 TEST(Pack, TooManyPagesAreRefusedWithTheReason)
@@ -157,7 +166,7 @@ TEST(Pack, TooManyPagesAreRefusedWithTheReason)
     fs::path dir = test::temp_dir("pack_too_many");
     Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 8);
     PackOptions tiny;
-    tiny.page_size = 16;  // 4 tiles a page: 21 pages
+    tiny.page_size = 20;  // 4 tiles (10 px with their gutters) a page: 21 pages
     Status s = pack_dataset(d, (dir / "pack").string(), "", {}, tiny);
     ASSERT_FALSE(s.ok());
     EXPECT_NE(s.error().find("more than the 16"), std::string::npos) << s.error();

@@ -96,11 +96,11 @@ def test_metallic_coating_matches_the_cpp_lookup(scene, tmp_path, metallic_datas
 
 
 def test_a_pack_of_many_pages_renders_the_same(scene, tmp_path, metallic_dataset):
-    """83 tiles of 32 px on pages of 96 px: 10 pages, each addressed by the shader."""
+    """83 tiles of 32 px (34 with their gutters) on pages of 102 px: 10 pages, each addressed by the shader."""
     scenes.top_down_scene(scene, resolution=48)
     render.add_point_light(scene, "light", (0.3, -0.2, 1.1), LIGHT_POWER)
     images = []
-    for page_size in (4096, 96):
+    for page_size in (4096, 102):
         assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=3.0, page_size=page_size) == {
             "FINISHED"
         }

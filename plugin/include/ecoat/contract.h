@@ -13,6 +13,7 @@ inline constexpr int kMaxAtlasPages = ECOAT_MAX_ATLAS_PAGES;
 inline constexpr int kDefaultPageSize = ECOAT_DEFAULT_PAGE_SIZE;
 inline constexpr int kMaxLights = ECOAT_MAX_LIGHTS;
 inline constexpr int kWorldTableSide = ECOAT_WORLD_TABLE_SIDE;
+inline constexpr int kAtlasGutter = ECOAT_ATLAS_GUTTER;
 
 inline constexpr int kBtfDirections = ECOAT_BTF_DIRECTIONS;
 inline constexpr double kBtfRingStepDeg = ECOAT_BTF_RING_STEP_DEG;
