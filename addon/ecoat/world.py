@@ -99,12 +99,7 @@ def describe(scene: bpy.types.Scene) -> tuple[WorldSource | None, str | None]:
     background = _linked_node(out.inputs["Surface"]) if out else None
     if background is None:
         return None, None
-    if background.type != "BACKGROUND":
-        return (
-            None,
-            f"world '{world.name}': a {background.bl_label} node feeds the World Output; only a Background is read",
-        )
-    if background.inputs["Strength"].is_linked:
+    if background.type != "BACKGROUND" or background.inputs["Strength"].is_linked:
         return _baked_source(world)
     strength = float(background.inputs["Strength"].default_value)
     source = _linked_node(background.inputs["Color"])
@@ -113,14 +108,11 @@ def describe(scene: bpy.types.Scene) -> tuple[WorldSource | None, str | None]:
         return WorldSource(color=c, strength=strength), None
     if source.type != "TEX_ENVIRONMENT":
         return _baked_source(world)
-    if source.projection != "EQUIRECTANGULAR":
-        return (
-            None,
-            f"world '{world.name}': the Environment Texture's {source.projection.lower()} projection is not read",
-        )
     image = source.image
     if image is None:
         return None, f"world '{world.name}': the Environment Texture has no image"
+    if source.projection != "EQUIRECTANGULAR" or image.packed_file is not None:
+        return _baked_source(world)  # a mirror ball, or pixels held in the .blend
     path = Path(bpy.path.abspath(image.filepath, library=image.library)) if image.filepath else None
     if path is None or not path.is_file():
         return (
@@ -133,7 +125,10 @@ def describe(scene: bpy.types.Scene) -> tuple[WorldSource | None, str | None]:
         if (
             mapping.type != "MAPPING"
             or mapping.vector_type not in ("POINT", "VECTOR")
-            or any(s.is_linked for s in mapping.inputs if s.name in ("Rotation", "Scale"))
+            or any(s.is_linked for s in mapping.inputs if s.name in ("Location", "Rotation", "Scale"))
+            or (mapping.vector_type == "POINT" and any(abs(v) > 0.0 for v in mapping.inputs["Location"].default_value))
+            or len({round(float(v), 9) for v in mapping.inputs["Scale"].default_value}) != 1
+            or mapping.inputs["Scale"].default_value[0] <= 0.0
         ):
             return _baked_source(world)
         rotation = tuple(float(v) for v in mapping.inputs["Rotation"].default_value)
