@@ -48,7 +48,8 @@ def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
     assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == contract.get("AXIS_SQUARE_ROOT") == 1
     assert inputs["phi_d_count"] == inputs["phi_h_count"] == 1
     assert inputs["theta_d_count"] == 6 and inputs["theta_d_step"] == 15.0
-    assert inputs["atlas_width"] == inputs["atlas_columns"] * inputs["tile_width"]
+    gutter = contract.get("ATLAS_GUTTER")  # each tile inside a gutter of its wrapped edges
+    assert inputs["atlas_width"] == inputs["atlas_columns"] * (inputs["tile_width"] + 2 * gutter)
 
 
 def test_missing_dataset_is_named(tmp_path):

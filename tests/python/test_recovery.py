@@ -147,8 +147,8 @@ def test_a_failed_assign_leaves_the_assigned_coating_alone(scene, tmp_path, monk
 
 def test_pack_progress_moves_with_ecoats_own_report(tmp_path, metallic_dataset):
     """The progress a pack job shows is read from `ecoat pack`'s own lines:
-    a pack of 96-px pages (ten of them) reaches 100% when it is done."""
-    job = packing.PackJob(metallic_dataset, tmp_path / "cache" / "p", page_size=96)
+    a pack of 102-px pages (ten of them) reaches 100% when it is done."""
+    job = packing.PackJob(metallic_dataset, tmp_path / "cache" / "p", page_size=102)
     assert 0.0 <= job.progress() < 1.0
     pack = job.result()
     assert len(pack.pages) > 4

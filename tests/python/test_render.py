@@ -108,7 +108,12 @@ def test_a_pack_of_many_pages_renders_the_same(scene, tmp_path, metallic_dataset
         pages = {script.inputs[f"atlas{i}"].default_value for i in range(16)}
         assert len(pages) == (1 if page_size == 4096 else 10)
         images.append(render_to_array(scene, tmp_path, f"pages-{page_size}"))
-    assert np.array_equal(images[0], images[1])
+    # The same texels, read at coordinates of another page size: equal but
+    # for the float rounding of the linear read's weights (a texel coordinate
+    # on a 4096 px page is good to about 1e-4 texel): >= 70 dB.
+    value = psnr(images[1], images[0])
+    print(f"many pages against one: {value:.1f} dB")
+    assert value >= 70.0
 
 
 def test_ggx_dataset_matches_cycles_glossy_bsdf_under_a_point_light(scene, tmp_path):
