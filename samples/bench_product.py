@@ -11,22 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bpy  # noqa: E402
 import product_shot  # noqa: E402
-
-
-def best_time(repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        bpy.ops.render.render(write_still=False)
-        best = min(best, time.perf_counter() - start)
-    return best
+from bench_render import best_render_time  # noqa: E402
 
 
 def main(argv: list[str]) -> int:
@@ -47,11 +38,11 @@ def main(argv: list[str]) -> int:
     except RuntimeError as e:
         print(f"bench_product: error: {e}", file=sys.stderr)
         return 1
-    coated = best_time(args.repeats)
+    coated = best_render_time(args.repeats)
     box = bpy.data.objects["coated box"]
     product_shot.car_paint(box)
     box.material_slots[0].material = box.data.materials[-1]
-    principled = best_time(args.repeats)
+    principled = best_render_time(args.repeats)
     print(f"product shot {args.resolution}, {args.samples} samples, denoiser on:")
     print(f"  ecoat coated box     {coated:7.2f} s")
     print(f"  Principled car paint {principled:7.2f} s")

@@ -21,14 +21,19 @@ import bpy  # noqa: E402
 import demo_scene  # noqa: E402
 
 
-def time_render(dataset: str, material: str, resolution: tuple[int, int], samples: int, repeats: int) -> float:
-    demo_scene.build_scene(dataset, material, resolution, samples)
+def best_render_time(repeats: int) -> float:
+    """The shortest of `repeats` renders of the current scene, in seconds."""
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()
         bpy.ops.render.render(write_still=False)
         best = min(best, time.perf_counter() - start)
     return best
+
+
+def time_render(dataset: str, material: str, resolution: tuple[int, int], samples: int, repeats: int) -> float:
+    demo_scene.build_scene(dataset, material, resolution, samples)
+    return best_render_time(repeats)
 
 
 def main(argv: list[str]) -> int:

@@ -6,17 +6,14 @@
 #include <cstdio>
 
 #include "ecoat/log.h"
+#include "shading.h"
 
 namespace ecoat {
 
-namespace {
+using shading::cycles_ggx_reflection;
+using shading::fresnel_dielectric;
 
-double lambda(double alpha2, double cos_theta)
-{
-    const double c2 = cos_theta * cos_theta;
-    const double tan2 = std::max(0.0, 1.0 - c2) / std::max(c2, 1e-300);
-    return 0.5 * (std::sqrt(1.0 + alpha2 * tan2) - 1.0);
-}
+namespace {
 
 struct FitPoint {
     Vec3 wi, wv;
@@ -49,28 +46,6 @@ std::vector<DirectionPair> fit_directions(const SamplingPlan& plan)
     return out;
 }
 
-double fresnel_dielectric(double cos_i, double ior)
-{
-    cos_i = std::clamp(cos_i, 0.0, 1.0);
-    const double sin_t = std::sqrt(std::max(0.0, 1.0 - cos_i * cos_i)) / ior;
-    if (sin_t >= 1.0) return 1.0;
-    const double cos_t = std::sqrt(1.0 - sin_t * sin_t);
-    const double rs = (cos_i - ior * cos_t) / (cos_i + ior * cos_t);
-    const double rp = (cos_t - ior * cos_i) / (cos_t + ior * cos_i);
-    return 0.5 * (rs * rs + rp * rp);
-}
-
-double cycles_ggx_reflection(double alpha, Vec3 wi, Vec3 wv)
-{
-    if (wi.z <= 0.0 || wv.z <= 0.0) return 0.0;
-    const double alpha2 = alpha * alpha;
-    const Vec3 h = normalize(wi + wv);
-    const double denom = 1.0 + (alpha2 - 1.0) * h.z * h.z;
-    const double d = alpha2 / (kPi * std::max(denom * denom, 1e-300));
-    const double g2 = 1.0 / (1.0 + lambda(alpha2, wi.z) + lambda(alpha2, wv.z));
-    return d * g2 / (4.0 * wi.z * wv.z);
-}
-
 Rgb closure_fit_brdf(const ClosureFit& f, Vec3 wi, Vec3 wv)
 {
     if (wi.z <= 0.0 || wv.z <= 0.0) return {};
@@ -96,21 +71,6 @@ std::string closure_fit_summary(const ClosureFit& f)
         double(f.glossy.b), f.glossy_roughness, f.coat_weight, f.coat_ior, f.coat_roughness,
         100.0 * f.residual);
     return line;
-}
-
-std::vector<Rgb> slot_means(const Dataset& d)
-{
-    std::vector<Rgb> means(size_t(d.slot_count()));
-    const size_t texels = size_t(d.header.tile_width) * d.header.tile_height;
-    for (int s = 0; s < d.slot_count(); ++s) {
-        std::array<double, 3> sum{0, 0, 0};
-        const float* t = d.texel(s, 0, 0);
-        for (size_t k = 0; k < texels; ++k)
-            for (int c = 0; c < 3; ++c) sum[c] += t[k * 3 + c];
-        means[size_t(s)] = {float(sum[0] / double(texels)), float(sum[1] / double(texels)),
-                            float(sum[2] / double(texels))};
-    }
-    return means;
 }
 
 Result<Dataset> mean_tile_dataset(const Dataset& layout, const std::vector<Rgb>& means)

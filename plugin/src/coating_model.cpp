@@ -6,7 +6,6 @@
 // its own reflectance. Each flake reflects in a narrow lobe about its normal.
 #include "ecoat/coating_model.h"
 
-#include "ecoat/closure_fit.h"
 #include "shading.h"
 
 #include <algorithm>
@@ -66,7 +65,7 @@ public:
     Rgb brdf(double, double, Vec3 wi, Vec3 wv) const override
     {
         // alpha = 0 is a mirror: no finite BRDF a dataset could sample.
-        const double f = cycles_ggx_reflection(p_.roughness * p_.roughness, wi, wv);
+        const double f = shading::cycles_ggx_reflection(p_.roughness * p_.roughness, wi, wv);
         return {float(p_.color.r * f), float(p_.color.g * f), float(p_.color.b * f)};
     }
     double tile_size_mm() const override { return 5.0; }

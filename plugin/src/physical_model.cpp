@@ -39,6 +39,7 @@ namespace ecoat {
 
 namespace {
 
+using shading::fresnel_dielectric;
 using shading::ggx_d;
 using shading::mix64;
 using shading::smith_g1;
@@ -60,17 +61,6 @@ double gaussian(std::uint64_t seed, int a, int b, int c, int stream)
 }
 
 // Unpolarised Fresnel reflectance from a medium of index n1 into n2.
-double fresnel_dielectric(double cos_i, double n1, double n2)
-{
-    cos_i = std::clamp(cos_i, 0.0, 1.0);
-    double sin_t = n1 / n2 * std::sqrt(std::max(0.0, 1.0 - cos_i * cos_i));
-    if (sin_t >= 1.0) return 1.0;
-    double cos_t = std::sqrt(1.0 - sin_t * sin_t);
-    double rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
-    double rp = (n1 * cos_t - n2 * cos_i) / (n1 * cos_t + n2 * cos_i);
-    return 0.5 * (rs * rs + rp * rp);
-}
-
 // Narrow lobe over directions, normalised over the sphere for small widths.
 double lobe(double angle, double sigma)
 {
@@ -156,10 +146,9 @@ private:
     {
         const double ior = p_.coat_ior;
         Vec3 h = normalize(wi + wv);
-        double coat = fresnel_dielectric(dot(wi, h), 1.0, ior) * ggx_d(h.z, p_.coat_alpha) *
+        double coat = fresnel_dielectric(dot(wi, h), ior) * ggx_d(h.z, p_.coat_alpha) *
                       smith_g1(wi.z, p_.coat_alpha) * smith_g1(wv.z, p_.coat_alpha) / (4.0 * wi.z * wv.z);
-        double transmit =
-            (1.0 - fresnel_dielectric(wi.z, 1.0, ior)) * (1.0 - fresnel_dielectric(wv.z, 1.0, ior));
+        double transmit = (1.0 - fresnel_dielectric(wi.z, ior)) * (1.0 - fresnel_dielectric(wv.z, ior));
         Vec3 ti = refract_into(wi, ior), tv = refract_into(wv, ior);
         double under[3];
         if (!f.present) {

@@ -48,8 +48,8 @@ Result<Grid> load_grid(const WorldOptions& o)
     Grid g;
     g.height = std::max(4, o.resolution);
     g.width = 2 * g.height;
-    g.rgb.assign(size_t(g.width) * g.height * 3, 0.f);
     if (o.color) {
+        g.rgb.assign(size_t(g.width) * g.height * 3, 0.f);
         for (size_t k = 0; k < g.rgb.size(); k += 3) {
             g.rgb[k] = o.color->r;
             g.rgb[k + 1] = o.color->g;

@@ -120,6 +120,18 @@ def _glossy_and_coating(scene, tmp_path, obj, dataset, name):
     return reference, obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
 
 
+def _table_alone(scene, tmp_path, script, reference, label: str, rel: float, db: float) -> float:
+    """The coating with its fitted closures off, so the world's table alone
+    carries the data: its mean within `rel` of the reference's, and >= `db`."""
+    emission_only(script)
+    coating = _render(scene, tmp_path, label.replace(" ", "-").replace(",", ""))
+    value = psnr(coating, reference)
+    print(f"{label}: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f} of Glossy's")
+    assert coating.mean() == pytest.approx(reference.mean(), rel=rel)
+    assert value >= db
+    return value
+
+
 @pytest.mark.parametrize("shape", ["plane", "sphere"])
 def test_ggx_dataset_under_an_hdri_is_cycles_glossy(scene, tmp_path, ggx_dataset, shape):
     """Tolerance 40 dB (the issue's): the fitted Glossy closure carries the
@@ -153,12 +165,7 @@ def test_the_worlds_table_alone_carries_the_data_under_a_rotated_hdri(scene, tmp
     scene.cycles.filter_width = 1.5
     hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"), rotation=(0.3, -0.2, 2.0), interpolation="Closest")
     reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, "table")
-    emission_only(script)
-    coating = _render(scene, tmp_path, "table-coating")
-    value = psnr(coating, reference)
-    print(f"world table alone, rotated HDRI: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f} of Glossy's")
-    assert coating.mean() == pytest.approx(reference.mean(), rel=0.015)
-    assert value >= 30.0
+    value = _table_alone(scene, tmp_path, script, reference, "world table alone, rotated HDRI", rel=0.015, db=30.0)
     # Not by chance: the same with the table's world unrotated is far off.
     unrotated = tmp_path / "unrotated.exr"
     run = run_ecoat("world", "--image", str(tmp_path / "softbox.exr"), "--out", str(unrotated))
@@ -300,12 +307,7 @@ def test_a_sky_texture_is_baked_and_its_table_carries_the_data(scene, tmp_path, 
     reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, "sky")
     assert script.inputs["world_table"].default_value, "the sky was not baked"
     assert not any("Sky" in w for w in lights.warnings(scene))
-    emission_only(script)
-    coating = _render(scene, tmp_path, "sky-coating")
-    value = psnr(coating, reference)
-    print(f"baked sky, table alone: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f} of Glossy's")
-    assert coating.mean() == pytest.approx(reference.mean(), rel=0.03)
-    assert value >= 25.0
+    _table_alone(scene, tmp_path, script, reference, "baked sky, table alone", rel=0.03, db=25.0)
     # Changed in a handler (no bake there): named, and the closures carry it.
     sky.sun_elevation = math.radians(30.0)
     bpy.context.view_layer.update()

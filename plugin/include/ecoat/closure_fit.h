@@ -40,11 +40,6 @@ struct ClosureFit {
 /// frame; zero below the surface.
 Rgb closure_fit_brdf(const ClosureFit& fit, Vec3 wi, Vec3 wv);
 
-/// Cycles' GGX pieces: the distribution and the height-correlated masking.
-double cycles_ggx_reflection(double alpha, Vec3 wi, Vec3 wv);
-/// Unpolarised Fresnel reflectance from outside a dielectric of index `ior`.
-double fresnel_dielectric(double cos_i, double ior);
-
 /// Fits the closures to what `evaluator` returns at the tile's centre (a
 /// dataset whose tiles are their own means: see mean_tile_dataset) at the
 /// direction pairs, each weighted by cos_i cos_o (how much it lights a pixel).
@@ -61,9 +56,6 @@ std::vector<DirectionPair> fit_directions();
 
 /// One line for the log: the closures and what they leave.
 std::string closure_fit_summary(const ClosureFit& fit);
-
-/// The mean of each slot's tile.
-std::vector<Rgb> slot_means(const Dataset& dataset);
 
 /// A dataset of `layout`'s header and plan whose tiles are 1 x 1 px, slot s
 /// holding means[s]: what the closures, which have no texture, can show.
