@@ -20,8 +20,9 @@
 //                     by wavelength into a rainbow.
 // Flakes are found through a wrapping grid of cells (the tile repeats with no
 // seam); where several overlap, the top one shows. A pixel of a sampled
-// dataset integrates its footprint over a grid of sub-points about half a
-// flake apart (at most `pixel_samples` per edge), so several flakes can fall
+// dataset integrates its footprint over a grid of sub-points
+// `sample_spacing` flakes apart (half a flake; at most `pixel_samples` per
+// edge, 4 by default), so several flakes can fall
 // into one pixel. Wavelengths of R, G, B: 610, 550,
 // 465 nm. Deterministic for a seed.
 #include <algorithm>
@@ -124,9 +125,9 @@ public:
         if (wi.z <= 0.0 || wv.z <= 0.0) return {};
         wi = normalize(wi);
         wv = normalize(wv);
-        // Sub-points about half a flake apart, at most pixel_samples^2.
+        // Sub-points sample_spacing flakes apart, at most pixel_samples^2.
         double pixel_um = pixel * p_.tile_mm * 1000.0;
-        int n = std::clamp(int(std::ceil(pixel_um / (0.5 * p_.flake_size_um))), 1,
+        int n = std::clamp(int(std::ceil(pixel_um / (p_.sample_spacing * p_.flake_size_um))), 1,
                            std::max(1, int(std::lround(p_.pixel_samples))));
         double acc[3] = {0, 0, 0};
         for (int j = 0; j < n; ++j)
@@ -342,7 +343,8 @@ constexpr NumberParam kNumbers[] = {
     {"film_thickness_nm", &PhysicalParams::film_thickness_nm, 1.0, 2000.0},
     {"grating_period_um", &PhysicalParams::grating_period_um, 0.3, 20.0},
     {"tile_mm", &PhysicalParams::tile_mm, 0.01, 1000.0},
-    {"pixel_samples", &PhysicalParams::pixel_samples, 1.0, 16.0},
+    {"pixel_samples", &PhysicalParams::pixel_samples, 1.0, 64.0},
+    {"sample_spacing", &PhysicalParams::sample_spacing, 0.05, 4.0},
 };
 struct ColourParam {
     const char* key;

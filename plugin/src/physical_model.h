@@ -34,7 +34,8 @@ struct PhysicalParams {
     double grating_period_um = 1.4;                           ///< diffractive: grating period
     std::array<double, 3> order_efficiency{0.1, 0.35, 0.15};  ///< orders 0, 1, 2
     double tile_mm = 5.0;                                     ///< physical edge of one tile
-    double pixel_samples = 4.0;  ///< most sub-points per pixel edge when a pixel's footprint is integrated
+    double pixel_samples = 4.0;   ///< most sub-points per pixel edge when a pixel's footprint is integrated
+    double sample_spacing = 0.5;  ///< the sub-points' spacing, in median flake diameters
 };
 
 /// The preset's parameters, or false when `name` is not a physical preset.

@@ -16,6 +16,7 @@
 #include "ecoat/btf.h"
 #include "ecoat/capture.h"
 #include "ecoat/dataset.h"
+#include "ecoat/synth.h"
 #include "test_util.h"
 
 namespace ecoat {
@@ -69,47 +70,28 @@ Agreement compare(const Dataset& got, const Dataset& ref)
     return a;
 }
 
-// synth of the same preset (the library's fill_from_model).
-Dataset synth_of(const std::string& preset, const PlanOptions& plan, int tile)
+// synth of the same preset and plan, through the library's synth entry
+// point, with any of its parameters (for the physical presets,
+// pixel_samples sets how densely a texel's footprint is integrated).
+Dataset synth_of(const std::string& preset, const PlanOptions& plan, int tile,
+                 ModelParameters parameters = {})
 {
-    DatasetHeader h;
-    h.plan = plan;
-    h.tile_width = h.tile_height = tile;
-    Dataset d = make_empty_dataset(h).take();
-    auto model = make_coating_model(preset, 1);
-    EXPECT_TRUE(model.ok()) << model.error();
-    EXPECT_TRUE(fill_from_model(d, **model, 2).ok());
-    return d;
+    SynthOptions o;
+    o.preset = preset;
+    o.plan = plan;
+    o.tile_size = tile;
+    o.parameters = std::move(parameters);
+    o.threads = 2;
+    auto d = synthesize_dataset(o);
+    EXPECT_TRUE(d.ok()) << d.error();
+    return d.ok() ? d.take() : Dataset{};
 }
 
-// The same preset's texel means computed densely: the model's point BRDF
-// averaged over sub x sub points of each texel. synth's own texels are
-// means over at most pixel_samples^2 points (16 by default), which for
-// flakes far smaller than a texel are themselves noisy estimates; a camera
-// averages its whole footprint, so the per-tile PSNR is measured against
-// this converged mean (and reported against synth as well).
-Dataset dense_synth_of(const std::string& preset, const PlanOptions& plan, int tile, int sub)
-{
-    Dataset d = synth_of(preset, plan, tile);
-    auto model = make_coating_model(preset, 1).take();
-    for (int s = 0; s < d.slot_count(); ++s) {
-        const Sample& p = d.plan.samples[s];
-        Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
-        for (int y = 0; y < tile; ++y)
-            for (int x = 0; x < tile; ++x) {
-                double acc[3] = {0, 0, 0};
-                for (int j = 0; j < sub; ++j)
-                    for (int i = 0; i < sub; ++i) {
-                        Rgb c =
-                            model->brdf((x + (i + 0.5) / sub) / tile, (y + (j + 0.5) / sub) / tile, wi, wv);
-                        acc[0] += c.r, acc[1] += c.g, acc[2] += c.b;
-                    }
-                float* t = d.texel(s, x, y);
-                for (int c = 0; c < 3; ++c) t[c] = float(acc[c] / (sub * sub));
-            }
-    }
-    return d;
-}
+// synth's parameters for texels integrated as densely as a camera's
+// footprint: 32 x 32 sub-points a tenth of a flake apart (synth's default,
+// 4 x 4 half a flake apart, is a noisy estimate of a texel's mean wherever
+// many flakes fall into one texel).
+const ModelParameters kDenseTexels = {{"pixel_samples", "32"}, {"sample_spacing", "0.1"}};
 
 double seconds_since(std::chrono::steady_clock::time_point t0)
 {
@@ -121,7 +103,8 @@ double seconds_since(std::chrono::steady_clock::time_point t0)
 // EXR with up to 1 stop of exposure jitter, the tile found by the fiducial
 // markers, divided by the white reference, 16 px tiles.
 // Tolerances from the issue: >= 30 dB PSNR per tile and the mean BRDF within
-// 2%, against the dense mean; the mean also against synth itself.
+// 2%, against synth with texels integrated densely (kDenseTexels); the
+// mean also against synth with its default texels.
 // 8 px tiles and a 320 px camera: at grazing views the tile is foreshortened
 // to about 3 camera px per texel, below which the camera's own blur costs
 // the 30 dB (16 px tiles: the worst tile 28-29 dB). 8-bit PNG fails on the
@@ -156,11 +139,12 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
     double t_imp = seconds_since(t0);
     ASSERT_TRUE(got.ok()) << got.error();
     EXPECT_EQ(got->header.plan.representation, Representation::bivariate_isotropic);  // inferred
-    Agreement dense = compare(*got, dense_synth_of(sim.preset, sim.plan, imp.tile_size, 32));
+    Agreement dense = compare(*got, synth_of(sim.preset, sim.plan, imp.tile_size, kDenseTexels));
     Agreement plain = compare(*got, synth_of(sim.preset, sim.plan, imp.tile_size));
     std::printf(
-        "bivariate isotropic round trip: against the dense mean tile PSNR min %.2f median %.2f dB, mean "
-        "BRDF error %.3f%%; against synth min %.2f median %.2f dB, %.3f%%; simulate %.1f s, import %.1f s\n",
+        "bivariate isotropic round trip: against synth with dense texels, tile PSNR min %.2f median %.2f dB, "
+        "mean BRDF error %.3f%%; against synth's default texels min %.2f median %.2f dB, %.3f%%; simulate "
+        "%.1f s, import %.1f s\n",
         dense.min_psnr, dense.median_psnr, 100 * dense.mean_error, plain.min_psnr, plain.median_psnr,
         100 * plain.mean_error, t_sim, t_imp);
     EXPECT_GE(dense.min_psnr, 30.0);
@@ -168,43 +152,71 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
     EXPECT_LE(plain.mean_error, 0.02);
 }
 
-// BTF: all 81 x 81 pairs, tiny photos (48 x 36 px, 2 px tiles) of the
-// Lambertian preset, the tile given by the table's corners, 8-bit PNG with
-// noise and exposure jitter: the plan inference, matching and radiometry of
-// 6561 photos (the bivariate test above covers a textured coating). Tolerances
-// from the issue: >= 30 dB per tile, mean BRDF within 2% of synth.
-TEST(ImportRoundTrip, BtfFromTinyPngPhotos)
+// BTF: all 81 x 81 pairs through simulate-capture and import images, the
+// tile given by the table's corners, the plan inferred, with exposure
+// jitter. Tolerances from the issue: >= 30 dB per tile, mean BRDF within 2%
+// of synth.
+Agreement btf_round_trip(const char* name, const std::string& preset, SimulateCaptureOptions::Format format,
+                         int camera_width, int tile_size)
 {
-    auto dir = test::temp_dir("import_roundtrip_btf");
+    auto dir = test::temp_dir(name);
     SimulateCaptureOptions sim;
-    sim.preset = "lambert";
+    sim.preset = preset;
     sim.plan = PlanOptions::paper_defaults(Representation::btf);
-    sim.camera_width = 48;
-    sim.camera_height = 36;
+    sim.camera_width = camera_width;
+    sim.camera_height = camera_width * 3 / 4;
     sim.supersampling = 1;
-    sim.format = SimulateCaptureOptions::Format::png;
+    sim.format = format;
     sim.exposure_jitter = 1.0;
+    sim.camera_distance_mm = 20000.0;
+    sim.light_distance_mm = 10000.0;
     sim.threads = 2;
     auto t0 = std::chrono::steady_clock::now();
-    ASSERT_TRUE(simulate_capture(sim, dir.string()).ok());
+    EXPECT_TRUE(simulate_capture(sim, dir.string()).ok());
     double t_sim = seconds_since(t0);
     ImportImagesOptions imp;
     imp.table = (dir / "captures.csv").string();
     imp.white_reference = (dir / "white.csv").string();
     imp.geometry.mode = TileGeometry::Mode::corners;
-    imp.tile_size = 2;
+    imp.tile_size = tile_size;
     imp.threads = 2;
     t0 = std::chrono::steady_clock::now();
     auto got = import_images(imp);
     double t_imp = seconds_since(t0);
-    ASSERT_TRUE(got.ok()) << got.error();
-    ASSERT_EQ(got->header.plan.representation, Representation::btf);  // inferred
-    ASSERT_EQ(got->slot_count(), 6561);
-    Agreement a = compare(*got, synth_of(sim.preset, sim.plan, 2));
+    EXPECT_TRUE(got.ok()) << got.error();
+    if (!got.ok()) return {};
+    EXPECT_EQ(got->header.plan.representation, Representation::btf);  // inferred
+    EXPECT_EQ(got->slot_count(), 6561);
+    Agreement a = compare(*got, synth_of(sim.preset, sim.plan, tile_size));
     std::printf(
-        "BTF round trip: tile PSNR min %.2f median %.2f dB, mean BRDF error %.3f%%; simulate %.1f s, import "
-        "%.1f s\n",
-        a.min_psnr, a.median_psnr, 100 * a.mean_error, t_sim, t_imp);
+        "BTF round trip, %s: tile PSNR min %.2f median %.2f dB, mean BRDF error %.3f%%; simulate %.1f s, "
+        "import %.1f s\n",
+        preset.c_str(), a.min_psnr, a.median_psnr, 100 * a.mean_error, t_sim, t_imp);
+    return a;
+}
+
+// The ggx preset (Cycles' GGX, roughness 0.5, a coloured highlight) in
+// linear EXR: the angular structure of a glossy coating over the whole dome.
+// At 48 px the grazing views' tile is about 3 camera px tall and the grey
+// board around it bleeds in (14.7 dB at 75 degrees); at 96 px the worst tile
+// is 32 dB, at 160 px 55 dB. A flaked BTF (polychromatic, 4 px tiles) needs
+// several camera sub-samples per pixel for its glints: at 160 px and one
+// sub-sample the worst tile is 8.5 dB, and 6561 such photos take minutes,
+// so the textured round trip is the bivariate test above.
+TEST(ImportRoundTrip, BtfOfAGlossyCoatingFromExrPhotos)
+{
+    Agreement a =
+        btf_round_trip("import_roundtrip_btf_ggx", "ggx", SimulateCaptureOptions::Format::exr, 96, 2);
+    EXPECT_GE(a.min_psnr, 30.0);
+    EXPECT_LE(a.mean_error, 0.02);
+}
+
+// Tiny 8-bit PNG photos with noise (48 x 36 px, 2 px tiles) of the
+// Lambertian: the sRGB decoding, noise and exposure of 6561 photos.
+TEST(ImportRoundTrip, BtfFromTinyPngPhotos)
+{
+    Agreement a =
+        btf_round_trip("import_roundtrip_btf", "lambert", SimulateCaptureOptions::Format::png, 48, 2);
     EXPECT_GE(a.min_psnr, 30.0);
     EXPECT_LE(a.mean_error, 0.02);
 }

@@ -91,21 +91,31 @@ def test_round_trip_of_the_white_lambertian(lambert_capture, tmp_path):
 
 
 def test_round_trip_of_a_flaky_coating_keeps_the_mean(tmp_path):
-    """polychromatic through linear EXR photos, the camera 20 m and the light
-    10 m away: the mean BRDF within 2% of synth's dataset (the issue's bound),
-    both read back by `ecoat lookup` at the texel centres."""
+    """polychromatic through 320 x 240 linear EXR photos, the camera 20 m and
+    the light 10 m away, the tile found by its markers and resampled to 8 px,
+    against synth of the same preset with texels integrated as
+    densely as a camera's footprint (32 x 32 sub-points a tenth of a flake
+    apart), both read back by `ecoat lookup` at the texel centres. The
+    issue's bounds: each tile at >= 30 dB PSNR (its own peak), the mean BRDF
+    within 2%."""
     cap = simulate(
         tmp_path / "poly",
-        *"--preset polychromatic --camera 160x120 --format exr --camera-distance 20000 --light-distance 10000".split(),
+        *"--preset polychromatic --camera 320x240 --format exr --camera-distance 20000 --light-distance 10000".split(),
     )
     out = tmp_path / "poly.exr"
     r = import_images(
-        cap / "captures.csv", out, "--corners", "--white-reference", str(cap / "white.csv"), "--tile-size", "4"
+        cap / "captures.csv",
+        out,
+        *"--markers auto --white-reference".split(),
+        str(cap / "white.csv"),
+        "--tile-size",
+        "8",
     )
     assert r.returncode == 0, r.stderr
     ref = tmp_path / "ref.exr"
     r = run_ecoat(
-        *"synth --preset polychromatic --representation bivariate-isotropic --tile-size 4 --out".split(),
+        *"synth --preset polychromatic --representation bivariate-isotropic --tile-size 8".split(),
+        *"--param pixel_samples=32 --param sample_spacing=0.1 --out".split(),
         str(ref),
     )
     assert r.returncode == 0, r.stderr
@@ -113,7 +123,10 @@ def test_round_trip_of_a_flaky_coating_keeps_the_mean(tmp_path):
         {k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))}
         for row in read_rows(cap / "captures.csv")
     ]
-    got, want = texel_values(out, 4, samples), texel_values(ref, 4, samples)
+    got, want = texel_values(out, 8, samples), texel_values(ref, 8, samples)
+    mse = ((got - want) ** 2).mean(axis=(1, 2))
+    psnr = 10 * np.log10(want.max(axis=(1, 2)) ** 2 / np.maximum(mse, 1e-30))
+    assert psnr.min() >= 30.0, (psnr.min(), samples[int(psnr.argmin())])
     assert abs(got.mean() / want.mean() - 1.0) < 0.02
 
 
