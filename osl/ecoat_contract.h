@@ -10,7 +10,7 @@
 
 // The pack's format: ecoat_pack.json's "format_version". A pack of another
 // version is made again.
-#define ECOAT_PACK_FORMAT_VERSION 4
+#define ECOAT_PACK_FORMAT_VERSION 5
 
 // Atlas pages the shader addresses (its inputs atlas0 .. atlas15), and the
 // default edge of a page in px (a page of half-float RGB stays at 100 MB and
@@ -48,9 +48,11 @@
 #define ECOAT_BTF_RING_AZIMUTHS {1, 6, 12, 18, 20, 24}
 #define ECOAT_BTF_DIRECTIONS 81
 
-// Each tile sits in its atlas page with this many texels of its own wrapped
-// edges around it, so that one bilinear texture() read between any two
-// texels of a tile, across its edge too, never touches a neighbouring tile.
+// Each tile sits in its atlas page with at least this many texels of its own
+// wrapped edges around it, so that one bilinear texture() read between any
+// two texels of a tile, across its edge too, never touches a neighbouring
+// tile. Packs with MIP-filtered lookups (the pack's atlas_mip) use half a
+// tile instead (atlas_gutter_x, atlas_gutter_y).
 #define ECOAT_ATLAS_GUTTER 1
 
 // The world's light table (`ecoat world`): ECOAT_WORLD_TABLE_SIDE^2 directions

@@ -35,6 +35,20 @@ struct EcoatGrid {
     float specular_k;
     color specular_color;
     float specular_alpha;
+    // Footprint filtering (the pack's atlas_mip): gutters, each slot's mean,
+    // the magnification filter, and the tile coordinates' derivatives over
+    // the pixel at the shading point (set per tile cell).
+    int gutter_x;
+    int gutter_y;
+    int mip;
+    string means;
+    int means_width;
+    int means_height;
+    string interp;  // "linear" or "smartcubic" (close-up magnification)
+    float dudx;
+    float dvdx;
+    float dudy;
+    float dvdy;
 };
 
 // Integer modulo that stays in [0, n) for negative i.
@@ -44,18 +58,42 @@ int ecoat_wrap(int i, int n)
     return r < 0 ? r + n : r;
 }
 
-// Bilinear between the four texels around (u, v), wrapping at the tile
-// edges: one bilinear read of the atlas, whose tiles sit inside a gutter of
-// their own wrapped edges (ECOAT_ATLAS_GUTTER), at level 0 (no derivatives).
+// The tile of `slot` around (u, v), wrapping at its edges, filtered over
+// the pixel's footprint (g.dudx .. g.dvdy, in tiles). Close up (a footprint
+// under a quarter of the tile) it is one texture() read of the atlas, whose
+// tiles sit inside gutters of their own wrapped edges: bilinear or
+// smart-cubic when magnified, and with MIP-mapped packs filtered by
+// OpenImageIO over the footprint. From a quarter of the tile to the whole
+// tile it blends (in log2 of the footprint) into the slot's mean, which alone
+// answers beyond: a distant tile converges instead of aliasing.
 color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
 {
-    int page = slot / g.slots_per_page;
-    int local = slot - page * g.slots_per_page;
-    int pitch_x = g.tile_width + 2 * ECOAT_ATLAS_GUTTER, pitch_y = g.tile_height + 2 * ECOAT_ATLAS_GUTTER;
-    float x = (local % g.atlas_columns) * pitch_x + ECOAT_ATLAS_GUTTER + (u - floor(u)) * g.tile_width;
-    float y = (local / g.atlas_columns) * pitch_y + ECOAT_ATLAS_GUTTER + (v - floor(v)) * g.tile_height;
-    return texture(g.pages[page], x / g.atlas_width, y / g.atlas_height, 0, 0, 0, 0, "interp", "linear",
-                   "wrap", "clamp");
+    float tile = min(g.tile_width, g.tile_height);
+    float footprint = max(hypot(g.dudx * g.tile_width, g.dvdx * g.tile_height),
+                          hypot(g.dudy * g.tile_width, g.dvdy * g.tile_height));
+    float near = 0.25 * tile;
+    float to_mean = footprint > near ? clamp(0.5 * log2(footprint / near), 0.0, 1.0) : 0.0;
+    color c = color(0);
+    if (to_mean < 1.0) {
+        int page = slot / g.slots_per_page;
+        int local = slot - page * g.slots_per_page;
+        int pitch_x = g.tile_width + 2 * g.gutter_x, pitch_y = g.tile_height + 2 * g.gutter_y;
+        float x = (local % g.atlas_columns) * pitch_x + g.gutter_x + (u - floor(u)) * g.tile_width;
+        float y = (local / g.atlas_columns) * pitch_y + g.gutter_y + (v - floor(v)) * g.tile_height;
+        // Derivatives in the page's [0, 1] coordinates, the footprint kept
+        // within a quarter tile (inside the gutters at every level it uses).
+        float k = g.mip ? min(1.0, near / max(footprint, 1e-9)) : 0.0;
+        float sx = k * g.tile_width / g.atlas_width, sy = k * g.tile_height / g.atlas_height;
+        c = texture(g.pages[page], x / g.atlas_width, y / g.atlas_height, g.dudx * sx, g.dvdx * sy,
+                    g.dudy * sx, g.dvdy * sy, "interp", g.interp, "wrap", "clamp");
+    }
+    if (to_mean > 0.0) {
+        color m = texture(g.means, (slot % g.means_width + 0.5) / g.means_width,
+                          (slot / g.means_width + 0.5) / g.means_height, 0, 0, 0, 0, "interp", "closest",
+                          "wrap", "clamp");
+        c = mix(c, m, to_mean);
+    }
+    return c;
 }
 
 // R: the cell's slot (-1: not captured); G: the nearest captured slot.

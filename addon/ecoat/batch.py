@@ -240,6 +240,8 @@ SHOT_SETTINGS = (
     "randomize",
     "blend_width",
     "random_seed",
+    "filter_lookups",
+    "magnification",
     "exposure",
     "tint",
     "flake_scale",

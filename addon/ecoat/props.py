@@ -14,6 +14,10 @@ MAPPINGS = (
     ("UV", "UV", "Tiles follow the mesh's UV map (tiles per UV unit)"),
     ("TRIPLANAR", "Triplanar", "Object-space projection with the tile's physical size, for meshes without good UVs"),
 )
+MAGNIFICATIONS = (
+    ("LINEAR", "Bilinear", "Straight lines between texels: sharp, the data as measured"),
+    ("SMOOTH", "Smooth", "Bicubic between texels: no visible texel grid in extreme close-ups"),
+)
 
 
 class EcoatMaterialSettings(bpy.types.PropertyGroup):
@@ -69,7 +73,7 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
     randomize: bpy.props.BoolProperty(
         name="Randomize Tiles",
         description="Turn and shift each tile cell at random, blended at the borders, to hide repetition",
-        default=False,
+        default=True,
     )
     blend_width: FloatProperty(
         name="Blend Width",
@@ -79,6 +83,18 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
         max=0.5,
     )
     random_seed: IntProperty(name="Seed", description="Seed of the tiles' turns and shifts", default=0)
+    filter_lookups: bpy.props.BoolProperty(
+        name="Filter Flakes",
+        description="Filter the flakes over each pixel (MIP-mapped): a distant tile blends into its mean and "
+        "converges in a few samples instead of aliasing; off reads single points",
+        default=True,
+    )
+    magnification: bpy.props.EnumProperty(
+        name="Close-up",
+        description="How flakes larger than a pixel are reconstructed between their texels",
+        items=MAGNIFICATIONS,
+        default="LINEAR",
+    )
 
 
 def _library_items(self, context):

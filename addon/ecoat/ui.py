@@ -61,6 +61,9 @@ def _draw(layout, context) -> None:
         box.prop(mat.ecoat, "exposure")
         box.prop(mat.ecoat, "tint")
         box.prop(mat.ecoat, "flake_scale")
+        row = box.row()
+        row.prop(mat.ecoat, "filter_lookups")
+        row.prop(mat.ecoat, "magnification", text="")
 
 
 class ECOAT_PT_material(bpy.types.Panel):

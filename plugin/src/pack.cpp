@@ -44,7 +44,7 @@ namespace {
 bool is_pack_file_name(const std::string& name)
 {
     if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_pattern.exr" ||
-        name.rfind(".partial-", 0) == 0)
+        name == "ecoat_means.exr" || name.rfind(".partial-", 0) == 0)
         return true;
     const std::string prefix = "ecoat_atlas_", suffix = ".exr";
     if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
@@ -335,6 +335,49 @@ Result<PageLayout> page_layout(int slots, int tw, int th, int page_size)
     return p;
 }
 
+// The atlas: each tile inside a gutter of its own wrapped edges. For
+// MIP-filtered lookups the gutter is half a tile, so that a tile's pitch is
+// twice the tile: with tiles of a power of two, each block of 2 x 2 periods
+// stays apart from its neighbours in every MIP level down to the one where
+// the tile is a texel, and each level's texels are exact box filters of the
+// periodic tile. Otherwise (tiles not a power of two, or more pages than the
+// shader addresses) the gutter is ECOAT_ATLAS_GUTTER and lookups read level
+// 0; `why_not` then says why (empty for one-texel tiles, their own mean).
+struct AtlasLayout {
+    PageLayout pages;
+    int gutter_x = kAtlasGutter, gutter_y = kAtlasGutter;
+    bool mip = false;
+    std::string why_not;
+};
+
+constexpr int kMeansWidth = 256;  // slots per row of ecoat_means.exr
+
+Result<AtlasLayout> atlas_layout(int slots, int tw, int th, int page_size)
+{
+    AtlasLayout a;
+    auto power_of_two = [](int n) { return n >= 2 && (n & (n - 1)) == 0; };
+    const std::string size = std::to_string(tw) + "x" + std::to_string(th) + " px";
+    if (tw == 1 && th == 1) {
+        // One texel: nothing to filter.
+    } else if (!power_of_two(tw) || !power_of_two(th)) {
+        a.why_not = "tiles of " + size + " are not a power of two";
+    } else {
+        auto wide = page_layout(slots, 2 * tw, 2 * th, page_size);
+        if (wide) {
+            a.pages = *wide;
+            a.gutter_x = tw / 2;
+            a.gutter_y = th / 2;
+            a.mip = true;
+            return a;
+        }
+        a.why_not = "with their MIP gutters (twice the tile) " + wide.error();
+    }
+    auto pages = page_layout(slots, tw + 2 * a.gutter_x, th + 2 * a.gutter_y, page_size);
+    if (!pages) return Result<AtlasLayout>::failure(pages.error());
+    a.pages = *pages;
+    return a;
+}
+
 // Each slot's mean over its tile, and the tile's texel pattern (each texel
 // over its slot's mean, averaged over the slots), gathered page by page: what
 // the closures are fitted to (closure_fit.h) and the pattern their base
@@ -392,10 +435,14 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     const bool btf = d.header.plan.representation == Representation::btf;
     const SpecularLobe lobe = options.resolve(d.header);
     const int tw = d.header.tile_width, th = d.header.tile_height;
-    const int pw = tw + 2 * kAtlasGutter, ph = th + 2 * kAtlasGutter;  // a tile's pitch, gutters included
-    auto pages = page_layout(d.slot_count(), pw, ph, pack.page_size);
-    if (!pages) return Status::failure("cannot pack into '" + out_dir + "': " + pages.error());
-    const PageLayout& pl = *pages;
+    auto atlas = atlas_layout(d.slot_count(), tw, th, pack.page_size);
+    if (!atlas) return Status::failure("cannot pack into '" + out_dir + "': " + atlas.error());
+    const PageLayout& pl = atlas->pages;
+    const int gx = atlas->gutter_x, gy = atlas->gutter_y;
+    const int pw = tw + 2 * gx, ph = th + 2 * gy;  // a tile's pitch, gutters included
+    if (!atlas->why_not.empty())
+        log_warning("packing " + out_dir + " without MIP-filtered lookups: " + atlas->why_not +
+                    "; a distant tile still blends into its mean, a near one is read at full resolution");
 
     // Everything is written into a fresh folder beside the target, renamed into
     // place at the end: a failure never leaves a half-written pack behind.
@@ -447,8 +494,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             // The tile inside its gutter of wrapped edges.
             for (int y = 0; y < ph; ++y)
                 for (int x = 0; x < pw; ++x) {
-                    const int sx = ((x - kAtlasGutter) % tw + tw) % tw,
-                              sy = ((y - kAtlasGutter) % th + th) % th;
+                    const int sx = ((x - gx) % tw + tw) % tw, sy = ((y - gy) % th + th) % th;
                     for (int c = 0; c < 3; ++c)
                         framed[(size_t(y) * pw + x) * 3 + size_t(c)] =
                             tile[(size_t(sy) * tw + sx) * 3 + size_t(c)];
@@ -490,7 +536,19 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         ImageBuf pattern(ImageSpec(tw, th, 3, TypeDesc::HALF), OIIO::InitializePixels::Yes);
         const std::vector<float> p = stats.pattern(texels);
         pattern.set_pixels(OIIO::ROI(0, tw, 0, th, 0, 1, 0, 3), TypeDesc::FLOAT, p.data());
-        if (Status st = write_texture(pattern, "ecoat_pattern.exr", false); !st) return st;
+        if (Status st = write_texture(pattern, "ecoat_pattern.exr", true); !st) return st;
+    }
+    // Each slot's mean, slot s at texel (s % width, s / width): what a tile
+    // seen from afar blends into.
+    const int mw = std::min(d.slot_count(), kMeansWidth), mh = (d.slot_count() + mw - 1) / mw;
+    {
+        ImageBuf means(ImageSpec(mw, mh, 3, TypeDesc::FLOAT), OIIO::InitializePixels::Yes);
+        for (int slot = 0; slot < d.slot_count(); ++slot) {
+            const Rgb& m = stats.means[size_t(slot)];
+            const float px[3] = {m.r, m.g, m.b};
+            means.setpixel(slot % mw, slot / mw, px, 3);
+        }
+        if (Status st = write_texture(means, "ecoat_means.exr", false); !st) return st;
     }
 
     // Cycles' own closures fitted to the data; the shader's emission adds
@@ -517,6 +575,13 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     file_inputs.push_back("cells");
     inputs["pattern"] = "ecoat_pattern.exr";
     file_inputs.push_back("pattern");
+    inputs["means"] = "ecoat_means.exr";
+    file_inputs.push_back("means");
+    inputs["means_width"] = mw;
+    inputs["means_height"] = mh;
+    inputs["atlas_gutter_x"] = gx;
+    inputs["atlas_gutter_y"] = gy;
+    inputs["atlas_mip"] = atlas->mip ? 1 : 0;
     inputs["slots_per_page"] = pl.slots_per_page;
     inputs["tile_width"] = tw;
     inputs["tile_height"] = th;

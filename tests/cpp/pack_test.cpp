@@ -36,27 +36,53 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     EXPECT_EQ(in["atlas0"], "ecoat_atlas_0.exr");
     EXPECT_EQ(in["atlas15"], "ecoat_atlas_0.exr");  // unused pages repeat page 0
     EXPECT_EQ(in["pattern"], "ecoat_pattern.exr");
-    EXPECT_EQ(j["shader_file_inputs"].size(), size_t(kMaxAtlasPages + 2));  // the pages, cells, pattern
+    EXPECT_EQ(in["means"], "ecoat_means.exr");
+    EXPECT_EQ(j["shader_file_inputs"].size(),
+              size_t(kMaxAtlasPages + 3));  // the pages, cells, pattern, means
+    // 8 px tiles, a power of two: MIP-filtered, in gutters of half a tile.
+    EXPECT_EQ(in["atlas_mip"], 1);
+    EXPECT_EQ(in["atlas_gutter_x"], 4);
+    EXPECT_EQ(in["atlas_gutter_y"], 4);
 
     // The atlas is a tiled, MIP-mapped texture whose top level holds the texels.
     auto atlas = OIIO::ImageInput::open((dir / "pack" / "ecoat_atlas_0.exr").string());
     ASSERT_TRUE(atlas);
     EXPECT_GT(atlas->spec().tile_width, 0);
-    // Each 8 px tile sits in a gutter of its own wrapped edges: a pitch of 10.
-    const int pitch = 8 + 2 * kAtlasGutter, width = 10 * pitch;
+    // Each 8 px tile sits in a gutter of 4 texels of its own wrapped edges: a pitch of 16.
+    const int gutter = 4, pitch = 8 + 2 * gutter, width = 10 * pitch;
     EXPECT_EQ(atlas->spec().width, width);
     EXPECT_EQ(in["atlas_width"], width);
     std::vector<float> px(size_t(atlas->spec().width) * atlas->spec().height * 3);
     ASSERT_TRUE(atlas->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
-    auto at = [&](int slot, int x, int y) {  // x, y from -1 to 8: the gutter included
-        const int ax = (slot % 10) * pitch + kAtlasGutter + x, ay = (slot / 10) * pitch + kAtlasGutter + y;
+    auto at = [&](int slot, int x, int y) {  // x, y from -4 to 11: the gutter included
+        const int ax = (slot % 10) * pitch + gutter + x, ay = (slot / 10) * pitch + gutter + y;
         return px[(size_t(ay) * size_t(width) + size_t(ax)) * 3 + 1];
     };
     EXPECT_EQ(at(37, 3, 6), r.texel(37, 3, 6)[1]);
     EXPECT_EQ(at(37, -1, 6), r.texel(37, 7, 6)[1]);  // the left gutter: the right edge
     EXPECT_EQ(at(37, 8, 6), r.texel(37, 0, 6)[1]);   // the right gutter: the left edge
     EXPECT_EQ(at(37, 3, -1), r.texel(37, 3, 7)[1]);
-    EXPECT_EQ(at(37, -1, 8), r.texel(37, 7, 0)[1]);  // a corner
+    EXPECT_EQ(at(37, -1, 8), r.texel(37, 7, 0)[1]);   // a corner
+    EXPECT_EQ(at(37, -4, 11), r.texel(37, 4, 3)[1]);  // the gutter's outer corner
+    // MIP level 3, where the tile is one texel: each of its block's 2 x 2
+    // texels is the tile's mean (the box filter of one period), and so is
+    // slot 37's texel of the means texture. Tolerance: half-float rounding.
+    double mean = 0.0;
+    for (int y = 0; y < 8; ++y)
+        for (int x = 0; x < 8; ++x) mean += r.texel(37, x, y)[1] / 64.0;
+    std::vector<float> level3(size_t(width / 8) * (atlas->spec().height / 8) * 3);
+    ASSERT_TRUE(atlas->read_image(0, 3, 0, 3, OIIO::TypeDesc::FLOAT, level3.data()));
+    for (int by = 0; by < 2; ++by)
+        for (int bx = 0; bx < 2; ++bx) {
+            const size_t ax = size_t(7 * 2 + bx), ay = size_t(3 * 2 + by);  // slot 37: column 7, row 3
+            EXPECT_NEAR(level3[(ay * size_t(width / 8) + ax) * 3 + 1], mean, 2e-3 * mean);
+        }
+    auto means = OIIO::ImageInput::open((dir / "pack" / "ecoat_means.exr").string());
+    ASSERT_TRUE(means);
+    EXPECT_EQ(in["means_width"], 83);
+    std::vector<float> m(83 * 3);
+    ASSERT_TRUE(means->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, m.data()));
+    EXPECT_NEAR(m[37 * 3 + 1], mean, 1e-5 * mean);
 
     auto cells = OIIO::ImageInput::open((dir / "pack" / "ecoat_cells.exr").string());
     ASSERT_TRUE(cells);
@@ -144,12 +170,17 @@ TEST(Pack, ManyImagesGoToSeveralPagesReadPageByPage)
     ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
     Dataset r = read_dataset((dir / "d.exr").string()).take();
     PackOptions small;
-    small.page_size = 40;  // 4 x 4 tiles of 8 px (10 with their gutters) a page: 83 images need 6 pages
+    // 2 x 2 tiles of 8 px with MIP gutters (16 px) a page would need 21 pages:
+    // more than the shader addresses, so the pack falls back to 1-texel gutters
+    // and point lookups, 4 x 4 tiles (10 px) a page, 6 pages.
+    small.page_size = 40;
     ASSERT_TRUE(pack_dataset_file((dir / "d.exr").string(), (dir / "pack").string(), {}, small).ok());
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
     ASSERT_EQ(j["atlas_pages"].size(), 6u);
     EXPECT_EQ(j["shader_inputs"]["slots_per_page"], 16);
+    EXPECT_EQ(j["shader_inputs"]["atlas_mip"], 0);
+    EXPECT_EQ(j["shader_inputs"]["atlas_gutter_x"], kAtlasGutter);
     EXPECT_EQ(j["shader_inputs"]["atlas_width"], 40);
     EXPECT_EQ(j["shader_inputs"]["atlas5"], "ecoat_atlas_5.exr");
     // Slot 70 is on page 4, local 6: column 2, row 1.
@@ -211,7 +242,8 @@ TEST(Pack, AnEarlierPackIsReplacedAndItsExtraFilesKept)
     ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "", {}, small).ok());
     ASSERT_TRUE(fs::exists(dir / "pack" / "ecoat_atlas_5.exr"));
     // Replaced by one page: the old pages go with the old pack.
-    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    Status again = pack_dataset(d, (dir / "pack").string(), "");
+    ASSERT_TRUE(again.ok()) << again.error();
     EXPECT_TRUE(fs::exists(dir / "pack" / "ecoat_atlas_0.exr"));
     EXPECT_FALSE(fs::exists(dir / "pack" / "ecoat_atlas_5.exr"));
     int entries = 0;

@@ -48,8 +48,9 @@ def test_shader_inputs_address_the_pack(tmp_path, metallic_dataset):
     assert inputs["theta_h_count"] == 18 and inputs["theta_h_kind"] == contract.get("AXIS_SQUARE_ROOT") == 1
     assert inputs["phi_d_count"] == inputs["phi_h_count"] == 1
     assert inputs["theta_d_count"] == 6 and inputs["theta_d_step"] == 15.0
-    gutter = contract.get("ATLAS_GUTTER")  # each tile inside a gutter of its wrapped edges
-    assert inputs["atlas_width"] == inputs["atlas_columns"] * (inputs["tile_width"] + 2 * gutter)
+    # Each 32 px tile inside a gutter of half a tile of its wrapped edges (MIP-filtered).
+    assert inputs["atlas_mip"] == 1 and inputs["atlas_gutter_x"] == inputs["tile_width"] // 2 == 16
+    assert inputs["atlas_width"] == inputs["atlas_columns"] * (inputs["tile_width"] + 2 * inputs["atlas_gutter_x"])
 
 
 def test_missing_dataset_is_named(tmp_path):

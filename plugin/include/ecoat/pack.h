@@ -5,7 +5,11 @@
 //                    N = 0 .. pages-1, all of one size (at most page_size^2
 //                    px, at most kMaxAtlasPages); slot s lies on page
 //                    s / slots_per_page at column (s % slots_per_page) %
-//                    atlas_columns, row (s % slots_per_page) / atlas_columns
+//                    atlas_columns, row (s % slots_per_page) / atlas_columns,
+//                    each tile inside a gutter of its own wrapped edges:
+//                    half a tile (atlas_mip = 1: tiles of a power of two, so
+//                    that every MIP level down to the tile's one texel keeps
+//                    the tiles apart), else ECOAT_ATLAS_GUTTER texels
 //   ecoat_cells.exr  tiled float: per grid cell, R = its slot (-1: not
 //                    captured), G = the slot of the nearest captured cell;
 //                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
@@ -14,6 +18,10 @@
 //   ecoat_pattern.exr tiled half RGB, one tile's size: each texel over its
 //                    slot's mean, averaged over the slots (mean 1): the
 //                    texel pattern the fitted closures' base follows
+//                    (MIP-mapped)
+//   ecoat_means.exr  float RGB: each slot's mean, slot s at texel
+//                    (s % means_width, s / means_width), what a tile seen
+//                    from afar blends into
 //   ecoat_pack.json  what the shader and the add-on need to address them,
 //                    written last, so its presence marks a complete pack.
 #pragma once
