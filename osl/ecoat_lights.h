@@ -11,8 +11,8 @@
 //   area         one-sided Lambertian emitter of radiance P / (pi A), A the
 //                area of the square, rectangle, disk or ellipse
 // Lights with extent are integrated with a stratified n x n set of samples
-// at the strata centres (deterministic, so that every camera sample of a
-// pixel sees the same value); each sample casts its own shadow ray.
+// (one by default), jittered in their strata anew for each camera sample, so
+// that a pixel's samples integrate the light; each casts its own shadow ray.
 
 //
 // Light types (ECOAT_LIGHT_*) and area shapes (ECOAT_SHAPE_*) come from

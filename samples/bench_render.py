@@ -1,18 +1,27 @@
 """Benchmark: Cycles render time of the demo scene with a measured coating in
 each representation given, against the same scene with a Principled BSDF
 (metallic, with clear coat), at the same resolution and samples. Prints the
-times and their ratios.
+times and their ratios, at equal samples and at equal noise.
+
+Equal noise: a crop of the panel (the middle 30% of the frame) is rendered at
+`--samples` and at `--reference-samples` (1024); the RMSE of the first against
+the second, with the render time, gives the time each material needs for a
+given noise (variance falls as 1/samples, so time x RMSE^2 is constant), and
+the ratio of those times is the figure at equal noise.
 
     .venv/bin/python samples/bench_render.py --dataset REP=FILE [--dataset REP=FILE ...]
-        [--resolution 320x180] [--samples 16] [--repeats 2]
+        [--resolution 320x180] [--samples 16] [--repeats 2] [--reference-samples 1024]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -36,22 +45,58 @@ def time_render(dataset: str, material: str, resolution: tuple[int, int], sample
     return best_render_time(repeats)
 
 
+def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
+    """The middle 30% of the current scene's frame at `samples`, linear RGB."""
+    scene = bpy.context.scene
+    scene.render.use_border, scene.render.use_crop_to_border = True, True
+    scene.render.border_min_x, scene.render.border_max_x = 0.35, 0.65
+    scene.render.border_min_y, scene.render.border_max_y = 0.35, 0.65
+    scene.cycles.samples = samples
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.filepath = str(folder / f"{name}-{samples}.exr")
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(scene.render.filepath)
+    pixels = np.array(image.pixels[:], dtype=np.float64).reshape(image.size[1], image.size[0], 4)[..., :3]
+    bpy.data.images.remove(image)
+    scene.render.use_border = False
+    return pixels
+
+
+def measure(
+    dataset: str | None, material: str, resolution: tuple[int, int], samples: int, repeats: int, reference: int
+) -> tuple[float, float, float]:
+    """(seconds at `samples`, the crop's seconds at `samples`, the crop's RMSE
+    against `reference` samples) of one material."""
+    seconds = time_render(dataset, material, resolution, samples, repeats)
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        noisy = crop_render(samples, Path(tmp), material)
+        crop_seconds = time.perf_counter() - start
+        truth = crop_render(reference, Path(tmp), material)
+    return seconds, crop_seconds, float(np.sqrt(((noisy - truth) ** 2).mean()))
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dataset", action="append", required=True, help="NAME=FILE, or FILE")
     parser.add_argument("--resolution", default="320x180")
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--reference-samples", type=int, default=1024)
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.resolution.lower().split("x"))
     datasets = [d.split("=", 1) if "=" in d else (Path(d).stem, d) for d in args.dataset]
-    principled = time_render(None, "principled", (width, height), args.samples, args.repeats)
-    times = {name: time_render(path, "coating", (width, height), args.samples, args.repeats) for name, path in datasets}
-    print(f"bench: demo scene {width}x{height}, {args.samples} samples, best of {args.repeats}, CPU, OSL")
-    print(f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s}")
-    print(f"bench: {'Principled BSDF':28s} {principled:8.2f} {1.0:7.2f}")
-    for name, seconds in times.items():
-        print(f"bench: {'ecoat ' + name:28s} {seconds:8.2f} {seconds / principled:7.2f}")
+    size, n, ref = (width, height), args.samples, args.reference_samples
+    results = {"Principled BSDF": measure(None, "principled", size, n, args.repeats, ref)}
+    for name, path in datasets:
+        results["ecoat " + name] = measure(path, "coating", size, n, args.repeats, ref)
+    p_seconds, p_crop, p_rmse = results["Principled BSDF"]
+    print(f"bench: demo scene {width}x{height}, {n} samples, best of {args.repeats}, CPU, OSL")
+    print(f"bench: equal noise from a crop's RMSE at {n} samples against {ref} (time x RMSE^2)")
+    print(f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s} {'RMSE':>9s} {'equal-noise ratio':>18s}")
+    for name, (seconds, crop, rmse) in results.items():
+        equal_noise = (crop * rmse**2) / (p_crop * p_rmse**2) if p_rmse > 0 else float("nan")
+        print(f"bench: {name:28s} {seconds:8.2f} {seconds / p_seconds:7.2f} {rmse:9.5f} {equal_noise:18.2f}")
     return 0
 
 

@@ -124,6 +124,14 @@ def select_only(obj) -> None:
     bpy.context.view_layer.objects.active = obj
 
 
+def as_looked_up(mat) -> None:
+    """A coating material addressed as `ecoat lookup` addresses the data:
+    tiles in place (Randomize Tiles off) and point lookups (Filter Flakes
+    off), for renders compared pixel by pixel with the C++ lookup."""
+    mat.ecoat.randomize = False
+    mat.ecoat.filter_lookups = False
+
+
 def emission_only(script) -> None:
     """Turns the fitted closures off on a coating's Script node, so the
     shader's emission carries all of the data: what checks its own light

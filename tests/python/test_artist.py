@@ -31,6 +31,10 @@ def test_panels_and_settings_are_registered(scene, lambert_dataset):
     assert mat.ecoat.images == 83
     assert mat.ecoat.dataset == str(lambert_dataset)
     assert tuple(mat.ecoat.tint) == (1.0, 1.0, 1.0)  # the tint is off by default
+    # Randomized tiles and footprint-filtered flakes are on by default.
+    script = mat.node_tree.nodes["ecoat_coating"]
+    assert mat.ecoat.randomize and script.inputs["randomize"].default_value == 1
+    assert mat.ecoat.filter_lookups and script.inputs["filter_lookups"].default_value == 1
 
 
 def test_exposure_and_tint_scale_the_data(scene, tmp_path, lambert_dataset):
@@ -60,6 +64,9 @@ def test_keyframed_exposure_renders_frame_by_frame(scene, tmp_path, lambert_data
 
 def test_flake_scale_changes_the_pattern_not_the_level(scene, tmp_path, metallic_dataset):
     obj, mat = _coated_plane(scene, metallic_dataset, resolution=32)
+    # Point lookups: at the physical scale a pixel covers hundreds of tiles, and
+    # filtered it shows their mean, which the flake scale does not change.
+    mat.ecoat.filter_lookups = False
     a = read_exr(render.render_still(scene, tmp_path / "a.exr"))
     mat.ecoat.flake_scale = 2.0
     b = read_exr(render.render_still(scene, tmp_path / "b.exr"))
@@ -234,6 +241,7 @@ def _tiled_plane_under_a_sun(scene, dataset, resolution=64, tiles=4.0):
 
 def test_randomized_tiles_hide_repetition_without_seams(scene, tmp_path, metallic_dataset):
     mat = _tiled_plane_under_a_sun(scene, metallic_dataset)
+    mat.ecoat.randomize = False
     plain = read_exr(render.render_still(scene, tmp_path / "plain.exr"))
     period = 16  # px per tile: 64 px over 4 tiles
     assert psnr(np.roll(plain, period, axis=1), plain) > 60.0  # every tile the same

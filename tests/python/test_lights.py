@@ -2,13 +2,15 @@
 add-on renders as Cycles' own Diffuse BSDF (white) under the same light,
 PSNR >= 40 dB. The reference is path traced by Cycles (many samples); the
 coating, its fitted closures off so that the shader's emission carries all of
-the data, integrates lights with extent over a stratified set of points."""
+the data, integrates lights with extent over a stratified set of points,
+jittered anew each camera sample."""
 
 from __future__ import annotations
 
 import math
 
 import bpy
+import numpy as np
 import pytest
 
 from ecoat import render
@@ -104,7 +106,7 @@ def test_lambert_matches_diffuse_bsdf(scene, tmp_path, lambert_datasets, name):
     reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
     assert reference.max() > 0.02, "the light does not reach the plane"
 
-    scene.cycles.samples = 1  # the coating's light integration is deterministic
+    scene.cycles.samples = 1  # the coating integrates each light over STRATA x STRATA jittered points
     for rep in REPRESENTATIONS:
         assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_datasets[rep])) == {"FINISHED"}
         script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
@@ -170,3 +172,29 @@ def test_eight_lights_of_every_type_at_once(scene, tmp_path, lambert_datasets):
     value = psnr(coating, reference)
     print(f"eight lights: {value:.1f} dB")
     assert value >= 40.0, f"eight lights: {value:.1f} dB"
+
+
+def test_one_jittered_light_sample_per_camera_sample_converges(scene, tmp_path, lambert_dataset):
+    """The default: one sample per light with extent per camera sample, its
+    stratum jittered anew each time. At 256 camera samples an area light
+    converges to Cycles' Diffuse BSDF (PSNR >= 40 dB), and at 4 samples it is
+    noisier by about the square root of the sample ratio (RMSE more than 4x
+    the 256-sample one's), so the jitter changes from sample to sample."""
+    obj = scenes.oblique_scene(scene, resolution=32, samples=REFERENCE_SAMPLES)
+    kind, settings = LIGHTS["area-square"]
+    _light(scene, kind, **settings)
+    scenes.diffuse_white(obj)
+    reference = read_exr(render.render_still(scene, tmp_path / "diffuse.exr"))
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    script = obj.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+    assert script.inputs["light_strata"].default_value == 1
+    emission_only(script)
+    converged = read_exr(render.render_still(scene, tmp_path / "coating-256.exr"))
+    scene.cycles.samples = 4
+    noisy = read_exr(render.render_still(scene, tmp_path / "coating-4.exr"))
+    assert psnr(converged, reference) >= 40.0, psnr(converged, reference)
+
+    def rmse(a):
+        return float(np.sqrt(((a - reference) ** 2).mean()))
+
+    assert rmse(noisy) > 4.0 * rmse(converged), (rmse(noisy), rmse(converged))

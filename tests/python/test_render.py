@@ -12,7 +12,7 @@ import numpy as np
 from ecoat import render
 
 import scenes
-from conftest import ROOT, psnr, read_exr, run_ecoat
+from conftest import ROOT, as_looked_up, psnr, read_exr, run_ecoat
 
 LIGHT_POWER = 50.0  # W
 
@@ -77,6 +77,7 @@ def test_metallic_coating_matches_the_cpp_lookup(scene, tmp_path, metallic_datas
     scenes.top_down_scene(scene, resolution=resolution)
     light = render.add_point_light(scene, "light", (0.4, 0.25, 1.2), LIGHT_POWER)
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=tiles_per_uv) == {"FINISHED"}
+    as_looked_up(bpy.context.active_object.material_slots[0].material)
 
     first = render_to_array(scene, tmp_path, "metallic-a")
     expected = _expected_from_lookup(metallic_dataset, tuple(light.location), LIGHT_POWER, resolution, tiles_per_uv)
@@ -104,6 +105,7 @@ def test_a_pack_of_many_pages_renders_the_same(scene, tmp_path, metallic_dataset
         assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=3.0, page_size=page_size) == {
             "FINISHED"
         }
+        as_looked_up(bpy.context.active_object.material_slots[0].material)  # MIP-filtered and not
         script = bpy.context.active_object.material_slots[0].material.node_tree.nodes["ecoat_coating"]
         pages = {script.inputs[f"atlas{i}"].default_value for i in range(16)}
         assert len(pages) == (1 if page_size == 4096 else 10)

@@ -15,7 +15,7 @@ from ecoat import render
 
 import geometry
 import scenes
-from conftest import ALL_REPRESENTATIONS, emission_only, psnr, read_exr, run_ecoat, select_only, synth_all
+from conftest import ALL_REPRESENTATIONS, as_looked_up, emission_only, psnr, read_exr, run_ecoat, select_only, synth_all
 
 REPRESENTATIONS = ALL_REPRESENTATIONS
 RESOLUTION = 48
@@ -107,6 +107,7 @@ def test_render_matches_lookup(scene, tmp_path, datasets, rep, shape):
 
     light = render.add_point_light(scene, "point", POINT["location"], POINT["power"])
     assert bpy.ops.ecoat.assign_coating(filepath=str(datasets[rep]), tiles_per_uv=TILES_PER_UV) == {"FINISHED"}
+    as_looked_up(bpy.context.active_object.material_slots[0].material)
     to_light = np.array(POINT["location"]) - geo["position"]
     d2 = np.sum(to_light**2, axis=2)
     wi = to_light / np.sqrt(d2)[..., None]
@@ -146,6 +147,7 @@ def test_anisotropic_glitter_turns_with_the_object(scene, tmp_path, datasets):
         assert bpy.ops.ecoat.assign_coating(filepath=str(datasets["anisotropic"]), tiles_per_uv=TILES_PER_UV) == {
             "FINISHED"
         }
+        as_looked_up(bpy.context.active_object.material_slots[0].material)
         images.append(read_exr(render.render_still(scene, tmp_path / f"turned-{angle:.0f}.exr")))
     value = psnr(images[1], images[0])
     print(f"anisotropic turned by 30 degrees: {value:.1f} dB")
@@ -167,6 +169,7 @@ def test_a_grid_inside_the_clear_coat_renders_like_its_lookup(scene, tmp_path):
     geo = geometry.capture(scene, [obj], tmp_path)
     render.add_point_light(scene, "point", POINT["location"], POINT["power"])
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=TILES_PER_UV) == {"FINISHED"}
+    as_looked_up(bpy.context.active_object.material_slots[0].material)
     to_light = np.array(POINT["location"]) - geo["position"]
     d2 = np.sum(to_light**2, axis=2)
     expected = expected_image(dataset, geo, to_light / np.sqrt(d2)[..., None], POINT["power"] / (4 * math.pi * d2))
@@ -202,6 +205,7 @@ def test_refraction_is_the_same_for_every_light_of_a_shading_point(scene, tmp_pa
                 light.location = POINT["location"]
                 bpy.context.scene.collection.objects.link(light)
         assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=TILES_PER_UV) == {"FINISHED"}
+        as_looked_up(bpy.context.active_object.material_slots[0].material)
         # The emission alone: the shader's own lookups, deterministic (the
         # closures would add Cycles' sampling noise of each light).
         emission_only(bpy.context.active_object.material_slots[0].material.node_tree.nodes["ecoat_coating"])
