@@ -66,11 +66,17 @@ int ecoat_wrap(int i, int n)
 // OpenImageIO over the footprint. From a quarter of the tile to the whole
 // tile it blends (in log2 of the footprint) into the slot's mean, which alone
 // answers beyond: a distant tile converges instead of aliasing.
+// The pixel's footprint on the tile, in texels: its larger axis.
+float ecoat_footprint(EcoatGrid g)
+{
+    return max(hypot(g.dudx * g.tile_width, g.dvdx * g.tile_height),
+               hypot(g.dudy * g.tile_width, g.dvdy * g.tile_height));
+}
+
 color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
 {
     float tile = min(g.tile_width, g.tile_height);
-    float footprint = max(hypot(g.dudx * g.tile_width, g.dvdx * g.tile_height),
-                          hypot(g.dudy * g.tile_width, g.dvdy * g.tile_height));
+    float footprint = ecoat_footprint(g);
     float near = 0.25 * tile;
     float to_mean = footprint > near ? clamp(0.5 * log2(footprint / near), 0.0, 1.0) : 0.0;
     color c = color(0);
@@ -80,12 +86,12 @@ color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
         int pitch_x = g.tile_width + 2 * g.gutter_x, pitch_y = g.tile_height + 2 * g.gutter_y;
         float x = (local % g.atlas_columns) * pitch_x + g.gutter_x + (u - floor(u)) * g.tile_width;
         float y = (local / g.atlas_columns) * pitch_y + g.gutter_y + (v - floor(v)) * g.tile_height;
-        // Derivatives in the page's [0, 1] coordinates, the footprint kept
-        // within a quarter tile (inside the gutters at every level it uses).
-        float k = g.mip ? min(1.0, near / max(footprint, 1e-9)) : 0.0;
-        float sx = k * g.tile_width / g.atlas_width, sy = k * g.tile_height / g.atlas_height;
-        c = texture(g.pages[page], x / g.atlas_width, y / g.atlas_height, g.dudx * sx, g.dvdx * sy,
-                    g.dudy * sx, g.dvdy * sy, "interp", g.interp, "wrap", "clamp");
+        // The footprint as a circle of its larger axis (one trilinear probe,
+        // where an ellipse takes several), in the page's [0, 1] coordinates,
+        // kept within a quarter tile (inside the gutters at every level it uses).
+        float width = g.mip ? min(footprint, near) : 0.0;
+        c = texture(g.pages[page], x / g.atlas_width, y / g.atlas_height, width / g.atlas_width, 0, 0,
+                    width / g.atlas_height, "interp", g.interp, "wrap", "clamp");
     }
     if (to_mean > 0.0) {
         color m = texture(g.means, (slot % g.means_width + 0.5) / g.means_width,

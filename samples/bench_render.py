@@ -4,7 +4,7 @@ each representation given, against the same scene with a Principled BSDF
 times and their ratios, at equal samples and at equal noise.
 
 Equal noise: a crop of the panel (the middle 30% of the frame) is rendered at
-`--samples` and at `--reference-samples` (1024); the RMSE of the first against
+`--samples` and at `--reference-samples` (1024); the RMSE (display range) of the first against
 the second, with the render time, gives the time each material needs for a
 given noise (variance falls as 1/samples, so time x RMSE^2 is constant), and
 the ratio of those times is the figure at equal noise.
@@ -46,7 +46,11 @@ def time_render(dataset: str, material: str, resolution: tuple[int, int], sample
 
 
 def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
-    """The middle 30% of the current scene's frame at `samples`, linear RGB."""
+    """The middle 30% of the current scene's frame at `samples`, in the
+    display's range (linear RGB clipped to [0, 1], the view transform being
+    Standard): the noise a viewer sees. Unclipped, a few pixels of the
+    Principled coat's highlight (1400 at 16 samples, 150 at 256) would be all
+    of the RMSE."""
     scene = bpy.context.scene
     scene.render.use_border, scene.render.use_crop_to_border = True, True
     scene.render.border_min_x, scene.render.border_max_x = 0.35, 0.65
@@ -59,7 +63,7 @@ def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
     pixels = np.array(image.pixels[:], dtype=np.float64).reshape(image.size[1], image.size[0], 4)[..., :3]
     bpy.data.images.remove(image)
     scene.render.use_border = False
-    return pixels
+    return np.clip(pixels, 0.0, 1.0)
 
 
 def measure(
