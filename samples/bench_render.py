@@ -5,7 +5,7 @@ times and their ratios, at equal samples and at equal noise.
 
 Equal noise: a crop of the panel (the middle 30% of the frame) is rendered at
 `--samples` and at `--reference-samples` (1024); the RMSE (display range) of the first against
-the second, with the render time, gives the time each material needs for a
+the second, with the whole frame's render time, gives the time each material needs for a
 given noise (variance falls as 1/samples, so time x RMSE^2 is constant), and
 the ratio of those times is the figure at equal noise.
 
@@ -68,16 +68,14 @@ def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
 
 def measure(
     dataset: str | None, material: str, resolution: tuple[int, int], samples: int, repeats: int, reference: int
-) -> tuple[float, float, float]:
-    """(seconds at `samples`, the crop's seconds at `samples`, the crop's RMSE
+) -> tuple[float, float]:
+    """(seconds of the whole frame at `samples`, the crop's RMSE at `samples`
     against `reference` samples) of one material."""
     seconds = time_render(dataset, material, resolution, samples, repeats)
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
         noisy = crop_render(samples, Path(tmp), material)
-        crop_seconds = time.perf_counter() - start
         truth = crop_render(reference, Path(tmp), material)
-    return seconds, crop_seconds, float(np.sqrt(((noisy - truth) ** 2).mean()))
+    return seconds, float(np.sqrt(((noisy - truth) ** 2).mean()))
 
 
 def main(argv: list[str]) -> int:
@@ -94,12 +92,12 @@ def main(argv: list[str]) -> int:
     results = {"Principled BSDF": measure(None, "principled", size, n, args.repeats, ref)}
     for name, path in datasets:
         results["ecoat " + name] = measure(path, "coating", size, n, args.repeats, ref)
-    p_seconds, p_crop, p_rmse = results["Principled BSDF"]
+    p_seconds, p_rmse = results["Principled BSDF"]
     print(f"bench: demo scene {width}x{height}, {n} samples, best of {args.repeats}, CPU, OSL")
     print(f"bench: equal noise from a crop's RMSE at {n} samples against {ref} (time x RMSE^2)")
     print(f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s} {'RMSE':>9s} {'equal-noise ratio':>18s}")
-    for name, (seconds, crop, rmse) in results.items():
-        equal_noise = (crop * rmse**2) / (p_crop * p_rmse**2) if p_rmse > 0 else float("nan")
+    for name, (seconds, rmse) in results.items():
+        equal_noise = (seconds * rmse**2) / (p_seconds * p_rmse**2) if p_rmse > 0 else float("nan")
         print(f"bench: {name:28s} {seconds:8.2f} {seconds / p_seconds:7.2f} {rmse:9.5f} {equal_noise:18.2f}")
     return 0
 
