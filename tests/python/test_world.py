@@ -122,8 +122,11 @@ def _glossy_and_coating(scene, tmp_path, obj, dataset, name):
 
 def _table_alone(scene, tmp_path, script, reference, label: str, rel: float, db: float) -> float:
     """The coating with its fitted closures off, so the world's table alone
-    carries the data: its mean within `rel` of the reference's, and >= `db`."""
+    carries the data: its mean within `rel` of the reference's, and >= `db`.
+    8 world samples per shading point (the default is 2): what is tested is the
+    table's integral, not the default's noise."""
     emission_only(script)
+    script.inputs["world_samples"].default_value = 8
     coating = _render(scene, tmp_path, label.replace(" ", "-").replace(",", ""))
     value = psnr(coating, reference)
     print(f"{label}: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f} of Glossy's")
