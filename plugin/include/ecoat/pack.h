@@ -17,7 +17,7 @@
 //                    R = G = the slot shown there (the specular fix applied)
 //   ecoat_pattern.exr tiled half RGB, one tile's size: each texel over its
 //                    slot's mean, averaged over the slots (mean 1): the
-//                    texel pattern the fitted closures' base follows
+//                    texel pattern the fitted Diffuse follows
 //                    (MIP-mapped)
 //   ecoat_means.exr  float RGB: each slot's mean, slot s at texel
 //                    (s % means_width, s / means_width), what a tile seen
