@@ -360,7 +360,15 @@ std::string exr_header_problem(Read read, std::uint64_t size)
                 while (ok && (ok = token(channel, 255)) && !channel.empty()) {
                     unsigned char t[4] = {};
                     ok = pos + 16 <= size && read(pos, 4, t) && skip(16);
-                    pixel_bytes += t[0] == 1 ? 2 : 4;  // HALF; UINT and FLOAT are 4 bytes
+                    // OpenEXR defines UINT 0, HALF 1 and FLOAT 2; OpenImageIO
+                    // aborts the process on any other.
+                    const std::uint32_t pixel_type =
+                        t[0] | t[1] << 8 | t[2] << 16 | std::uint32_t(t[3]) << 24;
+                    if (ok && pixel_type > 2)
+                        return what + ": channel " + channel + " has pixel type " +
+                               std::to_string(pixel_type) +
+                               ", which OpenEXR does not define (0 uint, 1 half, 2 float): corrupt";
+                    pixel_bytes += pixel_type == 1 ? 2 : 4;  // HALF; UINT and FLOAT are 4 bytes
                 }
             } else if (type == "stringvector") {
                 for (std::int64_t done = 0; ok && done < bytes;) {

@@ -103,6 +103,34 @@ TEST(Dataset, AnotherFormatUnderAnExrNameIsRefusedByName)
     EXPECT_TRUE(contains(m.error(), "not an OpenEXR file")) << m.error();
 }
 
+// A channel list with a pixel type OpenEXR does not define (3): OpenImageIO
+// asserts on it and aborts the process (found by the fuzzer), so the header
+// walk refuses it by name first.
+TEST(Dataset, AnUndefinedChannelPixelTypeIsRefusedByName)
+{
+    fs::path dir = test::temp_dir("dataset_pixel_type");
+    Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 2);
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    std::ifstream in(dir / "d.exr", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    // The chlist's first channel: its NUL-terminated name, then the int32 pixel type.
+    const size_t list = bytes.find("chlist");
+    ASSERT_NE(list, std::string::npos);
+    const size_t name = list + 7 + 4;  // "chlist\0", the attribute's size
+    const size_t type = bytes.find('\0', name) + 1;
+    bytes[type] = 3;
+    {
+        std::ofstream out(dir / "forged.exr", std::ios::binary);
+        out << bytes;
+    }
+    auto r = read_dataset((dir / "forged.exr").string());
+    ASSERT_FALSE(r.ok());
+    EXPECT_TRUE(contains(r.error(), "forged.exr") && contains(r.error(), "pixel type 3")) << r.error();
+    auto m = DatasetReader::open_memory("memory.exr", bytes.data(), bytes.size());
+    ASSERT_FALSE(m.ok());
+    EXPECT_TRUE(contains(m.error(), "pixel type 3")) << m.error();
+}
+
 TEST(Dataset, InconsistentHeaderIsRefused)
 {
     fs::path dir = test::temp_dir("dataset_inconsistent");
