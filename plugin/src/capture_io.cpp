@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "ecoat/log.h"
+#include "exr_header.h"
 
 namespace OCIO = OCIO_NAMESPACE;
 
@@ -219,6 +220,8 @@ Result<Photo> read_photo(const std::string& path, const ColorConverter& color, c
     using R = Result<Photo>;
     std::error_code ec;
     if (!fs::is_regular_file(path, ec)) return R::failure("cannot read photo '" + path + "': no such file");
+    if (std::string problem = exr_file_problem(path); !problem.empty())
+        return R::failure("cannot read photo '" + path + "': " + problem);
     OIIO::ImageBuf buf(path);
     if (!buf.read(0, 0, true, OIIO::TypeDesc::FLOAT))
         return R::failure("cannot read photo '" + path + "': " + buf.geterror());

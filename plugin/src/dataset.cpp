@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "ecoat/log.h"
+#include "exr_header.h"
 
 namespace ecoat {
 
@@ -413,6 +414,23 @@ std::string exr_header_problem(Read read, std::uint64_t size)
 }
 
 }  // namespace
+
+std::string exr_file_problem(const std::string& path)
+{
+    std::error_code ec;
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) return {};  // the caller's reader names a missing or unreadable file
+    std::ifstream f(path, std::ios::binary);
+    auto read = [&](std::uint64_t at, size_t n, void* out) {
+        f.seekg(std::streamoff(at));
+        return bool(f.read(static_cast<char*>(out), std::streamsize(n)));
+    };
+    unsigned char head[4];
+    if (size < 4 || !read(0, 4, head) || head[0] != 0x76 || head[1] != 0x2f || head[2] != 0x31 ||
+        head[3] != 0x01)
+        return {};
+    return exr_header_problem(read, size);
+}
 
 Result<DatasetReader> DatasetReader::open(const std::string& path)
 {

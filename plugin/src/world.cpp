@@ -12,6 +12,7 @@
 
 #include "ecoat/contract.h"
 #include "ecoat/log.h"
+#include "exr_header.h"
 #include "shading.h"
 #include "texture_file.h"
 
@@ -59,6 +60,8 @@ Result<Grid> load_grid(const WorldOptions& o)
         const std::string what = "world image '" + o.image + "'";
         std::error_code ec;
         if (!fs::is_regular_file(o.image, ec)) return R::failure(what + ": no such file");
+        if (std::string problem = exr_file_problem(o.image); !problem.empty())
+            return R::failure(what + ": " + problem);
         OIIO::ImageBuf src(o.image);
         if (!src.read(0, 0, true, OIIO::TypeDesc::FLOAT))
             return R::failure(what + ": not a readable image: " + src.geterror());

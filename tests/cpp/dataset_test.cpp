@@ -111,18 +111,8 @@ TEST(Dataset, AnUndefinedChannelPixelTypeIsRefusedByName)
     fs::path dir = test::temp_dir("dataset_pixel_type");
     Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 2);
     ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
-    std::ifstream in(dir / "d.exr", std::ios::binary);
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    // The chlist's first channel: its NUL-terminated name, then the int32 pixel type.
-    const size_t list = bytes.find("chlist");
-    ASSERT_NE(list, std::string::npos);
-    const size_t name = list + 7 + 4;  // "chlist\0", the attribute's size
-    const size_t type = bytes.find('\0', name) + 1;
-    bytes[type] = 3;
-    {
-        std::ofstream out(dir / "forged.exr", std::ios::binary);
-        out << bytes;
-    }
+    const std::string bytes = test::with_channel_type(dir / "d.exr", 3);
+    test::write_bytes(dir / "forged.exr", bytes);
     auto r = read_dataset((dir / "forged.exr").string());
     ASSERT_FALSE(r.ok());
     EXPECT_TRUE(contains(r.error(), "forged.exr") && contains(r.error(), "pixel type 3")) << r.error();

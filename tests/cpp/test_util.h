@@ -2,6 +2,8 @@
 #pragma once
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -17,6 +19,25 @@ inline std::filesystem::path temp_dir(const std::string& name)
     std::filesystem::remove_all(p);
     std::filesystem::create_directories(p);
     return p;
+}
+
+/// An OpenEXR file's bytes with its channel list's first channel given pixel
+/// type `type` (OpenEXR defines 0, 1 and 2; OpenImageIO aborts on others).
+inline std::string with_channel_type(const std::filesystem::path& exr, unsigned char type)
+{
+    std::ifstream in(exr, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t list = bytes.find("chlist");
+    if (list == std::string::npos) throw std::runtime_error("no channel list in " + exr.string());
+    const size_t name = list + 7 + 4;                // "chlist\0", then the attribute's int32 size
+    bytes[bytes.find('\0', name) + 1] = char(type);  // after the channel's name: its pixel type
+    return bytes;
+}
+
+/// Writes `bytes` to `path`.
+inline void write_bytes(const std::filesystem::path& path, const std::string& bytes)
+{
+    std::ofstream(path, std::ios::binary) << bytes;
 }
 
 /// A small dataset whose every texel holds a distinct, known value.

@@ -111,6 +111,14 @@ TEST(World, ABadImageIsNamed)
     EXPECT_NE(bad.error().find("nan.exr"), std::string::npos) << bad.error();
     EXPECT_NE(bad.error().find("NaN"), std::string::npos) << bad.error();
 
+    // A channel type OpenEXR does not define: refused by name, not an abort
+    // inside OpenImageIO.
+    test::write_bytes(dir / "forged.exr", test::with_channel_type(dir / "nan.exr", 3));
+    o.image = (dir / "forged.exr").string();
+    auto forged = world_samples(o);
+    ASSERT_FALSE(forged.ok());
+    EXPECT_NE(forged.error().find("pixel type 3"), std::string::npos) << forged.error();
+
     fs::path text = dir / "notes.hdr";
     std::ofstream(text) << "not an image";
     o.image = text.string();

@@ -193,8 +193,23 @@ def no_markers(rows, folder):
     rows[6]["file"] = "photos/grey.exr"
 
 
+def undefined_exr_channel_type(rows, folder):
+    """An OpenEXR photo whose channel list gives a pixel type OpenEXR does not
+    define: OpenImageIO aborts the process on it, so it is refused first."""
+    r = run_ecoat(
+        "synth", "--preset", "lambert", "--representation", "btf", "--tile-size", "1", "--out", str(folder / "x.exr")
+    )
+    assert r.returncode == 0, r.stderr
+    data = bytearray((folder / "x.exr").read_bytes())
+    name = data.index(b"chlist") + 7 + 4  # "chlist\0", then the attribute's int32 size
+    data[data.index(b"\0", name) + 1] = 3  # after the first channel's name: its pixel type
+    (folder / "photos" / "forged.exr").write_bytes(bytes(data))
+    rows[8]["file"] = "photos/forged.exr"
+
+
 BAD = [
     (unreadable, "broken.png", "row 3"),
+    (undefined_exr_channel_type, "pixel type 3", "row 9"),
     (out_of_range, "theta_i = 95", "row 4"),
     (not_a_number, "'abc' is not a number", "row 5"),
     (same_pair_twice, "again.png", "row 84"),
