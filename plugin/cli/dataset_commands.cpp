@@ -1,4 +1,5 @@
 // dataset_commands.cpp — plan, synth, lookup, pack, fit-specular, thumbnail.
+#include <OpenImageIO/strutil.h>
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -9,6 +10,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "ecoat/coating_model.h"
 #include "ecoat/dataset.h"
 #include "ecoat/log.h"
 #include "ecoat/lookup.h"
@@ -74,8 +76,7 @@ public:
     CLI::App* add_to(CLI::App& app) override
     {
         auto* cmd = app.add_subcommand("synth", "sample a procedural coating into a dataset");
-        cmd->add_option("--preset", options_.preset,
-                        "lambert, ggx, metallic, vmp, silverdollar, utp, polychromatic, pearl")
+        cmd->add_option("--preset", options_.preset, OIIO::Strutil::join(coating_preset_names(), ", "))
             ->required();
         model_.add_to(cmd);
         plan_.add_to(cmd, false);

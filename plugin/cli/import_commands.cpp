@@ -4,12 +4,14 @@
 //
 // Plan and model options come from the groups the other commands share
 // (options.h).
+#include <OpenImageIO/strutil.h>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 
 #include "command.h"
 #include "ecoat/capture.h"
+#include "ecoat/coating_model.h"
 #include "ecoat/dataset.h"
 #include "ecoat/log.h"
 #include "options.h"
@@ -279,8 +281,7 @@ public:
     {
         auto* c = app.add_subcommand(
             "simulate-capture", "a virtual gonioreflectometer: photographs of a preset and captures.csv");
-        c->add_option("--preset", preset_, "lambert, metallic, vmp, silverdollar, utp, polychromatic, pearl")
-            ->required();
+        c->add_option("--preset", preset_, OIIO::Strutil::join(coating_preset_names(), ", "))->required();
         model_.add_to(c);
         c->add_option("--seed", seed_, "random seed of the model and the noise (default 1)");
         plan_.add_to(c, false, " (default bivariate-isotropic)");
