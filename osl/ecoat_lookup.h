@@ -58,6 +58,13 @@ int ecoat_wrap(int i, int n)
     return r < 0 ? r + n : r;
 }
 
+// The pixel's footprint on the tile, in texels: its larger axis.
+float ecoat_footprint(EcoatGrid g)
+{
+    return max(hypot(g.dudx * g.tile_width, g.dvdx * g.tile_height),
+               hypot(g.dudy * g.tile_width, g.dvdy * g.tile_height));
+}
+
 // The tile of `slot` around (u, v), wrapping at its edges, filtered over
 // the pixel's footprint (g.dudx .. g.dvdy, in tiles). Close up (a footprint
 // under a quarter of the tile) it is one texture() read of the atlas, whose
@@ -66,13 +73,6 @@ int ecoat_wrap(int i, int n)
 // OpenImageIO over the footprint. From a quarter of the tile to the whole
 // tile it blends (in log2 of the footprint) into the slot's mean, which alone
 // answers beyond: a distant tile converges instead of aliasing.
-// The pixel's footprint on the tile, in texels: its larger axis.
-float ecoat_footprint(EcoatGrid g)
-{
-    return max(hypot(g.dudx * g.tile_width, g.dvdx * g.tile_height),
-               hypot(g.dudy * g.tile_width, g.dvdy * g.tile_height));
-}
-
 color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
 {
     float tile = min(g.tile_width, g.tile_height);

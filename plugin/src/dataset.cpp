@@ -264,12 +264,26 @@ constexpr double kMaxCompressionRatio = 10000.0;
 // the file's bytes. A file without OpenEXR's magic number is refused here:
 // no other image reader (libpng allocates a chunk at the size it declares,
 // up to 2 GB) ever sees a dataset's bytes.
+// OpenEXR's magic number in a file's first four bytes.
+bool exr_magic(const unsigned char head[4])
+{
+    return head[0] == 0x76 && head[1] == 0x2f && head[2] == 0x31 && head[3] == 0x01;
+}
+
+// `read(at, n, out)` over a file on disk, for exr_header_problem.
+auto file_reader(std::ifstream& f)
+{
+    return [&f](std::uint64_t at, size_t n, void* out) {
+        f.seekg(std::streamoff(at));
+        return bool(f.read(static_cast<char*>(out), std::streamsize(n)));
+    };
+}
+
 template <class Read>
 std::string exr_header_problem(Read read, std::uint64_t size)
 {
     unsigned char head[8];
-    if (size < 8 || !read(0, 8, head) || head[0] != 0x76 || head[1] != 0x2f || head[2] != 0x31 ||
-        head[3] != 0x01)
+    if (size < 8 || !read(0, 8, head) || !exr_magic(head))
         return "not an OpenEXR file (it does not begin with OpenEXR's magic number)";
     const bool multipart = head[5] & 0x10;
     const int max_name = (head[5] & 0x04) ? 255 : 31;  // the long-names flag
@@ -421,14 +435,9 @@ std::string exr_file_problem(const std::string& path)
     const std::uintmax_t size = fs::file_size(path, ec);
     if (ec) return {};  // the caller's reader names a missing or unreadable file
     std::ifstream f(path, std::ios::binary);
-    auto read = [&](std::uint64_t at, size_t n, void* out) {
-        f.seekg(std::streamoff(at));
-        return bool(f.read(static_cast<char*>(out), std::streamsize(n)));
-    };
+    auto read = file_reader(f);
     unsigned char head[4];
-    if (size < 4 || !read(0, 4, head) || head[0] != 0x76 || head[1] != 0x2f || head[2] != 0x31 ||
-        head[3] != 0x01)
-        return {};
+    if (size < 4 || !read(0, 4, head) || !exr_magic(head)) return {};
     return exr_header_problem(read, size);
 }
 
@@ -455,11 +464,7 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
     if (ec) return R::failure(bad(path, "cannot read its size: " + ec.message()));
     {
         std::ifstream f(path, std::ios::binary);
-        auto read = [&](std::uint64_t at, size_t n, void* out) {
-            f.seekg(std::streamoff(at));
-            return bool(f.read(static_cast<char*>(out), std::streamsize(n)));
-        };
-        if (std::string problem = exr_header_problem(read, size); !problem.empty())
+        if (std::string problem = exr_header_problem(file_reader(f), size); !problem.empty())
             return R::failure(bad(path, problem));
     }
     auto input = std::make_unique<Input>();
