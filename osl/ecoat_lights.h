@@ -101,3 +101,124 @@ float ecoat_spot_mask(EcoatLight l, vector from_light)
         return t > cos_half ? 1.0 : 0.0;
     return smoothstep(0.0, 1.0, (t - cos_half) / ((1.0 - cos_half) * l.spot_blend));
 }
+
+// Samples light l takes at the shading point P: m x m (m = strata, at least
+// 1) for a light with extent, 1 for a point (a point or spot without radius,
+// or the shading point inside its sphere) and for a sun without angle, 0 for
+// a light that is off, dark or without area.
+int ecoat_light_sample_count(EcoatLight l, int strata)
+{
+    int m = max(strata, 1);
+    if (l.type == ECOAT_LIGHT_OFF || max(l.radiant[0], max(l.radiant[1], l.radiant[2])) <= 0.0)
+        return 0;
+    if (l.type == ECOAT_LIGHT_SUN)
+        return l.size > 0.0 ? m * m : 1;
+    if (l.type == ECOAT_LIGHT_POINT || l.type == ECOAT_LIGHT_SPOT)
+        return l.size <= 0.0 || l.size >= distance(l.position, P) ? 1 : m * m;
+    int stretched = l.shape == ECOAT_SHAPE_RECTANGLE || l.shape == ECOAT_SHAPE_ELLIPSE;
+    float len_v = stretched ? l.size_y : l.size;
+    return l.size * l.scale[0] * len_v * l.scale[1] > 0.0 ? m * m : 0;
+}
+
+// Sample s of the `count` (ecoat_light_sample_count) light l takes at P, the
+// strata jittered by (jitter_a, jitter_b) in [0, 1)^2: the unit direction wi
+// towards it, the distance its shadow ray travels, and the weight that turns
+// the BRDF (1/sr) into the sample's share of reflected radiance: its
+// irradiance over the sample count, cos_i included. 0 when it adds nothing
+// (below the surface, outside a spot's cone, on the back of an area light).
+int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a, float jitter_b,
+                       output vector wi, output float dist, output color weight)
+{
+    int m = max((int)floor(sqrt((float)count) + 0.5), 1);
+    float a = (s / m + jitter_a) / m, c = (s % m + jitter_b) / m;
+    weight = color(0);
+    dist = 0.0;
+    wi = n;
+    if (l.type == ECOAT_LIGHT_SUN) {
+        vector to_sun = normalize(ecoat_euler_xyz(vector(0, 0, 1), l.rotation));
+        wi = l.size > 0.0 ? ecoat_cone_direction(to_sun, 0.5 * l.size, a, c) : to_sun;
+        dist = 1e7;
+        float cos_i = dot(n, wi);
+        if (cos_i <= 0.0)
+            return 0;
+        weight = l.radiant * (cos_i / count);
+        return 1;
+    }
+    if (l.type == ECOAT_LIGHT_POINT || l.type == ECOAT_LIGHT_SPOT) {
+        vector to_light = l.position - P;
+        float d2 = dot(to_light, to_light);
+        if (d2 <= 0.0)
+            return 0;
+        float d = sqrt(d2);
+        vector centre_dir = to_light / d;
+        float mask = l.type == ECOAT_LIGHT_SPOT ? ecoat_spot_mask(l, -centre_dir) : 1.0;
+        if (mask <= 0.0)
+            return 0;
+        float r = l.size;
+        if (r <= 0.0 || r >= d) {
+            // A point: intensity P / (4 pi) over d^2.
+            wi = centre_dir;
+            dist = d;
+            float cos_i = dot(n, wi);
+            if (cos_i <= 0.0)
+                return 0;
+            weight = l.radiant * (mask * cos_i / (4.0 * M_PI * d2));
+            return 1;
+        }
+        if (l.sphere) {
+            // A sphere: radiance P / (4 pi^2 r^2) over the visible cap.
+            float half_angle = asin(r / d);
+            float solid_angle = 2.0 * M_PI * (1.0 - cos(half_angle));
+            wi = ecoat_cone_direction(centre_dir, half_angle, a, c);
+            dist = d - r;
+            float cos_i = dot(n, wi);
+            if (cos_i <= 0.0)
+                return 0;
+            weight = l.radiant * (mask * cos_i * solid_angle / count / (4.0 * M_PI * M_PI * r * r));
+            return 1;
+        }
+        // Soft falloff (Blender's default): a disk of radius r facing the
+        // shading point, each of its points of intensity P / (4 pi) cos(phi).
+        vector away = -centre_dir;
+        vector e1 = normalize(cross(away, fabs(away[0]) > 0.9 ? vector(0, 1, 0) : vector(1, 0, 0)));
+        vector e2 = cross(away, e1);
+        float x, y;
+        ecoat_square_to_disk(a, c, x, y);
+        vector w = l.position + r * (x * e1 + y * e2) - P;
+        float t2 = dot(w, w);
+        dist = sqrt(t2);
+        wi = w / dist;
+        float cos_i = dot(n, wi);
+        float cos_phi = dot(away, -wi);
+        if (cos_i <= 0.0 || cos_phi <= 0.0)
+            return 0;
+        weight = l.radiant * (mask * cos_i * cos_phi / t2 / count / (4.0 * M_PI));
+        return 1;
+    }
+    // Area light: one-sided, emitting along its -Z axis, radiance P / (pi A):
+    // L_e dA = P / (pi A) * A / count.
+    vector axis_u = ecoat_euler_xyz(vector(1, 0, 0), l.rotation);
+    vector axis_v = ecoat_euler_xyz(vector(0, 1, 0), l.rotation);
+    vector facing = ecoat_euler_xyz(vector(0, 0, -1), l.rotation);
+    int stretched = l.shape == ECOAT_SHAPE_RECTANGLE || l.shape == ECOAT_SHAPE_ELLIPSE;
+    float len_u = l.size * l.scale[0];
+    float len_v = (stretched ? l.size_y : l.size) * l.scale[1];
+    float x = a - 0.5, y = c - 0.5;
+    if (l.shape == ECOAT_SHAPE_DISK || l.shape == ECOAT_SHAPE_ELLIPSE) {
+        ecoat_square_to_disk(a, c, x, y);
+        x *= 0.5;
+        y *= 0.5;
+    }
+    vector w = l.position + x * len_u * axis_u + y * len_v * axis_v - P;
+    float d2 = dot(w, w);
+    if (d2 <= 0.0)
+        return 0;
+    dist = sqrt(d2);
+    wi = w / dist;
+    float cos_l = dot(-wi, facing);
+    float cos_i = dot(n, wi);
+    if (cos_l <= 0.0 || cos_i <= 0.0)
+        return 0;
+    weight = l.radiant * (cos_i * cos_l / d2 / (M_PI * count));
+    return 1;
+}
