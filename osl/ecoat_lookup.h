@@ -190,55 +190,78 @@ void ecoat_half_diff(vector wi, vector wv, vector t, vector b, normal n, output 
 
 // --- BTF (plugin/src/btf.cpp) ---------------------------------------------
 
-// Ring direction k in [0, ECOAT_BTF_DIRECTIONS): the rings of
-// ECOAT_BTF_RING_AZIMUTHS at elevations ECOAT_BTF_RING_STEP_DEG apart; (x, y)
-// its point in the azimuthal equidistant plane, theta (cos phi, sin phi), degrees.
-void ecoat_btf_ring_point(int k, output float x, output float y)
+// 1 when ring direction k at squared distance d2 ranks before direction j at
+// e2: nearer, or as near with the lower index (the C++ search's order).
+int ecoat_btf_before(float d2, int k, float e2, int j)
 {
-    int counts[ECOAT_BTF_RINGS] = ECOAT_BTF_RING_AZIMUTHS;
-    int start = 0;
-    int ring = 0;
-    while (ring < ECOAT_BTF_RINGS - 1 && k >= start + counts[ring]) {
-        start += counts[ring];
-        ring += 1;
-    }
-    float theta = ECOAT_BTF_RING_STEP_DEG * ring;
-    float phi = radians(360.0 * (k - start) / counts[ring]);
-    x = theta * cos(phi);
-    y = theta * sin(phi);
+    return d2 < e2 || (d2 == e2 && k < j);
 }
 
 // The 3 ring directions closest to a local direction and their barycentric
-// weights, negative ones clamped and the rest renormalised.
+// weights, negative ones clamped and the rest renormalised; closeness is
+// measured in the azimuthal equidistant plane (theta (cos phi, sin phi),
+// degrees), ties to the lower index, as plugin/src/btf.cpp's search over
+// all 81. Here rings are visited from the query's radius outwards and each
+// from the query's azimuth outwards, and a ring or a side of one stops where
+// it cannot come nearer than the third found: a dozen points instead of 81.
 void ecoat_btf_neighbours(vector wl, output int idx[3], output float wt[3])
 {
     float theta = min(degrees(acos(clamp(wl[2], -1.0, 1.0))), 90.0);
     float rho = hypot(wl[0], wl[1]);
     float phi = rho < 1e-12 ? 0.0 : atan2(wl[1], wl[0]);
     float qx = theta * cos(phi), qy = theta * sin(phi);
+    int counts[ECOAT_BTF_RINGS] = ECOAT_BTF_RING_AZIMUTHS;
     float dist[3] = {1e30, 1e30, 1e30};
+    float px[3] = {0, 0, 0}, py[3] = {0, 0, 0};
     idx[0] = 0;
     idx[1] = 0;
     idx[2] = 0;
-    for (int k = 0; k < ECOAT_BTF_DIRECTIONS; ++k) {
-        float px, py;
-        ecoat_btf_ring_point(k, px, py);
-        float d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy);
-        if (d2 < dist[0]) {
-            dist[2] = dist[1]; idx[2] = idx[1];
-            dist[1] = dist[0]; idx[1] = idx[0];
-            dist[0] = d2; idx[0] = k;
-        } else if (d2 < dist[1]) {
-            dist[2] = dist[1]; idx[2] = idx[1];
-            dist[1] = d2; idx[1] = k;
-        } else if (d2 < dist[2]) {
-            dist[2] = d2; idx[2] = k;
+    int nearest_ring = clamp((int)floor(theta / ECOAT_BTF_RING_STEP_DEG + 0.5), 0, ECOAT_BTF_RINGS - 1);
+    for (int step = 0; step < 2 * ECOAT_BTF_RINGS; ++step) {
+        int ring = step % 2 == 0 ? nearest_ring + step / 2 : nearest_ring - (step + 1) / 2;
+        if (ring < 0 || ring >= ECOAT_BTF_RINGS)
+            continue;
+        float radius = ECOAT_BTF_RING_STEP_DEG * ring;
+        if ((radius - theta) * (radius - theta) > dist[2])
+            continue;  // every point of the ring is farther than the third
+        int start = 0;
+        for (int r = 0; r < ring; ++r)
+            start += counts[r];
+        int n = counts[ring];
+        float spacing = 2.0 * M_PI / n;
+        int centre = (int)floor((phi < 0.0 ? phi + 2.0 * M_PI : phi) / spacing + 0.5);
+        int open_up = 1, open_down = 1;  // the sides of the ring still worth walking
+        for (int m = 0; m < n && (open_up || open_down); ++m) {
+            int up = m % 2 == 0;
+            if ((up && !open_up) || (!up && !open_down))
+                continue;
+            int j = ecoat_wrap(up ? centre + m / 2 : centre - (m + 1) / 2, n);
+            float angle = radians(360.0 * j / n);
+            float x = radius * cos(angle), y = radius * sin(angle);
+            float d2 = (x - qx) * (x - qx) + (y - qy) * (y - qy);
+            int k = start + j;
+            if (d2 > dist[2]) {
+                // Farther along this side is farther still (distance grows
+                // with the azimuth's offset up to half a turn).
+                if (up)
+                    open_up = 0;
+                else
+                    open_down = 0;
+                continue;
+            }
+            if (ecoat_btf_before(d2, k, dist[0], idx[0])) {
+                dist[2] = dist[1]; idx[2] = idx[1]; px[2] = px[1]; py[2] = py[1];
+                dist[1] = dist[0]; idx[1] = idx[0]; px[1] = px[0]; py[1] = py[0];
+                dist[0] = d2; idx[0] = k; px[0] = x; py[0] = y;
+            } else if (ecoat_btf_before(d2, k, dist[1], idx[1])) {
+                dist[2] = dist[1]; idx[2] = idx[1]; px[2] = px[1]; py[2] = py[1];
+                dist[1] = d2; idx[1] = k; px[1] = x; py[1] = y;
+            } else if (ecoat_btf_before(d2, k, dist[2], idx[2])) {
+                dist[2] = d2; idx[2] = k; px[2] = x; py[2] = y;
+            }
         }
     }
-    float ax, ay, bx, by, cx, cy;
-    ecoat_btf_ring_point(idx[0], ax, ay);
-    ecoat_btf_ring_point(idx[1], bx, by);
-    ecoat_btf_ring_point(idx[2], cx, cy);
+    float ax = px[0], ay = py[0], bx = px[1], by = py[1], cx = px[2], cy = py[2];
     float det = (by - cy) * (ax - cx) + (cx - bx) * (ay - cy);
     if (fabs(det) < 1e-9) {
         wt[0] = 1.0;
@@ -278,16 +301,36 @@ color ecoat_specular_lobe(EcoatGrid g, vector wl, vector vl)
     return g.specular_k * mix(g.specular_color, color(1), w) * pow(rv, g.specular_alpha);
 }
 
-color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, EcoatGrid g)
+// One of three neighbours, picked by `r` in [0, 1) with the probability of
+// its weight (weights summing to 1); `r` is rescaled to [0, 1) within the
+// pick, so that it can pick again.
+int ecoat_pick3(float wt[3], output float r)
+{
+    int j = r < wt[0] ? 0 : r < wt[0] + wt[1] ? 1 : 2;
+    float below = j == 0 ? 0.0 : j == 1 ? wt[0] : wt[0] + wt[1];
+    r = wt[j] > 0.0 ? clamp((r - below) / wt[j], 0.0, 0.99999994) : 0.5;
+    return j;
+}
+
+color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, EcoatGrid g, float pick)
 {
     int li[3], lv[3];
     float wi3[3], wv3[3];
     ecoat_btf_neighbours(wl, li, wi3);
     ecoat_btf_neighbours(vl, lv, wv3);
     color acc = color(0);
-    for (int j = 0; j < 3; ++j)
-        for (int k = 0; k < 3; ++k) {
-            float w = wi3[j] * wv3[k];
+    // Stochastic: one light and one camera neighbour (see ecoat_lookup).
+    int j_lo = 0, j_hi = 3, k_lo = 0, k_hi = 3;
+    if (pick >= 0.0) {
+        float r = pick;
+        j_lo = ecoat_pick3(wi3, r);
+        k_lo = ecoat_pick3(wv3, r);
+        j_hi = j_lo + 1;
+        k_hi = k_lo + 1;
+    }
+    for (int j = j_lo; j < j_hi; ++j)
+        for (int k = k_lo; k < k_hi; ++k) {
+            float w = pick >= 0.0 ? 1.0 : wi3[j] * wv3[k];
             if (w <= 0.0)
                 continue;
             color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height,
@@ -301,13 +344,20 @@ color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, Eco
 // wi towards the light and wv towards the camera (unit, world space, both
 // above the surface), (t, b, n) the orthonormal tangent frame, (u, v) the tile
 // position (wrapping), `cells` the pack's cell table. Reads its arguments only.
+// With `pick` in [0, 1) the interpolation is stochastic: one corner, each
+// axis's upper neighbour picked with the probability of its fraction (a BTF:
+// one light and one camera neighbour, with the probability of their
+// barycentric weights), so that the mean over a pixel's samples is the
+// interpolation, from one image's reads instead of 2^k. A picked corner that
+// was not captured falls back to the interpolation over the captured ones,
+// which keeps that mean. pick < 0: the interpolation itself.
 color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal n, float u, float v,
-                   string cells, EcoatGrid g)
+                   string cells, EcoatGrid g, float pick)
 {
     if (g.btf) {
         vector wl = vector(dot(wi_world, t), dot(wi_world, b), dot(wi_world, n));
         vector vl = vector(dot(wv_world, t), dot(wv_world, b), dot(wv_world, n));
-        return ecoat_btf_lookup(wl, vl, u, v, cells, g);
+        return ecoat_btf_lookup(wl, vl, u, v, cells, g, pick);
     }
     vector wi = wi_world;
     vector wv = wv_world;
@@ -337,6 +387,26 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
     float frac[4];
     for (int k = 0; k < 4; ++k)
         ecoat_locate(g, k, angle[k], lo[k], hi[k], frac[k], nearest[k]);
+    if (pick >= 0.0) {
+        float r = pick;
+        int picked[4];
+        for (int k = 0; k < 4; ++k) {
+            picked[k] = 0;
+            if (g.count[k] == 1)
+                continue;
+            if (r < frac[k]) {
+                picked[k] = hi[k];
+                r = r / frac[k];
+            } else {
+                picked[k] = lo[k];
+                r = (r - frac[k]) / (1.0 - frac[k]);
+            }
+            r = clamp(r, 0.0, 0.99999994);
+        }
+        color cell = ecoat_cell(cells, g, picked);
+        if (cell[0] >= 0.0)
+            return ecoat_spatial(g, (int)cell[0], u, v);
+    }
 
     // Weights of the 2^k corners over captured cells only, renormalised.
     color acc = color(0);

@@ -242,6 +242,7 @@ SHOT_SETTINGS = (
     "random_seed",
     "filter_lookups",
     "magnification",
+    "stochastic_lookups",
     "exposure",
     "tint",
     "flake_scale",

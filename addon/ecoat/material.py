@@ -27,6 +27,7 @@ LINKED_INPUTS = ("uv", "tangent", "object_position", "object_normal")
 DRIVEN_SETTINGS = (
     *(("exposure", 1), ("tint", 3), ("flake_scale", 1), ("mapping", 1), ("tiles_per_uv", 1), ("tile_mm", 1)),
     *(("randomize", 1), ("blend_width", 1), ("random_seed", 1), ("filter_lookups", 1), ("magnification", 1)),
+    ("stochastic_lookups", 1),
 )
 ARTISTIC_INPUTS = tuple(name for name, _ in DRIVEN_SETTINGS)
 # Shader inputs left at the shader's defaults (sampling), and the world's

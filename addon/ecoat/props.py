@@ -89,6 +89,13 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
         "converges in a few samples instead of aliasing; off reads single points",
         default=True,
     )
+    stochastic_lookups: bpy.props.BoolProperty(
+        name="Stochastic Lookups",
+        description="Each lookup reads one of the images it interpolates, picked with the probability of its "
+        "weight: a pixel's samples average to the interpolation at a fraction of the texture reads (faster at "
+        "equal noise); off reads all of them every sample",
+        default=True,
+    )
     magnification: bpy.props.EnumProperty(
         name="Close-up",
         description="How flakes larger than a pixel are reconstructed between their texels",

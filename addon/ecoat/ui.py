@@ -64,6 +64,7 @@ def _draw(layout, context) -> None:
         row = box.row()
         row.prop(mat.ecoat, "filter_lookups")
         row.prop(mat.ecoat, "magnification", text="")
+        box.prop(mat.ecoat, "stochastic_lookups")
 
 
 class ECOAT_PT_material(bpy.types.Panel):

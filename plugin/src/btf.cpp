@@ -1,6 +1,7 @@
 #include "ecoat/btf.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -36,23 +37,39 @@ BtfNeighbours btf_neighbours(Vec3 w)
     SphericalDeg s = spherical_angles_deg(w);
     PlanePoint q = to_plane(std::min(s.theta, 90.0), s.phi);
     const auto& pts = ring_points();
-    // The three closest, ties to the lower index.
+    // The three closest, ties to the lower index. Rings are visited from the
+    // query's radius outwards, and a ring whose radius lies farther from the
+    // query's than the third found is skipped: none of its points could
+    // enter. Ranking by (distance, index) keeps the result that of a search
+    // over all 81 in index order.
     std::array<int, 3> best{-1, -1, -1};
     std::array<double, 3> dist{std::numeric_limits<double>::infinity(),
                                std::numeric_limits<double>::infinity(),
                                std::numeric_limits<double>::infinity()};
-    for (int k = 0; k < kBtfDirections; ++k) {
-        double d2 = (pts[k].x - q.x) * (pts[k].x - q.x) + (pts[k].y - q.y) * (pts[k].y - q.y);
-        for (int j = 0; j < 3; ++j)
-            if (d2 < dist[j]) {
-                for (int m = 2; m > j; --m) {
-                    dist[m] = dist[m - 1];
-                    best[m] = best[m - 1];
+    auto before = [&](double d2, int k, int j) { return d2 < dist[j] || (d2 == dist[j] && k < best[j]); };
+    const int rings = int(kBtfRingAzimuths.size());
+    std::array<int, kBtfRingAzimuths.size() + 1> start{};
+    for (int r = 0; r < rings; ++r) start[r + 1] = start[r] + kBtfRingAzimuths[r];
+    const double radius = std::min(s.theta, 90.0);
+    const int nearest_ring = std::clamp(int(std::floor(radius / kBtfRingStepDeg + 0.5)), 0, rings - 1);
+    for (int step = 0; step < 2 * rings; ++step) {
+        const int ring = step % 2 == 0 ? nearest_ring + step / 2 : nearest_ring - (step + 1) / 2;
+        if (ring < 0 || ring >= rings) continue;
+        const double gap = kBtfRingStepDeg * ring - radius;
+        if (gap * gap > dist[2]) continue;
+        for (int k = start[ring]; k < start[ring + 1]; ++k) {
+            double d2 = (pts[k].x - q.x) * (pts[k].x - q.x) + (pts[k].y - q.y) * (pts[k].y - q.y);
+            for (int j = 0; j < 3; ++j)
+                if (before(d2, k, j)) {
+                    for (int m = 2; m > j; --m) {
+                        dist[m] = dist[m - 1];
+                        best[m] = best[m - 1];
+                    }
+                    dist[j] = d2;
+                    best[j] = k;
+                    break;
                 }
-                dist[j] = d2;
-                best[j] = k;
-                break;
-            }
+        }
     }
     BtfNeighbours out;
     out.index = best;

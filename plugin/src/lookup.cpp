@@ -69,25 +69,50 @@ DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const
     if (dataset_->header.plan.representation == Representation::btf) {
         shown_slot_ = lobe_.enabled ? btf_specular_replacement() : dataset_->plan.cell_slot;
     }
+    const AngularGrid& g = dataset_->plan.grid;
+    const Axis* axes[4] = {&g.theta_h, &g.theta_d, &g.phi_d, &g.phi_h};
+    for (int k = 0; k < 4; ++k)
+        if (axes[k]->count > 1) varying_[varying_count_++] = k;
+    azimuths_ = g.phi_d.count > 1 || g.phi_h.count > 1;
 }
 
-Rgb DatasetEvaluator::spatial(int slot, double u, double v) const
+DatasetEvaluator::Spatial DatasetEvaluator::spatial_step(double u, double v) const
 {
     const int w = dataset_->header.tile_width, h = dataset_->header.tile_height;
-    double x = u * w - 0.5, y = v * h - 0.5;
+    // Texel coordinates within the tile (u, v wrapped into [0, 1) first), so
+    // the lower texel is -1 (the last one, wrapped) at the most.
+    double x = (u - std::floor(u)) * w - 0.5, y = (v - std::floor(v)) * h - 0.5;
     double fx = std::floor(x), fy = std::floor(y);
-    double ax = x - fx, ay = y - fy;
-    auto wrap = [](long i, int n) { return static_cast<int>(((i % n) + n) % n); };
-    int x0 = wrap(long(fx), w), x1 = wrap(long(fx) + 1, w);
-    int y0 = wrap(long(fy), h), y1 = wrap(long(fy) + 1, h);
-    const float* a = dataset_->texel(slot, x0, y0);
-    const float* b = dataset_->texel(slot, x1, y0);
-    const float* c = dataset_->texel(slot, x0, y1);
-    const float* d = dataset_->texel(slot, x1, y1);
+    auto wrap = [](int i, int n) { return i < 0 ? i + n : i >= n ? i - n : i; };
+    int x0 = wrap(int(fx), w), x1 = x0 + 1 == w ? 0 : x0 + 1;
+    int y0 = wrap(int(fy), h), y1 = y0 + 1 == h ? 0 : y0 + 1;
+    Spatial st;
+    st.ax = x - fx;
+    st.ay = y - fy;
+    st.offset = {(size_t(y0) * w + x0) * 3, (size_t(y0) * w + x1) * 3, (size_t(y1) * w + x0) * 3,
+                 (size_t(y1) * w + x1) * 3};
+    return st;
+}
+
+const float* DatasetEvaluator::tile(int slot) const
+{
+    return dataset_->texel(slot, 0, 0);
+}
+
+Rgb DatasetEvaluator::spatial(const float* tile, const Spatial& st)
+{
+    const float *a = tile + st.offset[0], *b = tile + st.offset[1], *c = tile + st.offset[2],
+                *d = tile + st.offset[3];
+    const double ax = st.ax, ay = st.ay;
     float out[3];
     for (int k = 0; k < 3; ++k)
         out[k] = float((1 - ay) * ((1 - ax) * a[k] + ax * b[k]) + ay * ((1 - ax) * c[k] + ax * d[k]));
     return {out[0], out[1], out[2]};
+}
+
+void DatasetEvaluator::prefetch(const float* tile, const Spatial& st)
+{
+    for (size_t o : st.offset) __builtin_prefetch(tile + o);
 }
 
 Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const
@@ -95,37 +120,44 @@ Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double 
     const SamplingPlan& plan = dataset_->plan;
     const AngularGrid& g = plan.grid;
     AxisPosition pos[4] = {locate(g.theta_h, a.theta_h), locate(g.theta_d, a.theta_d),
-                           locate(g.phi_d, fold_phi_d_deg(a.phi_d)), locate(g.phi_h, a.phi_h)};
-    const Axis* axes[4] = {&g.theta_h, &g.theta_d, &g.phi_d, &g.phi_h};
+                           g.phi_d.count > 1 ? locate(g.phi_d, fold_phi_d_deg(a.phi_d)) : AxisPosition{},
+                           locate(g.phi_h, a.phi_h)};
+    const Spatial st = spatial_step(u, v);
 
-    // Weights of the 2^k corners, over captured cells only, renormalised.
-    double acc[3] = {0, 0, 0}, wsum = 0.0;
-    for (int corner = 0; corner < 16; ++corner) {
+    // The 2^n corners over the n axes that vary (the others stay at their one
+    // sample), over captured cells only, renormalised. Their tiles are
+    // prefetched before any is read, so that their cache misses overlap.
+    const float* tiles[16];
+    double weights[16];
+    int found = 0;
+    for (int corner = 0; corner < (1 << varying_count_); ++corner) {
         double w = 1.0;
-        int idx[4];
-        bool skip = false;
-        for (int k = 0; k < 4; ++k) {
-            bool upper = (corner >> k) & 1;
-            if (axes[k]->count == 1) {
-                if (upper) skip = true;
-                idx[k] = 0;
-                continue;
-            }
+        int idx[4] = {0, 0, 0, 0};
+        for (int j = 0; j < varying_count_; ++j) {
+            const int k = varying_[j];
+            const bool upper = (corner >> j) & 1;
             idx[k] = upper ? pos[k].hi : pos[k].lo;
             w *= upper ? pos[k].frac : 1.0 - pos[k].frac;
         }
-        if (skip || w <= 0.0) continue;
+        if (w <= 0.0) continue;
         int slot = plan.cell_slot[g.cell_index(idx[0], idx[1], idx[2], idx[3])];
         if (slot < 0) continue;
-        Rgb c = spatial(slot, u, v);
-        acc[0] += w * c.r;
-        acc[1] += w * c.g;
-        acc[2] += w * c.b;
-        wsum += w;
+        tiles[found] = tile(slot);
+        weights[found] = w;
+        prefetch(tiles[found], st);
+        ++found;
     }
-    if (wsum <= 0.0) {
+    if (found == 0) {
         int cell = g.cell_index(pos[0].nearest, pos[1].nearest, pos[2].nearest, pos[3].nearest);
-        return spatial(plan.nearest_slot[cell], u, v);
+        return spatial(tile(plan.nearest_slot[cell]), st);
+    }
+    double acc[3] = {0, 0, 0}, wsum = 0.0;
+    for (int j = 0; j < found; ++j) {
+        Rgb c = spatial(tiles[j], st);
+        acc[0] += weights[j] * c.r;
+        acc[1] += weights[j] * c.g;
+        acc[2] += weights[j] * c.b;
+        wsum += weights[j];
     }
     return {float(acc[0] / wsum), float(acc[1] / wsum), float(acc[2] / wsum)};
 }
@@ -133,16 +165,26 @@ Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double 
 Rgb DatasetEvaluator::evaluate_btf(const LookupQuery& q) const
 {
     BtfNeighbours li = btf_neighbours(q.wi), lv = btf_neighbours(q.wv);
-    double acc[3] = {0, 0, 0};
+    const Spatial st = spatial_step(q.u, q.v);
+    const float* tiles[9];
+    double weights[9];
+    int found = 0;
     for (int j = 0; j < 3; ++j)
         for (int k = 0; k < 3; ++k) {
             double w = li.weight[j] * lv.weight[k];
             if (w <= 0.0) continue;
-            Rgb c = spatial(shown_slot_[li.index[j] * kBtfDirections + lv.index[k]], q.u, q.v);
-            acc[0] += w * c.r;
-            acc[1] += w * c.g;
-            acc[2] += w * c.b;
+            tiles[found] = tile(shown_slot_[li.index[j] * kBtfDirections + lv.index[k]]);
+            weights[found] = w;
+            prefetch(tiles[found], st);
+            ++found;
         }
+    double acc[3] = {0, 0, 0};
+    for (int j = 0; j < found; ++j) {
+        Rgb c = spatial(tiles[j], st);
+        acc[0] += weights[j] * c.r;
+        acc[1] += weights[j] * c.g;
+        acc[2] += weights[j] * c.b;
+    }
     Rgb lobe = lobe_.evaluate(q.wi, q.wv);
     return {float(acc[0] + lobe.r), float(acc[1] + lobe.g), float(acc[2] + lobe.b)};
 }
@@ -162,15 +204,16 @@ Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
 
 Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
 {
-    HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv);
+    HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv, azimuths_);
     // With H on the normal only phi_h + phi_d is defined. Where the grid fixes
     // phi_d and varies phi_h (the anisotropic representations), keep the fixed
     // phi_d and give the rotation of the pair about N to phi_h, as the plan's
     // own samples at theta_h = 0 do.
     const AngularGrid& g = dataset_->plan.grid;
+    if (g.phi_d.kind != AxisKind::fixed || g.phi_h.kind == AxisKind::fixed)
+        return evaluate_half_diff(a, q.u, q.v);
     Vec3 h = normalize(normalize(q.wi) + normalize(q.wv));
-    if (std::hypot(h.x, h.y) < kPoleEpsilon && g.phi_d.kind == AxisKind::fixed &&
-        g.phi_h.kind != AxisKind::fixed) {
+    if (std::hypot(h.x, h.y) < kPoleEpsilon) {
         Vec3 wi = normalize(q.wi);
         a.phi_d = g.phi_d.fixed_value;
         // wi on the normal too (wi = wv = N): one configuration; phi_h = 0.

@@ -126,10 +126,12 @@ def select_only(obj) -> None:
 
 def as_looked_up(mat) -> None:
     """A coating material addressed as `ecoat lookup` addresses the data:
-    tiles in place (Randomize Tiles off) and point lookups (Filter Flakes
+    tiles in place (Randomize Tiles off), point lookups (Filter Flakes off)
+    and every image of the interpolation each sample (Stochastic Lookups
     off), for renders compared pixel by pixel with the C++ lookup."""
     mat.ecoat.randomize = False
     mat.ecoat.filter_lookups = False
+    mat.ecoat.stochastic_lookups = False
 
 
 def emission_only(script) -> None:

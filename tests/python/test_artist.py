@@ -236,7 +236,9 @@ def _tiled_plane_under_a_sun(scene, dataset, resolution=64, tiles=4.0):
     sun.rotation_euler = (0.5, 0.3, 0.0)
     scene.collection.objects.link(sun)
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=tiles) == {"FINISHED"}
-    return obj.material_slots[0].material
+    mat = obj.material_slots[0].material
+    mat.ecoat.stochastic_lookups = False  # one sample: every pixel the whole interpolation
+    return mat
 
 
 def test_randomized_tiles_hide_repetition_without_seams(scene, tmp_path, metallic_dataset):

@@ -30,6 +30,7 @@ def _distant_plane(scene, dataset, tiles: float, resolution: int = 32):
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=tiles) == {"FINISHED"}
     mat = obj.material_slots[0].material
     mat.ecoat.randomize = False
+    mat.ecoat.stochastic_lookups = False  # the spatial filter alone, every sample
     return mat
 
 
@@ -72,6 +73,29 @@ def test_tiles_smaller_than_a_pixel_converge_in_a_few_samples(scene, tmp_path, m
         return float(np.sqrt(((a - want) ** 2).mean()))
 
     assert rmse(point) > 10.0 * rmse(filtered), (rmse(point), rmse(filtered))
+
+
+def test_stochastic_lookups_average_to_the_interpolation(scene, tmp_path, metallic_dataset):
+    """Stochastic Lookups read one image of the interpolation per sample,
+    picked with the probability of its weight. On the distant plane (every
+    pixel the filtered tile means of the same four images, emission only), 16
+    samples: the pixels' mean is within 1% of the interpolated tile mean from
+    the C++ lookup, while single pixels scatter around it (a relative standard
+    deviation over 1%; reading every image, under 0.2%)."""
+    mat = _distant_plane(scene, metallic_dataset, tiles=64.0)
+    emission_only(mat.node_tree.nodes["ecoat_coating"])
+    want = _tile_mean_under_the_sun(metallic_dataset, bpy.data.objects["sun"], 3.0)
+    inner = np.s_[2:-2, 2:-2]
+    scene.cycles.samples = 16
+    mat.ecoat.stochastic_lookups = True
+    picked = read_exr(render.render_still(scene, tmp_path / "stochastic.exr"))[inner].reshape(-1, 3)
+    mat.ecoat.stochastic_lookups = False
+    every = read_exr(render.render_still(scene, tmp_path / "every.exr"))[inner].reshape(-1, 3)
+    assert np.abs(picked.mean(axis=0) / want - 1.0).max() < 0.01, (picked.mean(axis=0), want)
+    spread = (picked.std(axis=0) / picked.mean(axis=0)).max()
+    print(f"stochastic: mean {picked.mean(axis=0)} against {want}, spread {spread:.4f}")
+    assert spread > 0.01, spread
+    assert (every.std(axis=0) / every.mean(axis=0)).max() < 0.002
 
 
 def test_close_up_texels_are_unchanged_by_the_filter(scene, tmp_path, metallic_dataset):

@@ -143,6 +143,9 @@ def test_ggx_dataset_matches_cycles_glossy_bsdf_under_a_point_light(scene, tmp_p
     obj.data.materials.append(glossy)
     reference = render_to_array(scene, tmp_path, "glossy")
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    # The interpolation itself, every sample (stochastic picks of its images
+    # average to it over many samples: 42.9 dB at these 4).
+    obj.material_slots[0].material.ecoat.stochastic_lookups = False
     image = render_to_array(scene, tmp_path, "ggx")
     assert reference.max() > 0.05
     value = psnr(image, reference)

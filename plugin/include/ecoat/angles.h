@@ -75,7 +75,7 @@ inline SphericalDeg spherical_angles_deg(Vec3 w)
 {
     w = normalize(w);
     double z = std::fmax(-1.0, std::fmin(1.0, w.z));
-    double rho = std::hypot(w.x, w.y);
+    double rho = std::sqrt(w.x * w.x + w.y * w.y);  // a unit vector: no overflow to guard
     double phi = rho < 1e-12 ? 0.0 : std::atan2(w.y, w.x) * kRadToDeg;
     return {std::acos(z) * kRadToDeg, wrap_degrees(phi)};
 }
@@ -109,19 +109,37 @@ inline Vec3 rotate_y(Vec3 v, double a)
 /// normal and its azimuth as undefined.
 inline constexpr double kPoleEpsilon = 1e-9;
 
+/// Elevation of a unit direction in degrees, [0, 180] (spherical_angles_deg's theta).
+inline double elevation_deg(Vec3 unit)
+{
+    return std::acos(std::fmax(-1.0, std::fmin(1.0, unit.z))) * kRadToDeg;
+}
+
 /// H = normalize(wi + wv); D = Ry(-theta_h) Rz(-phi_h) wi. The directions need
 /// not be normalised but must not be opposite. With H on the normal
 /// (theta_h = 0) only phi_h + phi_d is defined; phi_h is then 0 and phi_d = phi_i.
-inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv)
+/// The rotations' cosines and sines are read off H itself (cos phi_h =
+/// H.x / rho, sin theta_h = rho, ...), so D costs no trigonometry. With
+/// `azimuths` false only the elevations are computed and phi_h, phi_d stay 0:
+/// for grids that fix both (the isotropic bivariate plan), two acos() in all.
+inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, bool azimuths = true)
 {
     wi = normalize(wi);
     wv = normalize(wv);
     Vec3 h = normalize(wi + wv);
-    SphericalDeg hs = spherical_angles_deg(h);
-    if (std::hypot(h.x, h.y) < kPoleEpsilon) hs = {0.0, 0.0};
-    Vec3 d = rotate_y(rotate_z(wi, -hs.phi * kDegToRad), -hs.theta * kDegToRad);
+    const double rho = std::sqrt(h.x * h.x + h.y * h.y);
+    if (rho < kPoleEpsilon) {  // H on the normal: D = wi
+        if (!azimuths) return {0.0, 0.0, elevation_deg(wi), 0.0};
+        SphericalDeg ds = spherical_angles_deg(wi);
+        return {0.0, 0.0, ds.theta, ds.phi};
+    }
+    const double c = h.x / rho, s = h.y / rho;  // cos, sin of phi_h
+    const double along = c * wi.x + s * wi.y;   // Rz(-phi_h) wi, its x
+    Vec3 d{h.z * along - rho * wi.z, c * wi.y - s * wi.x, rho * along + h.z * wi.z};
+    const double theta_h = elevation_deg(h);
+    if (!azimuths) return {theta_h, 0.0, elevation_deg(d), 0.0};
     SphericalDeg ds = spherical_angles_deg(d);
-    return {hs.theta, hs.phi, ds.theta, ds.phi};
+    return {theta_h, wrap_degrees(std::atan2(h.y, h.x) * kRadToDeg), ds.theta, ds.phi};
 }
 
 struct DirectionPair {

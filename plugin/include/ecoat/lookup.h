@@ -7,6 +7,7 @@
 // osl/ecoat_coating.osl follows exactly the same rules.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <span>
@@ -58,12 +59,24 @@ public:
     const Dataset& dataset() const { return *dataset_; }
 
 private:
-    Rgb spatial(int slot, double u, double v) const;
+    /// The bilinear step in a tile at (u, v), wrapping: the same for every
+    /// image of a lookup, so it is worked out once.
+    struct Spatial {
+        std::array<size_t, 4> offset{};  ///< floats from the tile's start: (x0,y0) (x1,y0) (x0,y1) (x1,y1)
+        double ax = 0.0, ay = 0.0;       ///< fractions along x and y
+    };
+    Spatial spatial_step(double u, double v) const;
+    const float* tile(int slot) const;
+    static Rgb spatial(const float* tile, const Spatial& st);
+    static void prefetch(const float* tile, const Spatial& st);
     Rgb evaluate_btf(const LookupQuery& q) const;
     Rgb evaluate_mapped(const LookupQuery& q) const;
     std::shared_ptr<const Dataset> dataset_;
-    SpecularLobe lobe_;            ///< enabled: the specular fix is on (BTF)
-    std::vector<int> shown_slot_;  ///< BTF: slot whose values each slot shows
+    SpecularLobe lobe_;             ///< enabled: the specular fix is on (BTF)
+    std::vector<int> shown_slot_;   ///< BTF: slot whose values each slot shows
+    std::array<int, 4> varying_{};  ///< the grid's axes with more than one sample, in order
+    int varying_count_ = 0;
+    bool azimuths_ = true;  ///< phi_d or phi_h varies: the lookup needs the azimuths
 };
 
 /// The exact model; with `pixel` > 0 (tile units) each query is the mean over
