@@ -72,13 +72,17 @@ float ecoat_footprint(EcoatGrid g)
 // smart-cubic when magnified, and with MIP-mapped packs filtered by
 // OpenImageIO over the footprint. From a quarter of the tile to the whole
 // tile it blends (in log2 of the footprint) into the slot's mean, which alone
-// answers beyond: a distant tile converges instead of aliasing.
-color ecoat_spatial(EcoatGrid g, int slot, float u, float v)
+// answers beyond: a distant tile converges instead of aliasing. With `r` in
+// [0, 1) the blend is stochastic: the mean alone with the blend's weight,
+// else the tile alone, one read either way; r < 0: both, blended.
+color ecoat_spatial(EcoatGrid g, int slot, float u, float v, float r)
 {
     float tile = min(g.tile_width, g.tile_height);
     float footprint = ecoat_footprint(g);
     float near = 0.25 * tile;
     float to_mean = footprint > near ? clamp(0.5 * log2(footprint / near), 0.0, 1.0) : 0.0;
+    if (r >= 0.0 && to_mean > 0.0 && to_mean < 1.0)
+        to_mean = r < to_mean ? 1.0 : 0.0;
     color c = color(0);
     if (to_mean < 1.0) {
         int page = slot / g.slots_per_page;
@@ -312,34 +316,6 @@ int ecoat_pick3(float wt[3], output float r)
     return j;
 }
 
-color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, EcoatGrid g, float pick)
-{
-    int li[3], lv[3];
-    float wi3[3], wv3[3];
-    ecoat_btf_neighbours(wl, li, wi3);
-    ecoat_btf_neighbours(vl, lv, wv3);
-    color acc = color(0);
-    // Stochastic: one light and one camera neighbour (see ecoat_lookup).
-    int j_lo = 0, j_hi = 3, k_lo = 0, k_hi = 3;
-    if (pick >= 0.0) {
-        float r = pick;
-        j_lo = ecoat_pick3(wi3, r);
-        k_lo = ecoat_pick3(wv3, r);
-        j_hi = j_lo + 1;
-        k_hi = k_lo + 1;
-    }
-    for (int j = j_lo; j < j_hi; ++j)
-        for (int k = k_lo; k < k_hi; ++k) {
-            float w = pick >= 0.0 ? 1.0 : wi3[j] * wv3[k];
-            if (w <= 0.0)
-                continue;
-            color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height,
-                                 0, 0, 0, 0, "interp", "closest", "wrap", "clamp");
-            acc += w * ecoat_spatial(g, (int)cell[0], u, v);
-        }
-    return acc + ecoat_specular_lobe(g, wl, vl);
-}
-
 // The interpolated BRDF (1/sr) of a pack, as DatasetEvaluator::evaluate:
 // wi towards the light and wv towards the camera (unit, world space, both
 // above the surface), (t, b, n) the orthonormal tangent frame, (u, v) the tile
@@ -354,91 +330,123 @@ color ecoat_btf_lookup(vector wl, vector vl, float u, float v, string cells, Eco
 color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal n, float u, float v,
                    string cells, EcoatGrid g, float pick)
 {
+    // The images to read and their weights: gathered first, read at one
+    // place below (OSL inlines every call, so each call is code to compile).
+    int slots[16];
+    float weights[16];
+    int found = 0;
+    float r = pick;  // rescaled within each pick, uniform in [0, 1) again after it
+    color lobe = color(0);
     if (g.btf) {
         vector wl = vector(dot(wi_world, t), dot(wi_world, b), dot(wi_world, n));
         vector vl = vector(dot(wv_world, t), dot(wv_world, b), dot(wv_world, n));
-        return ecoat_btf_lookup(wl, vl, u, v, cells, g, pick);
-    }
-    vector wi = wi_world;
-    vector wv = wv_world;
-    if (g.refraction_ior > 1.0) {
-        // The grid lies inside the clear coat: index with the refracted
-        // directions (copies: the caller's directions stay as they are).
-        wi = ecoat_refract_into(wi_world, n, g.refraction_ior);
-        wv = ecoat_refract_into(wv_world, n, g.refraction_ior);
-    }
-    float angle[4];
-    ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);
-    // With H on the normal, a grid that fixes phi_d and varies phi_h keeps the
-    // fixed phi_d and gives the pair's rotation about N to phi_h (as
-    // DatasetEvaluator::evaluate does).
-    vector h = normalize(wi + wv);
-    if (hypot(dot(h, t), dot(h, b)) < 1e-9 && g.kind[2] == ECOAT_AXIS_FIXED &&
-        g.kind[3] != ECOAT_AXIS_FIXED) {
-        float wi_t = dot(wi, t), wi_b = dot(wi, b);
-        angle[2] = g.phi_d_fixed;
-        // wi on the normal too (wi = wv = N): one configuration; phi_h = 0.
-        angle[3] = hypot(wi_t, wi_b) < 1e-9 ? 0.0
-                                            : ecoat_wrap_degrees(degrees(atan2(wi_b, wi_t)) - g.phi_d_fixed);
-    }
-    angle[2] = ecoat_fold_phi_d(angle[2]);
-
-    int lo[4], hi[4], nearest[4];
-    float frac[4];
-    for (int k = 0; k < 4; ++k)
-        ecoat_locate(g, k, angle[k], lo[k], hi[k], frac[k], nearest[k]);
-    if (pick >= 0.0) {
-        float r = pick;
-        int picked[4];
-        for (int k = 0; k < 4; ++k) {
-            picked[k] = 0;
-            if (g.count[k] == 1)
-                continue;
-            if (r < frac[k]) {
-                picked[k] = hi[k];
-                r = r / frac[k];
-            } else {
-                picked[k] = lo[k];
-                r = (r - frac[k]) / (1.0 - frac[k]);
-            }
-            r = clamp(r, 0.0, 0.99999994);
+        int li[3], lv[3];
+        float wi3[3], wv3[3];
+        ecoat_btf_neighbours(wl, li, wi3);
+        ecoat_btf_neighbours(vl, lv, wv3);
+        // Stochastic: one light and one camera neighbour.
+        int j_lo = 0, j_hi = 3, k_lo = 0, k_hi = 3;
+        if (r >= 0.0) {
+            j_lo = ecoat_pick3(wi3, r);
+            k_lo = ecoat_pick3(wv3, r);
+            j_hi = j_lo + 1;
+            k_hi = k_lo + 1;
         }
-        color cell = ecoat_cell(cells, g, picked);
-        if (cell[0] >= 0.0)
-            return ecoat_spatial(g, (int)cell[0], u, v);
-    }
+        for (int j = j_lo; j < j_hi; ++j)
+            for (int k = k_lo; k < k_hi; ++k) {
+                float w = r >= 0.0 ? 1.0 : wi3[j] * wv3[k];
+                if (w <= 0.0)
+                    continue;
+                color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height, 0, 0,
+                                     0, 0, "interp", "closest", "wrap", "clamp");
+                slots[found] = (int)cell[0];
+                weights[found] = w;
+                found += 1;
+            }
+        lobe = ecoat_specular_lobe(g, wl, vl);
+    } else {
+        vector wi = wi_world;
+        vector wv = wv_world;
+        if (g.refraction_ior > 1.0) {
+            // The grid lies inside the clear coat: index with the refracted
+            // directions (copies: the caller's directions stay as they are).
+            wi = ecoat_refract_into(wi_world, n, g.refraction_ior);
+            wv = ecoat_refract_into(wv_world, n, g.refraction_ior);
+        }
+        float angle[4];
+        ecoat_half_diff(wi, wv, t, b, n, angle[0], angle[3], angle[1], angle[2]);
+        // With H on the normal, a grid that fixes phi_d and varies phi_h keeps
+        // the fixed phi_d and gives the pair's rotation about N to phi_h (as
+        // DatasetEvaluator::evaluate does).
+        vector h = normalize(wi + wv);
+        if (hypot(dot(h, t), dot(h, b)) < 1e-9 && g.kind[2] == ECOAT_AXIS_FIXED &&
+            g.kind[3] != ECOAT_AXIS_FIXED) {
+            float wi_t = dot(wi, t), wi_b = dot(wi, b);
+            angle[2] = g.phi_d_fixed;
+            // wi on the normal too (wi = wv = N): one configuration; phi_h = 0.
+            angle[3] = hypot(wi_t, wi_b) < 1e-9 ? 0.0
+                                                : ecoat_wrap_degrees(degrees(atan2(wi_b, wi_t)) - g.phi_d_fixed);
+        }
+        angle[2] = ecoat_fold_phi_d(angle[2]);
 
-    // Weights of the 2^k corners over captured cells only, renormalised.
+        int lo[4], hi[4], nearest[4];
+        float frac[4];
+        for (int k = 0; k < 4; ++k)
+            ecoat_locate(g, k, angle[k], lo[k], hi[k], frac[k], nearest[k]);
+        // Stochastic: the corner whose bit k says axis k's upper neighbour.
+        int picked = -1;
+        if (r >= 0.0) {
+            picked = 0;
+            for (int k = 0; k < 4; ++k) {
+                if (g.count[k] == 1)
+                    continue;
+                if (r < frac[k]) {
+                    picked += 1 << k;
+                    r = r / frac[k];
+                } else {
+                    r = (r - frac[k]) / (1.0 - frac[k]);
+                }
+                r = clamp(r, 0.0, 0.99999994);
+            }
+        }
+        // Pass 0: the picked corner. Pass 1: the 2^k corners over captured
+        // cells only, renormalised. Pass 2: where none is captured, the
+        // nearest captured cell.
+        for (int pass = picked >= 0 ? 0 : 1; pass < 3 && found == 0; ++pass)
+            for (int corner = 0; corner < (pass == 1 ? 16 : 1); ++corner) {
+                int code = pass == 0 ? picked : corner;
+                float w = 1.0;
+                int idx[4];
+                int skip = 0;
+                for (int k = 0; k < 4; ++k) {
+                    int upper = (code >> k) & 1;
+                    if (pass == 2) {
+                        idx[k] = nearest[k];
+                    } else if (g.count[k] == 1) {
+                        if (upper)
+                            skip = 1;
+                        idx[k] = 0;
+                    } else {
+                        idx[k] = upper ? hi[k] : lo[k];
+                        w *= upper ? frac[k] : 1.0 - frac[k];
+                    }
+                }
+                if (skip || (pass == 1 && w <= 0.0))
+                    continue;
+                color cell = ecoat_cell(cells, g, idx);
+                int slot = (int)cell[pass == 2 ? 1 : 0];
+                if (slot < 0)
+                    continue;
+                slots[found] = slot;
+                weights[found] = pass == 1 ? w : 1.0;
+                found += 1;
+            }
+    }
     color acc = color(0);
     float wsum = 0.0;
-    for (int corner = 0; corner < 16; ++corner) {
-        float w = 1.0;
-        int idx[4];
-        int skip = 0;
-        for (int k = 0; k < 4; ++k) {
-            int upper = (corner >> k) & 1;
-            if (g.count[k] == 1) {
-                if (upper)
-                    skip = 1;
-                idx[k] = 0;
-            } else {
-                idx[k] = upper ? hi[k] : lo[k];
-                w *= upper ? frac[k] : 1.0 - frac[k];
-            }
-        }
-        if (skip || w <= 0.0)
-            continue;
-        color cell = ecoat_cell(cells, g, idx);
-        int slot = (int)cell[0];
-        if (slot < 0)
-            continue;
-        acc += w * ecoat_spatial(g, slot, u, v);
-        wsum += w;
+    for (int j = 0; j < found; ++j) {
+        acc += weights[j] * ecoat_spatial(g, slots[j], u, v, r);
+        wsum += weights[j];
     }
-    if (wsum <= 0.0) {
-        color nearest_cell = ecoat_cell(cells, g, nearest);
-        return ecoat_spatial(g, (int)nearest_cell[1], u, v);
-    }
-    return acc / wsum;
+    return (wsum > 0.0 ? acc / wsum : acc) + lobe;
 }
-
