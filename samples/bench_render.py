@@ -9,6 +9,11 @@ the second, with the whole frame's render time, gives the time each material nee
 given noise (variance falls as 1/samples, so time x RMSE^2 is constant), and
 the ratio of those times is the figure at equal noise.
 
+Per sample: the frame is timed again at 4 x `--samples`; the difference over
+the extra samples is the time a sample costs once the frame is set up (Cycles
+optimises and compiles the OSL shader anew for every render, a fixed cost
+that weighs most on small test frames like this one).
+
     .venv/bin/python samples/bench_render.py --dataset REP=FILE [--dataset REP=FILE ...]
         [--resolution 320x180] [--samples 16] [--repeats 2] [--reference-samples 1024]
 """
@@ -68,14 +73,18 @@ def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
 
 def measure(
     dataset: str | None, material: str, resolution: tuple[int, int], samples: int, repeats: int, reference: int
-) -> tuple[float, float]:
+) -> tuple[float, float, float]:
     """(seconds of the whole frame at `samples`, the crop's RMSE at `samples`
-    against `reference` samples) of one material."""
+    against `reference` samples, seconds per sample beyond the frame's set-up)
+    of one material."""
     seconds = time_render(dataset, material, resolution, samples, repeats)
+    bpy.context.scene.cycles.samples = 4 * samples
+    per_sample = (best_render_time(1) - seconds) / (3 * samples)
+    bpy.context.scene.cycles.samples = samples
     with tempfile.TemporaryDirectory() as tmp:
         noisy = crop_render(samples, Path(tmp), material)
         truth = crop_render(reference, Path(tmp), material)
-    return seconds, float(np.sqrt(((noisy - truth) ** 2).mean()))
+    return seconds, float(np.sqrt(((noisy - truth) ** 2).mean())), per_sample
 
 
 def main(argv: list[str]) -> int:
@@ -92,13 +101,20 @@ def main(argv: list[str]) -> int:
     results = {"Principled BSDF": measure(None, "principled", size, n, args.repeats, ref)}
     for name, path in datasets:
         results["ecoat " + name] = measure(path, "coating", size, n, args.repeats, ref)
-    p_seconds, p_rmse = results["Principled BSDF"]
+    p_seconds, p_rmse, p_per_sample = results["Principled BSDF"]
     print(f"bench: demo scene {width}x{height}, {n} samples, best of {args.repeats}, CPU, OSL")
     print(f"bench: equal noise from a crop's RMSE at {n} samples against {ref} (time x RMSE^2)")
-    print(f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s} {'RMSE':>9s} {'equal-noise ratio':>18s}")
-    for name, (seconds, rmse) in results.items():
+    print(f"bench: per sample from the frame at {4 * n} samples less the frame at {n}")
+    print(
+        f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s} {'RMSE':>9s} {'equal-noise ratio':>18s}"
+        f" {'ms/sample':>10s} {'per-sample ratio':>17s}"
+    )
+    for name, (seconds, rmse, per_sample) in results.items():
         equal_noise = (seconds * rmse**2) / (p_seconds * p_rmse**2) if p_rmse > 0 else float("nan")
-        print(f"bench: {name:28s} {seconds:8.2f} {seconds / p_seconds:7.2f} {rmse:9.5f} {equal_noise:18.2f}")
+        print(
+            f"bench: {name:28s} {seconds:8.2f} {seconds / p_seconds:7.2f} {rmse:9.5f} {equal_noise:18.2f}"
+            f" {1000 * per_sample:10.1f} {per_sample / p_per_sample:17.2f}"
+        )
     return 0
 
 

@@ -100,13 +100,19 @@ def test_stochastic_lookups_average_to_the_interpolation(scene, tmp_path, metall
 
 def test_close_up_texels_are_unchanged_by_the_filter(scene, tmp_path, metallic_dataset):
     """Two pixels per texel (a magnified tile): the filtered and point renders
-    agree within 45 dB PSNR (the filter reads level 0 there)."""
+    agree within 45 dB PSNR (the filter reads level 0 there), and Stochastic
+    Lookups change nothing there (within 1e-6)."""
     from conftest import psnr
 
     mat = _distant_plane(scene, metallic_dataset, tiles=0.25, resolution=64)
     point = _render(scene, mat, tmp_path / "point.exr", 1, filtered=False)
     filtered = _render(scene, mat, tmp_path / "filtered.exr", 1, filtered=True)
     assert psnr(filtered, point) >= 45.0
+    # Close up Stochastic Lookups read every image too (neighbouring images'
+    # flakes differ, and one picked image would be noise): the same render.
+    mat.ecoat.stochastic_lookups = True
+    stochastic = _render(scene, mat, tmp_path / "stochastic.exr", 1, filtered=True)
+    assert np.abs(stochastic - filtered).max() < 1e-6
 
 
 def test_smooth_magnification_has_no_texel_grid(scene, tmp_path, metallic_dataset):
