@@ -312,6 +312,21 @@ def render_frames(
     scene, frames: list[int], out: Path, stem: str, progress: tuple[int, int], overwrite: bool = False
 ) -> tuple[int, int]:
     done, total = progress
+    # Several frames keep Cycles' scene between them (Persistent Data): the
+    # coating's OSL shader is optimised and compiled once instead of every
+    # frame (0.5 s a frame on the demo scene), recompiled only when its
+    # inputs change. The artist's own setting comes back afterwards.
+    persistent = scene.render.use_persistent_data
+    scene.render.use_persistent_data = persistent or len(frames) > 1
+    try:
+        return _render_frames(scene, frames, out, stem, done, total, overwrite)
+    finally:
+        scene.render.use_persistent_data = persistent
+
+
+def _render_frames(
+    scene, frames: list[int], out: Path, stem: str, done: int, total: int, overwrite: bool
+) -> tuple[int, int]:
     rendered = skipped = 0
     for frame in frames:
         done += 1

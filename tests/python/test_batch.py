@@ -47,6 +47,11 @@ def test_frames_render_resume_and_differ(blend, tmp_path):
     assert "[3/3]" in r.stdout
     first, last = read_exr(exrs[0]), read_exr(exrs[2])
     assert psnr(last, first) < 30.0  # the keyframed light moved
+    # Frames after the first keep Cycles' scene (Persistent Data); frame 3
+    # rendered alone, in a fresh scene, is the same image.
+    alone = run_batch("--blend", str(blend), "--out", str(tmp_path / "alone"), "--frames", "3")
+    assert alone.returncode == 0, alone.stderr
+    assert psnr(read_exr(tmp_path / "alone" / "scene_0003.exr"), last) >= 60.0
     stamps = [p.stat().st_mtime_ns for p in exrs]
     again = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1-3")
     assert again.returncode == 0 and again.stdout.count("skipped") == 4  # 3 frames and the summary
