@@ -320,8 +320,8 @@ int ecoat_pick3(float wt[3], output float r)
 // wi towards the light and wv towards the camera (unit, world space, both
 // above the surface), (t, b, n) the orthonormal tangent frame, (u, v) the tile
 // position (wrapping), `cells` the pack's cell table. Reads its arguments only.
-// With `pick` in [0, 1), where the footprint spans a quarter tile or more,
-// the interpolation is stochastic: one corner, each
+// With `pick` in [0, 1), where the footprint spans a quarter tile or more
+// (anywhere with `close_up_too`), the interpolation is stochastic: one corner, each
 // axis's upper neighbour picked with the probability of its fraction (a BTF:
 // one light and one camera neighbour, with the probability of their
 // barycentric weights), so that the mean over a pixel's samples is the
@@ -329,7 +329,7 @@ int ecoat_pick3(float wt[3], output float r)
 // was not captured falls back to the interpolation over the captured ones,
 // which keeps that mean. pick < 0: the interpolation itself.
 color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal n, float u, float v,
-                   string cells, EcoatGrid g, float pick)
+                   string cells, EcoatGrid g, float pick, int close_up_too)
 {
     // The images to read and their weights: gathered first, read at one
     // place below (OSL inlines every call, so each call is code to compile).
@@ -342,7 +342,7 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
     // more samples than the reads it saved (the BTF's crop RMSE at 16
     // samples rose from 0.081 to 0.137). Farther, filtered towards the mean,
     // neighbouring images agree and one is picked.
-    if (r >= 0.0 && ecoat_footprint(g) < 0.25 * min(g.tile_width, g.tile_height))
+    if (r >= 0.0 && !close_up_too && ecoat_footprint(g) < 0.25 * min(g.tile_width, g.tile_height))
         r = -1.0;
     color lobe = color(0);
     if (g.btf) {
