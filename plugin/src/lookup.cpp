@@ -73,7 +73,7 @@ DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const
     const Axis* axes[4] = {&g.theta_h, &g.theta_d, &g.phi_d, &g.phi_h};
     for (int k = 0; k < 4; ++k)
         if (axes[k]->count > 1) varying_[varying_count_++] = k;
-    azimuths_ = g.phi_d.count > 1 || g.phi_h.count > 1;
+    wanted_ = {g.theta_d.count > 1, g.phi_h.count > 1, g.phi_d.count > 1};
 }
 
 DatasetEvaluator::Spatial DatasetEvaluator::spatial_step(double u, double v) const
@@ -204,7 +204,7 @@ Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
 
 Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
 {
-    HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv, azimuths_);
+    HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv, wanted_);
     // With H on the normal only phi_h + phi_d is defined. Where the grid fixes
     // phi_d and varies phi_h (the anisotropic representations), keep the fixed
     // phi_d and give the rotation of the pair about N to phi_h, as the plan's

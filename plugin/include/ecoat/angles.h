@@ -115,31 +115,42 @@ inline double elevation_deg(Vec3 unit)
     return std::acos(std::fmax(-1.0, std::fmin(1.0, unit.z))) * kRadToDeg;
 }
 
+/// Which half-difference angles a caller needs beyond theta_h (a lookup needs
+/// only those its grid varies); those left out stay 0.
+struct HalfDiffWanted {
+    bool theta_d = true, phi_h = true, phi_d = true;
+};
+
 /// H = normalize(wi + wv); D = Ry(-theta_h) Rz(-phi_h) wi. The directions need
 /// not be normalised but must not be opposite. With H on the normal
 /// (theta_h = 0) only phi_h + phi_d is defined; phi_h is then 0 and phi_d = phi_i.
 /// The rotations' cosines and sines are read off H itself (cos phi_h =
-/// H.x / rho, sin theta_h = rho, ...), so D costs no trigonometry. With
-/// `azimuths` false only the elevations are computed and phi_h, phi_d stay 0:
-/// for grids that fix both (the isotropic bivariate plan), two acos() in all.
-inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, bool azimuths = true)
+/// H.x / rho, sin theta_h = rho, ...), so D costs no trigonometry, and only
+/// the angles `want` names are computed (for the bivariate isotropic grid,
+/// two acos() in all).
+inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, HalfDiffWanted want = {})
 {
     wi = normalize(wi);
     wv = normalize(wv);
     Vec3 h = normalize(wi + wv);
     const double rho = std::sqrt(h.x * h.x + h.y * h.y);
-    if (rho < kPoleEpsilon) {  // H on the normal: D = wi
-        if (!azimuths) return {0.0, 0.0, elevation_deg(wi), 0.0};
-        SphericalDeg ds = spherical_angles_deg(wi);
-        return {0.0, 0.0, ds.theta, ds.phi};
+    HalfDiffDeg a;
+    Vec3 d = wi;  // H on the normal: D = wi
+    if (rho >= kPoleEpsilon) {
+        const double c = h.x / rho, s = h.y / rho;  // cos, sin of phi_h
+        const double along = c * wi.x + s * wi.y;   // Rz(-phi_h) wi, its x
+        d = {h.z * along - rho * wi.z, c * wi.y - s * wi.x, rho * along + h.z * wi.z};
+        a.theta_h = elevation_deg(h);
+        if (want.phi_h) a.phi_h = wrap_degrees(std::atan2(h.y, h.x) * kRadToDeg);
     }
-    const double c = h.x / rho, s = h.y / rho;  // cos, sin of phi_h
-    const double along = c * wi.x + s * wi.y;   // Rz(-phi_h) wi, its x
-    Vec3 d{h.z * along - rho * wi.z, c * wi.y - s * wi.x, rho * along + h.z * wi.z};
-    const double theta_h = elevation_deg(h);
-    if (!azimuths) return {theta_h, 0.0, elevation_deg(d), 0.0};
-    SphericalDeg ds = spherical_angles_deg(d);
-    return {theta_h, wrap_degrees(std::atan2(h.y, h.x) * kRadToDeg), ds.theta, ds.phi};
+    if (want.phi_d) {
+        SphericalDeg ds = spherical_angles_deg(d);
+        a.theta_d = ds.theta;
+        a.phi_d = ds.phi;
+    } else if (want.theta_d) {
+        a.theta_d = elevation_deg(d);
+    }
+    return a;
 }
 
 struct DirectionPair {

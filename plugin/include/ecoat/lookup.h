@@ -76,7 +76,7 @@ private:
     std::vector<int> shown_slot_;   ///< BTF: slot whose values each slot shows
     std::array<int, 4> varying_{};  ///< the grid's axes with more than one sample, in order
     int varying_count_ = 0;
-    bool azimuths_ = true;  ///< phi_d or phi_h varies: the lookup needs the azimuths
+    HalfDiffWanted wanted_;  ///< the angles the grid varies, beyond theta_h
 };
 
 /// The exact model; with `pixel` > 0 (tile units) each query is the mean over
