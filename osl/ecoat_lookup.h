@@ -65,24 +65,33 @@ float ecoat_footprint(EcoatGrid g)
                hypot(g.dudy * g.tile_width, g.dvdy * g.tile_height));
 }
 
-// The tile of `slot` around (u, v), wrapping at its edges, filtered over
-// the pixel's footprint (g.dudx .. g.dvdy, in tiles). Close up (a footprint
-// under a quarter of the tile) it is one texture() read of the atlas, whose
-// tiles sit inside gutters of their own wrapped edges: bilinear or
-// smart-cubic when magnified, and with MIP-mapped packs filtered by
-// OpenImageIO over the footprint. From a quarter of the tile to the whole
-// tile it blends (in log2 of the footprint) into the slot's mean, which alone
-// answers beyond: a distant tile converges instead of aliasing. With `r` in
-// [0, 1) the blend is stochastic: the mean alone with the blend's weight,
-// else the tile alone, one read either way; r < 0: both, blended.
-color ecoat_spatial(EcoatGrid g, int slot, float u, float v, float r)
+// A quarter of the tile, in texels: up to this footprint a lookup reads the
+// tile itself (close up); from it on the tile blends into its mean.
+float ecoat_near(EcoatGrid g)
 {
-    float tile = min(g.tile_width, g.tile_height);
-    float footprint = ecoat_footprint(g);
-    float near = 0.25 * tile;
-    float to_mean = footprint > near ? clamp(0.5 * log2(footprint / near), 0.0, 1.0) : 0.0;
-    if (r >= 0.0 && to_mean > 0.0 && to_mean < 1.0)
-        to_mean = r < to_mean ? 1.0 : 0.0;
+    return 0.25 * min(g.tile_width, g.tile_height);
+}
+
+// How far a lookup of `footprint` texels has blended into the tile's mean:
+// 0 close up, rising in log2 of the footprint to 1 at a whole tile.
+float ecoat_to_mean(EcoatGrid g, float footprint)
+{
+    float near = ecoat_near(g);
+    return footprint > near ? clamp(0.5 * log2(footprint / near), 0.0, 1.0) : 0.0;
+}
+
+// The tile of `slot` around (u, v), wrapping at its edges, filtered over
+// the pixel's footprint (`footprint` texels, ecoat_footprint). Close up (a
+// footprint under a quarter of the tile) it is one texture() read of the
+// atlas, whose tiles sit inside gutters of their own wrapped edges: bilinear
+// or smart-cubic when magnified, and with MIP-mapped packs filtered by
+// OpenImageIO over the footprint. From a quarter of the tile to the whole
+// tile it blends by `to_mean` (ecoat_to_mean, or 0 or 1 for a stochastic
+// lookup's pick) into the slot's mean, which alone answers beyond: a distant
+// tile converges instead of aliasing. The caller works out both once per
+// lookup: they are the same for every image it reads.
+color ecoat_spatial(EcoatGrid g, int slot, float u, float v, float footprint, float to_mean)
+{
     color c = color(0);
     if (to_mean < 1.0) {
         int page = slot / g.slots_per_page;
@@ -93,7 +102,7 @@ color ecoat_spatial(EcoatGrid g, int slot, float u, float v, float r)
         // The footprint as a circle of its larger axis (one trilinear probe,
         // where an ellipse takes several), in the page's [0, 1] coordinates,
         // kept within a quarter tile (inside the gutters at every level it uses).
-        float width = g.mip ? min(footprint, near) : 0.0;
+        float width = g.mip ? min(footprint, ecoat_near(g)) : 0.0;
         c = texture(g.pages[page], x / g.atlas_width, y / g.atlas_height, width / g.atlas_width, 0, 0,
                     width / g.atlas_height, "interp", g.interp, "wrap", "clamp");
     }
@@ -325,9 +334,10 @@ int ecoat_pick3(float wt[3], output float r)
 // axis's upper neighbour picked with the probability of its fraction (a BTF:
 // one light and one camera neighbour, with the probability of their
 // barycentric weights), so that the mean over a pixel's samples is the
-// interpolation, from one image's reads instead of 2^k. A picked corner that
-// was not captured falls back to the interpolation over the captured ones,
-// which keeps that mean. pick < 0: the interpolation itself.
+// interpolation, from one image's reads instead of 2^k, and in the blend band
+// the tile or its mean. A picked corner that was not captured falls back to
+// the interpolation over the captured ones, which keeps that mean. pick < 0:
+// the interpolation itself.
 color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal n, float u, float v,
                    string cells, EcoatGrid g, float pick, int close_up_too)
 {
@@ -342,7 +352,8 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
     // more samples than the reads it saved (the BTF's crop RMSE at 16
     // samples rose from 0.081 to 0.137). Farther, filtered towards the mean,
     // neighbouring images agree and one is picked.
-    if (r >= 0.0 && !close_up_too && ecoat_footprint(g) < 0.25 * min(g.tile_width, g.tile_height))
+    float footprint = ecoat_footprint(g);
+    if (r >= 0.0 && !close_up_too && footprint < ecoat_near(g))
         r = -1.0;
     color lobe = color(0);
     if (g.btf) {
@@ -450,10 +461,15 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
                 found += 1;
             }
     }
+    // Stochastic in the blend band too: the mean alone with the blend's
+    // weight, else the tile alone, one read either way.
+    float to_mean = ecoat_to_mean(g, footprint);
+    if (r >= 0.0 && to_mean > 0.0 && to_mean < 1.0)
+        to_mean = r < to_mean ? 1.0 : 0.0;
     color acc = color(0);
     float wsum = 0.0;
     for (int j = 0; j < found; ++j) {
-        acc += weights[j] * ecoat_spatial(g, slots[j], u, v, r);
+        acc += weights[j] * ecoat_spatial(g, slots[j], u, v, footprint, to_mean);
         wsum += weights[j];
     }
     return (wsum > 0.0 ? acc / wsum : acc) + lobe;

@@ -91,9 +91,10 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
     )
     stochastic_lookups: bpy.props.BoolProperty(
         name="Stochastic Lookups",
-        description="Each lookup reads one of the images it interpolates, picked with the probability of its "
-        "weight: a pixel's samples average to the interpolation at a fraction of the texture reads (faster at "
-        "equal noise); off reads all of them every sample",
+        description="Where a tile is filtered towards its mean (a quarter tile or more per pixel), and for the "
+        "world's light everywhere, a lookup reads one of the images it interpolates, picked with the probability "
+        "of its weight: a pixel's samples average to the interpolation at a fraction of the texture reads. Close "
+        "up, lamps read every image (one picked would be noise); off reads every image always",
         default=True,
     )
     magnification: bpy.props.EnumProperty(

@@ -48,8 +48,12 @@ BtfNeighbours btf_neighbours(Vec3 w)
                                std::numeric_limits<double>::infinity()};
     auto before = [&](double d2, int k, int j) { return d2 < dist[j] || (d2 == dist[j] && k < best[j]); };
     const int rings = int(kBtfRingAzimuths.size());
-    std::array<int, kBtfRingAzimuths.size() + 1> start{};
-    for (int r = 0; r < rings; ++r) start[r + 1] = start[r] + kBtfRingAzimuths[r];
+    // Each ring's first direction.
+    static constexpr auto start = [] {
+        std::array<int, kBtfRingAzimuths.size() + 1> first{};
+        for (size_t r = 0; r < kBtfRingAzimuths.size(); ++r) first[r + 1] = first[r] + kBtfRingAzimuths[r];
+        return first;
+    }();
     const double radius = std::min(s.theta, 90.0);
     const int nearest_ring = std::clamp(int(std::floor(radius / kBtfRingStepDeg + 0.5)), 0, rings - 1);
     for (int step = 0; step < 2 * rings; ++step) {

@@ -255,15 +255,6 @@ namespace {
 // anything is allocated for them.
 constexpr double kMaxCompressionRatio = 10000.0;
 
-// OpenEXR allocates some header attributes at a size the file declares before
-// it reads them: 8 KB declaring a 2 GB string (or a preview image of 2^32
-// pixels) take that much memory. So the header is walked first, the way
-// OpenEXR 3.1 reads it (fixed-size types by their own size, a channel list
-// to its end, strings, string vectors and previews by their declared sizes),
-// and a size beyond the end of the file is refused. `read(pos, n, out)` gives
-// the file's bytes. A file without OpenEXR's magic number is refused here:
-// no other image reader (libpng allocates a chunk at the size it declares,
-// up to 2 GB) ever sees a dataset's bytes.
 // OpenEXR's magic number in a file's first four bytes.
 bool exr_magic(const unsigned char head[4])
 {
@@ -279,6 +270,15 @@ auto file_reader(std::ifstream& f)
     };
 }
 
+// OpenEXR allocates some header attributes at a size the file declares before
+// it reads them: 8 KB declaring a 2 GB string (or a preview image of 2^32
+// pixels) take that much memory. So the header is walked first, the way
+// OpenEXR 3.1 reads it (fixed-size types by their own size, a channel list
+// to its end, strings, string vectors and previews by their declared sizes),
+// and a size beyond the end of the file is refused. `read(pos, n, out)` gives
+// the file's bytes. A file without OpenEXR's magic number is refused here:
+// no other image reader (libpng allocates a chunk at the size it declares,
+// up to 2 GB) ever sees a dataset's bytes.
 template <class Read>
 std::string exr_header_problem(Read read, std::uint64_t size)
 {

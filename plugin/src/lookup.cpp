@@ -115,6 +115,20 @@ void DatasetEvaluator::prefetch(const float* tile, const Spatial& st)
     for (size_t o : st.offset) __builtin_prefetch(tile + o);
 }
 
+DatasetEvaluator::Blend DatasetEvaluator::blend(const float* const* tiles, const double* weights, int n,
+                                                const Spatial& st)
+{
+    Blend sum;
+    for (int j = 0; j < n; ++j) {
+        Rgb c = spatial(tiles[j], st);
+        sum.rgb[0] += weights[j] * c.r;
+        sum.rgb[1] += weights[j] * c.g;
+        sum.rgb[2] += weights[j] * c.b;
+        sum.weight += weights[j];
+    }
+    return sum;
+}
+
 Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const
 {
     const SamplingPlan& plan = dataset_->plan;
@@ -151,15 +165,8 @@ Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double 
         int cell = g.cell_index(pos[0].nearest, pos[1].nearest, pos[2].nearest, pos[3].nearest);
         return spatial(tile(plan.nearest_slot[cell]), st);
     }
-    double acc[3] = {0, 0, 0}, wsum = 0.0;
-    for (int j = 0; j < found; ++j) {
-        Rgb c = spatial(tiles[j], st);
-        acc[0] += weights[j] * c.r;
-        acc[1] += weights[j] * c.g;
-        acc[2] += weights[j] * c.b;
-        wsum += weights[j];
-    }
-    return {float(acc[0] / wsum), float(acc[1] / wsum), float(acc[2] / wsum)};
+    const Blend sum = blend(tiles, weights, found, st);
+    return {float(sum.rgb[0] / sum.weight), float(sum.rgb[1] / sum.weight), float(sum.rgb[2] / sum.weight)};
 }
 
 Rgb DatasetEvaluator::evaluate_btf(const LookupQuery& q) const
@@ -178,15 +185,9 @@ Rgb DatasetEvaluator::evaluate_btf(const LookupQuery& q) const
             prefetch(tiles[found], st);
             ++found;
         }
-    double acc[3] = {0, 0, 0};
-    for (int j = 0; j < found; ++j) {
-        Rgb c = spatial(tiles[j], st);
-        acc[0] += weights[j] * c.r;
-        acc[1] += weights[j] * c.g;
-        acc[2] += weights[j] * c.b;
-    }
+    const Blend sum = blend(tiles, weights, found, st);  // the weights sum to 1
     Rgb lobe = lobe_.evaluate(q.wi, q.wv);
-    return {float(acc[0] + lobe.r), float(acc[1] + lobe.g), float(acc[2] + lobe.b)};
+    return {float(sum.rgb[0] + lobe.r), float(sum.rgb[1] + lobe.g), float(sum.rgb[2] + lobe.b)};
 }
 
 Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const

@@ -69,6 +69,12 @@ private:
     const float* tile(int slot) const;
     static Rgb spatial(const float* tile, const Spatial& st);
     static void prefetch(const float* tile, const Spatial& st);
+    /// The weighted sum of `n` tiles' bilinear values at one step, and the weights' sum.
+    struct Blend {
+        double rgb[3] = {0, 0, 0};
+        double weight = 0.0;
+    };
+    static Blend blend(const float* const* tiles, const double* weights, int n, const Spatial& st);
     Rgb evaluate_btf(const LookupQuery& q) const;
     Rgb evaluate_mapped(const LookupQuery& q) const;
     std::shared_ptr<const Dataset> dataset_;
