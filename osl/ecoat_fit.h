@@ -61,6 +61,60 @@ color ecoat_fit_brdf(EcoatFit f, vector wi, vector wv, normal n)
     return sum;
 }
 
+// The pdf of Cycles-style GGX sampling of the half vector (D(h) cos_h) for a
+// reflection of wv into wi: D(h) cos_h / (4 |wv.h|).
+float ecoat_ggx_pdf(float alpha, vector wi, vector wv, normal n)
+{
+    vector h = normalize(wi + wv);
+    float cos_h = dot(n, h), wv_h = fabs(dot(wv, h));
+    if (cos_h <= 0.0 || wv_h <= 0.0)
+        return 0.0;
+    float alpha2 = max(alpha * alpha, 1e-12);
+    float denom = 1.0 + (alpha2 - 1.0) * cos_h * cos_h;
+    return alpha2 / (M_PI * max(denom * denom, 1e-20)) * cos_h / (4.0 * wv_h);
+}
+
+// How the fitted closures' two lobes share the draws the shader makes from
+// them (README "How the light splits"): the glossy's share, by the lobes'
+// reflectances seen from wv (the glossy's colour, the coat's Fresnel times
+// its weight). 0 for each when there is neither: the lobes draw nothing.
+float ecoat_lobe_share(EcoatFit f, vector wv, normal n, output float total)
+{
+    float g = (f.glossy[0] + f.glossy[1] + f.glossy[2]) / 3.0;
+    float c = f.coat_weight > 0.0 ? f.coat_weight * ecoat_fresnel_dielectric(dot(n, wv), f.coat_ior) : 0.0;
+    total = g + c;
+    return total > 0.0 ? g / total : 0.0;
+}
+
+// The pdf of a direction wi drawn by ecoat_lobe_sample.
+float ecoat_lobe_pdf(EcoatFit f, float share, vector wi, vector wv, normal n)
+{
+    if (dot(n, wi) <= 0.0)
+        return 0.0;
+    float pdf = 0.0;
+    if (share > 0.0)
+        pdf += share * ecoat_ggx_pdf(f.glossy_alpha, wi, wv, n);
+    if (share < 1.0)
+        pdf += (1.0 - share) * ecoat_ggx_pdf(f.coat_alpha, wi, wv, n);
+    return pdf;
+}
+
+// A direction drawn from the lobes: the glossy with probability `share`,
+// else the coat, its half vector drawn from that lobe's D(h) cos_h with r1,
+// r2 in [0, 1) in the frame (t, b, n). Returns 0 where it points below the
+// surface.
+int ecoat_lobe_sample(EcoatFit f, float share, vector wv, vector t, vector b, normal n, float pick, float r1,
+                      float r2, output vector wi)
+{
+    float alpha = pick < share ? f.glossy_alpha : f.coat_alpha;
+    float alpha2 = max(alpha * alpha, 1e-12);
+    float cos2 = (1.0 - r1) / (1.0 + (alpha2 - 1.0) * r1);
+    float sin_h = sqrt(max(0.0, 1.0 - cos2)), phi = M_2PI * r2;
+    vector h = sin_h * cos(phi) * t + sin_h * sin(phi) * b + sqrt(cos2) * n;
+    wi = 2.0 * dot(wv, h) * h - wv;
+    return dot(n, wi) > 0.0;
+}
+
 // The closures themselves: Cycles samples them under every light, the world
 // and bounce light. `artistic` (exposure, tint) scales the base, not the coat.
 closure color ecoat_fit_closures(EcoatFit f, normal n, color artistic)

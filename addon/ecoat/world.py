@@ -60,7 +60,7 @@ class WorldSource:
         """Names the table by what it is made of: the image's content, not its path."""
         content = _digest(Path(self.image)) if self.image else ""
         text = json.dumps(
-            [self.color, self.strength, self.rotation, self.colorspace, content, TABLE_RESOLUTION, "world-2"]
+            [self.color, self.strength, self.rotation, self.colorspace, content, TABLE_RESOLUTION, "world-3"]
         )
         return hashlib.sha1(text.encode(), usedforsecurity=False).hexdigest()
 
@@ -254,33 +254,35 @@ def table_folder() -> Path:
     return paths.cache_root().parent / "worlds"  # beside the packs, as the library index is
 
 
-def ensure_table(source: WorldSource) -> Path:
-    """The light table for `source`, made by `ecoat world` unless it is cached.
-    Raises EcoatError with ecoat's message."""
+def ensure_table(source: WorldSource) -> tuple[Path, Path]:
+    """The light table for `source` and the world's map beside it, made by
+    `ecoat world` unless they are cached. Raises EcoatError with ecoat's
+    message."""
     from .errors import EcoatError
 
     folder = table_folder()
     folder.mkdir(parents=True, exist_ok=True)
     target = folder / f"world_{source.key()}.exr"
-    if target.is_file():
-        return target
+    world_map = folder / f"world_{source.key()}_map.exr"
+    if target.is_file() and world_map.is_file():
+        return target, world_map
     command = [str(paths.ecoat_binary()), "world", *source.arguments(), "--resolution", str(TABLE_RESOLUTION)]
-    command += ["--out", str(target)]
+    command += ["--out", str(target), "--map", str(world_map)]
     run = subprocess.run(command, capture_output=True, text=True, timeout=600)
     if run.returncode != 0:
         message = run.stderr.strip().splitlines()[-1] if run.stderr.strip() else f"exit {run.returncode}"
         raise EcoatError(message.removeprefix("ecoat: error: "))
-    return target
+    return target, world_map
 
 
 def sync(scene: bpy.types.Scene, scripts, can_bake: bool = True) -> str | None:
-    """Points every Script node in `scripts` at the world's table (or at none);
+    """Points every Script node in `scripts` at the world's table and map (or at none);
     returns a warning for what the table leaves out, if anything. A world that
     must be baked is baked only when `can_bake` (not from inside a handler)."""
     from .errors import EcoatError
 
     source, problem = describe(scene)
-    table = ""
+    table = world_map = ""
     if source is not None and source.bake and not can_bake:
         problem = f"world '{source.bake}': changed; Refresh Lights bakes it (until then it lights the closures only)"
         source = None
@@ -290,9 +292,11 @@ def sync(scene: bpy.types.Scene, scripts, can_bake: bool = True) -> str | None:
                 table_folder().mkdir(parents=True, exist_ok=True)
                 bake(bpy.data.worlds[source.bake], Path(source.image))
                 source = WorldSource(image=source.image)
-            table = str(ensure_table(source))
+            table, world_map = (str(p) for p in ensure_table(source))
         except (EcoatError, OSError, subprocess.SubprocessError) as e:
             problem = f"world '{scene.world.name}': {e}; the coating renders from the lamps and its fitted closures"
     for script in scripts:
         script.inputs["world_table"].default_value = table
+        if "world_map" in script.inputs:  # a node of an older shader has none
+            script.inputs["world_map"].default_value = world_map
     return problem

@@ -33,6 +33,10 @@ public:
                         "the image's colour space (converted to scene linear with OpenColorIO)");
         cmd->add_option("--ocio-config", ocio_config_, "the OpenColorIO config naming it (default: $OCIO)");
         cmd->add_option("--out", out_, "the table to write (.exr)")->required();
+        cmd->add_option(
+            "--map", map_,
+            "also the world's map (.exr): its radiance and the table's pdf per direction, for the "
+            "shader's draws from the fitted closures' lobes");
         return cmd;
     }
 
@@ -59,22 +63,35 @@ public:
         if (!(strength_ >= 0.0) || !std::isfinite(strength_))
             return fail("option --strength: expected a finite number >= 0", 2);
         if (fs::path(out_).extension() != ".exr") return fail("option --out: the table is an .exr file", 2);
+        if (!map_.empty() && fs::path(map_).extension() != ".exr")
+            return fail("option --map: the map is an .exr file", 2);
         // Never overwrites a file ecoat did not write.
-        std::error_code ec;
-        if (fs::exists(out_, ec)) {
-            auto in = OIIO::ImageInput::open(out_);
-            const bool ours = in && in->spec().get_int_attribute("ecoat:world_table", 0) == 1;
-            if (in) in->close();
-            if (!ours) return fail("cannot write '" + out_ + "': it exists and is not an ecoat world table");
-        }
-        auto samples = world_samples(o);
-        if (!samples) return fail(samples);
-        if (Status st = write_world_table(*samples, out_); !st) return fail(st);
+        if (!ours(out_, "ecoat:world_table"))
+            return fail("cannot write '" + out_ + "': it exists and is not an ecoat world table");
+        if (!map_.empty() && !ours(map_, "ecoat:world_map"))
+            return fail("cannot write '" + map_ + "': it exists and is not an ecoat world map");
+        auto light = world_light(o);
+        if (!light) return fail(light);
+        if (Status st = write_world_table(light->samples, out_); !st) return fail(st);
+        if (!map_.empty())
+            if (Status st = write_world_map(light->map, map_); !st) return fail(st);
         return 0;
     }
 
 private:
-    std::string image_, color_, rotation_, out_, colorspace_, ocio_config_;
+    // True where `path` does not exist or is a file ecoat wrote (its marker
+    // attribute set).
+    static bool ours(const std::string& path, const char* marker)
+    {
+        std::error_code ec;
+        if (!fs::exists(path, ec)) return true;
+        auto in = OIIO::ImageInput::open(path);
+        const bool mine = in && in->spec().get_int_attribute(marker, 0) == 1;
+        if (in) in->close();
+        return mine;
+    }
+
+    std::string image_, color_, rotation_, out_, map_, colorspace_, ocio_config_;
     double strength_ = 1.0;
     int resolution_ = 256;
 };

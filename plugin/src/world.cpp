@@ -22,19 +22,15 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Blender's Euler XYZ: R = Rz(z) Ry(y) Rx(x); the inverse applies -z, -y, -x.
+// Blender's Euler XYZ, R = Rz(z) Ry(y) Rx(x): the Mapping node reads the
+// image at R d for world direction d; the inverse applies -z, -y, -x.
+Vec3 euler_xyz(Vec3 d, Vec3 e)
+{
+    return rotate_z(rotate_y(rotate_x(d, e.x), e.y), e.z);
+}
 Vec3 inverse_euler_xyz(Vec3 d, Vec3 e)
 {
-    auto rx = [](Vec3 v, double a) {
-        return Vec3{v.x, std::cos(a) * v.y - std::sin(a) * v.z, std::sin(a) * v.y + std::cos(a) * v.z};
-    };
-    auto ry = [](Vec3 v, double a) {
-        return Vec3{std::cos(a) * v.x + std::sin(a) * v.z, v.y, -std::sin(a) * v.x + std::cos(a) * v.z};
-    };
-    auto rz = [](Vec3 v, double a) {
-        return Vec3{std::cos(a) * v.x - std::sin(a) * v.y, std::sin(a) * v.x + std::cos(a) * v.y, v.z};
-    };
-    return rx(ry(rz(d, -e.z), -e.y), -e.x);
+    return rotate_x(rotate_y(rotate_z(d, -e.z), -e.y), -e.x);
 }
 
 // The radiance grid: rows from the zenith down, columns in Cycles' u.
@@ -120,39 +116,44 @@ double luminance(const float* c)
     return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
 }
 
-}  // namespace
+// The table's distribution on the grid: each texel's probability (luminance
+// times solid angle, mixed with uniform), its solid angle, and the cumulative
+// sum in texel order.
+struct Distribution {
+    std::vector<double> p, omega, cdf;
+    // The pdf (1/sr) of directions within texel k of row y.
+    double pdf(size_t k, int y) const { return p[k] / cdf.back() / omega[size_t(y)]; }
+};
 
-Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
+Distribution distribution(const Grid& g)
 {
-    using R = Result<std::vector<WorldSample>>;
-    if (!(o.strength >= 0.0) || !std::isfinite(o.strength))
-        return R::failure("the world's strength must be a finite number >= 0");
-    if (o.resolution < 4 || o.resolution > 4096)
-        return R::failure("the world's resolution must be 4 .. 4096 rows");
-    auto grid = load_grid(o);
-    if (!grid) return R::failure(grid.error());
-    const Grid& g = *grid;
+    Distribution d;
     const double dphi = 2.0 * kPi / g.width;
-    // Texel probabilities: luminance times solid angle, mixed with uniform.
-    std::vector<double> omega(size_t(g.height)), p(size_t(g.width) * g.height);
+    d.omega.resize(size_t(g.height));
+    d.p.resize(size_t(g.width) * g.height);
     double lum_total = 0.0;
     for (int y = 0; y < g.height; ++y) {
-        omega[size_t(y)] = dphi * (std::cos(kPi * y / g.height) - std::cos(kPi * (y + 1) / g.height));
+        d.omega[size_t(y)] = dphi * (std::cos(kPi * y / g.height) - std::cos(kPi * (y + 1) / g.height));
         for (int x = 0; x < g.width; ++x) {
             const size_t k = size_t(y) * g.width + x;
-            p[k] = luminance(&g.rgb[k * 3]) * omega[size_t(y)];
-            lum_total += p[k];
+            d.p[k] = luminance(&g.rgb[k * 3]) * d.omega[size_t(y)];
+            lum_total += d.p[k];
         }
     }
     for (int y = 0; y < g.height; ++y)
         for (int x = 0; x < g.width; ++x) {
             const size_t k = size_t(y) * g.width + x;
-            const double uniform = omega[size_t(y)] / (4.0 * kPi);
-            p[k] = lum_total > 0.0 ? 0.9 * p[k] / lum_total + 0.1 * uniform : uniform;
+            const double uniform = d.omega[size_t(y)] / (4.0 * kPi);
+            d.p[k] = lum_total > 0.0 ? 0.9 * d.p[k] / lum_total + 0.1 * uniform : uniform;
         }
-    std::vector<double> cdf(p.size());
-    std::partial_sum(p.begin(), p.end(), cdf.begin());
-    const double total = cdf.back();
+    d.cdf.resize(d.p.size());
+    std::partial_sum(d.p.begin(), d.p.end(), d.cdf.begin());
+    return d;
+}
+
+std::vector<WorldSample> table(const WorldOptions& o, const Grid& g, const Distribution& dist)
+{
+    const double total = dist.cdf.back();
     const int n = kWorldTableSide * kWorldTableSide;
     std::vector<WorldSample> out(static_cast<size_t>(n));
     for (int i = 0; i < n; ++i) {
@@ -162,8 +163,8 @@ Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
                    9007199254740992.0;
         };
         const double u = (i + jitter(0)) / n * total;
-        const size_t k = size_t(std::lower_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
-        const size_t kk = std::min(k, p.size() - 1);
+        const size_t k = size_t(std::lower_bound(dist.cdf.begin(), dist.cdf.end(), u) - dist.cdf.begin());
+        const size_t kk = std::min(k, dist.p.size() - 1);
         const int y = int(kk / size_t(g.width)), x = int(kk % size_t(g.width));
         // Uniform in solid angle within the texel.
         const double c0 = std::cos(kPi * y / g.height), c1 = std::cos(kPi * (y + 1) / g.height);
@@ -172,12 +173,60 @@ Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
         const double u_img = (x + jitter(2)) / g.width;
         const double phi = (0.5 - u_img) * 2.0 * kPi;
         const Vec3 image_dir{sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t};
-        const double pdf = p[kk] / total / omega[size_t(y)];
+        const double pdf = dist.pdf(kk, y);
         const float* L = &g.rgb[kk * 3];
         out[size_t(i)].direction = inverse_euler_xyz(image_dir, o.rotation);
         out[size_t(i)].weight = {float(L[0] / pdf), float(L[1] / pdf), float(L[2] / pdf)};
     }
     return out;
+}
+
+// The map at the grid's resolution: each texel's world direction turned into
+// the image's (R d), and the grid's radiance and pdf in that image texel.
+WorldMap map(const WorldOptions& o, const Grid& g, const Distribution& dist)
+{
+    WorldMap m;
+    m.width = g.width;
+    m.height = g.height;
+    m.rgba.resize(size_t(m.width) * m.height * 4);
+    for (int y = 0; y < m.height; ++y)
+        for (int x = 0; x < m.width; ++x) {
+            const double theta = kPi * (y + 0.5) / m.height, phi = (0.5 - (x + 0.5) / m.width) * 2.0 * kPi;
+            const Vec3 d = euler_xyz(spherical_direction(theta, phi), o.rotation);
+            double u_img = 0.5 - std::atan2(d.y, d.x) / (2.0 * kPi);
+            u_img -= std::floor(u_img);
+            const int gx = std::min(g.width - 1, int(u_img * g.width));
+            const int gy =
+                std::clamp(int(std::acos(std::clamp(d.z, -1.0, 1.0)) / kPi * g.height), 0, g.height - 1);
+            const size_t k = size_t(gy) * g.width + gx;
+            float* out = &m.rgba[(size_t(y) * m.width + x) * 4];
+            for (int c = 0; c < 3; ++c) out[c] = g.rgb[k * 3 + size_t(c)];
+            out[3] = float(dist.pdf(k, gy));
+        }
+    return m;
+}
+
+}  // namespace
+
+Result<WorldLight> world_light(const WorldOptions& o)
+{
+    using R = Result<WorldLight>;
+    if (!(o.strength >= 0.0) || !std::isfinite(o.strength))
+        return R::failure("the world's strength must be a finite number >= 0");
+    if (o.resolution < 4 || o.resolution > 4096)
+        return R::failure("the world's resolution must be 4 .. 4096 rows");
+    auto grid = load_grid(o);
+    if (!grid) return R::failure(grid.error());
+    const Distribution dist = distribution(*grid);
+    return WorldLight{table(o, *grid, dist), map(o, *grid, dist)};
+}
+
+Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
+{
+    using R = Result<std::vector<WorldSample>>;
+    auto light = world_light(o);
+    if (!light) return R::failure(light.error());
+    return std::move(light->samples);
 }
 
 Status write_world_table(const std::vector<WorldSample>& samples, const std::string& path)
@@ -197,6 +246,20 @@ Status write_world_table(const std::vector<WorldSample>& samples, const std::str
     }
     if (Status st = make_tx(table, fs::path(path), false); !st) return st;
     log_info("wrote the world's light table " + path);
+    return {};
+}
+
+Status write_world_map(const WorldMap& map, const std::string& path)
+{
+    if (map.width < 1 || map.height < 1 || map.rgba.size() != size_t(map.width) * map.height * 4)
+        return Status::failure("a world map holds width x height RGBA texels");
+    OIIO::ImageSpec spec(map.width, map.height, 4, OIIO::TypeDesc::FLOAT);
+    spec.attribute("ecoat:world_map", 1);
+    OIIO::ImageBuf image(spec, OIIO::InitializePixels::No);
+    image.set_pixels(OIIO::ROI(0, map.width, 0, map.height, 0, 1, 0, 4), OIIO::TypeDesc::FLOAT,
+                     map.rgba.data());
+    if (Status st = make_tx(image, fs::path(path), false); !st) return st;
+    log_info("wrote the world's map " + path);
     return {};
 }
 

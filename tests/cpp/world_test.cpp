@@ -92,6 +92,49 @@ TEST(World, DirectionsGoWhereTheWorldIsBrightAndFollowTheRotation)
     }
 }
 
+// The map holds, in each table direction, the radiance and pdf that make that
+// entry's weight (L / pdf): for >= 85% of the entries within 1e-4 relative
+// (the spot's edges: a rotated map texel can straddle two grid texels; a
+// wrong rotation puts the entries where the map is dark, ~0%). Its pdf
+// integrates to 1 over the sphere: within 0.5% unrotated (the pdf constant
+// per texel, solid angles taken at the texels' centres), within 10% rotated
+// (the map's texels pick the spot's grid texels nearest-first).
+TEST(World, TheMapHoldsEachTableEntrysRadianceAndPdf)
+{
+    fs::path dir = test::temp_dir("world_map");
+    WorldOptions o;
+    o.image = spot_image(dir, 40, 22);
+    o.resolution = 64;
+    for (Vec3 rotation : {Vec3{}, Vec3{0.3, -0.2, 2.0}}) {
+        o.rotation = rotation;
+        auto light = world_light(o);
+        ASSERT_TRUE(light.ok()) << light.error();
+        const WorldMap& m = light->map;
+        ASSERT_EQ(m.width, 128);
+        ASSERT_EQ(m.height, 64);
+        auto texel = [&](Vec3 d) {
+            double u = 0.5 - std::atan2(d.y, d.x) / (2.0 * kPi);
+            u -= std::floor(u);
+            const int x = std::min(m.width - 1, int(u * m.width));
+            const int y = std::min(m.height - 1, int(std::acos(std::clamp(d.z, -1.0, 1.0)) / kPi * m.height));
+            return &m.rgba[(size_t(y) * m.width + x) * 4];
+        };
+        int agree = 0;
+        for (const WorldSample& w : light->samples) {
+            const float* t = texel(w.direction);
+            if (std::abs(t[1] / t[3] - w.weight.g) <= 1e-4 * w.weight.g) ++agree;
+        }
+        const bool turned = rotation.x != 0.0;
+        EXPECT_GE(agree, int((turned ? 0.85 : 0.999) * double(light->samples.size()))) << "turned " << turned;
+        double total = 0.0;
+        for (int y = 0; y < m.height; ++y)
+            for (int x = 0; x < m.width; ++x)
+                total += m.rgba[(size_t(y) * m.width + x) * 4 + 3] * (2.0 * kPi / m.width) *
+                         (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
+        EXPECT_NEAR(total, 1.0, turned ? 0.1 : 0.005) << "turned " << turned;
+    }
+}
+
 TEST(World, ABadImageIsNamed)
 {
     fs::path dir = test::temp_dir("world_bad");

@@ -11,7 +11,10 @@ splits"), rendered by Cycles and compared with Cycles' own closures:
   Diffuse BSDF within 2% (bounce light);
 - an area light shows on a metallic paint's clear coat where and as large as
   on a Principled BSDF of the same coat IOR and roughness;
-- a missing world image is named in the warnings, and the coating renders.
+- a missing world image is named in the warnings, and the coating renders;
+- a sparkling coating under a uniform world has no black specks (the fitted
+  lobes' own draws beside the table's), and a deliberately wrong fit still
+  sums to Cycles' Glossy under a uniform world and under the HDRI.
 """
 
 from __future__ import annotations
@@ -317,3 +320,82 @@ def test_a_sky_texture_is_baked_and_its_table_carries_the_data(scene, tmp_path, 
     assert any("Refresh Lights bakes it" in w for w in lights.warnings(scene))
     assert bpy.ops.ecoat.refresh_lights() == {"FINISHED"}
     assert script.inputs["world_table"].default_value
+
+
+def uniform_world(scene, color=(0.5, 0.5, 0.5)) -> None:
+    world = bpy.data.worlds.new("uniform")
+    render.node_tree(world).nodes["Background"].inputs["Color"].default_value = (*color, 1.0)
+    scene.world = world
+
+
+def _negative_pixels(image: np.ndarray) -> int:
+    return int((image.min(axis=2) < 0.0).sum())
+
+
+def test_a_sparkling_coating_under_a_uniform_world_has_no_black_specks(scene, tmp_path, metallic_dataset):
+    """The metallic preset's flakes under a uniform grey world, no lamps, 16
+    samples, about a texel a pixel. A texel darker than the fit is near zero,
+    so noise about it dips below zero either way; the black specks were the
+    table's draws landing in the fitted lobe (data minus fit, over a small
+    pdf). With the world's map (the lobes' own draws, weighted against the
+    table's): no pixel below minus the image's mean, and the sum below zero
+    under a tenth of the table's draws alone (whose lowest pixel is below
+    minus twice the mean: the check can fail). The two means within 2% (the
+    same integral; 16 samples of 48 x 48 px)."""
+    sphere_scene(scene, resolution=48, samples=16)
+    uniform_world(scene)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=4.0) == {"FINISHED"}
+    script = bpy.context.active_object.material_slots[0].material.node_tree.nodes["ecoat_coating"]
+    assert script.inputs["world_map"].default_value, "the world has no map"
+    with_map = _render(scene, tmp_path, "uniform-map")
+    script.inputs["world_map"].default_value = ""
+    table_only = _render(scene, tmp_path, "uniform-table")
+    below, below_table = float(np.minimum(with_map, 0.0).sum()), float(np.minimum(table_only, 0.0).sum())
+    print(
+        f"pixels below zero: {_negative_pixels(with_map)} with the map, {_negative_pixels(table_only)} without;"
+        f" lowest {with_map.min():.4f}, {table_only.min():.4f}; sum below zero {below:.3f}, {below_table:.3f};"
+        f" means {with_map.mean():.5f}, {table_only.mean():.5f}"
+    )
+    assert with_map.min() >= -with_map.mean()
+    assert below >= 0.1 * below_table
+    assert table_only.min() < -2.0 * table_only.mean()
+    assert with_map.mean() == pytest.approx(table_only.mean(), rel=0.02)
+
+
+@pytest.mark.parametrize("world", ["uniform", "hdri"])
+def test_a_wrong_fit_still_renders_as_cycles_glossy(scene, tmp_path, ggx_dataset, world):
+    """The ggx dataset (roughness 0.5) with its fitted Glossy made sharper
+    (roughness 0.25, colour 1): the emission carries the data minus that wrong
+    fit, through the table's draws and the sharper lobe's own, and the sum is
+    still Cycles' Glossy BSDF at 0.5 (64 samples, a 32 px sphere).
+    - A uniform world, 2 table draws (the default): the mean within 2%,
+      >= 20 dB; the table's draws alone leave the sharp lobe's negative
+      spikes, < 10 dB.
+    - The softbox HDRI, 8 table draws: the mean within 1.5%, >= 31 dB; where
+      the table's draws matter the weights give them their share."""
+    obj = sphere_scene(scene, resolution=32, samples=64)
+    if world == "uniform":
+        uniform_world(scene)
+    else:
+        hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"))
+    reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, f"wrong-fit-{world}")
+    script.inputs["glossy_roughness"].default_value = 0.25
+    script.inputs["glossy_color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    script.inputs["diffuse_albedo"].default_value = (0.0, 0.0, 0.0, 1.0)
+    script.inputs["world_samples"].default_value = 2 if world == "uniform" else 8
+    coating = _render(scene, tmp_path, f"wrong-fit-{world}-coating")
+    value = psnr(coating, reference)
+    script.inputs["world_map"].default_value = ""
+    table_image = _render(scene, tmp_path, f"wrong-fit-{world}-table")
+    table_only = psnr(table_image, reference)
+    print(
+        f"wrong fit, {world} world: {value:.1f} dB, mean {coating.mean() / reference.mean():.4f};"
+        f" table alone {table_only:.1f} dB, mean {table_image.mean() / reference.mean():.4f}"
+    )
+    if world == "uniform":
+        assert coating.mean() == pytest.approx(reference.mean(), rel=0.02)
+        assert value >= 20.0
+        assert table_only < 10.0
+    else:
+        assert coating.mean() == pytest.approx(reference.mean(), rel=0.015)
+        assert value >= 31.0

@@ -93,7 +93,12 @@ struct HalfDiffDeg {
     double phi_d = 0.0;    ///< azimuth of wi about H, [0, 360)
 };
 
-// Rotations about z and y by angle a (radians), applied to v.
+// Rotations about x, y and z by angle a (radians, right-handed), applied to v.
+inline Vec3 rotate_x(Vec3 v, double a)
+{
+    double c = std::cos(a), s = std::sin(a);
+    return {v.x, c * v.y - s * v.z, s * v.y + c * v.z};
+}
 inline Vec3 rotate_z(Vec3 v, double a)
 {
     double c = std::cos(a), s = std::sin(a);

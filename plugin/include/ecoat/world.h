@@ -14,6 +14,11 @@
 // cumulative distribution's order, each jittered within its texel, and each
 // one's radiance over its pdf. The mean over the table of
 // f(d) (L / pdf)(d) estimates the integral of f L over the sphere.
+//
+// The world's map beside it holds, for every direction in world space, the
+// radiance and the pdf of the table's distribution there: what the shader
+// needs to weight its own draws from the fitted closures' lobes against the
+// table's (multiple importance sampling, README "How the light splits").
 #pragma once
 
 #include <optional>
@@ -45,11 +50,33 @@ struct WorldSample {
     Rgb weight;      ///< radiance over pdf (W m^-2)
 };
 
-/// The table's SIDE^2 samples, or a message naming the image and its problem.
+/// The world's map: an equirectangular grid in world space (Cycles'
+/// convention, the rotation applied), its top row the zenith; per texel the
+/// radiance (RGB) and the pdf of the table's distribution (1/sr, alpha) in
+/// that texel's direction.
+struct WorldMap {
+    int width = 0, height = 0;
+    std::vector<float> rgba;  ///< rows from the zenith down, 4 floats a texel
+};
+
+/// The table and the map of one world, from one read of its image.
+struct WorldLight {
+    std::vector<WorldSample> samples;  ///< SIDE^2 of them
+    WorldMap map;
+};
+
+/// The table's SIDE^2 samples and the map, or a message naming the image and
+/// its problem.
+Result<WorldLight> world_light(const WorldOptions& options);
+
+/// The table's SIDE^2 samples alone (world_light's).
 Result<std::vector<WorldSample>> world_samples(const WorldOptions& options);
 
 /// Writes the table as a float OpenEXR texture (SIDE x 2 SIDE px), under a
 /// temporary name first, renamed into place.
 Status write_world_table(const std::vector<WorldSample>& samples, const std::string& path);
+
+/// Writes the map as an RGBA float OpenEXR texture, the same way.
+Status write_world_map(const WorldMap& map, const std::string& path);
 
 }  // namespace ecoat
