@@ -178,7 +178,13 @@ private:
     {
         static_assert(std::endian::native == std::endian::little,
                       "the binary lookup format is little-endian");
-        std::vector<char> in((std::istreambuf_iterator<char>(std::cin)), std::istreambuf_iterator<char>());
+        // Read in blocks: an istreambuf_iterator over std::cin (synchronised
+        // with stdio) reads a byte per call, 12 MB/s.
+        std::vector<char> in;
+        std::vector<char> block(size_t(1) << 20);
+        for (size_t got; (got = std::fread(block.data(), 1, block.size(), stdin)) > 0;)
+            in.insert(in.end(), block.begin(), block.begin() + std::ptrdiff_t(got));
+        if (std::ferror(stdin)) return fail("standard input: read failed");
         constexpr size_t kQueryBytes = 6 * sizeof(double);
         if (in.size() % kQueryBytes != 0)
             return fail("standard input: " + std::to_string(in.size()) + " bytes is not a whole number of " +
