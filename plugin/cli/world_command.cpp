@@ -65,6 +65,21 @@ public:
         if (fs::path(out_).extension() != ".exr") return fail("option --out: the table is an .exr file", 2);
         if (!map_.empty() && fs::path(map_).extension() != ".exr")
             return fail("option --map: the map is an .exr file", 2);
+        std::error_code same_ec;
+        auto normal = [](const std::string& p) { return fs::absolute(fs::path(p)).lexically_normal(); };
+        if (!map_.empty() && (normal(map_) == normal(out_) || fs::equivalent(map_, out_, same_ec)))
+            return fail(
+                "options --out and --map: the table and the map need two files, got '" + out_ + "' twice", 2);
+        // Both folders checked first, so that a map that cannot be written
+        // leaves no table behind without it.
+        for (const std::string& target : {out_, map_}) {
+            if (target.empty()) continue;
+            const fs::path folder = fs::absolute(fs::path(target)).parent_path();
+            std::error_code dir_ec;
+            if (!fs::is_directory(folder, dir_ec))
+                return fail("cannot write '" + target + "': the folder '" + folder.string() +
+                            "' does not exist");
+        }
         // Never overwrites a file ecoat did not write.
         if (!ours(out_, "ecoat:world_table"))
             return fail("cannot write '" + out_ + "': it exists and is not an ecoat world table");

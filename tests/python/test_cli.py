@@ -269,3 +269,26 @@ def test_lookup_binary_batch_agrees_with_text(metallic_dataset):
             check=False,
         )
         assert r.returncode == 2 and message in r.stderr
+
+
+def test_world_writes_its_map_and_refuses_targets_it_must_not_touch(tmp_path):
+    """`ecoat world --map`: the table and the map both written (and written
+    again over themselves); one path for both is a wrong option (exit 2); a
+    file ecoat did not write is left as it was (exit 1); a missing folder for
+    the map is named before the table is written (exit 1, no table)."""
+    table, world_map = tmp_path / "w.exr", tmp_path / "w_map.exr"
+    for _ in range(2):
+        r = run_ecoat("world", "--color", "0.5,0.5,0.5", "--out", str(table), "--map", str(world_map))
+        assert r.returncode == 0, r.stderr
+        assert table.is_file() and world_map.is_file()
+    r = run_ecoat("world", "--color", "1,1,1", "--out", str(tmp_path / "x.exr"), "--map", str(tmp_path / "." / "x.exr"))
+    assert r.returncode == 2 and "two files" in r.stderr, r.stderr
+    foreign = tmp_path / "photo.exr"
+    foreign.write_bytes(b"not ecoat's")
+    r = run_ecoat("world", "--color", "1,1,1", "--out", str(tmp_path / "y.exr"), "--map", str(foreign))
+    assert r.returncode == 1 and "photo.exr" in r.stderr and "not an ecoat world map" in r.stderr, r.stderr
+    assert foreign.read_bytes() == b"not ecoat's"
+    missing = tmp_path / "gone" / "m.exr"
+    r = run_ecoat("world", "--color", "1,1,1", "--out", str(tmp_path / "z.exr"), "--map", str(missing))
+    assert r.returncode == 1 and "does not exist" in r.stderr, r.stderr
+    assert not (tmp_path / "z.exr").exists()
