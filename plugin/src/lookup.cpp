@@ -211,7 +211,9 @@ Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
     // phi_d and give the rotation of the pair about N to phi_h, as the plan's
     // own samples at theta_h = 0 do.
     const AngularGrid& g = dataset_->plan.grid;
-    if (g.phi_d.kind != AxisKind::fixed || g.phi_h.kind == AxisKind::fixed)
+    // H on the normal gives theta_h = 0 exactly (half_diff_from_directions
+    // leaves it at 0), so only then is H worked out again.
+    if (g.phi_d.kind != AxisKind::fixed || g.phi_h.kind == AxisKind::fixed || a.theta_h != 0.0)
         return evaluate_half_diff(a, q.u, q.v);
     Vec3 h = normalize(normalize(q.wi) + normalize(q.wv));
     if (std::hypot(h.x, h.y) < kPoleEpsilon) {
