@@ -102,7 +102,7 @@ float ecoat_lobe_pdf(EcoatFit f, float share, vector wi, vector wv, normal n)
 // A direction drawn from the lobes: the glossy with probability `share`,
 // else the coat, its half vector drawn from that lobe's D(h) cos_h with r1,
 // r2 in [0, 1) in the frame (t, b, n). Returns 0 where it points below the
-// surface.
+// surface or the facet faces away from wv.
 int ecoat_lobe_sample(EcoatFit f, float share, vector wv, vector t, vector b, normal n, float pick, float r1,
                       float r2, output vector wi)
 {
@@ -111,8 +111,11 @@ int ecoat_lobe_sample(EcoatFit f, float share, vector wv, vector t, vector b, no
     float cos2 = (1.0 - r1) / (1.0 + (alpha2 - 1.0) * r1);
     float sin_h = sqrt(max(0.0, 1.0 - cos2)), phi = M_2PI * r2;
     vector h = sin_h * cos(phi) * t + sin_h * sin(phi) * b + sqrt(cos2) * n;
-    wi = 2.0 * dot(wv, h) * h - wv;
-    return dot(n, wi) > 0.0;
+    float wv_h = dot(wv, h);
+    wi = 2.0 * wv_h * h - wv;
+    // A facet facing away from the camera reflects nothing towards it; its
+    // draw is dropped, so the density of what is kept is ecoat_lobe_pdf's.
+    return wv_h > 0.0 && dot(n, wi) > 0.0;
 }
 
 // The closures themselves: Cycles samples them under every light, the world
