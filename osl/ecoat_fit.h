@@ -108,8 +108,12 @@ int ecoat_lobe_sample(EcoatFit f, float share, vector wv, vector t, vector b, no
 {
     float alpha = pick < share ? f.glossy_alpha : f.coat_alpha;
     float alpha2 = max(alpha * alpha, 1e-12);
-    float cos2 = (1.0 - r1) / (1.0 + (alpha2 - 1.0) * r1);
-    float sin_h = sqrt(max(0.0, 1.0 - cos2)), phi = M_2PI * r2;
+    // tan^2 of the half vector's elevation, then its cos^2 and sin^2 from it:
+    // 1 - cos^2 in float cancels to nothing for the sharpest coats (alpha
+    // 1e-4), where the draws then all fell on the normal.
+    float tan2 = alpha2 * r1 / max(1.0 - r1, 1e-12);
+    float cos2 = 1.0 / (1.0 + tan2);
+    float sin_h = sqrt(tan2 * cos2), phi = M_2PI * r2;
     vector h = sin_h * cos(phi) * t + sin_h * sin(phi) * b + sqrt(cos2) * n;
     float wv_h = dot(wv, h);
     wi = 2.0 * wv_h * h - wv;

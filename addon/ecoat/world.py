@@ -283,6 +283,7 @@ def sync(scene: bpy.types.Scene, scripts, can_bake: bool = True) -> str | None:
 
     source, problem = describe(scene)
     table = world_map = ""
+    rotation = (0.0, 0.0, 0.0)
     if source is not None and source.bake and not can_bake:
         problem = f"world '{source.bake}': changed; Refresh Lights bakes it (until then it lights the closures only)"
         source = None
@@ -293,10 +294,12 @@ def sync(scene: bpy.types.Scene, scripts, can_bake: bool = True) -> str | None:
                 bake(bpy.data.worlds[source.bake], Path(source.image))
                 source = WorldSource(image=source.image)
             table, world_map = (str(p) for p in ensure_table(source))
+            rotation = source.rotation
         except (EcoatError, OSError, subprocess.SubprocessError) as e:
             problem = f"world '{scene.world.name}': {e}; the coating renders from the lamps and its fitted closures"
     for script in scripts:
         script.inputs["world_table"].default_value = table
         if "world_map" in script.inputs:  # a node of an older shader has none
             script.inputs["world_map"].default_value = world_map
+            script.inputs["world_rotation"].default_value = rotation
     return problem

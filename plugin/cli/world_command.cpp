@@ -2,9 +2,12 @@
 // (ecoat/world.h), from an equirectangular image or a uniform colour.
 #include <OpenImageIO/imageio.h>
 
+#include <unistd.h>
+
 #include <filesystem>
 
 #include "command.h"
+#include "ecoat/log.h"
 #include "ecoat/world.h"
 #include "options.h"
 
@@ -87,9 +90,29 @@ public:
             return fail("cannot write '" + map_ + "': it exists and is not an ecoat world map");
         auto light = world_light(o);
         if (!light) return fail(light);
-        if (Status st = write_world_table(light->samples, out_); !st) return fail(st);
-        if (!map_.empty())
-            if (Status st = write_world_map(light->map, map_); !st) return fail(st);
+        // Both written under temporary names first and renamed only when
+        // both are whole, so a failed map leaves no new table beside an old
+        // map (nor the other way round).
+        const fs::path table_tmp = partial(out_), map_tmp = map_.empty() ? fs::path() : partial(map_);
+        auto drop = [&] {
+            std::error_code rm;
+            fs::remove(table_tmp, rm);
+            if (!map_tmp.empty()) fs::remove(map_tmp, rm);
+        };
+        Status st = write_world_table(light->samples, table_tmp.string());
+        if (st && !map_.empty()) st = write_world_map(light->map, map_tmp.string());
+        if (!st) {
+            drop();
+            return fail(st);
+        }
+        std::error_code mv;
+        if (!map_.empty()) fs::rename(map_tmp, map_, mv);
+        if (!mv) fs::rename(table_tmp, out_, mv);
+        if (mv) {
+            drop();
+            return fail("cannot write '" + out_ + "': " + mv.message());
+        }
+        log_info("wrote the world's light table " + out_ + (map_.empty() ? "" : " and its map " + map_));
         return 0;
     }
 
@@ -104,6 +127,13 @@ private:
         const bool mine = in && in->spec().get_int_attribute(marker, 0) == 1;
         if (in) in->close();
         return mine;
+    }
+
+    // A temporary name beside `path`, for this process.
+    static fs::path partial(const std::string& path)
+    {
+        const fs::path p(path);
+        return p.parent_path() / (".partial-" + std::to_string(::getpid()) + "-" + p.filename().string());
     }
 
     std::string image_, color_, rotation_, out_, map_, colorspace_, ocio_config_;

@@ -11,7 +11,6 @@
 #include <numeric>
 
 #include "ecoat/contract.h"
-#include "ecoat/log.h"
 #include "exr_header.h"
 #include "shading.h"
 #include "texture_file.h"
@@ -23,11 +22,8 @@ namespace fs = std::filesystem;
 namespace {
 
 // Blender's Euler XYZ, R = Rz(z) Ry(y) Rx(x): the Mapping node reads the
-// image at R d for world direction d; the inverse applies -z, -y, -x.
-Vec3 euler_xyz(Vec3 d, Vec3 e)
-{
-    return rotate_z(rotate_y(rotate_x(d, e.x), e.y), e.z);
-}
+// image at R d for world direction d (as the shader's ecoat_world_map turns
+// d before it reads the map); the inverse applies -z, -y, -x.
 Vec3 inverse_euler_xyz(Vec3 d, Vec3 e)
 {
     return rotate_x(rotate_y(rotate_z(d, -e.z), -e.y), -e.x);
@@ -181,9 +177,12 @@ std::vector<WorldSample> table(const WorldOptions& o, const Grid& g, const Distr
     return out;
 }
 
-// The map at the grid's resolution: each texel's world direction turned into
-// the image's (R d), and the grid's radiance and pdf in that image texel.
-WorldMap map(const WorldOptions& o, const Grid& g, const Distribution& dist)
+// The map: the grid itself, in the image's own directions, and each texel's
+// pdf. The shader turns a world direction d into the image's (R d) before it
+// reads the map, so each direction finds exactly the grid texel the table
+// drew it from (a map resampled into world space would not: a rotated grid's
+// nearest texels drop or double a one-texel sun).
+WorldMap map(const Grid& g, const Distribution& dist)
 {
     WorldMap m;
     m.width = g.width;
@@ -191,17 +190,10 @@ WorldMap map(const WorldOptions& o, const Grid& g, const Distribution& dist)
     m.rgba.resize(size_t(m.width) * m.height * 4);
     for (int y = 0; y < m.height; ++y)
         for (int x = 0; x < m.width; ++x) {
-            const double theta = kPi * (y + 0.5) / m.height, phi = (0.5 - (x + 0.5) / m.width) * 2.0 * kPi;
-            const Vec3 d = euler_xyz(spherical_direction(theta, phi), o.rotation);
-            double u_img = 0.5 - std::atan2(d.y, d.x) / (2.0 * kPi);
-            u_img -= std::floor(u_img);
-            const int gx = std::min(g.width - 1, int(u_img * g.width));
-            const int gy =
-                std::clamp(int(std::acos(std::clamp(d.z, -1.0, 1.0)) / kPi * g.height), 0, g.height - 1);
-            const size_t k = size_t(gy) * g.width + gx;
-            float* out = &m.rgba[(size_t(y) * m.width + x) * 4];
+            const size_t k = size_t(y) * g.width + x;
+            float* out = &m.rgba[k * 4];
             for (int c = 0; c < 3; ++c) out[c] = g.rgb[k * 3 + size_t(c)];
-            out[3] = float(dist.pdf(k, gy));
+            out[3] = float(dist.pdf(k, y));
         }
     return m;
 }
@@ -218,7 +210,7 @@ Result<WorldLight> world_light(const WorldOptions& o)
     auto grid = load_grid(o);
     if (!grid) return R::failure(grid.error());
     const Distribution dist = distribution(*grid);
-    return WorldLight{table(o, *grid, dist), map(o, *grid, dist)};
+    return WorldLight{table(o, *grid, dist), map(*grid, dist)};
 }
 
 Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)
@@ -244,9 +236,7 @@ Status write_world_table(const std::vector<WorldSample>& samples, const std::str
         table.setpixel(i % side, i / side, d, 3);
         table.setpixel(i % side, side + i / side, w, 3);
     }
-    if (Status st = make_tx(table, fs::path(path), false); !st) return st;
-    log_info("wrote the world's light table " + path);
-    return {};
+    return make_tx(table, fs::path(path), false);
 }
 
 Status write_world_map(const WorldMap& map, const std::string& path)
@@ -258,9 +248,7 @@ Status write_world_map(const WorldMap& map, const std::string& path)
     OIIO::ImageBuf image(spec, OIIO::InitializePixels::No);
     image.set_pixels(OIIO::ROI(0, map.width, 0, map.height, 0, 1, 0, 4), OIIO::TypeDesc::FLOAT,
                      map.rgba.data());
-    if (Status st = make_tx(image, fs::path(path), false); !st) return st;
-    log_info("wrote the world's map " + path);
-    return {};
+    return make_tx(image, fs::path(path), false);
 }
 
 }  // namespace ecoat

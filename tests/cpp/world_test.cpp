@@ -92,13 +92,12 @@ TEST(World, DirectionsGoWhereTheWorldIsBrightAndFollowTheRotation)
     }
 }
 
-// The map holds, in each table direction, the radiance and pdf that make that
-// entry's weight (L / pdf): for >= 85% of the entries within 1e-4 relative
-// (the spot's edges: a rotated map texel can straddle two grid texels; a
-// wrong rotation puts the entries where the map is dark, ~0%). Its pdf
-// integrates to 1 over the sphere: within 0.5% unrotated (the pdf constant
-// per texel, solid angles taken at the texels' centres), within 10% rotated
-// (the map's texels pick the spot's grid texels nearest-first).
+// The map holds, in the image's direction of each table entry (R d, d the
+// entry's world direction), the radiance and pdf that make that entry's
+// weight (L / pdf), within 1e-4 relative for >= 99.9% of the entries (float
+// rounding at texel edges), rotated or not; a wrong rotation puts the entries
+// where the map is dark (~0%). Its pdf integrates to 1 over the sphere
+// (within 0.5%: the pdf constant per texel).
 TEST(World, TheMapHoldsEachTableEntrysRadianceAndPdf)
 {
     fs::path dir = test::temp_dir("world_map");
@@ -112,7 +111,8 @@ TEST(World, TheMapHoldsEachTableEntrysRadianceAndPdf)
         const WorldMap& m = light->map;
         ASSERT_EQ(m.width, 128);
         ASSERT_EQ(m.height, 64);
-        auto texel = [&](Vec3 d) {
+        auto texel = [&](Vec3 world) {
+            const Vec3 d = rotate_z(rotate_y(rotate_x(world, rotation.x), rotation.y), rotation.z);
             double u = 0.5 - std::atan2(d.y, d.x) / (2.0 * kPi);
             u -= std::floor(u);
             const int x = std::min(m.width - 1, int(u * m.width));
@@ -124,14 +124,13 @@ TEST(World, TheMapHoldsEachTableEntrysRadianceAndPdf)
             const float* t = texel(w.direction);
             if (std::abs(t[1] / t[3] - w.weight.g) <= 1e-4 * w.weight.g) ++agree;
         }
-        const bool turned = rotation.x != 0.0;
-        EXPECT_GE(agree, int((turned ? 0.85 : 0.999) * double(light->samples.size()))) << "turned " << turned;
+        EXPECT_GE(agree, int(0.999 * double(light->samples.size()))) << "rotation z " << rotation.z;
         double total = 0.0;
         for (int y = 0; y < m.height; ++y)
             for (int x = 0; x < m.width; ++x)
                 total += m.rgba[(size_t(y) * m.width + x) * 4 + 3] * (2.0 * kPi / m.width) *
                          (std::cos(kPi * y / m.height) - std::cos(kPi * (y + 1) / m.height));
-        EXPECT_NEAR(total, 1.0, turned ? 0.1 : 0.005) << "turned " << turned;
+        EXPECT_NEAR(total, 1.0, 0.005) << "rotation z " << rotation.z;
     }
 }
 

@@ -371,20 +371,26 @@ def test_a_wrong_fit_still_renders_as_cycles_glossy(scene, tmp_path, ggx_dataset
     - A uniform world, 2 table draws (the default): the mean within 2%,
       >= 20 dB; the table's draws alone leave the sharp lobe's negative
       spikes, < 10 dB.
-    - The softbox HDRI, 8 table draws: the mean within 1.5%, >= 31 dB; where
-      the table's draws matter the weights give them their share."""
+    - The softbox HDRI turned by a Mapping node, 8 table draws: the mean
+      within 1.5%, >= 29 dB (measured 30.3; the table's draws alone 28.7);
+      the map is read where the rotation puts the image: with the rotation
+      left out of it the mean is over 10% off (measured 23%)."""
     obj = sphere_scene(scene, resolution=32, samples=64)
+    rotation = (0.3, -0.2, 2.0)
     if world == "uniform":
         uniform_world(scene)
     else:
-        hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"))
+        hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"), rotation=rotation)
     reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, f"wrong-fit-{world}")
+    if world == "hdri":
+        assert tuple(script.inputs["world_rotation"].default_value) == pytest.approx(rotation)
     script.inputs["glossy_roughness"].default_value = 0.25
     script.inputs["glossy_color"].default_value = (1.0, 1.0, 1.0, 1.0)
     script.inputs["diffuse_albedo"].default_value = (0.0, 0.0, 0.0, 1.0)
     script.inputs["world_samples"].default_value = 2 if world == "uniform" else 8
     coating = _render(scene, tmp_path, f"wrong-fit-{world}-coating")
     value = psnr(coating, reference)
+    world_map = script.inputs["world_map"].default_value
     script.inputs["world_map"].default_value = ""
     table_image = _render(scene, tmp_path, f"wrong-fit-{world}-table")
     table_only = psnr(table_image, reference)
@@ -398,4 +404,8 @@ def test_a_wrong_fit_still_renders_as_cycles_glossy(scene, tmp_path, ggx_dataset
         assert table_only < 10.0
     else:
         assert coating.mean() == pytest.approx(reference.mean(), rel=0.015)
-        assert value >= 31.0
+        assert value >= 29.0
+        script.inputs["world_map"].default_value = world_map
+        script.inputs["world_rotation"].default_value = (0.0, 0.0, 0.0)
+        unturned = _render(scene, tmp_path, "wrong-fit-unturned")
+        assert abs(unturned.mean() / reference.mean() - 1.0) > 0.10

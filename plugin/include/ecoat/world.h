@@ -15,7 +15,7 @@
 // one's radiance over its pdf. The mean over the table of
 // f(d) (L / pdf)(d) estimates the integral of f L over the sphere.
 //
-// The world's map beside it holds, for every direction in world space, the
+// The world's map beside it holds, for every direction of the image, the
 // radiance and the pdf of the table's distribution there: what the shader
 // needs to weight its own draws from the fitted closures' lobes against the
 // table's (multiple importance sampling, README "How the light splits").
@@ -50,10 +50,11 @@ struct WorldSample {
     Rgb weight;      ///< radiance over pdf (W m^-2)
 };
 
-/// The world's map: an equirectangular grid in world space (Cycles'
-/// convention, the rotation applied), its top row the zenith; per texel the
-/// radiance (RGB) and the pdf of the table's distribution (1/sr, alpha) in
-/// that texel's direction.
+/// The world's map: the grid the table was drawn from, equirectangular in
+/// the image's own directions (Cycles' convention, before the rotation; the
+/// shader turns a world direction d into R d first), its top row the zenith;
+/// per texel the radiance (RGB) and the pdf of the table's distribution (1/sr,
+/// alpha) within it.
 struct WorldMap {
     int width = 0, height = 0;
     std::vector<float> rgba;  ///< rows from the zenith down, 4 floats a texel
