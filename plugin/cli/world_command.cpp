@@ -73,8 +73,8 @@ public:
         if (!map_.empty() && (normal(map_) == normal(out_) || fs::equivalent(map_, out_, same_ec)))
             return fail(
                 "options --out and --map: the table and the map need two files, got '" + out_ + "' twice", 2);
-        // Both folders checked first, so that a map that cannot be written
-        // leaves no table behind without it.
+        // Both folders checked first, so that the message names the path
+        // given, not a temporary name beside it.
         for (const std::string& target : {out_, map_}) {
             if (target.empty()) continue;
             const fs::path folder = fs::absolute(fs::path(target)).parent_path();
