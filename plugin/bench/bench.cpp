@@ -3,8 +3,9 @@
 //   build/bin/ecoat_bench [--tile 64] [--queries 200000] [--out DIR]
 //
 // 1. Lookups per second on one core for each representation through the batch
-//    API, beside the rate of plainly reading the same number of texels at the
-//    same (random) places from memory: the bound a lookup cannot beat.
+//    API, beside the rate of plainly reading the texels a lookup reads from
+//    memory (its images' bilinear steps, each in a random tile): the bound a
+//    lookup cannot beat.
 // 2. Packing throughput (MB/s of atlas pixels) beside OpenImageIO's maketx
 //    making a texture of the same atlas, as a ratio.
 #include <chrono>
@@ -31,21 +32,21 @@ double seconds_since(Clock::time_point t0)
     return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Texels one lookup reads: corners of the varying axes (or 9 images for a
-// BTF) times the 4 texels of the spatial bilinear step.
-int texels_per_lookup(Representation r)
+// Images one lookup reads: the corners of the varying axes, or 9 for a BTF
+// (3 light by 3 camera directions).
+int images_per_lookup(Representation r)
 {
     switch (r) {
         case Representation::btf:
-            return 9 * 4;
+            return 9;
         case Representation::isotropic:
         case Representation::anisotropic:
-            return 8 * 4;
+            return 8;
         case Representation::bivariate_isotropic:
         case Representation::bivariate_anisotropic:
-            return 4 * 4;
+            return 4;
     }
-    return 16;
+    return 4;
 }
 
 }  // namespace
@@ -103,20 +104,23 @@ int main(int argc, char** argv)
         evaluate_batch(ev, q, res, 1);
         double lookup_rate = double(queries) / seconds_since(t0);
 
-        // The bound: the same number of texel reads at random places.
-        const int n = texels_per_lookup(r);
-        std::vector<uint32_t> where(size_t(queries) * 4);
-        const size_t texels = shared->texels.size() / 3;
-        for (auto& w : where) w = uint32_t(rng() % texels);
+        // The bound: the texels a lookup reads, read plainly. Each of its
+        // images is a random tile (a lookup's images are whole tiles apart
+        // in memory, as random ones are), read at the query's own bilinear
+        // step: two texels on each of two rows, 4 x 3 floats.
+        const int images = images_per_lookup(r);
+        const int w = tile, rows = tile;
+        const size_t tile_floats = size_t(w) * rows * 3;
+        std::vector<uint32_t> where(size_t(queries) * images);
+        for (auto& s : where) s = uint32_t(rng() % uint32_t(d.slot_count()));
         double sink = 0.0;
         t0 = Clock::now();
         for (long k = 0; k < queries; ++k) {
-            const uint32_t* w = &where[size_t(k) * 4];
-            for (int j = 0; j < n; ++j) {
-                // 4 random base texels per query, the rest their neighbours,
-                // as a bilinear step reads them.
-                size_t t = (w[j % 4] + size_t(j / 4) * 3) % texels;
-                sink += shared->texels[t * 3] + shared->texels[t * 3 + 1] + shared->texels[t * 3 + 2];
+            const int x0 = std::min(int(q[k].u * w), w - 2), y0 = std::min(int(q[k].v * rows), rows - 2);
+            const size_t row0 = (size_t(y0) * w + x0) * 3, row1 = row0 + size_t(w) * 3;
+            for (int j = 0; j < images; ++j) {
+                const float* t = shared->texels.data() + where[size_t(k) * images + j] * tile_floats;
+                for (int c = 0; c < 6; ++c) sink += t[row0 + c] + t[row1 + c];
             }
         }
         double bound_rate = double(queries) / seconds_since(t0);
