@@ -20,6 +20,11 @@ struct FitPoint {
     double weight;  // cos_i cos_o: how much the pair lights a pixel
 };
 
+double sq(double x)
+{
+    return x * x;
+}
+
 }  // namespace
 
 std::vector<DirectionPair> fit_directions()
@@ -202,7 +207,6 @@ public:
     }
 
 private:
-    static double sq(double x) { return x * x; }
     double value(size_t s, int c) const { return c == 0 ? data_[s].r : c == 1 ? data_[s].g : data_[s].b; }
     std::vector<FitPoint> points_;
     std::vector<Rgb> data_;
@@ -234,29 +238,12 @@ double golden_min(F f, double lo, double hi, int steps)
     return f1 < f2 ? x1 : x2;
 }
 
-}  // namespace
-
-ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPair> directions,
-                        double coat_ior)
+// The closures that fit `problem` best: a coarse grid over both roughnesses,
+// then each refined in turn.
+ClosureFit search_closures(const Problem& problem, double coat_ior)
 {
-    std::vector<FitPoint> points;
-    std::vector<LookupQuery> queries;
-    for (const DirectionPair& p : directions) {
-        if (p.wi.z <= 0.0 || p.wv.z <= 0.0) continue;
-        points.push_back({p.wi, p.wv, p.wi.z * p.wv.z});
-        queries.push_back({p.wi, p.wv, 0.5, 0.5});
-    }
-    std::vector<Rgb> data(points.size());
-    evaluate_batch(evaluator, queries, data, 1);
-    Problem problem(std::move(points), std::move(data));
-
     ClosureFit fit;
-    fit.coat_ior = coat_ior > 1.0 ? coat_ior : 1.5;
-    if (problem.data_norm() <= 0.0) {
-        fit.residual = 0.0;
-        return fit;
-    }
-    // A coarse grid over both roughnesses, then each refined in turn.
+    fit.coat_ior = coat_ior;
     std::vector<double> glossy_grid, coat_grid = {0.02, 0.04, 0.07, 0.1, 0.15, 0.2, 0.3};
     for (int k = 0; k < 32; ++k) glossy_grid.push_back(0.03 + 0.97 * k / 31.0);
     std::vector<std::vector<double>> coat_bases;
@@ -297,7 +284,71 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     fit.glossy_roughness = best_g;
     fit.coat_weight = best_has_coat ? s.w : 0.0;
     fit.coat_roughness = best_c;
-    fit.residual = std::sqrt(s.error / problem.data_norm());
+    return fit;
+}
+
+}  // namespace
+
+ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPair> directions,
+                        double coat_ior)
+{
+    std::vector<FitPoint> points;
+    std::vector<LookupQuery> queries;
+    for (const DirectionPair& p : directions) {
+        if (p.wi.z <= 0.0 || p.wv.z <= 0.0) continue;
+        points.push_back({p.wi, p.wv, p.wi.z * p.wv.z});
+        queries.push_back({p.wi, p.wv, 0.5, 0.5});
+    }
+    std::vector<Rgb> data(points.size());
+    evaluate_batch(evaluator, queries, data, 1);
+    // Relative errors: each pair's weight over the square of its data (plus a
+    // quarter of the median, so that a pair the coating leaves black does not
+    // decide the fit). Weighted by the values themselves, the highlight, two
+    // and three orders brighter than the rest, decided everything, and the
+    // fit shone 5x brighter than the data off the highlight (the bench's
+    // metallic); that is what Cycles' sampling of the world, bounce light,
+    // other surfaces, EEVEE and the denoiser see of the coating.
+    const std::vector<FitPoint> cosine_weighted = points;
+    std::vector<double> level(points.size());
+    for (size_t s = 0; s < points.size(); ++s) level[s] = (data[s].r + data[s].g + data[s].b) / 3.0;
+    std::vector<double> sorted = level;
+    std::nth_element(sorted.begin(), sorted.begin() + long(sorted.size() / 2), sorted.end());
+    const double floor = sorted.empty() ? 0.0 : 0.25 * std::max(0.0, sorted[sorted.size() / 2]);
+    for (size_t s = 0; s < points.size(); ++s) {
+        const double scale = std::max(level[s], 0.0) + floor;
+        if (scale > 0.0) points[s].weight /= scale * scale;
+    }
+    const std::vector<Rgb>& values = data;
+
+    ClosureFit fit;
+    fit.coat_ior = coat_ior > 1.0 ? coat_ior : 1.5;
+    if (Problem(points, data).data_norm() <= 0.0) {
+        fit.residual = 0.0;
+        return fit;
+    }
+    fit = search_closures(Problem(points, data), fit.coat_ior);
+    // A fit above the data costs more than one below it: where the closures
+    // give more than the data, the emission takes the difference away again,
+    // and Cycles' noise in the closures' share (it picks one lamp a sample,
+    // the emission subtracts every lamp) shows as specks below zero. So the
+    // pairs the fit overshoots weigh 4x more, and the fit is made again
+    // (twice).
+    for (int round = 0; round < 2; ++round) {
+        for (size_t k = 0; k < points.size(); ++k) {
+            const Rgb f = closure_fit_brdf(fit, points[k].wi, points[k].wv);
+            if (f.r + f.g + f.b > values[k].r + values[k].g + values[k].b) points[k].weight *= 4.0;
+        }
+        fit = search_closures(Problem(points, data), fit.coat_ior);
+    }
+    // What is left, as the cosine-weighted RMS of the data's.
+    double left = 0.0, norm = 0.0;
+    for (size_t k = 0; k < values.size(); ++k) {
+        const FitPoint& pt = cosine_weighted[k];
+        const Rgb f = closure_fit_brdf(fit, pt.wi, pt.wv), d = values[k];
+        left += pt.weight * (sq(d.r - f.r) + sq(d.g - f.g) + sq(d.b - f.b));
+        norm += pt.weight * (sq(d.r) + sq(d.g) + sq(d.b));
+    }
+    fit.residual = norm > 0.0 ? std::sqrt(left / norm) : 0.0;
     return fit;
 }
 

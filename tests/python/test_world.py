@@ -340,8 +340,9 @@ def test_a_sparkling_coating_under_a_uniform_world_has_no_black_specks(scene, tm
     pdf). With the world's map (the lobes' own draws, weighted against the
     table's): no pixel below minus the image's mean, and the sum below zero
     under a tenth of the table's draws alone (whose lowest pixel is below
-    minus twice the mean: the check can fail). The two means within 2% (the
-    same integral; 16 samples of 48 x 48 px)."""
+    minus twice the mean: the check can fail). The two means within 3% (the
+    same integral; 16 samples of 48 x 48 px, the table's alone the noisier:
+    spikes of -11 and more either way)."""
     sphere_scene(scene, resolution=48, samples=16)
     uniform_world(scene)
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=4.0) == {"FINISHED"}
@@ -359,7 +360,7 @@ def test_a_sparkling_coating_under_a_uniform_world_has_no_black_specks(scene, tm
     assert with_map.min() >= -with_map.mean()
     assert below >= 0.1 * below_table
     assert table_only.min() < -2.0 * table_only.mean()
-    assert with_map.mean() == pytest.approx(table_only.mean(), rel=0.02)
+    assert with_map.mean() == pytest.approx(table_only.mean(), rel=0.03)
 
 
 @pytest.mark.parametrize("world", ["uniform", "hdri"])
