@@ -109,3 +109,31 @@ def test_eevee_renders_the_fitted_closures(scene, tmp_path, lambert_dataset):
     image = read_exr(render.render_still(scene, tmp_path / "eevee.exr"))
     print(f"EEVEE: mean {image.mean():.4f}, Cycles' Diffuse BSDF {reference.mean():.4f}")
     assert image.mean() == pytest.approx(reference.mean(), rel=0.10)
+
+
+@pytest.mark.parametrize(
+    "lamp, low, high",
+    [((0.0, -3.5, 2.5), 0.75, 1.25), ((0.0, 1.0, 1.5), 0.4, 1.25)],
+    ids=["off-highlight", "highlight"],
+)
+def test_without_osl_a_metallic_paint_looks_as_its_data_does(scene, tmp_path, metallic_dataset, lamp, low, high):
+    """The metallic preset on a plane at 45 degrees under a point light, the
+    world black: without OSL (a GPU, or EEVEE) the fitted closures alone must
+    look as the data does with OSL. The ratio of their means (48 px, 32
+    samples):
+    - the lamp behind the camera, every pixel off the highlight: 0.75-1.25
+      (measured 0.83; a fit of absolute errors, which the highlight decided,
+      gave 7.5);
+    - the lamp's highlight in view: 0.4-1.25 (measured 0.53; before, 1.19).
+      The closures cannot follow the highlight's shoulder (theta_h about 15
+      degrees: 0.3-0.4 of the data), and the fit no longer makes up for it
+      by overshooting everywhere else."""
+    scenes.oblique_scene(scene, resolution=48, samples=32)
+    render.add_point_light(scene, "light", lamp, POWER)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=4.0) == {"FINISHED"}
+    with_osl = read_exr(render.render_still(scene, tmp_path / "osl.exr"))
+    scene.cycles.shading_system = False
+    without = read_exr(render.render_still(scene, tmp_path / "svm.exr"))
+    ratio = without.mean() / with_osl.mean()
+    print(f"metallic: mean with OSL {with_osl.mean():.5f}, without {without.mean():.5f}, ratio {ratio:.3f}")
+    assert low <= ratio <= high
