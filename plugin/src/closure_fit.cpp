@@ -17,7 +17,7 @@ namespace {
 
 struct FitPoint {
     Vec3 wi, wv;
-    double weight;  // cos_i cos_o: how much the pair lights a pixel
+    double weight;  // cos_i cos_o (how much the pair lights a pixel), then the fit's own weights
 };
 
 double sq(double x)
@@ -301,9 +301,21 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     }
     std::vector<Rgb> data(points.size());
     evaluate_batch(evaluator, queries, data, 1);
-    // Relative errors: each pair's weight over the square of its data (plus a
-    // quarter of the median, so that a pair the coating leaves black does not
-    // decide the fit). Weighted by the values themselves, the highlight, two
+    // A pair whose data is not finite says nothing (a file with NaN pixels is
+    // refused when read; a model could still give one): left out.
+    size_t kept = 0;
+    for (size_t k = 0; k < points.size(); ++k)
+        if (std::isfinite(data[k].r) && std::isfinite(data[k].g) && std::isfinite(data[k].b)) {
+            points[kept] = points[k];
+            data[kept] = data[k];
+            ++kept;
+        }
+    points.resize(kept);
+    data.resize(kept);
+    // Relative errors: each pair's weight over (v + m / 4)^2, v the mean of
+    // its data's channels and m the median of the v that are not black (so
+    // that the pairs a coating leaves black, or nearly, do not decide the fit
+    // alone). Weighted by the values themselves, the highlight, two
     // and three orders brighter than the rest, decided everything, and the
     // fit shone 5x brighter than the data off the highlight (the bench's
     // metallic); that is what Cycles' sampling of the world, bounce light,
@@ -311,9 +323,11 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     const std::vector<FitPoint> cosine_weighted = points;
     std::vector<double> level(points.size());
     for (size_t s = 0; s < points.size(); ++s) level[s] = (data[s].r + data[s].g + data[s].b) / 3.0;
-    std::vector<double> sorted = level;
+    std::vector<double> sorted;
+    for (double l : level)
+        if (l > 0.0) sorted.push_back(l);
     std::nth_element(sorted.begin(), sorted.begin() + long(sorted.size() / 2), sorted.end());
-    const double floor = sorted.empty() ? 0.0 : 0.25 * std::max(0.0, sorted[sorted.size() / 2]);
+    const double floor = sorted.empty() ? 0.0 : 0.25 * sorted[sorted.size() / 2];
     for (size_t s = 0; s < points.size(); ++s) {
         const double scale = std::max(level[s], 0.0) + floor;
         if (scale > 0.0) points[s].weight /= scale * scale;
@@ -331,12 +345,18 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     // give more than the data, the emission takes the difference away again,
     // and Cycles' noise in the closures' share (it picks one lamp a sample,
     // the emission subtracts every lamp) shows as specks below zero. So the
-    // pairs the fit overshoots weigh 4x more, and the fit is made again
-    // (twice).
-    for (int round = 0; round < 2; ++round) {
+    // pairs the last fit overshoots weigh 16x more and the fit is made again,
+    // three rounds (asymmetric least squares). On the bench's demo crop, 16x
+    // left as much noise as the fit of absolute errors (RMSE 0.054 against
+    // 0.055) and 4x more (0.059); compounding 4x from round to round instead
+    // left a coating that is black off a sharp highlight with almost no
+    // highlight in its closures.
+    const std::vector<FitPoint> relative = points;
+    for (int round = 0; round < 3; ++round) {
         for (size_t k = 0; k < points.size(); ++k) {
             const Rgb f = closure_fit_brdf(fit, points[k].wi, points[k].wv);
-            if (f.r + f.g + f.b > values[k].r + values[k].g + values[k].b) points[k].weight *= 4.0;
+            const bool over = f.r + f.g + f.b > values[k].r + values[k].g + values[k].b;
+            points[k].weight = relative[k].weight * (over ? 16.0 : 1.0);
         }
         fit = search_closures(Problem(points, data), fit.coat_ior);
     }

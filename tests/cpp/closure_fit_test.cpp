@@ -45,3 +45,62 @@ TEST(ClosureFit, GgxIsCyclesGlossy)
 
 }  // namespace
 }  // namespace ecoat
+
+namespace ecoat {
+namespace {
+
+// Black but within 10 degrees of the mirror direction (a chrome-like
+// highlight): most of what the fit sees is zero.
+class HighlightOnly final : public Evaluator {
+public:
+    Rgb evaluate(const LookupQuery& q) const override
+    {
+        const HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv);
+        const float v = a.theta_h < 10.0 ? float(5.0 * (1.0 - a.theta_h / 10.0)) : 0.0f;
+        return {v, v, v};
+    }
+};
+
+// A coating black off its highlight is fitted with finite closures that stay
+// dark there and keep a highlight: off it (theta_h 30 to 60 degrees) under
+// 0.1 / sr, and the fit's peak over 10x that (seen: 0.21; the closures
+// cannot follow a cone of 10 degrees without overshooting around it, and its
+// 5 / sr is left to the emission). Fitted by absolute errors, the highlight's mass went into a
+// Diffuse of albedo 4 (1.3 / sr everywhere).
+TEST(ClosureFit, ACoatingBlackOffItsHighlightStaysDarkThere)
+{
+    ClosureFit f = fit_closures(HighlightOnly(), fit_directions(), 1.5);
+    for (double v : {double(f.diffuse.r), double(f.glossy.r), f.glossy_roughness, f.coat_weight,
+                     f.coat_roughness, f.residual})
+        EXPECT_TRUE(std::isfinite(v));
+    const DirectionPair peak = directions_from_half_diff({0.0, 0.0, 30.0, 90.0});
+    const double top = closure_fit_brdf(f, peak.wi, peak.wv).r;
+    for (double theta_h : {30.0, 45.0, 60.0}) {
+        const DirectionPair p = directions_from_half_diff({theta_h, 0.0, 20.0, 90.0});
+        const double off = closure_fit_brdf(f, p.wi, p.wv).r;
+        EXPECT_LT(off, 0.1) << "theta_h " << theta_h;
+        EXPECT_GT(top, 10.0 * off) << "theta_h " << theta_h;
+    }
+}
+
+// A white Lambertian that answers NaN for a tenth of the pairs: those are
+// left out, and the fit is still the Lambertian (1e-3) with a finite residual.
+class LambertWithHoles final : public Evaluator {
+public:
+    Rgb evaluate(const LookupQuery& q) const override
+    {
+        const float v = std::fmod(q.wi.x * 1000.0 + 10.0, 1.0) < 0.1 ? std::nanf("") : float(1.0 / kPi);
+        return {v, v, v};
+    }
+};
+
+TEST(ClosureFit, PairsWithoutAFiniteValueAreLeftOut)
+{
+    ClosureFit f = fit_closures(LambertWithHoles(), fit_directions(), 1.5);
+    for (float c : {f.diffuse.r, f.diffuse.g, f.diffuse.b}) EXPECT_NEAR(c, 1.0, 1e-3);
+    EXPECT_TRUE(std::isfinite(f.residual));
+    EXPECT_LT(f.residual, 1e-3);
+}
+
+}  // namespace
+}  // namespace ecoat

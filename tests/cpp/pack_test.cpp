@@ -129,7 +129,7 @@ TEST(Pack, AMetallicPaintsClearCoatIsFitted)
     std::ifstream f(dir / "pack" / "ecoat_pack.json");
     nlohmann::json j = nlohmann::json::parse(f);
     const auto& in = j["shader_inputs"];
-    EXPECT_GT(in["coat_weight"].get<double>(), 0.3);  // found: 0.49 (a fit that overshoots nowhere)
+    EXPECT_GT(in["coat_weight"].get<double>(), 0.3);  // found: 0.49 (a fit that overshoots little)
     EXPECT_LT(in["coat_roughness"].get<double>(), 0.3);
     // The glints are left to the data: the fit is of relative errors, so it
     // gives up some of the highlight's shoulder (in absolute terms most of
@@ -137,9 +137,10 @@ TEST(Pack, AMetallicPaintsClearCoatIsFitted)
     EXPECT_LT(j["closure_fit_residual"].get<double>(), 0.5);
 
     // Off the highlight (theta_h 25 to 45 degrees), where most of a surface's
-    // pixels are, the fit is the tile's mean within 20% (0.93-0.97 seen; a
-    // fit of absolute errors, which the highlight decided, was 16x the data
-    // there), and at the highlight within 10% (0.99-1.01 seen).
+    // pixels are, the fit is the tile's mean within 20% (0.87-0.92 seen, a
+    // little under: overshoots weigh 16x; a fit of absolute errors, which the
+    // highlight decided, was 16x the data there), and at the highlight within
+    // 10% (0.99-1.01 seen).
     ClosureFit fit;
     fit.diffuse = {in["diffuse_albedo"][0].get<float>(), in["diffuse_albedo"][1].get<float>(),
                    in["diffuse_albedo"][2].get<float>()};

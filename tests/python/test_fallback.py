@@ -113,7 +113,7 @@ def test_eevee_renders_the_fitted_closures(scene, tmp_path, lambert_dataset):
 
 @pytest.mark.parametrize(
     "lamp, low, high",
-    [((0.0, -3.5, 2.5), 0.75, 1.25), ((0.0, 1.0, 1.5), 0.4, 1.25)],
+    [((0.0, -3.5, 2.5), 0.6, 1.25), ((0.0, 1.0, 1.5), 0.4, 1.25)],
     ids=["off-highlight", "highlight"],
 )
 def test_without_osl_a_metallic_paint_looks_as_its_data_does(scene, tmp_path, metallic_dataset, lamp, low, high):
@@ -121,9 +121,11 @@ def test_without_osl_a_metallic_paint_looks_as_its_data_does(scene, tmp_path, me
     world black: without OSL (a GPU, or EEVEE) the fitted closures alone must
     look as the data does with OSL. The ratio of their means (48 px, 32
     samples):
-    - the lamp behind the camera, every pixel off the highlight: 0.75-1.25
-      (measured 0.83; a fit of absolute errors, which the highlight decided,
-      gave 7.5);
+    - the lamp behind the camera, every pixel off the highlight: 0.6-1.25
+      (measured 0.72; a fit of absolute errors, which the highlight decided,
+      gave 7.5). A little under: the fit's overshoots weigh 16x, since what
+      it overshoots the emission must take away again, as noise (weighted
+      4x: 0.91, and 8% more noise on the bench's crop);
     - the lamp's highlight in view: 0.4-1.25 (measured 0.53; before, 1.19).
       The closures cannot follow the highlight's shoulder (theta_h about 15
       degrees: 0.3-0.4 of the data), and the fit no longer makes up for it

@@ -43,10 +43,12 @@ Rgb closure_fit_brdf(const ClosureFit& fit, Vec3 wi, Vec3 wv);
 /// Fits the closures to what `evaluator` returns at the tile's centre (a
 /// dataset whose tiles are their own means: see mean_tile_dataset) at the
 /// direction pairs, by weighted least squares of relative errors: each pair
-/// weighted by cos_i cos_o (how much it lights a pixel) over the square of
-/// its value (plus a quarter of the median value), and the pairs the fit
-/// overshoots weighted up, 4x a round for two rounds, so that the fit
-/// follows the data off the highlight and stays at or below it where it can.
+/// weighted by cos_i cos_o (how much it lights a pixel) over (v + m / 4)^2,
+/// v the mean of its value's channels and m the median of the v that are not
+/// black; pairs whose value is not finite left out;
+/// and, over three rounds, the pairs the last round's fit overshoots
+/// weighted 16x, so that the fit follows the data off the highlight and stays
+/// at or below it where it can.
 /// `coat_ior` is the clear coat's index.
 ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPair> directions,
                         double coat_ior);
