@@ -348,9 +348,9 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     // pairs the last fit overshoots weigh 16x more and the fit is made again,
     // three rounds (asymmetric least squares). On the bench's demo crop, 16x
     // left as much noise as the fit of absolute errors (RMSE 0.054 against
-    // 0.055) and 4x more (0.059); compounding 4x from round to round instead
-    // left a coating that is black off a sharp highlight with almost no
-    // highlight in its closures.
+    // 0.055), weighting them 4x more (0.059); compounding 4x from round to
+    // round instead left a coating that is black off a sharp highlight with
+    // almost no highlight in its closures.
     const std::vector<FitPoint> relative = points;
     for (int round = 0; round < 3; ++round) {
         for (size_t k = 0; k < points.size(); ++k) {
