@@ -320,7 +320,6 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     // fit shone 5x brighter than the data off the highlight (the bench's
     // metallic); that is what Cycles' sampling of the world, bounce light,
     // other surfaces, EEVEE and the denoiser see of the coating.
-    const std::vector<FitPoint> cosine_weighted = points;
     std::vector<double> level(points.size());
     for (size_t s = 0; s < points.size(); ++s) level[s] = (data[s].r + data[s].g + data[s].b) / 3.0;
     std::vector<double> sorted;
@@ -332,15 +331,15 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
         const double scale = std::max(level[s], 0.0) + floor;
         if (scale > 0.0) points[s].weight /= scale * scale;
     }
-    const std::vector<Rgb>& values = data;
 
     ClosureFit fit;
     fit.coat_ior = coat_ior > 1.0 ? coat_ior : 1.5;
-    if (Problem(points, data).data_norm() <= 0.0) {
+    const Problem first(points, data);
+    if (first.data_norm() <= 0.0) {
         fit.residual = 0.0;
         return fit;
     }
-    fit = search_closures(Problem(points, data), fit.coat_ior);
+    fit = search_closures(first, fit.coat_ior);
     // A fit above the data costs more than one below it: where the closures
     // give more than the data, the emission takes the difference away again,
     // and Cycles' noise in the closures' share (it picks one lamp a sample,
@@ -355,18 +354,19 @@ ClosureFit fit_closures(const Evaluator& evaluator, std::span<const DirectionPai
     for (int round = 0; round < 3; ++round) {
         for (size_t k = 0; k < points.size(); ++k) {
             const Rgb f = closure_fit_brdf(fit, points[k].wi, points[k].wv);
-            const bool over = f.r + f.g + f.b > values[k].r + values[k].g + values[k].b;
+            const bool over = f.r + f.g + f.b > data[k].r + data[k].g + data[k].b;
             points[k].weight = relative[k].weight * (over ? 16.0 : 1.0);
         }
         fit = search_closures(Problem(points, data), fit.coat_ior);
     }
     // What is left, as the cosine-weighted RMS of the data's.
     double left = 0.0, norm = 0.0;
-    for (size_t k = 0; k < values.size(); ++k) {
-        const FitPoint& pt = cosine_weighted[k];
-        const Rgb f = closure_fit_brdf(fit, pt.wi, pt.wv), d = values[k];
-        left += pt.weight * (sq(d.r - f.r) + sq(d.g - f.g) + sq(d.b - f.b));
-        norm += pt.weight * (sq(d.r) + sq(d.g) + sq(d.b));
+    for (size_t k = 0; k < data.size(); ++k) {
+        const FitPoint& pt = points[k];
+        const double cosines = pt.wi.z * pt.wv.z;
+        const Rgb f = closure_fit_brdf(fit, pt.wi, pt.wv), d = data[k];
+        left += cosines * (sq(d.r - f.r) + sq(d.g - f.g) + sq(d.b - f.b));
+        norm += cosines * (sq(d.r) + sq(d.g) + sq(d.b));
     }
     fit.residual = norm > 0.0 ? std::sqrt(left / norm) : 0.0;
     return fit;

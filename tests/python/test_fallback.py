@@ -128,8 +128,8 @@ def test_without_osl_a_metallic_paint_looks_as_its_data_does(scene, tmp_path, me
       4x: 0.91, and 8% more noise on the bench's crop);
     - the lamp's highlight in view: 0.4-1.25 (measured 0.53; before, 1.19).
       The closures cannot follow the highlight's shoulder (theta_h about 15
-      degrees: 0.3-0.4 of the data), and the fit no longer makes up for it
-      by overshooting everywhere else."""
+      degrees: 0.24-0.50 of the data on the bench's metallic), and the fit no
+      longer makes up for it by overshooting everywhere else."""
     scenes.oblique_scene(scene, resolution=48, samples=32)
     render.add_point_light(scene, "light", lamp, POWER)
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=4.0) == {"FINISHED"}
