@@ -23,6 +23,7 @@ struct EcoatGrid {
     int atlas_height;
     int cells_width;
     int cells_height;
+    string corners;  // per cell, the slots of its 2 x 2 corners (pack.h)
     // Axes in the order of the cell index: theta_h, theta_d, phi_d, phi_h.
     int kind[4];
     int count[4];
@@ -122,6 +123,21 @@ color ecoat_cell(string cells, EcoatGrid g, int idx[4])
     int y = (idx[1] * g.count[2] + idx[2]) * g.count[3] + idx[3];
     return texture(cells, (idx[0] + 0.5) / g.cells_width, (y + 0.5) / g.cells_height, 0, 0, 0, 0,
                    "interp", "closest", "wrap", "clamp");
+}
+
+// The slots of the 2 x 2 cells from cell idx along the grid's first two
+// varying axes (ecoat_corners.exr): lower-lower, upper-lower, lower-upper,
+// upper-upper; -1 where not captured.
+void ecoat_corner_slots(EcoatGrid g, int idx[4], output int slots[4])
+{
+    int y = (idx[1] * g.count[2] + idx[2]) * g.count[3] + idx[3];
+    float a = 0.0;
+    color c = texture(g.corners, (idx[0] + 0.5) / g.cells_width, (y + 0.5) / g.cells_height, 0, 0, 0, 0,
+                      "interp", "closest", "wrap", "clamp", "alpha", a);
+    slots[0] = (int)c[0];
+    slots[1] = (int)c[1];
+    slots[2] = (int)c[2];
+    slots[3] = (int)a;
 }
 
 // Position along one axis: lower and upper neighbour, fraction, nearest.
@@ -428,6 +444,14 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
                 r = clamp(r, 0.0, 0.99999994);
             }
         }
+        // The grid's first two varying axes: pass 1 reads their 2 x 2
+        // corners at once (ecoat_corner_slots).
+        int a0 = -1, a1 = -1;
+        for (int k = 3; k >= 0; --k)
+            if (g.count[k] > 1) {
+                a1 = a0;
+                a0 = k;
+            }
         // Pass 0: the picked corner. Pass 1: the 2^k corners over captured
         // cells only, renormalised. Pass 2: where none is captured, the
         // nearest captured cell.
@@ -441,10 +465,13 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
                     int upper = (code >> k) & 1;
                     if (pass == 2) {
                         idx[k] = nearest[k];
-                    } else if (g.count[k] == 1) {
+                    } else if (g.count[k] == 1 || (pass == 1 && (k == a0 || k == a1))) {
+                        // A fixed axis has no upper neighbour; pass 1 takes
+                        // the first two varying axes' upper ones from the
+                        // corner table.
                         if (upper)
                             skip = 1;
-                        idx[k] = 0;
+                        idx[k] = g.count[k] == 1 ? 0 : lo[k];
                     } else {
                         idx[k] = upper ? hi[k] : lo[k];
                         w *= upper ? frac[k] : 1.0 - frac[k];
@@ -452,12 +479,33 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
                 }
                 if (skip || (pass == 1 && w <= 0.0))
                     continue;
+                if (pass == 1) {
+                    int four[4];
+                    ecoat_corner_slots(g, idx, four);
+                    for (int q = 0; q < 4; ++q) {
+                        float wq = w;
+                        if (a0 >= 0)
+                            wq *= (q & 1) ? frac[a0] : 1.0 - frac[a0];
+                        else if (q & 1)
+                            wq = 0.0;
+                        if (a1 >= 0)
+                            wq *= (q & 2) ? frac[a1] : 1.0 - frac[a1];
+                        else if (q & 2)
+                            wq = 0.0;
+                        if (wq <= 0.0 || four[q] < 0)
+                            continue;
+                        slots[found] = four[q];
+                        weights[found] = wq;
+                        found += 1;
+                    }
+                    continue;
+                }
                 color cell = ecoat_cell(cells, g, idx);
                 int slot = (int)cell[pass == 2 ? 1 : 0];
                 if (slot < 0)
                     continue;
                 slots[found] = slot;
-                weights[found] = pass == 1 ? w : 1.0;
+                weights[found] = 1.0;
                 found += 1;
             }
     }

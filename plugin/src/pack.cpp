@@ -43,8 +43,8 @@ namespace {
 // The names ecoat writes into a pack folder (pack.h), and its temporaries.
 bool is_pack_file_name(const std::string& name)
 {
-    if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_pattern.exr" ||
-        name == "ecoat_means.exr" || name.rfind(".partial-", 0) == 0)
+    if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_corners.exr" ||
+        name == "ecoat_pattern.exr" || name == "ecoat_means.exr" || name.rfind(".partial-", 0) == 0)
         return true;
     const std::string prefix = "ecoat_atlas_", suffix = ".exr";
     if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
@@ -533,6 +533,49 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         if (Status st = write_texture(cells, "ecoat_cells.exr", false); !st) return st;
     }
     {
+        // The corners: per cell, the slots of the 2 x 2 cells from it along
+        // the grid's first two axes that vary, so that the shader reads the
+        // slots of four corners of its interpolation at once (a BTF: one
+        // texel, unused).
+        ImageBuf corners(ImageSpec(btf ? 1 : cw, btf ? 1 : ch, 4, TypeDesc::FLOAT),
+                         OIIO::InitializePixels::Yes);
+        const float none[4] = {-1.f, -1.f, -1.f, -1.f};
+        if (btf) corners.setpixel(0, 0, none, 4);
+        const Axis* axes[4] = {&g.theta_h, &g.theta_d, &g.phi_d, &g.phi_h};
+        int first[2] = {-1, -1};
+        for (int k = 0, n = 0; k < 4 && n < 2; ++k)
+            if (axes[k]->count > 1) first[n++] = k;
+        for (int cell = 0; !btf && cell < g.cell_count(); ++cell) {
+            int idx[4] = {cell / (g.theta_d.count * g.phi_d.count * g.phi_h.count),
+                          cell / (g.phi_d.count * g.phi_h.count) % g.theta_d.count,
+                          cell / g.phi_h.count % g.phi_d.count, cell % g.phi_h.count};
+            float px[4];
+            for (int q = 0; q < 4; ++q) {
+                int at[4] = {idx[0], idx[1], idx[2], idx[3]};
+                bool inside = true;
+                for (int j = 0; j < 2; ++j) {
+                    if (!((q >> j) & 1)) continue;
+                    const int k = first[j];
+                    if (k < 0) {
+                        inside = false;
+                        continue;
+                    }
+                    at[k] += 1;  // the upper neighbour, as the lookup's locate() takes it
+                    if (at[k] == axes[k]->count) {
+                        if (axes[k]->kind == AxisKind::periodic)
+                            at[k] = 0;
+                        else
+                            inside = false;
+                    }
+                }
+                px[q] =
+                    inside ? float(d.plan.cell_slot[size_t(g.cell_index(at[0], at[1], at[2], at[3]))]) : -1.f;
+            }
+            corners.setpixel(idx[0], cell % ch, px, 4);
+        }
+        if (Status st = write_texture(corners, "ecoat_corners.exr", false); !st) return st;
+    }
+    {
         ImageBuf pattern(ImageSpec(tw, th, 3, TypeDesc::HALF), OIIO::InitializePixels::Yes);
         const std::vector<float> p = stats.pattern(texels);
         pattern.set_pixels(OIIO::ROI(0, tw, 0, th, 0, 1, 0, 3), TypeDesc::FLOAT, p.data());
@@ -573,6 +616,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     }
     inputs["cells"] = "ecoat_cells.exr";
     file_inputs.push_back("cells");
+    inputs["corners"] = "ecoat_corners.exr";
+    file_inputs.push_back("corners");
     inputs["pattern"] = "ecoat_pattern.exr";
     file_inputs.push_back("pattern");
     inputs["means"] = "ecoat_means.exr";

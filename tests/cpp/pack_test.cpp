@@ -40,8 +40,9 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     EXPECT_EQ(in["atlas15"], "ecoat_atlas_0.exr");  // unused pages repeat page 0
     EXPECT_EQ(in["pattern"], "ecoat_pattern.exr");
     EXPECT_EQ(in["means"], "ecoat_means.exr");
+    EXPECT_EQ(in["corners"], "ecoat_corners.exr");
     EXPECT_EQ(j["shader_file_inputs"].size(),
-              size_t(kMaxAtlasPages + 3));  // the pages, cells, pattern, means
+              size_t(kMaxAtlasPages + 4));  // the pages, cells, corners, pattern, means
     // 8 px tiles, a power of two: MIP-filtered, in gutters of half a tile.
     EXPECT_EQ(in["atlas_mip"], 1);
     EXPECT_EQ(in["atlas_gutter_x"], 4);
@@ -96,6 +97,24 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
             int cell = r.plan.grid.cell_index(ih, id, 0, 0);
             EXPECT_EQ(c[(id * 18 + ih) * 3 + 0], float(r.plan.cell_slot[cell]));
             EXPECT_EQ(c[(id * 18 + ih) * 3 + 1], float(r.plan.nearest_slot[cell]));
+        }
+    // The corners: each cell's slot and its upper neighbours' along theta_h,
+    // theta_d and both (-1 past the grid's last theta_h or theta_d).
+    auto corners = OIIO::ImageInput::open((dir / "pack" / "ecoat_corners.exr").string());
+    ASSERT_TRUE(corners);
+    ASSERT_EQ(corners->spec().nchannels, 4);
+    std::vector<float> k(18 * 6 * 4);
+    ASSERT_TRUE(corners->read_image(0, 0, 0, 4, OIIO::TypeDesc::FLOAT, k.data()));
+    auto slot_at = [&](int ih, int id) {
+        return ih < 18 && id < 6 ? float(r.plan.cell_slot[r.plan.grid.cell_index(ih, id, 0, 0)]) : -1.f;
+    };
+    for (int ih = 0; ih < 18; ++ih)
+        for (int id = 0; id < 6; ++id) {
+            const float* px = &k[(id * 18 + ih) * 4];
+            EXPECT_EQ(px[0], slot_at(ih, id));
+            EXPECT_EQ(px[1], slot_at(ih + 1, id));
+            EXPECT_EQ(px[2], slot_at(ih, id + 1));
+            EXPECT_EQ(px[3], slot_at(ih + 1, id + 1));
         }
     // No temporary files are left behind.
     for (const auto& e : fs::directory_iterator(dir / "pack"))

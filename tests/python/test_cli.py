@@ -142,7 +142,14 @@ def test_pack_writes_the_fixed_files(tmp_path, metallic_dataset):
     r = run_ecoat("pack", str(metallic_dataset), "--out", str(tmp_path / "pack"))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in (tmp_path / "pack").iterdir())
-    assert names == ["ecoat_atlas_0.exr", "ecoat_cells.exr", "ecoat_means.exr", "ecoat_pack.json", "ecoat_pattern.exr"]
+    assert names == [
+        "ecoat_atlas_0.exr",
+        "ecoat_cells.exr",
+        "ecoat_corners.exr",
+        "ecoat_means.exr",
+        "ecoat_pack.json",
+        "ecoat_pattern.exr",
+    ]
     manifest = json.loads((tmp_path / "pack" / "ecoat_pack.json").read_text())
     assert manifest["slot_count"] == 83 and manifest["shader_inputs"]["tile_width"] == 32
 

@@ -15,6 +15,12 @@
 //                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
 //                    BTF: 81 x 81, x = camera direction, y = light direction,
 //                    R = G = the slot shown there (the specular fix applied)
+//   ecoat_corners.exr tiled float RGBA, laid out as the cells: per cell c,
+//                    the slots (-1: not captured, or beyond the grid) of c,
+//                    of c's upper neighbour along the grid's first varying
+//                    axis (theta_h), along its second, and along both, so
+//                    that one read gives four corners of the interpolation.
+//                    BTF: one texel of -1
 //   ecoat_pattern.exr tiled half RGB, one tile's size: each texel over its
 //                    slot's mean, averaged over the slots (mean 1): the
 //                    texel pattern the fitted Diffuse follows
