@@ -315,6 +315,20 @@ void ecoat_btf_neighbours(vector wl, output int idx[3], output float wt[3])
     wt[2] /= sum;
 }
 
+// The ring direction opposite direction k in azimuth, on its ring (as
+// ecoat::btf_mirror; the normal is its own).
+int ecoat_btf_mirror(int k)
+{
+    int counts[ECOAT_BTF_RINGS] = ECOAT_BTF_RING_AZIMUTHS;
+    int start = 0;
+    for (int ring = 0; ring < ECOAT_BTF_RINGS; ++ring) {
+        if (k < start + counts[ring])
+            return start + (k - start + counts[ring] / 2) % counts[ring];
+        start += counts[ring];
+    }
+    return k;
+}
+
 // The lobe of the specular fix: k mix(c_s, 1, w) max(0, R.V)^alpha,
 // w = (1 - max(0, H.V))^5, R the mirror of wi (local directions).
 color ecoat_specular_lobe(EcoatGrid g, vector wl, vector vl)
@@ -392,9 +406,16 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
                 float w = r >= 0.0 ? 1.0 : wi3[j] * wv3[k];
                 if (w <= 0.0)
                     continue;
-                color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height, 0, 0,
-                                     0, 0, "interp", "closest", "wrap", "clamp");
-                slots[found] = (int)cell[0];
+                // A BTF's slot is light x 81 + camera (plugin/src/plan.cpp);
+                // only the specular fix shows another image, at each light's
+                // mirror direction, and the cell table says which.
+                int slot = li[j] * ECOAT_BTF_DIRECTIONS + lv[k];
+                if (g.specular && lv[k] == ecoat_btf_mirror(li[j])) {
+                    color cell = texture(cells, (lv[k] + 0.5) / g.cells_width, (li[j] + 0.5) / g.cells_height, 0,
+                                         0, 0, 0, "interp", "closest", "wrap", "clamp");
+                    slot = (int)cell[0];
+                }
+                slots[found] = slot;
                 weights[found] = w;
                 found += 1;
             }

@@ -14,7 +14,9 @@
 //                    captured), G = the slot of the nearest captured cell;
 //                    x = theta_h index, y = (theta_d, phi_d, phi_h) flattened.
 //                    BTF: 81 x 81, x = camera direction, y = light direction,
-//                    R = G = the slot shown there (the specular fix applied)
+//                    R = G = the slot shown there (the specular fix applied;
+//                    the shader reads it only at each light's mirror
+//                    direction, elsewhere the slot is light x 81 + camera)
 //   ecoat_corners.exr tiled float RGBA, laid out as the cells: per cell c,
 //                    the slots (-1: not captured, or beyond the grid) of c,
 //                    of c's upper neighbour along the grid's first varying
