@@ -5,6 +5,13 @@
 #include <thread>
 #include <vector>
 
+// The per-image steps of a lookup run a few times for every query: inlined.
+#if defined(__GNUC__)
+#define ECOAT_INLINE [[gnu::always_inline]] inline
+#else
+#define ECOAT_INLINE inline
+#endif
+
 namespace ecoat {
 
 namespace {
@@ -17,7 +24,7 @@ struct AxisPosition {
     int nearest = 0;
 };
 
-AxisPosition locate(const Axis& axis, double angle_deg)
+ECOAT_INLINE AxisPosition locate(const Axis& axis, double angle_deg)
 {
     AxisPosition p;
     if (axis.kind == AxisKind::fixed || axis.count == 1) return p;
@@ -94,12 +101,12 @@ DatasetEvaluator::Spatial DatasetEvaluator::spatial_step(double u, double v) con
     return st;
 }
 
-const float* DatasetEvaluator::tile(int slot) const
+ECOAT_INLINE const float* DatasetEvaluator::tile(int slot) const
 {
     return dataset_->texel(slot, 0, 0);
 }
 
-Rgb DatasetEvaluator::spatial(const float* tile, const Spatial& st)
+ECOAT_INLINE Rgb DatasetEvaluator::spatial(const float* tile, const Spatial& st)
 {
     const float *a = tile + st.offset[0], *b = tile + st.offset[1], *c = tile + st.offset[2],
                 *d = tile + st.offset[3];
@@ -110,12 +117,12 @@ Rgb DatasetEvaluator::spatial(const float* tile, const Spatial& st)
     return {out[0], out[1], out[2]};
 }
 
-void DatasetEvaluator::prefetch(const float* tile, const Spatial& st)
+ECOAT_INLINE void DatasetEvaluator::prefetch(const float* tile, const Spatial& st)
 {
     for (size_t o : st.offset) __builtin_prefetch(tile + o);
 }
 
-DatasetEvaluator::Blend DatasetEvaluator::blend(const float* const* tiles, const double* weights, int n,
+ECOAT_INLINE DatasetEvaluator::Blend DatasetEvaluator::blend(const float* const* tiles, const double* weights, int n,
                                                 const Spatial& st)
 {
     Blend sum;
@@ -129,21 +136,20 @@ DatasetEvaluator::Blend DatasetEvaluator::blend(const float* const* tiles, const
     return sum;
 }
 
-Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const
+void DatasetEvaluator::plan_half_diff(const HalfDiffDeg& a, double u, double v, Reads& r) const
 {
     const SamplingPlan& plan = dataset_->plan;
     const AngularGrid& g = plan.grid;
     AxisPosition pos[4] = {locate(g.theta_h, a.theta_h), locate(g.theta_d, a.theta_d),
                            g.phi_d.count > 1 ? locate(g.phi_d, fold_phi_d_deg(a.phi_d)) : AxisPosition{},
                            locate(g.phi_h, a.phi_h)};
-    const Spatial st = spatial_step(u, v);
+    r.found = 0;
+    r.lobe = {};
+    r.st = spatial_step(u, v);
 
     // The 2^n corners over the n axes that vary (the others stay at their one
     // sample), over captured cells only, renormalised. Their tiles are
     // prefetched before any is read, so that their cache misses overlap.
-    const float* tiles[16];
-    double weights[16];
-    int found = 0;
     for (int corner = 0; corner < (1 << varying_count_); ++corner) {
         double w = 1.0;
         int idx[4] = {0, 0, 0, 0};
@@ -156,54 +162,55 @@ Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double 
         if (w <= 0.0) continue;
         int slot = plan.cell_slot[g.cell_index(idx[0], idx[1], idx[2], idx[3])];
         if (slot < 0) continue;
-        tiles[found] = tile(slot);
-        weights[found] = w;
-        prefetch(tiles[found], st);
-        ++found;
+        r.tiles[r.found] = tile(slot);
+        r.weights[r.found] = w;
+        prefetch(r.tiles[r.found], r.st);
+        ++r.found;
     }
-    if (found == 0) {
+    if (r.found == 0) {
         int cell = g.cell_index(pos[0].nearest, pos[1].nearest, pos[2].nearest, pos[3].nearest);
-        return spatial(tile(plan.nearest_slot[cell]), st);
+        r.tiles[0] = tile(plan.nearest_slot[cell]);
+        r.weights[0] = 1.0;
+        prefetch(r.tiles[0], r.st);
+        r.found = 1;
     }
-    const Blend sum = blend(tiles, weights, found, st);
-    return {float(sum.rgb[0] / sum.weight), float(sum.rgb[1] / sum.weight), float(sum.rgb[2] / sum.weight)};
 }
 
-Rgb DatasetEvaluator::evaluate_btf(const LookupQuery& q) const
+void DatasetEvaluator::plan_btf(const LookupQuery& q, Reads& r) const
 {
     BtfNeighbours li = btf_neighbours(q.wi), lv = btf_neighbours(q.wv);
-    const Spatial st = spatial_step(q.u, q.v);
-    const float* tiles[9];
-    double weights[9];
-    int found = 0;
+    r.found = 0;
+    r.st = spatial_step(q.u, q.v);
     for (int j = 0; j < 3; ++j)
         for (int k = 0; k < 3; ++k) {
             double w = li.weight[j] * lv.weight[k];
             if (w <= 0.0) continue;
-            tiles[found] = tile(shown_slot_[li.index[j] * kBtfDirections + lv.index[k]]);
-            weights[found] = w;
-            prefetch(tiles[found], st);
-            ++found;
+            r.tiles[r.found] = tile(shown_slot_[li.index[j] * kBtfDirections + lv.index[k]]);
+            r.weights[r.found] = w;  // the weights sum to 1
+            prefetch(r.tiles[r.found], r.st);
+            ++r.found;
         }
-    const Blend sum = blend(tiles, weights, found, st);  // the weights sum to 1
-    Rgb lobe = lobe_.evaluate(q.wi, q.wv);
-    return {float(sum.rgb[0] + lobe.r), float(sum.rgb[1] + lobe.g), float(sum.rgb[2] + lobe.b)};
+    r.lobe = lobe_.evaluate(q.wi, q.wv);
 }
 
-Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
+void DatasetEvaluator::plan(const LookupQuery& q, Reads& r) const
 {
-    if (q.wi.z <= 0.0 || q.wv.z <= 0.0) return {};
-    if (!shown_slot_.empty()) return evaluate_btf(q);
+    if (q.wi.z <= 0.0 || q.wv.z <= 0.0) {
+        r.found = 0;
+        r.lobe = {};
+        return;
+    }
+    if (!shown_slot_.empty()) return plan_btf(q, r);
     LookupQuery mapped = q;
     if (const double ior = dataset_->header.plan.refraction_ior; ior > 1.0) {
         // The grid lies inside the clear coat: index with the refracted directions.
         mapped.wi = refract_into(q.wi, ior);
         mapped.wv = refract_into(q.wv, ior);
     }
-    return evaluate_mapped(mapped);
+    plan_mapped(mapped, r);
 }
 
-Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
+void DatasetEvaluator::plan_mapped(const LookupQuery& q, Reads& r) const
 {
     HalfDiffDeg a = half_diff_from_directions(q.wi, q.wv, wanted_);
     // With H on the normal only phi_h + phi_d is defined. Where the grid fixes
@@ -214,7 +221,7 @@ Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
     // H on the normal gives theta_h = 0 exactly (half_diff_from_directions
     // leaves it at 0), so only then is H worked out again.
     if (g.phi_d.kind != AxisKind::fixed || g.phi_h.kind == AxisKind::fixed || a.theta_h != 0.0)
-        return evaluate_half_diff(a, q.u, q.v);
+        return plan_half_diff(a, q.u, q.v, r);
     Vec3 h = normalize(normalize(q.wi) + normalize(q.wv));
     if (std::hypot(h.x, h.y) < kPoleEpsilon) {
         Vec3 wi = normalize(q.wi);
@@ -224,7 +231,42 @@ Rgb DatasetEvaluator::evaluate_mapped(const LookupQuery& q) const
                       ? 0.0
                       : wrap_degrees(spherical_angles_deg(wi).phi - g.phi_d.fixed_value);
     }
-    return evaluate_half_diff(a, q.u, q.v);
+    plan_half_diff(a, q.u, q.v, r);
+}
+
+ECOAT_INLINE Rgb DatasetEvaluator::read(const Reads& r)
+{
+    if (r.found == 0) return r.lobe;
+    const Blend sum = blend(r.tiles, r.weights, r.found, r.st);
+    return {float(sum.rgb[0] / sum.weight + r.lobe.r), float(sum.rgb[1] / sum.weight + r.lobe.g),
+            float(sum.rgb[2] / sum.weight + r.lobe.b)};
+}
+
+Rgb DatasetEvaluator::evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const
+{
+    Reads r;
+    plan_half_diff(a, u, v, r);
+    return read(r);
+}
+
+Rgb DatasetEvaluator::evaluate(const LookupQuery& q) const
+{
+    Reads r;
+    plan(q, r);
+    return read(r);
+}
+
+void DatasetEvaluator::evaluate_many(std::span<const LookupQuery> queries, std::span<Rgb> results) const
+{
+    const size_t n = std::min(queries.size(), results.size());
+    if (n == 0) return;
+    // Query k + 1 is planned (its tiles prefetched) before query k is read.
+    Reads reads[2];
+    plan(queries[0], reads[0]);
+    for (size_t k = 0; k < n; ++k) {
+        if (k + 1 < n) plan(queries[k + 1], reads[(k + 1) % 2]);
+        results[k] = read(reads[k % 2]);
+    }
 }
 
 Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed,
@@ -248,7 +290,7 @@ void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> que
     if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());
     threads = static_cast<int>(std::min<size_t>(threads, std::max<size_t>(1, n / 256)));
     auto run = [&](size_t begin, size_t end) {
-        for (size_t k = begin; k < end; ++k) results[k] = evaluator.evaluate(queries[k]);
+        evaluator.evaluate_many(queries.subspan(begin, end - begin), results.subspan(begin, end - begin));
     };
     if (threads <= 1) {
         run(0, n);

@@ -110,11 +110,11 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     };
     for (int ih = 0; ih < 18; ++ih)
         for (int id = 0; id < 6; ++id) {
-            const float* px = &k[(id * 18 + ih) * 4];
-            EXPECT_EQ(px[0], slot_at(ih, id));
-            EXPECT_EQ(px[1], slot_at(ih + 1, id));
-            EXPECT_EQ(px[2], slot_at(ih, id + 1));
-            EXPECT_EQ(px[3], slot_at(ih + 1, id + 1));
+            const float* got = &k[(id * 18 + ih) * 4];
+            EXPECT_EQ(got[0], slot_at(ih, id));
+            EXPECT_EQ(got[1], slot_at(ih + 1, id));
+            EXPECT_EQ(got[2], slot_at(ih, id + 1));
+            EXPECT_EQ(got[3], slot_at(ih + 1, id + 1));
         }
     // No temporary files are left behind.
     for (const auto& e : fs::directory_iterator(dir / "pack"))

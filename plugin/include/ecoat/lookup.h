@@ -45,6 +45,12 @@ public:
     virtual ~Evaluator() = default;
     /// BRDF (1/sr); zero when either direction lies below the surface.
     virtual Rgb evaluate(const LookupQuery& q) const = 0;
+    /// Many at once (results[k] for queries[k]); an evaluator may overlap
+    /// their memory reads.
+    virtual void evaluate_many(std::span<const LookupQuery> queries, std::span<Rgb> results) const
+    {
+        for (size_t k = 0; k < queries.size() && k < results.size(); ++k) results[k] = evaluate(queries[k]);
+    }
 };
 
 /// Interpolates a dataset: multilinear over the varying half-difference axes
@@ -54,6 +60,9 @@ class DatasetEvaluator final : public Evaluator {
 public:
     explicit DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const LookupOptions& options = {});
     Rgb evaluate(const LookupQuery& q) const override;
+    /// Works out each query's images before it reads the last one's, so that
+    /// their cache misses overlap the next query's arithmetic.
+    void evaluate_many(std::span<const LookupQuery> queries, std::span<Rgb> results) const override;
     /// The same, at given half-difference angles (degrees).
     Rgb evaluate_half_diff(const HalfDiffDeg& a, double u, double v) const;
     const Dataset& dataset() const { return *dataset_; }
@@ -75,8 +84,21 @@ private:
         double weight = 0.0;
     };
     static Blend blend(const float* const* tiles, const double* weights, int n, const Spatial& st);
-    Rgb evaluate_btf(const LookupQuery& q) const;
-    Rgb evaluate_mapped(const LookupQuery& q) const;
+    /// What one query reads: its images (prefetched when planned), their
+    /// weights and bilinear step, and what is added after (the BTF's lobe).
+    struct Reads {
+        const float* tiles[16];
+        double weights[16];
+        int found = 0;
+        Spatial st;
+        Rgb lobe;
+    };
+    // Each fills `r` (found and lobe reset first).
+    void plan(const LookupQuery& q, Reads& r) const;
+    void plan_half_diff(const HalfDiffDeg& a, double u, double v, Reads& r) const;
+    void plan_btf(const LookupQuery& q, Reads& r) const;
+    void plan_mapped(const LookupQuery& q, Reads& r) const;
+    static Rgb read(const Reads& r);
     std::shared_ptr<const Dataset> dataset_;
     SpecularLobe lobe_;             ///< enabled: the specular fix is on (BTF)
     std::vector<int> shown_slot_;   ///< BTF: slot whose values each slot shows
