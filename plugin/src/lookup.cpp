@@ -122,8 +122,8 @@ ECOAT_INLINE void DatasetEvaluator::prefetch(const float* tile, const Spatial& s
     for (size_t o : st.offset) __builtin_prefetch(tile + o);
 }
 
-ECOAT_INLINE DatasetEvaluator::Blend DatasetEvaluator::blend(const float* const* tiles, const double* weights, int n,
-                                                const Spatial& st)
+ECOAT_INLINE DatasetEvaluator::Blend DatasetEvaluator::blend(const float* const* tiles, const double* weights,
+                                                             int n, const Spatial& st)
 {
     Blend sum;
     for (int j = 0; j < n; ++j) {
