@@ -9,6 +9,9 @@ the second, with the whole frame's render time, gives the time each material nee
 given noise (variance falls as 1/samples, so time x RMSE^2 is constant), and
 the ratio of those times is the figure at equal noise.
 
+Each coating's ratios are taken against the Principled scene timed right
+before it, so that the machine's speed drifting over the run cancels.
+
 Per sample: the frame is timed again at 4 x `--samples`; the difference over
 the extra samples is the time a sample costs once the frame is set up (Cycles
 optimises and compiles the OSL shader anew for every render, a fixed cost
@@ -71,20 +74,23 @@ def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
     return np.clip(pixels, 0.0, 1.0)
 
 
-def measure(
-    dataset: str | None, material: str, resolution: tuple[int, int], samples: int, repeats: int, reference: int
-) -> tuple[float, float, float]:
-    """(seconds of the whole frame at `samples`, the crop's RMSE at `samples`
-    against `reference` samples, seconds per sample beyond the frame's set-up)
-    of one material."""
+def timing(dataset: str | None, material: str, resolution: tuple[int, int], samples: int, repeats: int):
+    """(seconds of the whole frame at `samples`, seconds per sample beyond
+    the frame's set-up) of one material; its scene stays built."""
     seconds = time_render(dataset, material, resolution, samples, repeats)
     bpy.context.scene.cycles.samples = 4 * samples
     per_sample = (best_render_time(1) - seconds) / (3 * samples)
     bpy.context.scene.cycles.samples = samples
+    return seconds, per_sample
+
+
+def noise(material: str, samples: int, reference: int) -> float:
+    """The crop's RMSE at `samples` against `reference` samples, in the
+    current scene."""
     with tempfile.TemporaryDirectory() as tmp:
         noisy = crop_render(samples, Path(tmp), material)
         truth = crop_render(reference, Path(tmp), material)
-    return seconds, float(np.sqrt(((noisy - truth) ** 2).mean())), per_sample
+    return float(np.sqrt(((noisy - truth) ** 2).mean()))
 
 
 def main(argv: list[str]) -> int:
@@ -98,22 +104,38 @@ def main(argv: list[str]) -> int:
     width, height = (int(v) for v in args.resolution.lower().split("x"))
     datasets = [d.split("=", 1) if "=" in d else (Path(d).stem, d) for d in args.dataset]
     size, n, ref = (width, height), args.samples, args.reference_samples
-    results = {"Principled BSDF": measure(None, "principled", size, n, args.repeats, ref)}
+    # The Principled scene is timed again right before each coating and each
+    # ratio taken over that pair, so that the machine's speed drifting over
+    # the run (the same Principled frame took 1.3 s and 3.0 s within an hour here) moves both alike.
+    timing(None, "principled", size, n, 1)  # the process's first render: set-up not counted
+    p_rmse = noise("principled", n, ref)
+    rows, p_times = [], []
     for name, path in datasets:
-        results["ecoat " + name] = measure(path, "coating", size, n, args.repeats, ref)
-    p_seconds, p_rmse, p_per_sample = results["Principled BSDF"]
+        p_seconds, p_per_sample = timing(None, "principled", size, n, args.repeats)
+        seconds, per_sample = timing(path, "coating", size, n, args.repeats)
+        rmse = noise("coating", n, ref)
+        p_times.append((p_seconds, p_per_sample))
+        equal_noise = (seconds * rmse**2) / (p_seconds * p_rmse**2) if p_rmse > 0 else float("nan")
+        rows.append(
+            ("ecoat " + name, seconds, seconds / p_seconds, rmse, equal_noise, per_sample, per_sample / p_per_sample)
+        )
+    p_seconds = float(np.median([t for t, _ in p_times]))
+    p_per_sample = float(np.median([t for _, t in p_times]))
     print(f"bench: demo scene {width}x{height}, {n} samples, best of {args.repeats}, CPU, OSL")
     print(f"bench: equal noise from a crop's RMSE at {n} samples against {ref} (time x RMSE^2)")
     print(f"bench: per sample from the frame at {4 * n} samples less the frame at {n}")
+    print("bench: each ratio against the Principled scene timed right before it (its row: the median)")
     print(
         f"bench: {'material':28s} {'seconds':>8s} {'ratio':>7s} {'RMSE':>9s} {'equal-noise ratio':>18s}"
         f" {'ms/sample':>10s} {'per-sample ratio':>17s}"
     )
-    for name, (seconds, rmse, per_sample) in results.items():
-        equal_noise = (seconds * rmse**2) / (p_seconds * p_rmse**2) if p_rmse > 0 else float("nan")
+    for name, seconds, ratio, rmse, equal_noise, per_sample, per_sample_ratio in [
+        ("Principled BSDF", p_seconds, 1.0, p_rmse, 1.0, p_per_sample, 1.0),
+        *rows,
+    ]:
         print(
-            f"bench: {name:28s} {seconds:8.2f} {seconds / p_seconds:7.2f} {rmse:9.5f} {equal_noise:18.2f}"
-            f" {1000 * per_sample:10.1f} {per_sample / p_per_sample:17.2f}"
+            f"bench: {name:28s} {seconds:8.2f} {ratio:7.2f} {rmse:9.5f} {equal_noise:18.2f}"
+            f" {1000 * per_sample:10.1f} {per_sample_ratio:17.2f}"
         )
     return 0
 
