@@ -106,7 +106,7 @@ def main(argv: list[str]) -> int:
     size, n, ref = (width, height), args.samples, args.reference_samples
     # The Principled scene is timed again right before each coating and each
     # ratio taken over that pair, so that the machine's speed drifting over
-    # the run (the same Principled frame took 1.3 s and 3.0 s within an hour here) moves both alike.
+    # the run (the Principled frame took 1.1 s to 2.4 s within one run here) moves both alike.
     timing(None, "principled", size, n, 1)  # the process's first render: set-up not counted
     p_rmse = noise("principled", n, ref)
     rows, p_times = [], []
