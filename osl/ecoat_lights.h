@@ -24,7 +24,9 @@
 struct EcoatLight {
     int type;
     point position;
-    vector rotation;  // world-space Euler XYZ, radians
+    vector axis_u;    // the light's local x, y and z axes in world space
+    vector axis_v;
+    vector axis_w;
     vector scale;     // world-space scale
     color radiant;    // colour times power (W, or W/m^2 for the sun)
     float size;       // point/spot radius, sun angle (radians), area size
@@ -84,17 +86,17 @@ vector ecoat_cone_direction(vector axis, float half_angle, float a, float b)
 // 1 when the segment from the shading point towards `dir` is unblocked over
 // `dist`; the ray starts a little off the surface on the light's side (from
 // P itself it sometimes hits its own triangle).
-float ecoat_visible(vector dir, float dist)
+float ecoat_visible(point p, vector ng_in, vector dir, float dist)
 {
-    vector ng = dot(Ng, dir) < 0.0 ? -Ng : Ng;
-    float eps = 1e-5 * max(1.0, max(fabs(P[0]), max(fabs(P[1]), fabs(P[2]))));
-    return trace(P + eps * ng, dir, "maxdist", dist - eps) ? 0.0 : 1.0;
+    vector ng = dot(ng_in, dir) < 0.0 ? -ng_in : ng_in;
+    float eps = 1e-5 * max(1.0, max(fabs(p[0]), max(fabs(p[1]), fabs(p[2]))));
+    return trace(p + eps * ng, dir, "maxdist", dist - eps) ? 0.0 : 1.0;
 }
 
 // Cycles' spot mask for a direction from the light to the shading point.
 float ecoat_spot_mask(EcoatLight l, vector from_light)
 {
-    vector axis = normalize(ecoat_euler_xyz(vector(0, 0, -1), l.rotation));
+    vector axis = -l.axis_w;
     float cos_half = cos(0.5 * l.spot_size);
     float t = dot(from_light, axis);
     if (l.spot_blend <= 0.0)
@@ -106,7 +108,7 @@ float ecoat_spot_mask(EcoatLight l, vector from_light)
 // 1) for a light with extent, 1 for a point (a point or spot without radius,
 // or the shading point inside its sphere) and for a sun without angle, 0 for
 // a light that is off, dark or without area.
-int ecoat_light_sample_count(EcoatLight l, int strata)
+int ecoat_light_sample_count(EcoatLight l, point p, int strata)
 {
     int m = max(strata, 1);
     if (l.type == ECOAT_LIGHT_OFF || max(l.radiant[0], max(l.radiant[1], l.radiant[2])) <= 0.0)
@@ -114,7 +116,7 @@ int ecoat_light_sample_count(EcoatLight l, int strata)
     if (l.type == ECOAT_LIGHT_SUN)
         return l.size > 0.0 ? m * m : 1;
     if (l.type == ECOAT_LIGHT_POINT || l.type == ECOAT_LIGHT_SPOT)
-        return l.size <= 0.0 || l.size >= distance(l.position, P) ? 1 : m * m;
+        return l.size <= 0.0 || l.size >= distance(l.position, p) ? 1 : m * m;
     int stretched = l.shape == ECOAT_SHAPE_RECTANGLE || l.shape == ECOAT_SHAPE_ELLIPSE;
     float len_v = stretched ? l.size_y : l.size;
     return l.size * l.scale[0] * len_v * l.scale[1] > 0.0 ? m * m : 0;
@@ -126,7 +128,7 @@ int ecoat_light_sample_count(EcoatLight l, int strata)
 // the BRDF (1/sr) into the sample's share of reflected radiance: its
 // irradiance over the sample count, cos_i included. 0 when it adds nothing
 // (below the surface, outside a spot's cone, on the back of an area light).
-int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a, float jitter_b,
+int ecoat_light_sample(EcoatLight l, point p, normal n, int count, int s, float jitter_a, float jitter_b,
                        output vector wi, output float dist, output color weight)
 {
     int m = max((int)floor(sqrt((float)count) + 0.5), 1);
@@ -135,7 +137,7 @@ int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a,
     dist = 0.0;
     wi = n;
     if (l.type == ECOAT_LIGHT_SUN) {
-        vector to_sun = normalize(ecoat_euler_xyz(vector(0, 0, 1), l.rotation));
+        vector to_sun = l.axis_w;
         wi = l.size > 0.0 ? ecoat_cone_direction(to_sun, 0.5 * l.size, a, c) : to_sun;
         dist = 1e7;
         float cos_i = dot(n, wi);
@@ -145,7 +147,7 @@ int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a,
         return 1;
     }
     if (l.type == ECOAT_LIGHT_POINT || l.type == ECOAT_LIGHT_SPOT) {
-        vector to_light = l.position - P;
+        vector to_light = l.position - p;
         float d2 = dot(to_light, to_light);
         if (d2 <= 0.0)
             return 0;
@@ -184,7 +186,7 @@ int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a,
         vector e2 = cross(away, e1);
         float x, y;
         ecoat_square_to_disk(a, c, x, y);
-        vector w = l.position + r * (x * e1 + y * e2) - P;
+        vector w = l.position + r * (x * e1 + y * e2) - p;
         float t2 = dot(w, w);
         dist = sqrt(t2);
         wi = w / dist;
@@ -197,9 +199,7 @@ int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a,
     }
     // Area light: one-sided, emitting along its -Z axis, radiance P / (pi A):
     // L_e dA = P / (pi A) * A / count.
-    vector axis_u = ecoat_euler_xyz(vector(1, 0, 0), l.rotation);
-    vector axis_v = ecoat_euler_xyz(vector(0, 1, 0), l.rotation);
-    vector facing = ecoat_euler_xyz(vector(0, 0, -1), l.rotation);
+    vector axis_u = l.axis_u, axis_v = l.axis_v, facing = -l.axis_w;
     int stretched = l.shape == ECOAT_SHAPE_RECTANGLE || l.shape == ECOAT_SHAPE_ELLIPSE;
     float len_u = l.size * l.scale[0];
     float len_v = (stretched ? l.size_y : l.size) * l.scale[1];
@@ -209,7 +209,7 @@ int ecoat_light_sample(EcoatLight l, normal n, int count, int s, float jitter_a,
         x *= 0.5;
         y *= 0.5;
     }
-    vector w = l.position + x * len_u * axis_u + y * len_v * axis_v - P;
+    vector w = l.position + x * len_u * axis_u + y * len_v * axis_v - p;
     float d2 = dot(w, w);
     if (d2 <= 0.0)
         return 0;

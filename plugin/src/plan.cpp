@@ -319,20 +319,6 @@ double Axis::value(int k) const
     return 0.0;
 }
 
-double Axis::continuous_index(double angle_deg) const
-{
-    switch (kind) {
-        case AxisKind::fixed:
-            return 0.0;
-        case AxisKind::square_root:
-            return double(count) * std::sqrt(std::fmax(angle_deg, 0.0) / 90.0);
-        case AxisKind::uniform:
-        case AxisKind::periodic:
-            return angle_deg / step;
-    }
-    return 0.0;
-}
-
 const std::vector<RingDirection>& btf_ring_directions()
 {
     static const std::vector<RingDirection> dirs = [] {

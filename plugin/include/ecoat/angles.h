@@ -135,25 +135,36 @@ struct HalfDiffWanted {
 /// two acos() in all).
 inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, HalfDiffWanted want = {})
 {
-    wi = normalize(wi);
-    wv = normalize(wv);
+    // Unit already (as a lookup's directions mostly are): kept as they are,
+    // which saves a square root and a division on the chain to the angles.
+    auto unit = [](Vec3 w) {
+        const double n2 = dot(w, w);
+        return std::fabs(n2 - 1.0) <= 4e-16 ? w : (1.0 / std::sqrt(n2)) * w;
+    };
+    wi = unit(wi);
+    wv = unit(wv);
     Vec3 h = normalize(wi + wv);
-    const double rho = std::sqrt(h.x * h.x + h.y * h.y);
+    const double rho2 = h.x * h.x + h.y * h.y;  // sin^2 theta_h
     HalfDiffDeg a;
-    Vec3 d = wi;  // H on the normal: D = wi
-    if (rho >= kPoleEpsilon) {
-        const double c = h.x / rho, s = h.y / rho;  // cos, sin of phi_h
-        const double along = c * wi.x + s * wi.y;   // Rz(-phi_h) wi, its x
-        d = {h.z * along - rho * wi.z, c * wi.y - s * wi.x, rho * along + h.z * wi.z};
+    const bool pole = rho2 < kPoleEpsilon * kPoleEpsilon;  // H on the normal: D = wi
+    if (!pole) {
         a.theta_h = elevation_deg(h);
         if (want.phi_h) a.phi_h = wrap_degrees(std::atan2(h.y, h.x) * kRadToDeg);
     }
     if (want.phi_d) {
+        Vec3 d = wi;
+        if (!pole) {
+            const double rho = std::sqrt(rho2);
+            const double c = h.x / rho, s = h.y / rho;  // cos, sin of phi_h
+            const double along = c * wi.x + s * wi.y;   // Rz(-phi_h) wi, its x
+            d = {h.z * along - rho * wi.z, c * wi.y - s * wi.x, rho * along + h.z * wi.z};
+        }
         SphericalDeg ds = spherical_angles_deg(d);
         a.theta_d = ds.theta;
         a.phi_d = ds.phi;
     } else if (want.theta_d) {
-        a.theta_d = elevation_deg(d);
+        // D's z is H . wi: the rotation that turns H onto the normal keeps it.
+        a.theta_d = std::acos(std::fmax(-1.0, std::fmin(1.0, pole ? wi.z : dot(h, wi)))) * kRadToDeg;
     }
     return a;
 }

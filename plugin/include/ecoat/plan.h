@@ -6,6 +6,7 @@
 // the local frame of angles.h. The counts reproduce SPEC §3.
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -65,7 +66,20 @@ struct Axis {
 
     double value(int k) const;
     /// Continuous sample index of an angle; the caller clamps or wraps.
-    double continuous_index(double angle_deg) const;
+    /// Inline: every lookup calls it for each axis.
+    double continuous_index(double angle_deg) const
+    {
+        switch (kind) {
+            case AxisKind::fixed:
+                return 0.0;
+            case AxisKind::square_root:
+                return double(count) * std::sqrt(std::fmax(angle_deg, 0.0) / 90.0);
+            case AxisKind::uniform:
+            case AxisKind::periodic:
+                return angle_deg / step;
+        }
+        return 0.0;
+    }
 };
 
 /// The half-difference grid: cells indexed (theta_h, theta_d, phi_d, phi_h).
