@@ -32,7 +32,7 @@ DRIVEN_SETTINGS = (
 ARTISTIC_INPUTS = tuple(name for name, _ in DRIVEN_SETTINGS)
 # Shader inputs left at the shader's defaults (sampling), and the world's
 # light table, map and rotation, set when the lights are synced (``world.py``).
-SCENE_INPUTS = ("light_strata", "world_samples", "world_roulette", "world_table", "world_map", "world_rotation")
+SCENE_INPUTS = ("light_strata", "world_samples", "world_table", "world_map", "world_rotation")
 
 
 def build_material(name: str, pack: packing.Pack, dataset: str, share: bool = False) -> bpy.types.Material:

@@ -5,8 +5,7 @@ splits"), rendered by Cycles and compared with Cycles' own closures:
   alone (a bright softbox on a dim gradient) renders as that Glossy BSDF, on
   a plane and on a sphere, >= 40 dB; with its fitted closures off, the
   emission alone carries it through the world's light table, rotated by a
-  Mapping node (>= 30 dB: the table's noise), and under a lamp that
-  outshines it, with the world's draws taken by Russian roulette;
+  Mapping node (>= 30 dB: the table's noise);
 - its noise at equal samples is at most 1.5x that of Cycles' Glossy;
 - a white Lambertian inside a closed box lit by one area light matches the
   Diffuse BSDF within 2% (bounce light);
@@ -180,36 +179,6 @@ def test_the_worlds_table_alone_carries_the_data_under_a_rotated_hdri(scene, tmp
     script.inputs["world_table"].default_value = str(unrotated)
     wrong = _render(scene, tmp_path, "table-wrong")
     assert psnr(wrong, reference) < value - 10.0
-
-
-def test_the_worlds_draws_under_a_brighter_lamp_keep_their_mean(scene, tmp_path, ggx_dataset):
-    """A lamp that outshines the HDRI: the world's draws under a quarter of
-    its irradiance are taken by Russian roulette (each with a probability in
-    proportion, weighted up by its inverse). The fitted closures off, so the
-    emission carries all of the data, against Cycles' Glossy under the same
-    lamp and world. Tolerance: the mean within 2% (without the weighting up
-    it falls to 0.94: the world's draws are mostly left out), 30 dB; and the
-    same within 1% with every draw taken (world_roulette 0). 64 samples,
-    8 table directions per sample."""
-    obj = scenes.top_down_scene(scene, resolution=24, samples=64)
-    scene.cycles.filter_width = 1.5
-    hdri_world(scene, softbox_hdri(tmp_path / "softbox.exr"), interpolation="Closest")
-    render.add_point_light(scene, "key", (0.8, 0.0, 1.2), 500.0)
-    reference, script = _glossy_and_coating(scene, tmp_path, obj, ggx_dataset, "roulette")
-    emission_only(script)
-    script.inputs["world_samples"].default_value = 8
-    assert script.inputs["world_roulette"].default_value == pytest.approx(0.25)
-    rouletted = _render(scene, tmp_path, "roulette-on")
-    script.inputs["world_roulette"].default_value = 0.0
-    every = _render(scene, tmp_path, "roulette-off")
-    value = psnr(rouletted, reference)
-    print(
-        f"world roulette: mean {rouletted.mean() / reference.mean():.4f} of Glossy's ({value:.1f} dB), "
-        f"every draw {every.mean() / reference.mean():.4f} ({psnr(every, reference):.1f} dB)"
-    )
-    assert rouletted.mean() == pytest.approx(reference.mean(), rel=0.02)
-    assert rouletted.mean() == pytest.approx(every.mean(), rel=0.01)
-    assert value >= 30.0
 
 
 def test_noise_at_equal_samples_is_at_most_one_and_a_half_times_cycles_glossy(scene, tmp_path, ggx_dataset):
