@@ -37,15 +37,24 @@ struct EcoatLight {
     float spot_blend; // [0, 1]
 };
 
-// Rotation of Blender's Euler XYZ mode: R = Rz(z) Ry(y) Rx(x).
-vector ecoat_euler_xyz(vector v, vector e)
+// The axes of Blender's Euler XYZ rotation R = Rz(z) Ry(y) Rx(x): the
+// columns of R, where it turns x, y and z.
+void ecoat_euler_axes(vector e, output vector ax, output vector ay, output vector az)
 {
     float cx = cos(e[0]), sx = sin(e[0]);
     float cy = cos(e[1]), sy = sin(e[1]);
     float cz = cos(e[2]), sz = sin(e[2]);
-    vector a = vector(v[0], cx * v[1] - sx * v[2], sx * v[1] + cx * v[2]);
-    vector b = vector(cy * a[0] + sy * a[2], a[1], -sy * a[0] + cy * a[2]);
-    return vector(cz * b[0] - sz * b[1], sz * b[0] + cz * b[1], b[2]);
+    ax = vector(cy * cz, cy * sz, -sy);
+    ay = vector(sx * sy * cz - cx * sz, sx * sy * sz + cx * cz, sx * cy);
+    az = vector(cx * sy * cz + sx * sz, cx * sy * sz - sx * cz, cx * cy);
+}
+
+// R v for that rotation.
+vector ecoat_euler_xyz(vector v, vector e)
+{
+    vector ax, ay, az;
+    ecoat_euler_axes(e, ax, ay, az);
+    return v[0] * ax + v[1] * ay + v[2] * az;
 }
 
 // Concentric map of the unit square onto the unit disk (Shirley and Chiu).
