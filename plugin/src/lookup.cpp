@@ -83,7 +83,7 @@ DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const
     wanted_ = {g.theta_d.count > 1, g.phi_h.count > 1, g.phi_d.count > 1};
 }
 
-DatasetEvaluator::Spatial DatasetEvaluator::spatial_step(double u, double v) const
+ECOAT_INLINE DatasetEvaluator::Spatial DatasetEvaluator::spatial_step(double u, double v) const
 {
     const int w = dataset_->header.tile_width, h = dataset_->header.tile_height;
     // Texel coordinates within the tile (u, v wrapped into [0, 1) first), so
