@@ -205,6 +205,27 @@ struct DatasetReader::Input {
 
 namespace {
 
+// OpenImageIO's memory reader (2.4) reads before its buffer when a corrupt
+// file's offsets send it to a negative position (the fuzzer found it: a
+// heap-buffer-overflow in IOMemReader::pread). Reads outside the buffer get
+// nothing here, as they would from a file.
+class BoundedMemReader final : public OIIO::Filesystem::IOMemReader {
+public:
+    using IOMemReader::IOMemReader;
+    size_t pread(void* buf, size_t size, int64_t offset) override
+    {
+        const auto length = int64_t(m_buf.size());
+        if (offset < 0 || offset >= length) return 0;
+        return IOMemReader::pread(buf, std::min<size_t>(size, size_t(length - offset)), offset);
+    }
+    size_t read(void* buf, size_t size) override
+    {
+        const size_t n = pread(buf, size, tell());
+        seek(tell() + int64_t(n));
+        return n;
+    }
+};
+
 // OpenImageIO's OpenEXR reader and no other: `ImageInput::open` would try
 // every format in turn on a file its OpenEXR reader refuses.
 std::unique_ptr<OIIO::ImageInput> open_exr(const std::string& name, OIIO::Filesystem::IOProxy* proxy,
@@ -489,7 +510,7 @@ Result<DatasetReader> DatasetReader::open_memory(const std::string& name, const 
     if (std::string problem = exr_header_problem(read, size); !problem.empty())
         return R::failure(bad(name, problem));
     auto input = std::make_unique<Input>();
-    input->proxy = std::make_unique<OIIO::Filesystem::IOMemReader>(data, size);
+    input->proxy = std::make_unique<BoundedMemReader>(data, size);
     std::string error;
     try {
         input->image = open_exr(name, input->proxy.get(), error);
