@@ -78,9 +78,14 @@ DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const
     }
     const AngularGrid& g = dataset_->plan.grid;
     const Axis* axes[4] = {&g.theta_h, &g.theta_d, &g.phi_d, &g.phi_h};
+    const int strides[4] = {g.cell_index(1, 0, 0, 0), g.cell_index(0, 1, 0, 0), g.cell_index(0, 0, 1, 0),
+                            g.cell_index(0, 0, 0, 1)};
     for (int k = 0; k < 4; ++k)
-        if (axes[k]->count > 1) varying_[varying_count_++] = k;
-    wanted_ = {g.theta_d.count > 1, g.phi_h.count > 1, g.phi_d.count > 1};
+        if (axes[k]->count > 1) {
+            stride_[varying_count_] = strides[k];
+            varying_[varying_count_++] = k;
+        }
+    wanted_ = {g.theta_d.count > 1, g.phi_h.count > 1, g.phi_d.count > 1, true};
 }
 
 ECOAT_INLINE DatasetEvaluator::Spatial DatasetEvaluator::spatial_step(double u, double v) const
@@ -150,17 +155,26 @@ void DatasetEvaluator::plan_half_diff(const HalfDiffDeg& a, double u, double v, 
     // The 2^n corners over the n axes that vary (the others stay at their one
     // sample), over captured cells only, renormalised. Their tiles are
     // prefetched before any is read, so that their cache misses overlap.
+    // The lower corner's cell, and each varying axis's step to its upper
+    // neighbour in cells (negative where a periodic axis wraps).
+    const int base = g.cell_index(pos[0].lo, pos[1].lo, pos[2].lo, pos[3].lo);
+    int step[4];
+    double frac[4];
+    for (int j = 0; j < varying_count_; ++j) {
+        const AxisPosition& p = pos[varying_[j]];
+        step[j] = (p.hi - p.lo) * stride_[j];
+        frac[j] = p.frac;
+    }
     for (int corner = 0; corner < (1 << varying_count_); ++corner) {
         double w = 1.0;
-        int idx[4] = {0, 0, 0, 0};
+        int cell = base;
         for (int j = 0; j < varying_count_; ++j) {
-            const int k = varying_[j];
             const bool upper = (corner >> j) & 1;
-            idx[k] = upper ? pos[k].hi : pos[k].lo;
-            w *= upper ? pos[k].frac : 1.0 - pos[k].frac;
+            cell += upper ? step[j] : 0;
+            w *= upper ? frac[j] : 1.0 - frac[j];
         }
         if (w <= 0.0) continue;
-        int slot = plan.cell_slot[g.cell_index(idx[0], idx[1], idx[2], idx[3])];
+        int slot = plan.cell_slot[cell];
         if (slot < 0) continue;
         r.tiles[r.found] = tile(slot);
         r.weights[r.found] = w;

@@ -112,3 +112,37 @@ TEST(Angles, ReciprocityShiftsPhiDByHalfTurn)
         EXPECT_NEAR(fold_phi_d_deg(a.phi_d), fold_phi_d_deg(b.phi_d), 1e-6);
     }
 }
+
+TEST(Angles, ApproximateArcCosineIsWithinItsBound)
+{
+    // Abramowitz and Stegun 4.4.46 promise 2e-8 rad; checked on a fine grid of
+    // [-1, 1], its ends, and just inside them (where the square root decides).
+    double worst = 0.0;
+    for (int k = 0; k <= 200000; ++k) {
+        const double x = -1.0 + k / 100000.0;
+        worst = std::max(worst, std::fabs(acos_approx(x) - std::acos(x)));
+    }
+    for (double x : {-1.0, -1.0 + 1e-15, -1e-300, 0.0, 1e-300, 1.0 - 1e-15, 1.0})
+        worst = std::max(worst, std::fabs(acos_approx(x) - std::acos(x)));
+    EXPECT_LE(worst, 2.5e-8);
+    EXPECT_EQ(clamp_unit(std::nan("")), 1.0);  // as std::fmax(-1, std::fmin(1, NaN))
+    EXPECT_EQ(clamp_unit(-3.0), -1.0);
+    EXPECT_EQ(clamp_unit(0.25), 0.25);
+}
+
+TEST(Angles, ApproximateHalfDiffAnglesMatchTheExactOnes)
+{
+    // What lookups take: within 2e-6 degrees of the library's arc cosines
+    // (a cell of the finest plan is 0.025 degrees), azimuths to rounding.
+    std::mt19937 rng(11);
+    HalfDiffWanted approximate;
+    approximate.approximate = true;
+    for (int k = 0; k < 10000; ++k) {
+        Vec3 wi = random_upper_direction(rng), wv = random_upper_direction(rng);
+        HalfDiffDeg e = half_diff_from_directions(wi, wv), a = half_diff_from_directions(wi, wv, approximate);
+        ASSERT_NEAR(a.theta_h, e.theta_h, 2e-6) << k;
+        ASSERT_NEAR(a.theta_d, e.theta_d, 2e-6) << k;
+        ASSERT_NEAR(a.phi_h, e.phi_h, 1e-9) << k;
+        ASSERT_NEAR(std::fmod(a.phi_d - e.phi_d + 540.0, 360.0) - 180.0, 0.0, 1e-9) << k;
+    }
+}

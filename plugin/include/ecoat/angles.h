@@ -71,10 +71,18 @@ inline double wrap_degrees(double a)
     return r >= 360.0 ? 0.0 : r;
 }
 
+/// x clamped to [-1, 1] as std::fmax(-1, std::fmin(1, x)) clamps it (NaN
+/// gives 1), without the library calls those are in a build without
+/// -ffast-math.
+inline double clamp_unit(double x)
+{
+    return x < 1.0 ? (x > -1.0 ? x : -1.0) : 1.0;
+}
+
 inline SphericalDeg spherical_angles_deg(Vec3 w)
 {
     w = normalize(w);
-    double z = std::fmax(-1.0, std::fmin(1.0, w.z));
+    double z = clamp_unit(w.z);
     double rho = std::sqrt(w.x * w.x + w.y * w.y);  // a unit vector: no overflow to guard
     double phi = rho < 1e-12 ? 0.0 : std::atan2(w.y, w.x) * kRadToDeg;
     return {std::acos(z) * kRadToDeg, wrap_degrees(phi)};
@@ -114,16 +122,38 @@ inline Vec3 rotate_y(Vec3 v, double a)
 /// normal and its azimuth as undefined.
 inline constexpr double kPoleEpsilon = 1e-9;
 
+/// The arc cosine of x in [-1, 1] in radians, to within 2e-8 (Abramowitz and
+/// Stegun, Handbook of Mathematical Functions, 4.4.46: sqrt(1 - x) times a
+/// polynomial of degree 7 on [0, 1], and pi minus that below 0). About a
+/// quarter of the C library's time; what lookups use (`HalfDiffWanted`).
+inline double acos_approx(double x)
+{
+    const double f = std::fabs(x);
+    double p = -0.0012624911;
+    p = p * f + 0.0066700901;
+    p = p * f - 0.0170881256;
+    p = p * f + 0.0308918810;
+    p = p * f - 0.0501743046;
+    p = p * f + 0.0889789874;
+    p = p * f - 0.2145988016;
+    p = p * f + 1.5707963050;
+    const double a = std::sqrt(1.0 - f) * p;
+    return x < 0.0 ? kPi - a : a;
+}
+
 /// Elevation of a unit direction in degrees, [0, 180] (spherical_angles_deg's theta).
 inline double elevation_deg(Vec3 unit)
 {
-    return std::acos(std::fmax(-1.0, std::fmin(1.0, unit.z))) * kRadToDeg;
+    return std::acos(clamp_unit(unit.z)) * kRadToDeg;
 }
 
 /// Which half-difference angles a caller needs beyond theta_h (a lookup needs
-/// only those its grid varies); those left out stay 0.
+/// only those its grid varies); those left out stay 0. `approximate`: the
+/// elevations' arc cosines by acos_approx (within 2e-8 rad, 1.2e-6 degrees),
+/// as lookups take them; plans and imports keep the library's.
 struct HalfDiffWanted {
     bool theta_d = true, phi_h = true, phi_d = true;
+    bool approximate = false;
 };
 
 /// H = normalize(wi + wv); D = Ry(-theta_h) Rz(-phi_h) wi. The directions need
@@ -145,10 +175,14 @@ inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, HalfDiffWanted wa
     wv = unit(wv);
     Vec3 h = normalize(wi + wv);
     const double rho2 = h.x * h.x + h.y * h.y;  // sin^2 theta_h
+    auto elevation = [&](double cosine) {
+        return (want.approximate ? acos_approx(clamp_unit(cosine)) : std::acos(clamp_unit(cosine))) *
+               kRadToDeg;
+    };
     HalfDiffDeg a;
     const bool pole = rho2 < kPoleEpsilon * kPoleEpsilon;  // H on the normal: D = wi
     if (!pole) {
-        a.theta_h = elevation_deg(h);
+        a.theta_h = elevation(h.z);
         if (want.phi_h) a.phi_h = wrap_degrees(std::atan2(h.y, h.x) * kRadToDeg);
     }
     if (want.phi_d) {
@@ -159,12 +193,19 @@ inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, HalfDiffWanted wa
             const double along = c * wi.x + s * wi.y;   // Rz(-phi_h) wi, its x
             d = {h.z * along - rho * wi.z, c * wi.y - s * wi.x, rho * along + h.z * wi.z};
         }
-        SphericalDeg ds = spherical_angles_deg(d);
-        a.theta_d = ds.theta;
-        a.phi_d = ds.phi;
+        if (want.approximate) {
+            // D is a unit vector (wi turned): spherical_angles_deg's angles
+            // without its normalising.
+            a.theta_d = elevation(d.z);
+            a.phi_d = d.x * d.x + d.y * d.y < 1e-24 ? 0.0 : wrap_degrees(std::atan2(d.y, d.x) * kRadToDeg);
+        } else {
+            SphericalDeg ds = spherical_angles_deg(d);
+            a.theta_d = ds.theta;
+            a.phi_d = ds.phi;
+        }
     } else if (want.theta_d) {
         // D's z is H . wi: the rotation that turns H onto the normal keeps it.
-        a.theta_d = std::acos(std::fmax(-1.0, std::fmin(1.0, pole ? wi.z : dot(h, wi)))) * kRadToDeg;
+        a.theta_d = elevation(pole ? wi.z : dot(h, wi));
     }
     return a;
 }

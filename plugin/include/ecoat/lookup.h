@@ -103,6 +103,7 @@ private:
     SpecularLobe lobe_;             ///< enabled: the specular fix is on (BTF)
     std::vector<int> shown_slot_;   ///< BTF: slot whose values each slot shows
     std::array<int, 4> varying_{};  ///< the grid's axes with more than one sample, in order
+    std::array<int, 4> stride_{};   ///< cells between neighbours along each of those axes
     int varying_count_ = 0;
     HalfDiffWanted wanted_;  ///< the angles the grid varies, beyond theta_h
 };

@@ -73,7 +73,8 @@ struct Axis {
             case AxisKind::fixed:
                 return 0.0;
             case AxisKind::square_root:
-                return double(count) * std::sqrt(std::fmax(angle_deg, 0.0) / 90.0);
+                // Below 0 (and NaN) as 0, as std::fmax would, without its call.
+                return double(count) * std::sqrt((angle_deg > 0.0 ? angle_deg : 0.0) / 90.0);
             case AxisKind::uniform:
             case AxisKind::periodic:
                 return angle_deg / step;
