@@ -34,8 +34,15 @@ const std::vector<PlanePoint>& ring_points()
 
 BtfNeighbours btf_neighbours(Vec3 w)
 {
-    SphericalDeg s = spherical_angles_deg(w);
-    PlanePoint q = to_plane(std::min(s.theta, 90.0), s.phi);
+    // The query on the rings' plane: its elevation (to 90) as the radius,
+    // along its azimuth. That is to_plane(spherical_angles_deg(w)), read off
+    // w itself: no arc tangent, sine or cosine. The arc cosine is the
+    // library's: a ring direction is its own neighbour with weight 1 exactly.
+    w = normalize(w);
+    const double rho = std::sqrt(w.x * w.x + w.y * w.y);
+    const double radius = std::min(std::acos(clamp_unit(w.z)) * kRadToDeg, 90.0);
+    const PlanePoint q =
+        rho < 1e-12 ? PlanePoint{radius, 0.0} : PlanePoint{radius * w.x / rho, radius * w.y / rho};
     const auto& pts = ring_points();
     // The three closest, ties to the lower index. Rings are visited from the
     // query's radius outwards, and a ring whose radius lies farther from the
@@ -54,7 +61,6 @@ BtfNeighbours btf_neighbours(Vec3 w)
         for (size_t r = 0; r < kBtfRingAzimuths.size(); ++r) first[r + 1] = first[r] + kBtfRingAzimuths[r];
         return first;
     }();
-    const double radius = std::min(s.theta, 90.0);
     const int nearest_ring = std::clamp(int(std::floor(radius / kBtfRingStepDeg + 0.5)), 0, rings - 1);
     for (int step = 0; step < 2 * rings; ++step) {
         const int ring = step % 2 == 0 ? nearest_ring + step / 2 : nearest_ring - (step + 1) / 2;
