@@ -153,10 +153,11 @@ void DatasetEvaluator::plan_half_diff(const HalfDiffDeg& a, double u, double v, 
     r.st = spatial_step(u, v);
 
     // The 2^n corners over the n axes that vary (the others stay at their one
-    // sample), over captured cells only, renormalised. Their tiles are
-    // prefetched before any is read, so that their cache misses overlap.
-    // The lower corner's cell, and each varying axis's step to its upper
-    // neighbour in cells (negative where a periodic axis wraps).
+    // sample), over captured cells only, renormalised. A corner's cell is the
+    // lower corner's plus, for each axis where it takes the upper neighbour,
+    // that axis's step in cells (negative where a periodic axis wraps). Their
+    // tiles are prefetched before any is read, so that their cache misses
+    // overlap.
     const int base = g.cell_index(pos[0].lo, pos[1].lo, pos[2].lo, pos[3].lo);
     int step[4];
     double frac[4];

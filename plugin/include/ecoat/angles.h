@@ -124,8 +124,9 @@ inline constexpr double kPoleEpsilon = 1e-9;
 
 /// The arc cosine of x in [-1, 1] in radians, to within 2e-8 (Abramowitz and
 /// Stegun, Handbook of Mathematical Functions, 4.4.46: sqrt(1 - x) times a
-/// polynomial of degree 7 on [0, 1], and pi minus that below 0). About a
-/// quarter of the C library's time; what lookups use (`HalfDiffWanted`).
+/// polynomial of degree 7 on [0, 1], and pi minus that below 0). What lookups
+/// use (`HalfDiffWanted`): it took 28 ns off a bivariate isotropic lookup's
+/// two arc cosines (167 -> 139 ns, README "Benchmarks").
 inline double acos_approx(double x)
 {
     const double f = std::fabs(x);
@@ -139,12 +140,6 @@ inline double acos_approx(double x)
     p = p * f + 1.5707963050;
     const double a = std::sqrt(1.0 - f) * p;
     return x < 0.0 ? kPi - a : a;
-}
-
-/// Elevation of a unit direction in degrees, [0, 180] (spherical_angles_deg's theta).
-inline double elevation_deg(Vec3 unit)
-{
-    return std::acos(clamp_unit(unit.z)) * kRadToDeg;
 }
 
 /// Which half-difference angles a caller needs beyond theta_h (a lookup needs
