@@ -49,6 +49,9 @@ int images_per_lookup(Representation r)
     return 4;
 }
 
+// Rounds of lookups and bound, alternated; the best of each is kept.
+constexpr int kRounds = 3;
+
 }  // namespace
 
 int main(int argc, char** argv)
@@ -73,8 +76,8 @@ int main(int argc, char** argv)
     fs::create_directories(out);
     auto model = make_coating_model("metallic", 1);
 
-    std::printf("bench: lookups, one core, %ld random queries, %dx%d px tiles, synth:metallic\n", queries,
-                tile, tile);
+    std::printf("bench: lookups, one core, %ld random queries, %dx%d px tiles, synth:metallic, best of %d\n",
+                queries, tile, tile, kRounds);
     std::printf("bench: %-22s %8s %14s %14s %7s\n", "representation", "images", "lookups/s", "bound/s",
                 "ratio");
     std::mt19937 rng(1);
@@ -100,9 +103,6 @@ int main(int argc, char** argv)
         }
         auto shared = std::make_shared<const Dataset>(d);
         DatasetEvaluator ev(shared);
-        auto t0 = Clock::now();
-        evaluate_batch(ev, q, res, 1);
-        double lookup_rate = double(queries) / seconds_since(t0);
 
         // The bound: the texels a lookup reads, read plainly. Each of its
         // images is a random tile (a lookup's images are whole tiles apart
@@ -114,16 +114,29 @@ int main(int argc, char** argv)
         std::vector<uint32_t> where(size_t(queries) * images);
         for (auto& s : where) s = uint32_t(rng() % uint32_t(d.slot_count()));
         double sink = 0.0;
-        t0 = Clock::now();
-        for (long k = 0; k < queries; ++k) {
-            const int x0 = std::min(int(q[k].u * w), w - 2), y0 = std::min(int(q[k].v * rows), rows - 2);
-            const size_t row0 = (size_t(y0) * w + x0) * 3, row1 = row0 + size_t(w) * 3;
-            for (int j = 0; j < images; ++j) {
-                const float* t = shared->texels.data() + where[size_t(k) * images + j] * tile_floats;
-                for (int c = 0; c < 6; ++c) sink += t[row0 + c] + t[row1 + c];
+        auto read_bound = [&] {
+            for (long k = 0; k < queries; ++k) {
+                const int x0 = std::min(int(q[k].u * w), w - 2), y0 = std::min(int(q[k].v * rows), rows - 2);
+                const size_t row0 = (size_t(y0) * w + x0) * 3, row1 = row0 + size_t(w) * 3;
+                for (int j = 0; j < images; ++j) {
+                    const float* t = shared->texels.data() + where[size_t(k) * images + j] * tile_floats;
+                    for (int c = 0; c < 6; ++c) sink += t[row0 + c] + t[row1 + c];
+                }
             }
+        };
+        // Lookups and bound alternated, the best of each kept: this machine's
+        // speed can change between two timings, and a ratio of one fast and
+        // one slow timing says nothing of the lookups.
+        double lookup_s = 1e30, bound_s = 1e30;
+        for (int round = 0; round < kRounds; ++round) {
+            auto t0 = Clock::now();
+            evaluate_batch(ev, q, res, 1);
+            lookup_s = std::min(lookup_s, seconds_since(t0));
+            t0 = Clock::now();
+            read_bound();
+            bound_s = std::min(bound_s, seconds_since(t0));
         }
-        double bound_rate = double(queries) / seconds_since(t0);
+        const double lookup_rate = double(queries) / lookup_s, bound_rate = double(queries) / bound_s;
         std::printf("bench: %-22s %8d %14.0f %14.0f %7.2f%s\n", std::string(representation_name(r)).c_str(),
                     d.slot_count(), lookup_rate, bound_rate, lookup_rate / bound_rate, sink < 0 ? " " : "");
         if (r == Representation::btf) packed_one = std::move(d);
