@@ -79,13 +79,17 @@ inline double clamp_unit(double x)
     return x < 1.0 ? (x > -1.0 ? x : -1.0) : 1.0;
 }
 
+/// Azimuth of a unit direction in degrees, [0, 360); 0 on the pole.
+inline double azimuth_deg(Vec3 unit)
+{
+    double rho = std::sqrt(unit.x * unit.x + unit.y * unit.y);  // a unit vector: no overflow to guard
+    return wrap_degrees(rho < 1e-12 ? 0.0 : std::atan2(unit.y, unit.x) * kRadToDeg);
+}
+
 inline SphericalDeg spherical_angles_deg(Vec3 w)
 {
     w = normalize(w);
-    double z = clamp_unit(w.z);
-    double rho = std::sqrt(w.x * w.x + w.y * w.y);  // a unit vector: no overflow to guard
-    double phi = rho < 1e-12 ? 0.0 : std::atan2(w.y, w.x) * kRadToDeg;
-    return {std::acos(z) * kRadToDeg, wrap_degrees(phi)};
+    return {std::acos(clamp_unit(w.z)) * kRadToDeg, azimuth_deg(w)};
 }
 
 inline Vec3 direction_deg(double theta_deg, double phi_deg)
@@ -192,7 +196,7 @@ inline HalfDiffDeg half_diff_from_directions(Vec3 wi, Vec3 wv, HalfDiffWanted wa
             // D is a unit vector (wi turned): spherical_angles_deg's angles
             // without its normalising.
             a.theta_d = elevation(d.z);
-            a.phi_d = d.x * d.x + d.y * d.y < 1e-24 ? 0.0 : wrap_degrees(std::atan2(d.y, d.x) * kRadToDeg);
+            a.phi_d = azimuth_deg(d);
         } else {
             SphericalDeg ds = spherical_angles_deg(d);
             a.theta_d = ds.theta;
