@@ -24,7 +24,7 @@ Options:
                           to the job file
 Outputs are named <blend>_<coating>_<camera>_<frame>.exr/.png (coating and camera
 when given). A coating override keeps each slot's settings (mapping, scale,
-randomize, exposure, tint, flake scale). Frames whose EXR and PNG already exist and
+randomize, exposure, tint, flake scale, quality). Frames whose EXR and PNG already exist and
 read back complete are skipped, so an interrupted job resumes; a frame is written
 under temporary names, checked, then renamed.
 Ctrl-C (SIGINT) stops after the frame being rendered. At most MAX_FRAMES renders a run.
@@ -246,6 +246,7 @@ SHOT_SETTINGS = (
     "exposure",
     "tint",
     "flake_scale",
+    "quality",
 )
 
 

@@ -1,11 +1,18 @@
 """The coating material (the thin bpy layer).
 
-The material is a Texture Coordinate node (UVs) and a Tangent node (along the
-UV map's U) feeding the ecoat OSL Script node, whose closure goes to the
-output. The Script node's inputs come in three groups, and each has one
-owner: the pack's (``ecoat_pack.json``'s "shader_inputs", copied as they are),
-the scene's (linked coordinates here, lights in ``lights.py``) and the
-artist's (the material's ``ecoat`` settings, driven or written here).
+The material renders in one of two ways (SPEC §8), by its Quality setting:
+
+- **Measured**: a Texture Coordinate node (UVs) and a Tangent node (along the
+  UV map's U) feeding the ecoat OSL Script node, whose closure goes to
+  Cycles' output. The Script node's inputs come in three groups, and each has
+  one owner: the pack's (``ecoat_pack.json``'s "shader_inputs", copied as
+  they are), the scene's (linked coordinates here, lights in ``lights.py``)
+  and the artist's (the material's ``ecoat`` settings, driven or written here).
+- **Native**: the pack's per-texel flake textures and its base lobes in
+  Cycles' and EEVEE's own nodes (no Script node), so every device, EEVEE and
+  the denoising passes render them. EEVEE's output always shows Native, and
+  Cycles' does wherever Measured cannot run (a GPU device, OSL off): never
+  black, the device never switched.
 """
 
 from __future__ import annotations
@@ -15,10 +22,39 @@ import bpy
 from . import packing, paths, render
 
 SCRIPT_NODE = "ecoat_coating"
-OUTPUT_NODE = "ecoat output"  # Cycles: the OSL shader, or the fitted closures where OSL cannot run
-EEVEE_OUTPUT_NODE = "ecoat eevee output"  # EEVEE and the viewport: the fitted closures
-# The fitted closures (closure_fit.h) as Cycles' and EEVEE's own nodes.
-FIT_DIFFUSE, FIT_GLOSSY, FIT_COAT, FIT_SUM = "ecoat fit diffuse", "ecoat fit glossy", "ecoat fit coat", "ecoat fit"
+OUTPUT_NODE = "ecoat output"  # Cycles: the OSL shader (Measured), else the Native nodes
+EEVEE_OUTPUT_NODE = "ecoat eevee output"  # EEVEE and the viewport: the Native nodes
+# The fitted closures of materials made before Native (replaced by the Native
+# nodes when their pack is applied again).
+OLD_FIT_NODES = ("ecoat fit diffuse", "ecoat fit glossy", "ecoat fit coat", "ecoat fit")
+# The Native rendering (SPEC §8) in Cycles' and EEVEE's own nodes, inline in
+# the material's tree beside the Script node: its drivers then live, as the
+# Script node's do, in the material's own tree (a copied material keeps its
+# own, revive_drivers finds them) and no node group datablock can be shared
+# or orphaned between materials.
+NATIVE_SUM = "ecoat native"  # the Native closures' sum: EEVEE's output, and Cycles' where Measured cannot run
+NATIVE_DIFFUSE, NATIVE_GLOSSY = "ecoat native diffuse", "ecoat native glossy"
+NATIVE_COAT, NATIVE_FLAKES = "ecoat native coat", "ecoat native flakes"
+NATIVE_FRAME = "ecoat native frame"
+# The pack's per-texel textures (the manifest's "native" keys) -> Image Texture node names.
+NATIVE_TEXTURES = {
+    "flake_normal": "ecoat native flake normal",
+    "flake_color": "ecoat native flake color",
+    "flake_roughness": "ecoat native flake roughness",
+    "view_color": "ecoat native view color",
+}
+# The pack's base (the manifest's "native" values) -> the RGB or Value node holding it.
+NATIVE_BASE = {
+    "diffuse_albedo": "ecoat native diffuse albedo",
+    "glossy_color": "ecoat native glossy color",
+    "glossy_roughness": "ecoat native glossy roughness",
+}
+# The material's ecoat settings the Native nodes read, each driven into a
+# Value node (an RGB node for the tint) named "ecoat native <setting>".
+NATIVE_SETTINGS = (
+    *(("exposure", 1), ("tint", 3), ("flake_scale", 1), ("mapping", 1), ("tiles_per_uv", 1), ("tile_mm", 1)),
+    *(("randomize", 1), ("random_seed", 1)),
+)
 # Shader inputs linked from the Texture Coordinate and Tangent nodes.
 LINKED_INPUTS = ("uv", "tangent", "object_position", "object_normal")
 # The material's ecoat settings the shader reads, each driven into the input
@@ -81,13 +117,13 @@ def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str) ->
     output.name = OUTPUT_NODE
     output.target = "CYCLES"
     output.location = (250, 0)
-    _build_fit(tree)
+    _build_native(tree)
     if "BSDF" not in script.outputs:
         raise packing.EcoatError(
             f"the OSL shader '{script.filepath}' did not compile or its parameters could not be read "
             "(is Cycles' oslquery module on sys.path?)"
         )
-    apply_pack(script, pack)
+    apply_pack(mat, pack)
     tree.links.new(coords.outputs["UV"], script.inputs["uv"])
     tree.links.new(coords.outputs["Object"], script.inputs["object_position"])
     tree.links.new(coords.outputs["Normal"], script.inputs["object_normal"])
@@ -100,6 +136,8 @@ def _fill_material(mat: bpy.types.Material, pack: packing.Pack, dataset: str) ->
     mat.ecoat.images = pack.manifest["slot_count"]
     mat.ecoat.tile_mm = pack.manifest["tile_size_mm"]
     drive_settings(mat)
+    scene = bpy.context.scene
+    route(mat, scene is not None and osl_runs(scene))
 
 
 def _compile_shader(script) -> None:
@@ -117,59 +155,238 @@ def _compile_shader(script) -> None:
             scene.render.engine = engine
 
 
-def _build_fit(tree) -> None:
-    """The fitted closures in plain nodes: a Diffuse BSDF, a Glossy BSDF (GGX)
-    and a Principled BSDF holding only its coat (black base, no specular),
-    added; EEVEE's output shows them, and Cycles' where OSL cannot run."""
-    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
-    diffuse.name = FIT_DIFFUSE
-    glossy = tree.nodes.new("ShaderNodeBsdfAnisotropic")  # Cycles' Glossy BSDF
-    glossy.name = FIT_GLOSSY
-    glossy.distribution = "GGX"
-    coat = tree.nodes.new("ShaderNodeBsdfPrincipled")
-    coat.name = FIT_COAT
+class _Nodes:
+    """Adds nodes to a tree, inside a frame, each at the next place of a grid;
+    a value given for an input is linked when it is a socket, else set."""
+
+    def __init__(self, tree, frame):
+        self.tree, self.frame, self.count = tree, frame, 0
+
+    def new(self, kind: str, name: str | None = None, **props):
+        node = self.tree.nodes.new(kind)
+        node.parent = self.frame
+        if name:
+            node.name = node.label = name
+        for key, value in props.items():
+            setattr(node, key, value)
+        node.location = (-1600 + 190 * (self.count // 10), -700 - 160 * (self.count % 10))
+        self.count += 1
+        return node
+
+    def feed(self, socket, value) -> None:
+        if isinstance(value, bpy.types.NodeSocket):
+            self.tree.links.new(value, socket)
+        else:
+            socket.default_value = value
+
+    def math(self, operation: str, *values):
+        node = self.new("ShaderNodeMath", operation=operation)
+        for socket, value in zip(node.inputs, values, strict=False):
+            self.feed(socket, value)
+        return node.outputs[0]
+
+    def vmath(self, operation: str, *values, scale=None):
+        node = self.new("ShaderNodeVectorMath", operation=operation)
+        for socket, value in zip(node.inputs, values, strict=False):
+            self.feed(socket, value)
+        if scale is not None:
+            self.feed(node.inputs["Scale"], scale)
+        return node.outputs["Value" if operation in ("DOT_PRODUCT", "LENGTH") else "Vector"]
+
+    def mix(self, factor, a, b):
+        """a where `factor` is 0, b where it is 1 (vectors)."""
+        node = self.new("ShaderNodeMix", data_type="VECTOR")
+        for index, value in ((0, factor), (4, a), (5, b)):
+            self.feed(node.inputs[index], value)
+        return node.outputs[1]
+
+    def combine(self, x, y, z):
+        node = self.new("ShaderNodeCombineXYZ")
+        for socket, value in zip(node.inputs, (x, y, z), strict=True):
+            self.feed(socket, value)
+        return node.outputs[0]
+
+    def separate(self, vector):
+        node = self.new("ShaderNodeSeparateXYZ")
+        self.feed(node.inputs[0], vector)
+        return tuple(node.outputs)
+
+    def turn(self, vector, angle, invert: bool = False):
+        """`vector` turned about +z by `angle` (counter-clockwise), or back."""
+        node = self.new("ShaderNodeVectorRotate", rotation_type="Z_AXIS", invert=invert)
+        self.feed(node.inputs["Vector"], vector)
+        self.feed(node.inputs["Angle"], angle)
+        return node.outputs[0]
+
+    def to_world(self, vector):
+        node = self.new("ShaderNodeVectorTransform", vector_type="VECTOR", convert_from="OBJECT", convert_to="WORLD")
+        self.feed(node.inputs[0], vector)
+        return node.outputs[0]
+
+    def image(self, name: str, vector, interpolation: str, extension: str):
+        node = self.new("ShaderNodeTexImage", name, interpolation=interpolation, extension=extension)
+        self.feed(node.inputs["Vector"], vector)
+        return node.outputs["Color"]
+
+
+def _build_native(tree) -> None:
+    """The Native nodes (SPEC §8), replacing the fitted closures of materials
+    made before them: the base (a Diffuse BSDF and a Glossy BSDF, GGX, their
+    colours times the pack's colour by the view angle), a Principled BSDF
+    holding only its coat (black base, no specular), and the flakes (a Glossy
+    BSDF, GGX, whose colour, roughness and normal are the pack's per-texel
+    textures), added. The tiles lie as the OSL shader lays them: the UV map
+    times tiles per UV over the flake scale, or triplanar along the object
+    normal's dominant axis with the tile's size in mm; Randomize Tiles turns
+    each cell by a random quarter turn and shifts it, and turns the flake
+    normal with it. Exposure and tint scale the base and the flakes, not the
+    coat (the shader's `artistic`). EEVEE's output shows the sum."""
+    from math import pi
+
+    for name in (*OLD_FIT_NODES, NATIVE_SUM, NATIVE_FRAME):
+        if name in tree.nodes:
+            tree.nodes.remove(tree.nodes[name])
+    frame = tree.nodes.new("NodeFrame")
+    frame.name, frame.label = NATIVE_FRAME, "ecoat Native"
+    b = _Nodes(tree, frame)
+    setting = {
+        name: b.new("ShaderNodeRGB" if size == 3 else "ShaderNodeValue", f"ecoat native {name}").outputs[0]
+        for name, size in NATIVE_SETTINGS
+    }
+    base = {
+        key: b.new("ShaderNodeValue" if key == "glossy_roughness" else "ShaderNodeRGB", name).outputs[0]
+        for key, name in NATIVE_BASE.items()
+    }
+    coords = b.new("ShaderNodeTexCoord")
+    geometry = b.new("ShaderNodeNewGeometry")
+
+    # Tile coordinates. UV: the map times tiles per UV over the flake scale.
+    scale = b.math("DIVIDE", 1.0, b.math("MAXIMUM", setting["flake_scale"], 0.01))
+    p_uv = b.vmath("SCALE", coords.outputs["UV"], scale=b.math("MULTIPLY", setting["tiles_per_uv"], scale))
+    # Triplanar: along the object normal's dominant axis k, u and v on the
+    # other two (x: y, z; y: x, z; z: x, y), in metres (each axis times the
+    # object's scale along it), tile_mm per tile; u flipped where n_k < 0, so
+    # that no face shows its tiles mirrored.
+    nx, ny, nz = b.separate(coords.outputs["Normal"])
+    ax, ay, az = (b.math("ABSOLUTE", c) for c in (nx, ny, nz))
+    largest = b.math("MAXIMUM", ax, b.math("MAXIMUM", ay, az))
+    is_x = b.math("COMPARE", ax, largest, 0.0)
+    is_y = b.math("MULTIPLY", b.math("COMPARE", ay, largest, 0.0), b.math("SUBTRACT", 1.0, is_x))
+    is_z = b.math("SUBTRACT", b.math("SUBTRACT", 1.0, is_x), is_y)
+    axis_scale = [b.vmath("LENGTH", b.to_world(axis)) for axis in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))]
+    sx, sy, sz = b.separate(b.vmath("MULTIPLY", coords.outputs["Object"], b.combine(*axis_scale)))
+    u = b.math("MULTIPLY_ADD", is_x, b.math("SUBTRACT", sy, sx), sx)
+    v = b.math("MULTIPLY_ADD", is_z, b.math("SUBTRACT", sy, sz), sz)
+    n_k = b.math("MULTIPLY_ADD", is_x, nx, b.math("MULTIPLY_ADD", is_y, ny, b.math("MULTIPLY", is_z, nz)))
+    flip = b.math("MULTIPLY_ADD", b.math("LESS_THAN", n_k, 0.0), -2.0, 1.0)
+    per_metre = b.math("MULTIPLY", b.math("DIVIDE", 1000.0, b.math("MAXIMUM", setting["tile_mm"], 1e-3)), scale)
+    p_tri = b.combine(b.math("MULTIPLY", b.math("MULTIPLY", flip, u), per_metre), b.math("MULTIPLY", v, per_metre), 0.0)
+    p = b.mix(setting["mapping"], p_uv, p_tri)
+    # Randomize Tiles: cell floor(p) turns its tile by floor(4 r) quarter
+    # turns and shifts it by (r_u, r_v) of a tile, r from a White Noise of
+    # the cell and the seed.
+    cell = b.vmath("FLOOR", p)
+    noise = b.new("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
+    b.feed(noise.inputs["Vector"], b.vmath("ADD", cell, b.combine(0.0, 0.0, setting["random_seed"])))
+    turns = b.math("FLOOR", b.math("MULTIPLY", noise.outputs["Value"], 3.9999))
+    angle = b.math("MULTIPLY", turns, b.math("MULTIPLY", setting["randomize"], pi / 2))
+    shift = b.vmath("MULTIPLY", noise.outputs["Color"], (1.0, 1.0, 0.0))
+    shifted = b.vmath("ADD", b.turn(b.vmath("SUBTRACT", p, cell), angle), shift)
+    tile = b.mix(setting["randomize"], p, shifted)
+
+    # The per-texel textures: up close each texel is a flake (Closest), far
+    # away a pixel's samples average them; the tile repeats.
+    flake_normal = b.image(NATIVE_TEXTURES["flake_normal"], tile, "Closest", "REPEAT")
+    flake_color = b.image(NATIVE_TEXTURES["flake_color"], tile, "Closest", "REPEAT")
+    flake_roughness = b.image(NATIVE_TEXTURES["flake_roughness"], tile, "Closest", "REPEAT")
+    facing = b.new("ShaderNodeLayerWeight")
+    facing.inputs["Blend"].default_value = 0.5
+    view = b.image(NATIVE_TEXTURES["view_color"], b.combine(facing.outputs["Facing"], 0.5, 0.0), "Linear", "EXTEND")
+
+    # The flake normal: decoded, turned back as its tile was turned (the
+    # tile's frame turns the other way), then a tangent-space normal map
+    # along the UV map's U, or (triplanar) the projection's frame in world
+    # space: t = flip x the object's u axis made orthogonal to N, b = N x t.
+    n_tile = b.vmath("MULTIPLY_ADD", flake_normal, (2.0, 2.0, 2.0), (-1.0, -1.0, -1.0))
+    n_surface = b.turn(n_tile, angle, invert=True)
+    normal_map = b.new("ShaderNodeNormalMap", space="TANGENT")
+    normal_map.inputs["Strength"].default_value = 1.0
+    b.feed(normal_map.inputs["Color"], b.vmath("MULTIPLY_ADD", n_surface, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5)))
+    n = geometry.outputs["Normal"]
+    t = b.vmath("SCALE", b.to_world(b.combine(b.math("SUBTRACT", 1.0, is_x), is_x, 0.0)), scale=flip)
+    t = b.vmath("NORMALIZE", b.vmath("SUBTRACT", t, b.vmath("SCALE", n, scale=b.vmath("DOT_PRODUCT", t, n))))
+    bitangent = b.vmath("CROSS_PRODUCT", n, t)
+    tx, ty, tz = b.separate(n_surface)
+    in_plane = b.vmath("ADD", b.vmath("SCALE", t, scale=tx), b.vmath("SCALE", bitangent, scale=ty))
+    n_tri = b.vmath("NORMALIZE", b.vmath("ADD", in_plane, b.vmath("SCALE", n, scale=tz)))
+    flake_n = b.mix(setting["mapping"], normal_map.outputs["Normal"], n_tri)
+
+    # The closures.
+    artistic = b.vmath("SCALE", setting["tint"], scale=b.math("POWER", 2.0, setting["exposure"]))
+    diffuse = b.new("ShaderNodeBsdfDiffuse", NATIVE_DIFFUSE)
+    diffuse.inputs["Roughness"].default_value = 0.0
+    b.feed(diffuse.inputs["Color"], b.vmath("MULTIPLY", b.vmath("MULTIPLY", base["diffuse_albedo"], view), artistic))
+    glossy = b.new("ShaderNodeBsdfAnisotropic", NATIVE_GLOSSY, distribution="GGX")  # Cycles' Glossy BSDF
+    b.feed(glossy.inputs["Color"], b.vmath("MULTIPLY", b.vmath("MULTIPLY", base["glossy_color"], view), artistic))
+    b.feed(glossy.inputs["Roughness"], base["glossy_roughness"])
+    flakes = b.new("ShaderNodeBsdfAnisotropic", NATIVE_FLAKES, distribution="GGX")
+    b.feed(flakes.inputs["Color"], b.vmath("MULTIPLY", flake_color, artistic))
+    b.feed(flakes.inputs["Roughness"], flake_roughness)
+    b.feed(flakes.inputs["Normal"], flake_n)
+    coat = b.new("ShaderNodeBsdfPrincipled", NATIVE_COAT)
     coat.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
     coat.inputs["Specular IOR Level"].default_value = 0.0
-    first = tree.nodes.new("ShaderNodeAddShader")
-    total = tree.nodes.new("ShaderNodeAddShader")
-    total.name = FIT_SUM
-    for k, node in enumerate((diffuse, glossy, coat)):
-        node.location = (-100, -350 - 200 * k)
-    first.location, total.location = (100, -400), (250, -450)
-    tree.links.new(diffuse.outputs["BSDF"], first.inputs[0])
-    tree.links.new(glossy.outputs["BSDF"], first.inputs[1])
-    tree.links.new(first.outputs["Shader"], total.inputs[0])
-    tree.links.new(coat.outputs["BSDF"], total.inputs[1])
-    eevee = tree.nodes.new("ShaderNodeOutputMaterial")
-    eevee.name = EEVEE_OUTPUT_NODE
+    total = diffuse.outputs["BSDF"]
+    for k, shader in enumerate((glossy, flakes, coat)):
+        add = b.new("ShaderNodeAddShader", NATIVE_SUM if k == 2 else None)
+        b.feed(add.inputs[0], total)
+        b.feed(add.inputs[1], shader.outputs["BSDF"])
+        total = add.outputs["Shader"]
+    eevee = tree.nodes.get(EEVEE_OUTPUT_NODE)
+    if eevee is None:
+        eevee = tree.nodes.new("ShaderNodeOutputMaterial")
+        eevee.name = EEVEE_OUTPUT_NODE
+        eevee.location = (450, -450)
     eevee.target = "EEVEE"
-    eevee.location = (450, -450)
-    tree.links.new(total.outputs["Shader"], eevee.inputs["Surface"])
+    tree.links.new(total, eevee.inputs["Surface"])
 
 
-def _apply_fit(tree, inputs: dict) -> None:
-    """The pack's fitted closures onto the plain nodes (materials made before
-    the fit existed have none: they keep rendering through OSL only)."""
-    if FIT_SUM not in tree.nodes:
-        return
-    diffuse, glossy, coat = tree.nodes[FIT_DIFFUSE], tree.nodes[FIT_GLOSSY], tree.nodes[FIT_COAT]
-    diffuse.inputs["Color"].default_value = (*inputs["diffuse_albedo"], 1.0)
-    diffuse.inputs["Roughness"].default_value = 0.0
-    glossy.inputs["Color"].default_value = (*inputs["glossy_color"], 1.0)
-    glossy.inputs["Roughness"].default_value = inputs["glossy_roughness"]
-    coat.inputs["Coat Weight"].default_value = min(1.0, inputs["coat_weight"])
-    coat.inputs["Coat IOR"].default_value = inputs["coat_ior"]
-    coat.inputs["Coat Roughness"].default_value = inputs["coat_roughness"]
+def _apply_native(tree, pack: packing.Pack) -> None:
+    """The pack's Native part (its manifest's "native") onto the Native
+    nodes: the per-texel textures, read as data (no colour transform), and
+    the base lobes and coat."""
+    native = packing.native_inputs(pack)
+    for key, name in NATIVE_TEXTURES.items():
+        image = bpy.data.images.load(native[key], check_existing=True)
+        image.reload()  # a pack made again in the same folder
+        image.colorspace_settings.name = "Non-Color"
+        tree.nodes[name].image = image
+    nodes = tree.nodes
+    nodes[NATIVE_BASE["diffuse_albedo"]].outputs[0].default_value = (*native["diffuse_albedo"], 1.0)
+    nodes[NATIVE_BASE["glossy_color"]].outputs[0].default_value = (*native["glossy_color"], 1.0)
+    nodes[NATIVE_BASE["glossy_roughness"]].outputs[0].default_value = native["glossy_roughness"]
+    coat = nodes[NATIVE_COAT]
+    coat.inputs["Coat Weight"].default_value = min(1.0, native["coat_weight"])
+    coat.inputs["Coat IOR"].default_value = native["coat_ior"]
+    coat.inputs["Coat Roughness"].default_value = native["coat_roughness"]
+
+
+def has_native(mat: bpy.types.Material) -> bool:
+    return NATIVE_SUM in mat.node_tree.nodes
 
 
 def route(mat: bpy.types.Material, osl: bool) -> None:
-    """Cycles' output takes the OSL shader where OSL runs, else the fitted
-    closures (which need no OSL): never a black object."""
+    """Cycles' output takes the OSL shader where the material asks for
+    Measured and OSL runs (`osl`), else the Native nodes (which need no OSL):
+    never a black object. A material made before Native keeps its fitted
+    closures, or the shader, until its pack is applied again."""
     tree = mat.node_tree
     output, script = tree.nodes.get(OUTPUT_NODE), tree.nodes.get(SCRIPT_NODE)
-    if output is None or script is None or FIT_SUM not in tree.nodes:
+    if output is None or script is None:
         return
-    source = script.outputs["BSDF"] if osl else tree.nodes[FIT_SUM].outputs["Shader"]
+    native = tree.nodes.get(NATIVE_SUM) or tree.nodes.get(OLD_FIT_NODES[-1])
+    measured = osl and mat.ecoat.quality == "MEASURED"
+    source = script.outputs["BSDF"] if measured or native is None else native.outputs["Shader"]
     links = output.inputs["Surface"].links
     if not links or links[0].from_socket != source:
         tree.links.new(source, output.inputs["Surface"])
@@ -181,34 +398,66 @@ def osl_runs(scene: bpy.types.Scene) -> bool:
     return scene.render.engine == "CYCLES" and scene.cycles.shading_system and scene.cycles.device == "CPU"
 
 
-def apply_pack(script, pack: packing.Pack) -> None:
+def quality_note(mat: bpy.types.Material, scene: bpy.types.Scene) -> str | None:
+    """One line for the panel when the material does not render as its
+    Quality says: Measured where it cannot run, or no Native nodes."""
+    if not has_native(mat):
+        return "Made before Native: open the file with the add-on enabled, or assign the coating again"
+    if mat.ecoat.quality == "MEASURED" and not osl_runs(scene):
+        if scene.render.engine != "CYCLES":
+            why = "not Cycles"
+        elif scene.cycles.device != "CPU":
+            why = "a GPU device"
+        else:
+            why = "OSL off"
+        return f"Renders Native here ({why}): Measured needs Cycles OSL on the CPU"
+    return None
+
+
+def apply_pack(mat: bpy.types.Material, pack: packing.Pack) -> None:
     """Sets the Script node's inputs that the pack decides, as the pack says,
-    and the fitted closures' nodes. Colour sockets hold RGBA; the pack's
-    colours are RGB."""
-    inputs = packing.shader_inputs(pack)
-    for key, value in inputs.items():
+    and the Native nodes' textures and values (building those first where a
+    material made before them has none). Colour sockets hold RGBA; the
+    pack's colours are RGB."""
+    tree = mat.node_tree
+    script = tree.nodes[SCRIPT_NODE]
+    for key, value in packing.shader_inputs(pack).items():
         socket = script.inputs[key]
         socket.default_value = (*value, 1.0) if socket.type == "RGBA" and len(value) == 3 else value
-    _apply_fit(script.id_data, inputs)
+    if not has_native(mat):
+        _build_native(tree)
+        _drive_native(mat)
+    _apply_native(tree, pack)
+
+
+def _drive(socket, mat: bpy.types.Material, name: str, size: int) -> None:
+    """Drivers from the material's ecoat setting `name` into `socket`
+    (SUM of one variable: no Python expression, so they run without auto-exec)."""
+    for index in range(size) if size > 1 else (None,):
+        fcurve = socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
+        driver = fcurve.driver
+        driver.type = "SUM"
+        var = driver.variables[0] if driver.variables else driver.variables.new()
+        var.type = "SINGLE_PROP"
+        var.targets[0].id_type = "MATERIAL"
+        var.targets[0].id = mat
+        var.targets[0].data_path = f"ecoat.{name}" + (f"[{index}]" if index is not None else "")
+
+
+def _drive_native(mat: bpy.types.Material) -> None:
+    for name, size in NATIVE_SETTINGS:
+        _drive(mat.node_tree.nodes[f"ecoat native {name}"].outputs[0], mat, name, size)
 
 
 def drive_settings(mat: bpy.types.Material) -> None:
     """Every setting of the material's ecoat group drives the shader input of
-    its name, so keyframes render frame by frame."""
+    its name, and the Native nodes' setting of its name, so keyframes render
+    frame by frame."""
     script = mat.node_tree.nodes[SCRIPT_NODE]
     for name, size in DRIVEN_SETTINGS:
-        socket = script.inputs[name]
-        for index in range(size) if size > 1 else (None,):
-            fcurve = (
-                socket.driver_add("default_value", index) if index is not None else socket.driver_add("default_value")
-            )
-            driver = fcurve.driver
-            driver.type = "SUM"
-            var = driver.variables[0] if driver.variables else driver.variables.new()
-            var.type = "SINGLE_PROP"
-            var.targets[0].id_type = "MATERIAL"
-            var.targets[0].id = mat
-            var.targets[0].data_path = f"ecoat.{name}" + (f"[{index}]" if index is not None else "")
+        _drive(script.inputs[name], mat, name, size)
+    if has_native(mat):
+        _drive_native(mat)
 
 
 def uv_metres_per_unit(obj: bpy.types.Object) -> float:
@@ -271,17 +520,20 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 
 
 def osl_problems(scene: bpy.types.Scene) -> list[str]:
-    """Why the coating would not render its data in this scene, for a report."""
+    """Why the coatings set to Measured would not render it in this scene, for
+    a report (none when every coating is set to Native)."""
+    if not any(m.ecoat.quality == "MEASURED" for m in coating_materials()):
+        return []
     problems = []
     if scene.render.engine != "CYCLES" or not scene.cycles.shading_system:
         problems.append(
-            "the coating renders its data in Cycles with Open Shading Language, which this scene has off; "
-            "until then it renders its fitted closures (no flakes)"
+            "Measured quality renders in Cycles with Open Shading Language, which this scene has off; "
+            "until then the coating renders Native"
         )
     if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
         problems.append(
-            "the coating's shader runs on the CPU (its trace() calls keep it off OptiX); "
-            "on the GPU it renders its fitted closures (no flakes)"
+            "Measured quality runs on the CPU (the shader's trace() calls keep it off GPUs); "
+            "on the GPU the coating renders Native"
         )
     return problems
 
@@ -353,8 +605,9 @@ def relink_packs() -> list[str]:
                 problems.append(f"{mat.name}: {e}")
                 continue
         # Verified by content (sizes and checksums the pack recorded), not only
-        # by the files being there: a truncated or zeroed pack is made again.
-        if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None:
+        # by the files being there: a truncated or zeroed pack is made again,
+        # and so is one made before Native (its format version is older).
+        if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None and has_native(mat):
             continue
         dataset = Path(bpy.path.abspath(mat.ecoat.dataset))
         try:
@@ -362,5 +615,7 @@ def relink_packs() -> list[str]:
         except EcoatError as e:
             problems.append(f"{mat.name}: {e}")
             continue
-        apply_pack(script, pack)
+        apply_pack(mat, pack)
+        scene = bpy.context.scene
+        route(mat, scene is not None and osl_runs(scene))
     return problems

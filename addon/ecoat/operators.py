@@ -67,6 +67,15 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         items=(("UV", "UV", "The mesh's UV map"), ("TRIPLANAR", "Triplanar", "Object space, the tile's size in mm")),
         default="UV",
     )
+    quality: EnumProperty(
+        name="Quality",
+        description="How the new coating renders (a shared material keeps its own)",
+        items=(
+            ("NATIVE", "Native", "Cycles' and EEVEE's own closures: every device and engine"),
+            ("MEASURED", "Measured", "The OSL shader where Cycles runs it on the CPU, else Native"),
+        ),
+        default="MEASURED",
+    )
     slots: EnumProperty(name="Slots", description="Which material slots to coat", items=SLOT_CHOICES, default="ACTIVE")
     slot_indices: StringProperty(
         name="Slot Indices",
@@ -140,6 +149,7 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             else:
                 shared = False
                 mat.ecoat.mapping = self.mapping
+                mat.ecoat.quality = self.quality
                 if tiles > 0:
                     mat.ecoat.tiles_per_uv = tiles
             material.assign(targets, mat, self.slots, indices)

@@ -65,6 +65,11 @@ MANIFEST_KEYS = (
     *("representation", "slot_count", "tile_size_mm", "atlas_pages", "cells"),
     *("shader_inputs", "shader_file_inputs", "files"),
 )
+# The manifest's "native" block (the Native rendering's textures and base,
+# SPEC §8): its texture files and its numbers.
+NATIVE_FILES = ("flake_normal", "flake_color", "flake_roughness", "view_color")
+NATIVE_COLOURS = ("diffuse_albedo", "glossy_color")
+NATIVE_NUMBERS = ("view_color_width", "glossy_roughness", "coat_weight", "coat_ior", "coat_roughness")
 _verified: dict[tuple[str, int, int], str] = {}  # (path, size, mtime_ns) -> sha1, checked this session
 
 
@@ -106,7 +111,36 @@ def _read_manifest(folder: Path) -> tuple[dict | None, str | None]:
     missing = [key for key in MANIFEST_KEYS if key not in manifest]
     if missing:
         return None, f"the manifest lacks {', '.join(missing)}"
+    problem = _native_problem(manifest.get("native"))
+    if problem is not None:
+        return None, problem
     return manifest, None
+
+
+def _native_problem(native) -> str | None:
+    """Why the manifest's "native" block cannot be used, or None. A pack
+    without one was made before Native rendering (and is made again)."""
+    if native is None:
+        return "the manifest has no Native textures (made by an older ecoat pack)"
+    if not isinstance(native, dict):
+        return "the manifest's Native block is not a JSON object"
+    for key in NATIVE_FILES:
+        if not isinstance(native.get(key), str):
+            return f"the manifest's Native block names no '{key}' file"
+    for key in NATIVE_COLOURS:
+        value = native.get(key)
+        if not (isinstance(value, list) and len(value) == 3 and all(_is_number(x) for x in value)):
+            return f"the manifest's Native '{key}' is not three numbers"
+    for key in NATIVE_NUMBERS:
+        if not _is_number(native.get(key)):
+            return f"the manifest's Native '{key}' is not a number"
+    return None
+
+
+def _is_number(value) -> bool:
+    import math
+
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _files_problem(folder: Path, manifest: dict) -> str | None:
@@ -117,7 +151,12 @@ def _files_problem(folder: Path, manifest: dict) -> str | None:
         return "the manifest's shader inputs are malformed"
     if not isinstance(files, dict):
         return "the manifest's file records are malformed"
-    named = {*pages, manifest["cells"], *(manifest["shader_inputs"].get(k) for k in manifest["shader_file_inputs"])}
+    named = {
+        *pages,
+        manifest["cells"],
+        *(manifest["shader_inputs"].get(k) for k in manifest["shader_file_inputs"]),
+        *(manifest["native"][k] for k in NATIVE_FILES),
+    }
     for name in sorted(named, key=str):
         record = files.get(name) if isinstance(name, str) else None
         if not isinstance(record, dict) or "/" in name or name.startswith("."):
@@ -382,3 +421,12 @@ def shader_inputs(pack: Pack) -> dict:
     for name in pack.manifest["shader_file_inputs"]:
         inputs[name] = str(pack.folder / inputs[name])
     return inputs
+
+
+def native_inputs(pack: Pack) -> dict:
+    """The pack's Native block (SPEC §8) as the pack wrote it, with its file
+    names made absolute."""
+    native = dict(pack.manifest["native"])
+    for name in NATIVE_FILES:
+        native[name] = str(pack.folder / native[name])
+    return native

@@ -14,10 +14,35 @@ MAPPINGS = (
     ("UV", "UV", "Tiles follow the mesh's UV map (tiles per UV unit)"),
     ("TRIPLANAR", "Triplanar", "Object-space projection with the tile's physical size, for meshes without good UVs"),
 )
+QUALITIES = (
+    (
+        "NATIVE",
+        "Native",
+        "The data distilled into Cycles' and EEVEE's own closures with per-texel flake textures: every device "
+        "and engine, the denoiser's passes, at a Principled BSDF's speed",
+    ),
+    (
+        "MEASURED",
+        "Measured",
+        "The measured data through the OSL shader (Cycles on the CPU), the faithful look; where it cannot run "
+        "(a GPU device, EEVEE, OSL off) the material renders Native, the device as it is",
+    ),
+)
 MAGNIFICATIONS = (
     ("LINEAR", "Bilinear", "Straight lines between texels: sharp, the data as measured"),
     ("SMOOTH", "Smooth", "Bicubic between texels: no visible texel grid in extreme close-ups"),
 )
+
+
+def _on_quality(self, context) -> None:
+    """Cycles' output follows the new Quality at once (the lights' sync does
+    the same for every coating when the scene's engine or device changes)."""
+    from . import material
+
+    mat = self.id_data
+    scene = getattr(context, "scene", None) or bpy.context.scene
+    if isinstance(mat, bpy.types.Material) and material.is_coating(mat):
+        material.route(mat, scene is not None and material.osl_runs(scene))
 
 
 class EcoatMaterialSettings(bpy.types.PropertyGroup):
@@ -29,6 +54,17 @@ class EcoatMaterialSettings(bpy.types.PropertyGroup):
     )
     representation: StringProperty(name="Representation", description="How the dataset was captured")
     images: IntProperty(name="Images", description="Images (light/camera pairs) in the dataset")
+    # Measured by default: the faithful look wherever it can run, and Native
+    # (never black) wherever it cannot, so an artist never has to pick to get
+    # a picture, and the final CPU render shows the data as measured.
+    quality: bpy.props.EnumProperty(
+        name="Quality",
+        description="How the coating renders: Native on every device and engine, Measured where Cycles runs OSL "
+        "on the CPU",
+        items=QUALITIES,
+        default="MEASURED",
+        update=_on_quality,
+    )
     exposure: FloatProperty(
         name="Exposure",
         description="Brightness in stops; 0 shows the data as measured",

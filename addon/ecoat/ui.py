@@ -46,6 +46,10 @@ def _draw(layout, context) -> None:
         box.label(text=f"{mat.ecoat.representation}, {mat.ecoat.images} images, {mat.ecoat.tile_mm:g} mm tiles")
         if mat.users > 1:
             box.label(text=f"Shared by {mat.users} users", icon="LINKED")
+        box.row().prop(mat.ecoat, "quality", expand=True)
+        note = material.quality_note(mat, scene)
+        if note:
+            box.label(text=note, icon="INFO")
         box.prop(mat.ecoat, "mapping")
         if mat.ecoat.mapping == "TRIPLANAR":
             box.prop(mat.ecoat, "tile_mm")

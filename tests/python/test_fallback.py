@@ -1,6 +1,6 @@
 """Where the OSL shader cannot run (OSL off, a GPU device) and in EEVEE, the
-coating renders its fitted closures as plain nodes, never black; checked with
-Cycles' SVM on the CPU against the fit's own formula."""
+coating renders Native (plain nodes), never black; checked with Cycles' SVM
+on the CPU against the fit's own formula."""
 
 from __future__ import annotations
 
@@ -32,9 +32,9 @@ def _ggx(alpha: float, wi: np.ndarray, wv: np.ndarray) -> np.ndarray:
     return d / (1 + lam(wi[..., 2]) + lam(wv[..., 2])) / (4 * wi[..., 2] * wv[..., 2])
 
 
-def test_without_osl_the_fitted_closures_render_as_their_formula(scene, tmp_path):
-    """A `ggx` dataset with Cycles' OSL off: Cycles (SVM) renders the fitted
-    Glossy BSDF, which must be the fit's formula under a point light,
+def test_without_osl_native_renders_as_the_fits_formula(scene, tmp_path):
+    """A `ggx` dataset with Cycles' OSL off: Cycles (SVM) renders Native, whose
+    Glossy BSDF must be the fit's formula under a point light,
     >= 40 dB; the report says so, and the device and engine stay."""
     dataset = tmp_path / "ggx.exr"
     r = run_ecoat(
@@ -49,15 +49,15 @@ def test_without_osl_the_fitted_closures_render_as_their_formula(scene, tmp_path
     select_only(obj)
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=1.0) == {"FINISHED"}
     assert scene.cycles.shading_system is False and scene.cycles.device == "CPU"
-    assert any("fitted closures" in p for p in material.osl_problems(scene))
+    assert any("renders Native" in p for p in material.osl_problems(scene))
     mat = obj.material_slots[0].material
     output = mat.node_tree.nodes[material.OUTPUT_NODE]
-    assert output.inputs["Surface"].links[0].from_node.name == material.FIT_SUM
+    assert output.inputs["Surface"].links[0].from_node.name == material.NATIVE_SUM
     image = read_exr(render.render_still(scene, tmp_path / "svm.exr"))
 
-    glossy = mat.node_tree.nodes[material.FIT_GLOSSY]
-    colour = np.array(glossy.inputs["Color"].default_value[:3])
-    alpha = glossy.inputs["Roughness"].default_value ** 2
+    nodes = mat.node_tree.nodes
+    colour = np.array(nodes[material.NATIVE_BASE["glossy_color"]].outputs[0].default_value[:3])
+    alpha = nodes[material.NATIVE_BASE["glossy_roughness"]].outputs[0].default_value ** 2
     assert colour == pytest.approx([0.9, 0.7, 0.5], abs=0.01)
     assert alpha == pytest.approx(0.16, abs=0.002)
     centres = np.array([(x, y, 0.0) for x, y in scenes.pixel_centres(32)])
@@ -68,7 +68,7 @@ def test_without_osl_the_fitted_closures_render_as_their_formula(scene, tmp_path
     f = _ggx(alpha, wi, wv)
     expected = (f * POWER / (4 * math.pi * d2) * wi[:, 2])[:, None] * colour
     value = psnr(image, expected.reshape(32, 32, 3))
-    print(f"fitted closures without OSL against their formula: {value:.1f} dB")
+    print(f"Native without OSL against the fit's formula: {value:.1f} dB")
     assert value >= 40.0
 
     # OSL on again: the shader is back on Cycles' output at the next sync.
@@ -78,25 +78,26 @@ def test_without_osl_the_fitted_closures_render_as_their_formula(scene, tmp_path
     assert output.inputs["Surface"].links[0].from_node.name == material.SCRIPT_NODE
 
 
-def test_a_gpu_device_gets_the_fitted_closures_and_eevee_its_own_output(scene, lambert_dataset):
+def test_a_gpu_device_gets_native_and_eevee_its_own_output(scene, lambert_dataset):
     obj = scenes.top_down_scene(scene, resolution=16, samples=1)
     scene.cycles.device = "GPU"
     select_only(obj)
     assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
     assert scene.cycles.device == "GPU"  # never switched
     tree = obj.material_slots[0].material.node_tree
-    assert tree.nodes[material.OUTPUT_NODE].inputs["Surface"].links[0].from_node.name == material.FIT_SUM
+    assert tree.nodes[material.OUTPUT_NODE].inputs["Surface"].links[0].from_node.name == material.NATIVE_SUM
     eevee = tree.nodes[material.EEVEE_OUTPUT_NODE]
-    assert eevee.target == "EEVEE" and eevee.inputs["Surface"].links[0].from_node.name == material.FIT_SUM
-    assert tree.nodes[material.FIT_DIFFUSE].inputs["Color"].default_value[0] == pytest.approx(1.0, abs=1e-3)
+    assert eevee.target == "EEVEE" and eevee.inputs["Surface"].links[0].from_node.name == material.NATIVE_SUM
+    albedo = tree.nodes[material.NATIVE_BASE["diffuse_albedo"]].outputs[0].default_value
+    assert albedo[0] == pytest.approx(1.0, abs=1e-3)
     scene.cycles.device = "CPU"
     bpy.context.view_layer.update()
     lights.sync_if_changed(scene)
     assert tree.nodes[material.OUTPUT_NODE].inputs["Surface"].links[0].from_node.name == material.SCRIPT_NODE
 
 
-def test_eevee_renders_the_fitted_closures(scene, tmp_path, lambert_dataset):
-    """EEVEE (the viewport's Material Preview too) shows the fitted Diffuse
+def test_eevee_renders_native(scene, tmp_path, lambert_dataset):
+    """EEVEE (the viewport's Material Preview too) shows Native's Diffuse
     BSDF of a white Lambertian: its mean within 10% of Cycles' own Diffuse
     BSDF under the same point light (EEVEE's shading is its own), not black."""
     obj = scenes.top_down_scene(scene, resolution=32, samples=16)
@@ -118,7 +119,7 @@ def test_eevee_renders_the_fitted_closures(scene, tmp_path, lambert_dataset):
 )
 def test_without_osl_a_metallic_paint_looks_as_its_data_does(scene, tmp_path, metallic_dataset, lamp, low, high):
     """The metallic preset on a plane at 45 degrees under a point light, the
-    world black: without OSL (a GPU, or EEVEE) the fitted closures alone must
+    world black: without OSL (a GPU, or EEVEE) the Native nodes alone must
     look as the data does with OSL. The ratio of their means (48 px, 32
     samples):
     - the lamp behind the camera, every pixel off the highlight: 0.6-1.25
