@@ -6,6 +6,20 @@
 //   coat     w F(n, wi.h) D G2 / (4 cos_i cos_o)        (a dielectric's reflection)
 // with alpha = roughness^2 and Cycles' height-correlated Smith G2.
 
+// x where it is positive and finite, else 0; c channel by channel. What the
+// shader hands Cycles as a closure weight or emission, and each sample of the
+// residual, so that no pixel goes below zero or NaN (SPEC §8). The test is
+// explicit: a NaN fails every comparison, and isfinite() catches infinities.
+float ecoat_nonnegative(float x)
+{
+    return isfinite(x) && x > 0.0 ? x : 0.0;
+}
+
+color ecoat_nonnegative(color c)
+{
+    return color(ecoat_nonnegative(c[0]), ecoat_nonnegative(c[1]), ecoat_nonnegative(c[2]));
+}
+
 struct EcoatFit {
     color diffuse;
     color glossy;
