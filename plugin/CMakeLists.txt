@@ -11,6 +11,7 @@ add_library(ecoat_core STATIC
   src/coating_model.cpp
   src/dataset.cpp
   src/lookup.cpp
+  src/native_fit.cpp
   src/pack.cpp
   src/physical_model.cpp
   src/reference.cpp

@@ -24,6 +24,7 @@
 
 #include "ecoat/closure_fit.h"
 #include "ecoat/log.h"
+#include "ecoat/native_fit.h"
 #include "texture_file.h"
 
 namespace ecoat {
@@ -40,11 +41,19 @@ namespace {
 // pack is replaced by rename from a fresh folder beside it, and nothing that
 // ecoat did not write is ever deleted.
 
+// Native's textures (pack.h), each named once.
+constexpr const char* kFlakeNormalFile = "ecoat_flake_normal.exr";
+constexpr const char* kFlakeColorFile = "ecoat_flake_color.exr";
+constexpr const char* kFlakeRoughnessFile = "ecoat_flake_roughness.exr";
+constexpr const char* kViewColorFile = "ecoat_view_color.exr";
+
 // The names ecoat writes into a pack folder (pack.h), and its temporaries.
 bool is_pack_file_name(const std::string& name)
 {
     if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_corners.exr" ||
-        name == "ecoat_pattern.exr" || name == "ecoat_means.exr" || name.rfind(".partial-", 0) == 0)
+        name == "ecoat_pattern.exr" || name == "ecoat_means.exr" || name == kFlakeNormalFile ||
+        name == kFlakeColorFile || name == kFlakeRoughnessFile || name == kViewColorFile ||
+        name.rfind(".partial-", 0) == 0)
         return true;
     const std::string prefix = "ecoat_atlas_", suffix = ".exr";
     if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
@@ -424,6 +433,61 @@ struct SlotMeans {
     }
 };
 
+// Native's textures (native_fit.h) and the manifest's "native" block. The
+// tile's rows are stored bottom row first: Blender's Image Texture reads
+// v = 0 at an image's last row, where OpenImageIO (the OSL shader's
+// texture()) reads its first, so the same tile coordinates show the same
+// texel in both.
+using TextureWriter = std::function<Status(const ImageBuf&, const std::string&, bool)>;
+
+Result<nlohmann::json> write_native(const NativeFit& fit, const TextureWriter& write)
+{
+    using R = Result<nlohmann::json>;
+    const int w = fit.width, h = fit.height;
+    ImageBuf normal(ImageSpec(w, h, 3, TypeDesc::HALF), OIIO::InitializePixels::Yes);
+    ImageBuf colour(ImageSpec(w, h, 3, TypeDesc::FLOAT), OIIO::InitializePixels::Yes);
+    ImageBuf roughness(ImageSpec(w, h, 3, TypeDesc::HALF), OIIO::InitializePixels::Yes);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const FlakeTexel& f = fit.flakes[size_t(y) * size_t(w) + size_t(x)];
+            const int row = h - 1 - y;
+            // Blender's Normal Map: rgb = n / 2 + 1/2 in (tangent, bitangent, normal).
+            const float n[3] = {float(0.5 * f.normal.x + 0.5), float(0.5 * f.normal.y + 0.5),
+                                float(0.5 * f.normal.z + 0.5)};
+            const float c[3] = {f.color.r, f.color.g, f.color.b};
+            const float r[3] = {float(f.roughness), float(f.roughness), float(f.roughness)};
+            normal.setpixel(x, row, n, 3);
+            colour.setpixel(x, row, c, 3);
+            roughness.setpixel(x, row, r, 3);
+        }
+    ImageBuf view(ImageSpec(int(fit.view_color.size()), 1, 3, TypeDesc::FLOAT), OIIO::InitializePixels::Yes);
+    for (size_t k = 0; k < fit.view_color.size(); ++k) {
+        const float v[3] = {fit.view_color[k].r, fit.view_color[k].g, fit.view_color[k].b};
+        view.setpixel(int(k), 0, v, 3);
+    }
+    for (const auto& [image, name] : {std::pair{&normal, kFlakeNormalFile},
+                                      {&colour, kFlakeColorFile},
+                                      {&roughness, kFlakeRoughnessFile},
+                                      {&view, kViewColorFile}})
+        if (Status st = write(*image, name, false); !st) return R::failure(st.error());
+    const ClosureFit& b = fit.base;
+    return nlohmann::json{
+        {"flake_normal", kFlakeNormalFile},
+        {"flake_color", kFlakeColorFile},
+        {"flake_roughness", kFlakeRoughnessFile},
+        {"view_color", kViewColorFile},
+        {"view_color_width", int(fit.view_color.size())},
+        {"tile_width", w},
+        {"tile_height", h},
+        {"diffuse_albedo", {b.diffuse.r, b.diffuse.g, b.diffuse.b}},
+        {"glossy_color", {b.glossy.r, b.glossy.g, b.glossy.b}},
+        {"glossy_roughness", b.glossy_roughness},
+        {"coat_weight", b.coat_weight},
+        {"coat_ior", b.coat_ior},
+        {"coat_roughness", b.coat_roughness},
+    };
+}
+
 // Writes the pages, the cell table and the manifest; `load` fills the texels
 // of a run of slots (slot-major), so only one page's worth is held at a time.
 using TileSource = std::function<Status(int first, int count, std::vector<float>& out)>;
@@ -481,6 +545,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         files[name] = *record;
         return Status{};
     };
+    NativeAccumulator native(d.plan, tw, th);
+    std::vector<Rgb> lows(size_t(d.slot_count()));
     std::vector<float> tiles;
     for (int p = 0; p < pl.pages; ++p) {
         int first = p * pl.slots_per_page, count = std::min(pl.slots_per_page, d.slot_count() - first);
@@ -491,6 +557,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         for (int k = 0; k < count; ++k) {
             const float* tile = tiles.data() + size_t(k) * texels * 3;
             stats.add(first + k, tile, texels);
+            lows[size_t(first + k)] = lower_envelope(tile, texels);
+            native.add(first + k, tile, lows[size_t(first + k)]);
             // The tile inside its gutter of wrapped edges.
             for (int y = 0; y < ph; ++y)
                 for (int x = 0; x < pw; ++x) {
@@ -594,14 +662,14 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         if (Status st = write_texture(means, "ecoat_means.exr", false); !st) return st;
     }
 
-    // Cycles' own closures fitted to the data; the shader's emission adds
-    // only what they miss.
-    auto means = mean_tile_dataset(layout, stats.means);
-    if (!means) return in_pack(Status::failure(means.error()));
-    DatasetEvaluator mean_evaluator(std::make_shared<Dataset>(std::move(*means)), options);
-    const double ior = d.header.plan.refraction_ior > 1.0 ? d.header.plan.refraction_ior : 1.5;
-    const ClosureFit fit = fit_closures(mean_evaluator, fit_directions(d.plan), ior);
+    // Cycles' own closures fitted to each image's lower envelope: the
+    // shader's emission adds what they miss (never negative where the data is
+    // above the envelope), Native's flakes add it per texel.
+    const ClosureFit fit = fit_base(layout, lows, options);
     log_info(closure_fit_summary(fit));
+    const NativeFit flakes = native.finish(fit, lows);
+    auto native_inputs = write_native(flakes, write_texture);
+    if (!native_inputs) return Status::failure(native_inputs.error());
 
     // The shader's inputs that the pack decides, keyed by the shader's own
     // parameter names (osl/ecoat_coating.osl): the add-on copies them onto the
@@ -666,6 +734,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
         {"shader_inputs", inputs},
         {"shader_file_inputs", file_inputs},
+        {"native", *native_inputs},
         {"files", files},
     };
     fs::path manifest = dir / "ecoat_pack.json";

@@ -12,6 +12,7 @@ add_executable(ecoat_tests
   dataset_test.cpp
   lookup_test.cpp
   pack_test.cpp
+  native_fit_test.cpp
   world_test.cpp
   physical_model_test.cpp
 )

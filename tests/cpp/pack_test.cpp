@@ -7,6 +7,8 @@
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -155,11 +157,11 @@ TEST(Pack, AMetallicPaintsClearCoatIsFitted)
     // what is left) to follow the data everywhere else.
     EXPECT_LT(j["closure_fit_residual"].get<double>(), 0.5);
 
-    // Off the highlight (theta_h 25 to 45 degrees), where most of a surface's
-    // pixels are, the fit is the tile's mean within 20% (0.87-0.92 seen, a
-    // little under: overshoots weigh 16x; a fit of absolute errors, which the
-    // highlight decided, was 16x the data there), and at the highlight within
-    // 10% (0.99-1.01 seen).
+    // The fit follows each image's lower envelope (native_fit.h), so that the
+    // residual above it is not negative: off the highlight (theta_h 25 to 45
+    // degrees), where most of a surface's pixels are, within 25% of the
+    // tile's darkest texel, and at the highlight within 10% of it (0.86-0.96
+    // seen), and never more than 2% above it.
     ClosureFit fit;
     fit.diffuse = {in["diffuse_albedo"][0].get<float>(), in["diffuse_albedo"][1].get<float>(),
                    in["diffuse_albedo"][2].get<float>()};
@@ -170,17 +172,20 @@ TEST(Pack, AMetallicPaintsClearCoatIsFitted)
     fit.coat_ior = in["coat_ior"].get<double>();
     fit.coat_roughness = in["coat_roughness"].get<double>();
     DatasetEvaluator data(std::make_shared<const Dataset>(d));
-    auto mean_green = [&](const HalfDiffDeg& a) {
-        double sum = 0.0;
+    auto lowest_green = [&](const HalfDiffDeg& a) {
+        double low = 1e300;
         for (int y = 0; y < 4; ++y)
-            for (int x = 0; x < 4; ++x) sum += data.evaluate_half_diff(a, (x + 0.5) / 4, (y + 0.5) / 4).g;
-        return sum / 16.0;
+            for (int x = 0; x < 4; ++x)
+                low = std::min(low, double(data.evaluate_half_diff(a, (x + 0.5) / 4, (y + 0.5) / 4).g));
+        return low;
     };
     for (double theta_h : {0.0, 25.0, 35.0, 45.0})
         for (double theta_d : {10.0, 30.0}) {
             const HalfDiffDeg a{theta_h, 0.0, theta_d, 90.0};
             const DirectionPair p = directions_from_half_diff(a);
-            const double ratio = closure_fit_brdf(fit, p.wi, p.wv).g / mean_green(a);
+            const double ratio = closure_fit_brdf(fit, p.wi, p.wv).g / lowest_green(a);
+            std::printf("theta_h %.0f theta_d %.0f: fit / lowest texel %.3f\n", theta_h, theta_d, ratio);
+            EXPECT_LT(ratio, 1.02) << "the fit above the lower envelope at theta_h " << theta_h;
             if (theta_h == 0.0) {
                 EXPECT_NEAR(ratio, 1.0, 0.1) << "theta_h " << theta_h << " theta_d " << theta_d;
             } else {

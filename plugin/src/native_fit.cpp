@@ -1,0 +1,391 @@
+#include "ecoat/native_fit.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <thread>
+
+#include "ecoat/lookup.h"
+#include "shading.h"
+
+namespace ecoat {
+
+namespace {
+
+// The fit's grids: flake roughness (Blender's), the flake normal's tilt from
+// the surface normal (degrees) and, for data that know azimuths, its azimuth.
+constexpr std::array<double, 9> kRoughness = {0.06, 0.1, 0.15, 0.2, 0.27, 0.35, 0.45, 0.6, 0.8};
+constexpr double kTiltStep = 2.5, kMaxTilt = 70.0;
+constexpr int kTilts = int(kMaxTilt / kTiltStep) + 1;
+constexpr double kAzimuthStep = 15.0;
+constexpr int kAzimuths = int(360.0 / kAzimuthStep);
+constexpr int kRingAzimuths = 12;  // an isotropic flake's energy: the mean over its azimuths
+constexpr double kMaxElevation = 87.0;
+
+double luminance(double r, double g, double b)
+{
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b;
+}
+
+// What a Glossy BSDF about normal n shows as the data's BRDF (the header's
+// formula); 0 where either direction is below the surface or the flake.
+double flake_brdf(Vec3 n, double alpha, Vec3 wi, Vec3 wv)
+{
+    const double ci = dot(n, wi), co = dot(n, wv);
+    if (ci <= 0.0 || co <= 0.0 || wi.z <= 0.0 || wv.z <= 0.0) return 0.0;
+    const Vec3 t = normalize(cross(std::fabs(n.x) > 0.9 ? Vec3{0, 1, 0} : Vec3{1, 0, 0}, n));
+    const Vec3 b = cross(n, t);
+    return shading::cycles_ggx_reflection(alpha, {dot(wi, t), dot(wi, b), ci}, {dot(wv, t), dot(wv, b), co}) *
+           ci / wi.z;
+}
+
+struct Pair {
+    int slot;
+    Vec3 wi, wv, h;  // h: the half vector, or for isotropic data its tilt in the x-z plane
+};
+
+std::vector<Pair> captured_pairs(const SamplingPlan& plan, bool isotropic)
+{
+    std::vector<Pair> out;
+    for (int s = 0; s < int(plan.samples.size()); ++s) {
+        const Sample& p = plan.samples[size_t(s)];
+        if (p.theta_i > kMaxElevation || p.theta_v > kMaxElevation) continue;
+        const Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
+        Vec3 h = normalize(wi + wv);
+        if (isotropic) h = {std::sqrt(h.x * h.x + h.y * h.y), 0.0, h.z};
+        out.push_back({s, wi, wv, h});
+    }
+    return out;
+}
+
+bool is_isotropic(const SamplingPlan& plan)
+{
+    const Representation r = plan.options.representation;
+    return r == Representation::isotropic || r == Representation::bivariate_isotropic;
+}
+
+// A texel's own number in [0, 1): splitmix64 of its index and the seed.
+double texel_random(std::uint64_t index, std::uint64_t seed)
+{
+    std::uint64_t z = index * 0x9E3779B97F4A7C15ull + seed * 0xBF58476D1CE4E5B9ull + 1;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return double(z >> 11) * 0x1.0p-53;
+}
+
+// The base's colour table at facing f, read as Blender's Image Texture reads
+// it (linear between bin centres, extended at the ends).
+double view_factor(const std::vector<Rgb>& table, double facing, int channel)
+{
+    if (table.empty()) return 1.0;
+    const double x = std::clamp(facing, 0.0, 1.0) * double(table.size()) - 0.5;
+    const int k0 = std::clamp(int(std::floor(x)), 0, int(table.size()) - 1);
+    const int k1 = std::min(k0 + 1, int(table.size()) - 1);
+    const double t = std::clamp(x - std::floor(x), 0.0, 1.0) * (x >= 0.0 ? 1.0 : 0.0);
+    auto at = [&](int k) {
+        const Rgb& c = table[size_t(k)];
+        return channel == 0 ? c.r : channel == 1 ? c.g : c.b;
+    };
+    return at(k0) + (at(k1) - at(k0)) * t;
+}
+
+// The model's sums over the captured pairs for each normal and roughness of
+// the grid: the energy (what a colour of 1 shows in all), and the half
+// vectors weighted by the BRDF (how far the lobe spreads over the pairs).
+struct ModelTable {
+    int azimuths = 1;
+    std::vector<double> energy, weight;
+    std::vector<Vec3> spread;
+    size_t index(int k, int j, size_t m) const
+    {
+        return (size_t(k) * size_t(azimuths) + size_t(j)) * kRoughness.size() + m;
+    }
+};
+
+ModelTable model_table(const std::vector<Pair>& pairs, bool isotropic, int threads)
+{
+    ModelTable t;
+    t.azimuths = isotropic ? 1 : kAzimuths;
+    const size_t n = size_t(kTilts) * size_t(t.azimuths) * kRoughness.size();
+    t.energy.assign(n, 0.0);
+    t.weight.assign(n, 0.0);
+    t.spread.assign(n, Vec3{0, 0, 0});
+    auto rows = [&](int k0, int k1) {
+        for (int k = k0; k < k1; ++k)
+            for (int j = 0; j < t.azimuths; ++j)
+                for (size_t m = 0; m < kRoughness.size(); ++m) {
+                    const double alpha = kRoughness[m] * kRoughness[m];
+                    const size_t at = t.index(k, j, m);
+                    for (const Pair& p : pairs) {
+                        if (isotropic) {
+                            // Aligned with the pair's half vector for the spread,
+                            // averaged over the azimuths for the energy.
+                            const Vec3 h3 = normalize(p.wi + p.wv);
+                            const double phi = azimuth_deg(h3);
+                            const double g = flake_brdf(direction_deg(k * kTiltStep, phi), alpha, p.wi, p.wv);
+                            double ring = 0.0;
+                            for (int q = 0; q < kRingAzimuths; ++q)
+                                ring += flake_brdf(direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths),
+                                                   alpha, p.wi, p.wv);
+                            t.energy[at] += ring / kRingAzimuths;
+                            t.weight[at] += g;
+                            t.spread[at] = t.spread[at] + g * p.h;
+                        } else {
+                            const double g =
+                                flake_brdf(direction_deg(k * kTiltStep, j * kAzimuthStep), alpha, p.wi, p.wv);
+                            t.energy[at] += g;
+                            t.weight[at] += g;
+                            t.spread[at] = t.spread[at] + g * p.h;
+                        }
+                    }
+                }
+    };
+    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::clamp(threads, 1, kTilts);
+    std::vector<std::thread> pool;
+    for (int w = 0; w < threads; ++w)
+        pool.emplace_back(rows, kTilts * w / threads, kTilts * (w + 1) / threads);
+    for (auto& th : pool) th.join();
+    return t;
+}
+
+// Per facing bin, what the data's lower envelope asks of the base's diffuse
+// and glossy (the coat's share taken off) over what they give.
+std::vector<Rgb> view_color_table(const ClosureFit& base, const std::vector<Pair>& pairs,
+                                  std::span<const Rgb> lows)
+{
+    ClosureFit coat_only = base;
+    coat_only.diffuse = {};
+    coat_only.glossy = {};
+    ClosureFit lobes = base;
+    lobes.coat_weight = 0.0;
+    std::vector<std::array<double, 6>> sums(kViewColorBins, std::array<double, 6>{0, 0, 0, 0, 0, 0});
+    for (const Pair& p : pairs) {
+        const Rgb coat = closure_fit_brdf(coat_only, p.wi, p.wv), model = closure_fit_brdf(lobes, p.wi, p.wv);
+        const Rgb low = lows[size_t(p.slot)];
+        const double w = p.wi.z * p.wv.z;
+        const int bin = std::clamp(int((1.0 - p.wv.z) * kViewColorBins), 0, kViewColorBins - 1);
+        const double target[3] = {low.r - coat.r, low.g - coat.g, low.b - coat.b};
+        const double given[3] = {model.r, model.g, model.b};
+        if (!std::isfinite(target[0] + target[1] + target[2])) continue;
+        for (int c = 0; c < 3; ++c) {
+            sums[size_t(bin)][size_t(c)] += w * target[c];
+            sums[size_t(bin)][size_t(c) + 3] += w * given[c];
+        }
+    }
+    std::vector<Rgb> table(kViewColorBins);
+    std::vector<bool> known(kViewColorBins, false);
+    for (int k = 0; k < kViewColorBins; ++k) {
+        const auto& s = sums[size_t(k)];
+        const double given = s[3] + s[4] + s[5];
+        if (!(given > 1e-12)) continue;
+        auto ratio = [&](int c) {
+            const double g = s[size_t(c) + 3];
+            return float(g > 1e-12 ? std::clamp(s[size_t(c)] / g, 0.0, 4.0) : 1.0);
+        };
+        table[size_t(k)] = {ratio(0), ratio(1), ratio(2)};
+        known[size_t(k)] = true;
+    }
+    // Bins no image looked from take their nearest neighbour's value.
+    for (int k = 0; k < kViewColorBins; ++k) {
+        if (known[size_t(k)]) continue;
+        int best = -1;
+        for (int d = 1; d < kViewColorBins && best < 0; ++d) {
+            if (k - d >= 0 && known[size_t(k - d)])
+                best = k - d;
+            else if (k + d < kViewColorBins && known[size_t(k + d)])
+                best = k + d;
+        }
+        table[size_t(k)] = best >= 0 ? table[size_t(best)] : Rgb{1.f, 1.f, 1.f};
+    }
+    return table;
+}
+
+}  // namespace
+
+Rgb lower_envelope(const float* tile, size_t texels)
+{
+    if (texels == 0) return {};
+    std::vector<float> values(texels);
+    const size_t at = size_t(0.02 * double(texels - 1));
+    float out[3];
+    for (int c = 0; c < 3; ++c) {
+        for (size_t k = 0; k < texels; ++k) values[k] = tile[k * 3 + size_t(c)];
+        std::nth_element(values.begin(), values.begin() + long(at), values.end());
+        out[c] = std::isfinite(values[at]) ? std::max(0.f, values[at]) : 0.f;
+    }
+    return {out[0], out[1], out[2]};
+}
+
+NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height)
+    : plan_(plan),
+      width_(tile_width),
+      height_(tile_height),
+      isotropic_(is_isotropic(plan)),
+      sums_(size_t(tile_width) * size_t(tile_height))
+{
+}
+
+void NativeAccumulator::add(int slot, const float* tile, Rgb low)
+{
+    if (slot < 0 || slot >= int(plan_.samples.size())) return;
+    const Sample& p = plan_.samples[size_t(slot)];
+    if (p.theta_i > kMaxElevation || p.theta_v > kMaxElevation) return;
+    Vec3 h = normalize(direction_deg(p.theta_i, p.phi_i) + direction_deg(p.theta_v, p.phi_v));
+    if (isotropic_) h = {std::sqrt(h.x * h.x + h.y * h.y), 0.0, h.z};
+    const double lo[3] = {low.r, low.g, low.b};
+    for (size_t k = 0; k < sums_.size(); ++k) {
+        double r[3];
+        for (int c = 0; c < 3; ++c) r[c] = std::max(0.0, double(tile[k * 3 + size_t(c)]) - lo[c]);
+        const double y = luminance(r[0], r[1], r[2]);
+        if (!std::isfinite(y) || y <= 0.0) continue;
+        Sums& s = sums_[k];
+        s.weight += y;
+        s.h1 = s.h1 + y * h;
+        s.h2 = s.h2 + (y * y) * h;
+        for (int c = 0; c < 3; ++c) s.rgb[c] += r[c];
+    }
+}
+
+NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb> lows, std::uint64_t seed,
+                                    int threads) const
+{
+    NativeFit fit;
+    fit.base = base;
+    fit.width = width_;
+    fit.height = height_;
+    const std::vector<Pair> pairs = captured_pairs(plan_, isotropic_);
+    fit.view_color = view_color_table(base, pairs, lows);
+    fit.flakes.assign(sums_.size(), FlakeTexel{});
+    if (pairs.empty()) return fit;
+    const ModelTable table = model_table(pairs, isotropic_, threads);
+    for (size_t k = 0; k < sums_.size(); ++k) {
+        const Sums& s = sums_[k];
+        FlakeTexel& f = fit.flakes[k];
+        if (!(s.weight > 0.0) || !(length(s.h2) > 0.0)) continue;
+        double tilt, azimuth;
+        if (isotropic_) {
+            tilt = std::atan2(s.h2.x, s.h2.z) * kRadToDeg;
+            azimuth = 360.0 * texel_random(k, seed);
+        } else {
+            const SphericalDeg a = spherical_angles_deg(s.h2);
+            tilt = a.theta;
+            azimuth = a.phi;
+        }
+        tilt = std::clamp(tilt, 0.0, kMaxTilt);
+        const int ki = std::clamp(int(std::lround(tilt / kTiltStep)), 0, kTilts - 1);
+        const int ji = isotropic_ ? 0 : int(std::lround(azimuth / kAzimuthStep)) % kAzimuths;
+        // The roughness whose lobe spreads over the pairs as the texel's
+        // excess does (the mean resultant length of its half vectors).
+        const double data_spread = length(s.h1) / s.weight;
+        size_t best = 0;
+        double best_gap = 1e300;
+        for (size_t m = 0; m < kRoughness.size(); ++m) {
+            const size_t at = table.index(ki, ji, m);
+            if (!(table.weight[at] > 0.0)) continue;
+            const double gap = std::fabs(length(table.spread[at]) / table.weight[at] - data_spread);
+            if (gap < best_gap) {
+                best_gap = gap;
+                best = m;
+            }
+        }
+        const double energy = table.energy[table.index(ki, ji, best)];
+        if (!(energy > 0.0)) continue;
+        f.normal = direction_deg(tilt, azimuth);
+        f.roughness = kRoughness[best];
+        auto colour = [&](int c) { return float(std::min(1e4, s.rgb[c] / energy)); };
+        f.color = {colour(0), colour(1), colour(2)};
+    }
+    return fit;
+}
+
+Rgb native_brdf(const NativeFit& fit, int x, int y, Vec3 wi, Vec3 wv)
+{
+    if (wi.z <= 0.0 || wv.z <= 0.0) return {};
+    ClosureFit lobes = fit.base, coat = fit.base;
+    lobes.coat_weight = 0.0;
+    coat.diffuse = {};
+    coat.glossy = {};
+    const Rgb l = closure_fit_brdf(lobes, wi, wv), c = closure_fit_brdf(coat, wi, wv);
+    const double facing = 1.0 - wv.z;
+    const FlakeTexel& f = fit.flakes[size_t(y) * size_t(fit.width) + size_t(x)];
+    const double g = (f.color.r > 0.f || f.color.g > 0.f || f.color.b > 0.f)
+                         ? flake_brdf(f.normal, f.roughness * f.roughness, wi, wv)
+                         : 0.0;
+    auto channel = [&](double lobe, double co, double flake, int k) {
+        return float(lobe * view_factor(fit.view_color, facing, k) + co + flake * g);
+    };
+    return {channel(l.r, c.r, f.color.r, 0), channel(l.g, c.g, f.color.g, 1),
+            channel(l.b, c.b, f.color.b, 2)};
+}
+
+NativeFit statistical_flakes(const NativeFit& direct, std::uint64_t seed)
+{
+    NativeFit out = direct;
+    const size_t n = direct.flakes.size();
+    std::mt19937_64 rng(seed);
+    std::vector<size_t> tilts(n), looks(n);
+    for (size_t k = 0; k < n; ++k) tilts[k] = looks[k] = k;
+    std::shuffle(tilts.begin(), tilts.end(), rng);
+    std::shuffle(looks.begin(), looks.end(), rng);
+    std::uniform_real_distribution<double> turn(0.0, 360.0);
+    for (size_t k = 0; k < n; ++k) {
+        const double tilt = std::acos(std::clamp(direct.flakes[tilts[k]].normal.z, -1.0, 1.0)) * kRadToDeg;
+        out.flakes[k].normal = direction_deg(tilt, turn(rng));
+        out.flakes[k].color = direct.flakes[looks[k]].color;
+        out.flakes[k].roughness = direct.flakes[looks[k]].roughness;
+    }
+    return out;
+}
+
+NativeError native_fit_error(const Dataset& d, const NativeFit& fit)
+{
+    const int tw = d.header.tile_width, th = d.header.tile_height;
+    double err = 0.0, ref = 0.0, mean_err = 0.0, mean_ref = 0.0;
+    for (const Pair& p : captured_pairs(d.plan, false)) {
+        const double w = p.wi.z * p.wv.z;
+        double data_sum = 0.0, model_sum = 0.0;
+        for (int y = 0; y < th; ++y)
+            for (int x = 0; x < tw; ++x) {
+                const float* v = d.texel(p.slot, x, y);
+                const Rgb m = native_brdf(fit, x, y, p.wi, p.wv);
+                const double dv = luminance(v[0], v[1], v[2]), mv = luminance(m.r, m.g, m.b);
+                err += w * (dv - mv) * (dv - mv);
+                ref += w * dv * dv;
+                data_sum += dv;
+                model_sum += mv;
+            }
+        const double texels = double(tw) * th;
+        mean_err += w * (data_sum - model_sum) * (data_sum - model_sum) / (texels * texels);
+        mean_ref += w * data_sum * data_sum / (texels * texels);
+    }
+    return {ref > 0.0 ? std::sqrt(err / ref) : 0.0, mean_ref > 0.0 ? std::sqrt(mean_err / mean_ref) : 0.0};
+}
+
+ClosureFit fit_base(const Dataset& layout, const std::vector<Rgb>& lows, const LookupOptions& options)
+{
+    auto lower = mean_tile_dataset(layout, lows);
+    if (!lower) return {};
+    DatasetEvaluator evaluator(std::make_shared<Dataset>(std::move(*lower)), options);
+    const double ior = layout.header.plan.refraction_ior > 1.0 ? layout.header.plan.refraction_ior : 1.5;
+    return fit_closures(evaluator, fit_directions(layout.plan), ior);
+}
+
+NativeFit fit_native(const Dataset& d, std::uint64_t seed)
+{
+    const size_t texels = size_t(d.header.tile_width) * size_t(d.header.tile_height);
+    NativeAccumulator acc(d.plan, d.header.tile_width, d.header.tile_height);
+    std::vector<Rgb> lows(size_t(d.slot_count()));
+    for (int s = 0; s < d.slot_count(); ++s) {
+        const float* tile = d.texel(s, 0, 0);
+        lows[size_t(s)] = lower_envelope(tile, texels);
+        acc.add(s, tile, lows[size_t(s)]);
+    }
+    const ClosureFit base = fit_base(d, lows, LookupOptions{});
+    return acc.finish(base, lows, seed);
+}
+
+}  // namespace ecoat
