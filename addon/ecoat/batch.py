@@ -341,7 +341,13 @@ def _render_frames(
                 continue
             print(f"batch: [{done}/{total}] {problem}: rendering the frame again", flush=True)
         scene.frame_set(frame)
-        lights.sync(scene)  # the lights and the world's table (a changed world baked)
+        # The lights and the world's table (a changed world baked): synced for
+        # the first frame, then only when their signature changed. A sync
+        # re-creates the lights' drivers on the Script node, and Cycles then
+        # compiles the coating's shader again even with Persistent Data
+        # (docs/measured.md); moving lights follow their drivers without one.
+        if rendered == 0 or scene.ecoat.light_signature != lights.signature(scene):
+            lights.sync(scene)
         start = time.perf_counter()
         # Rendered under temporary names and renamed only once both read back
         # whole: a full disk or a kill never leaves a frame that looks done.
