@@ -13,6 +13,7 @@ GPUs run) and by EEVEE, against Cycles' own closures:
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 import subprocess
@@ -24,7 +25,7 @@ import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 from test_world import hdri_world, softbox_hdri
 
-from ecoat import lights, material, render
+from ecoat import lights, material, packing, render
 
 import scenes
 from conftest import psnr, read_exr, run_ecoat, select_only
@@ -289,3 +290,40 @@ def test_native_shows_the_metallic_flakes_in_cycles_its_albedo_pass_and_eevee(sc
     assert math.isfinite(cycles) and cycles >= 3.0 * principled
     assert albedo_contrast >= 0.5 * cycles
     assert eevee >= 0.5 * cycles
+
+
+def test_a_pack_without_native_is_made_again(tmp_path, lambert_dataset):
+    """A pack whose manifest has no "native" block (made before Native, its
+    format version unchanged by hand) is refused with a reason naming it, and
+    the cache makes it again, with the block."""
+    cache = tmp_path / "cache"
+    pack = packing.ensure_pack(lambert_dataset, cache)
+    manifest_path = pack.folder / packing.MANIFEST
+    manifest = json.loads(manifest_path.read_text())
+    assert all(manifest["native"][k] in manifest["files"] for k in packing.NATIVE_FILES)
+    del manifest["native"]
+    manifest_path.write_text(json.dumps(manifest))
+    assert "no Native" in packing.pack_problem(pack.folder)
+    assert "native" in packing.ensure_pack(lambert_dataset, cache).manifest
+
+
+def test_a_material_made_before_native_is_rebuilt(scene, lambert_dataset):
+    """A coating without Native nodes (an old .blend: here they are removed)
+    gets a note, keeps the shader on Cycles' output (never black on the
+    CPU), and is rebuilt, with its drivers, when its packs are relinked (as
+    on opening the file)."""
+    obj = scenes.top_down_scene(scene, resolution=16, samples=1)
+    mat = _assign(obj, lambert_dataset)
+    tree = mat.node_tree
+    frame = tree.nodes[material.NATIVE_FRAME]
+    for node in [n for n in tree.nodes if n.parent == frame] + [frame]:
+        tree.nodes.remove(node)
+    assert not material.has_native(mat) and "before Native" in material.quality_note(mat, scene)
+    scene.cycles.shading_system = False
+    material.route(mat, material.osl_runs(scene))
+    assert _source(mat, material.OUTPUT_NODE) == material.SCRIPT_NODE
+    assert material.relink_packs() == []
+    assert material.has_native(mat) and material.quality_note(mat, scene) is not None  # OSL is off
+    assert _source(mat, material.OUTPUT_NODE) == material.NATIVE_SUM
+    driven = {f.data_path for f in tree.animation_data.drivers}
+    assert 'nodes["ecoat native exposure"].outputs[0].default_value' in driven
