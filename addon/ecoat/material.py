@@ -593,6 +593,9 @@ def relink_packs() -> list[str]:
 
     problems = []
     for mat in coating_materials():
+        # Older .blend files kept Auto: the coating would join the light tree.
+        if mat.cycles.emission_sampling != "NONE":
+            mat.cycles.emission_sampling = "NONE"
         script = mat.node_tree.nodes.get(SCRIPT_NODE)
         if script is None:
             continue

@@ -41,9 +41,12 @@ double flake_brdf(Vec3 n, double alpha, Vec3 wi, Vec3 wv)
            ci / wi.z;
 }
 
+// A captured pair, its weight cos_i cos_v (how much it lights a pixel: the
+// fit's every sum is weighted by it, as the closures' fit is).
 struct Pair {
     int slot;
     Vec3 wi, wv, h;  // h: the half vector, or for isotropic data its tilt in the x-z plane
+    double w;
 };
 
 std::vector<Pair> captured_pairs(const SamplingPlan& plan, bool isotropic)
@@ -55,7 +58,7 @@ std::vector<Pair> captured_pairs(const SamplingPlan& plan, bool isotropic)
         const Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
         Vec3 h = normalize(wi + wv);
         if (isotropic) h = {std::sqrt(h.x * h.x + h.y * h.y), 0.0, h.z};
-        out.push_back({s, wi, wv, h});
+        out.push_back({s, wi, wv, h, wi.z * wv.z});
     }
     return out;
 }
@@ -130,18 +133,58 @@ ModelTable model_table(const std::vector<Pair>& pairs, bool isotropic, int threa
                             for (int q = 0; q < kRingAzimuths; ++q)
                                 ring += flake_brdf(direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths),
                                                    alpha, p.wi, p.wv);
-                            t.energy[at] += ring / kRingAzimuths;
-                            t.weight[at] += g;
-                            t.spread[at] = t.spread[at] + g * p.h;
+                            t.energy[at] += p.w * ring / kRingAzimuths;
+                            t.weight[at] += p.w * g;
+                            t.spread[at] = t.spread[at] + (p.w * g) * p.h;
                         } else {
                             const double g =
                                 flake_brdf(direction_deg(k * kTiltStep, j * kAzimuthStep), alpha, p.wi, p.wv);
-                            t.energy[at] += g;
-                            t.weight[at] += g;
-                            t.spread[at] = t.spread[at] + g * p.h;
+                            t.energy[at] += p.w * g;
+                            t.weight[at] += p.w * g;
+                            t.spread[at] = t.spread[at] + (p.w * g) * p.h;
                         }
                     }
                 }
+    };
+    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::clamp(threads, 1, kTilts);
+    std::vector<std::thread> pool;
+    for (int w = 0; w < threads; ++w)
+        pool.emplace_back(rows, kTilts * w / threads, kTilts * (w + 1) / threads);
+    for (auto& th : pool) th.join();
+    return t;
+}
+
+// Isotropic data: per tilt, roughness and pair, the flake's BRDF's mean over
+// its azimuths and the mean of its square.
+struct RingTable {
+    size_t pairs = 0;
+    std::vector<float> mean, square;
+    size_t index(int k, size_t m) const { return (size_t(k) * kRoughness.size() + m) * pairs; }
+};
+
+RingTable ring_table(const std::vector<Pair>& pairs, int threads)
+{
+    RingTable t;
+    t.pairs = pairs.size();
+    t.mean.assign(size_t(kTilts) * kRoughness.size() * t.pairs, 0.f);
+    t.square.assign(t.mean.size(), 0.f);
+    auto rows = [&](int k0, int k1) {
+        for (int k = k0; k < k1; ++k)
+            for (size_t m = 0; m < kRoughness.size(); ++m) {
+                const double alpha = kRoughness[m] * kRoughness[m];
+                for (size_t p = 0; p < t.pairs; ++p) {
+                    double sum = 0.0, sum2 = 0.0;
+                    for (int q = 0; q < kRingAzimuths; ++q) {
+                        const double g = flake_brdf(direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths),
+                                                    alpha, pairs[p].wi, pairs[p].wv);
+                        sum += g;
+                        sum2 += g * g;
+                    }
+                    t.mean[t.index(k, m) + p] = float(sum / kRingAzimuths);
+                    t.square[t.index(k, m) + p] = float(sum2 / kRingAzimuths);
+                }
+            }
     };
     if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::clamp(threads, 1, kTilts);
@@ -225,8 +268,12 @@ NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, i
       width_(tile_width),
       height_(tile_height),
       isotropic_(is_isotropic(plan)),
-      sums_(size_t(tile_width) * size_t(tile_height))
+      sums_(size_t(tile_width) * size_t(tile_height)),
+      pair_of_slot_(plan.samples.size(), -1)
 {
+    if (!isotropic_) return;
+    for (const Pair& p : captured_pairs(plan, true)) pair_of_slot_[size_t(p.slot)] = int(pairs_++);
+    excess_.assign(sums_.size() * pairs_, 0.f);
 }
 
 void NativeAccumulator::add(int slot, const float* tile, Rgb low)
@@ -234,7 +281,9 @@ void NativeAccumulator::add(int slot, const float* tile, Rgb low)
     if (slot < 0 || slot >= int(plan_.samples.size())) return;
     const Sample& p = plan_.samples[size_t(slot)];
     if (p.theta_i > kMaxElevation || p.theta_v > kMaxElevation) return;
-    Vec3 h = normalize(direction_deg(p.theta_i, p.phi_i) + direction_deg(p.theta_v, p.phi_v));
+    const Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
+    const double w = wi.z * wv.z;
+    Vec3 h = normalize(wi + wv);
     if (isotropic_) h = {std::sqrt(h.x * h.x + h.y * h.y), 0.0, h.z};
     const double lo[3] = {low.r, low.g, low.b};
     for (size_t k = 0; k < sums_.size(); ++k) {
@@ -243,12 +292,19 @@ void NativeAccumulator::add(int slot, const float* tile, Rgb low)
         const double y = luminance(r[0], r[1], r[2]);
         if (!std::isfinite(y) || y <= 0.0) continue;
         Sums& s = sums_[k];
-        s.weight += y;
-        s.h1 = s.h1 + y * h;
-        s.h2 = s.h2 + (y * y) * h;
-        for (int c = 0; c < 3; ++c) s.rgb[c] += r[c];
+        if (isotropic_) excess_[k * pairs_ + size_t(pair_of_slot_[size_t(slot)])] = float(y);
+        s.weight += w * y;
+        s.h1 = s.h1 + (w * y) * h;
+        s.h2 = s.h2 + (w * y * y) * h;
+        for (int c = 0; c < 3; ++c) s.rgb[c] += w * r[c];
     }
 }
+
+namespace {
+void fit_isotropic_flakes(NativeFit& fit, const std::vector<NativeAccumulator::Sums>& sums,
+                          const std::vector<float>& excess, const std::vector<Pair>& pairs,
+                          std::uint64_t seed, int threads);
+}  // namespace
 
 NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb> lows, std::uint64_t seed,
                                     int threads) const
@@ -261,23 +317,19 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
     fit.view_color = view_color_table(base, pairs, lows);
     fit.flakes.assign(sums_.size(), FlakeTexel{});
     if (pairs.empty()) return fit;
-    const ModelTable table = model_table(pairs, isotropic_, threads);
+    if (isotropic_) {
+        fit_isotropic_flakes(fit, sums_, excess_, pairs, seed, threads);
+        return fit;
+    }
+    const ModelTable table = model_table(pairs, false, threads);
     for (size_t k = 0; k < sums_.size(); ++k) {
         const Sums& s = sums_[k];
         FlakeTexel& f = fit.flakes[k];
         if (!(s.weight > 0.0) || !(length(s.h2) > 0.0)) continue;
-        double tilt, azimuth;
-        if (isotropic_) {
-            tilt = std::atan2(s.h2.x, s.h2.z) * kRadToDeg;
-            azimuth = 360.0 * texel_random(k, seed);
-        } else {
-            const SphericalDeg a = spherical_angles_deg(s.h2);
-            tilt = a.theta;
-            azimuth = a.phi;
-        }
-        tilt = std::clamp(tilt, 0.0, kMaxTilt);
+        const SphericalDeg a = spherical_angles_deg(s.h2);
+        const double tilt = std::clamp(a.theta, 0.0, kMaxTilt), azimuth = a.phi;
         const int ki = std::clamp(int(std::lround(tilt / kTiltStep)), 0, kTilts - 1);
-        const int ji = isotropic_ ? 0 : int(std::lround(azimuth / kAzimuthStep)) % kAzimuths;
+        const int ji = int(std::lround(azimuth / kAzimuthStep)) % kAzimuths;
         // The roughness whose lobe spreads over the pairs as the texel's
         // excess does (the mean resultant length of its half vectors).
         const double data_spread = length(s.h1) / s.weight;
@@ -301,6 +353,77 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
     }
     return fit;
 }
+
+namespace {
+
+void fit_isotropic_flakes(NativeFit& fit, const std::vector<NativeAccumulator::Sums>& sums_,
+                          const std::vector<float>& excess_, const std::vector<Pair>& pairs,
+                          std::uint64_t seed, int threads)
+{
+    const size_t pairs_ = pairs.size();
+    const RingTable table = ring_table(pairs, threads);
+    // Per tilt and roughness, the sum over the pairs that does not depend on
+    // the texel: the mean of the lobe's square over its azimuths.
+    std::vector<double> power(size_t(kTilts) * kRoughness.size());
+    for (int ki = 0; ki < kTilts; ++ki)
+        for (size_t m = 0; m < kRoughness.size(); ++m)
+            for (size_t p = 0; p < pairs_; ++p)
+                power[size_t(ki) * kRoughness.size() + m] +=
+                    pairs[p].w * table.square[table.index(ki, m) + p];
+    // Each texel: the tilt and roughness of least expected squared error
+    // over its random azimuth at the best strength c,
+    //   sum w (r^2 - 2 c r mean + c^2 square),
+    // least at c = sum w r mean / sum w square, where it is
+    // sum w r^2 - c sum w r mean; then the strength that keeps the excess's
+    // sum over the pairs, so that far away the flakes give the data's mean
+    // (the least-squares strength is shrunk by the variance: 13% dark on utp).
+    auto texels = [&](size_t k0, size_t k1) {
+        for (size_t k = k0; k < k1; ++k) {
+            const NativeAccumulator::Sums& s = sums_[k];
+            FlakeTexel& f = fit.flakes[k];
+            if (!(s.weight > 0.0)) continue;
+            const float* r = excess_.data() + k * pairs_;
+            double best_error = 1e300, best_c = 0.0;
+            int best_k = 0;
+            size_t best_m = 0;
+            for (int ki = 0; ki < kTilts; ++ki)
+                for (size_t m = 0; m < kRoughness.size(); ++m) {
+                    const size_t at = size_t(ki) * kRoughness.size() + m;
+                    const float* mean = table.mean.data() + table.index(ki, m);
+                    double cross = 0.0;
+                    for (size_t p = 0; p < pairs_; ++p) cross += pairs[p].w * double(r[p]) * mean[p];
+                    if (!(power[at] > 0.0)) continue;
+                    const double c = cross / power[at];
+                    const double error = -cross * c;  // sum r^2 left out: the same for every candidate
+                    if (error < best_error) {
+                        best_error = error;
+                        best_c = c;
+                        best_k = ki;
+                        best_m = m;
+                    }
+                }
+            if (!(best_c > 0.0)) continue;
+            const float* mean = table.mean.data() + table.index(best_k, best_m);
+            double energy = 0.0;
+            for (size_t p = 0; p < pairs_; ++p) energy += pairs[p].w * mean[p];
+            if (!(energy > 0.0)) continue;
+            best_c = s.weight / energy;
+            f.normal = direction_deg(best_k * kTiltStep, 360.0 * texel_random(k, seed));
+            f.roughness = kRoughness[best_m];
+            // The colour: the strength in luminance, the excess's own chromaticity.
+            const double scale = best_c / std::max(luminance(s.rgb[0], s.rgb[1], s.rgb[2]), 1e-30);
+            auto colour = [&](int c) { return float(std::min(1e4, s.rgb[c] * scale)); };
+            f.color = Rgb{colour(0), colour(1), colour(2)};
+        }
+    };
+    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    const size_t n = sums_.size(), workers = size_t(std::clamp(threads, 1, 64));
+    std::vector<std::thread> pool;
+    for (size_t w = 0; w < workers; ++w) pool.emplace_back(texels, n * w / workers, n * (w + 1) / workers);
+    for (auto& th : pool) th.join();
+}
+
+}  // namespace
 
 Rgb native_brdf(const NativeFit& fit, int x, int y, Vec3 wi, Vec3 wv)
 {

@@ -74,8 +74,8 @@ TEST_P(NativeFlakes, DirectFitBeatsTheStatisticalFlakes)
 INSTANTIATE_TEST_SUITE_P(Representations, NativeFlakes,
                          ::testing::Values(Representation::bivariate_isotropic, Representation::isotropic,
                                            Representation::anisotropic, Representation::btf),
-                         [](const auto& info) {
-                             std::string n(representation_name(info.param));
+                         [](const auto& param_info) {
+                             std::string n(representation_name(param_info.param));
                              for (char& c : n)
                                  if (c == '-') c = '_';
                              return n;

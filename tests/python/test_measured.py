@@ -200,3 +200,8 @@ def test_coating_material_has_emission_sampling_none(scene, metallic_dataset):
     mats = material.coating_materials()
     assert len(mats) == 2 and obj.material_slots[0].material in mats
     assert [m.cycles.emission_sampling for m in mats] == ["NONE", "NONE"]
+    # A coating saved by an older add-on, with Auto: set to None when the
+    # .blend's coatings are restored (what the load handler runs).
+    mats[0].cycles.emission_sampling = "AUTO"
+    assert material.relink_packs() == []
+    assert mats[0].cycles.emission_sampling == "NONE"

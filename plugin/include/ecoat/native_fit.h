@@ -54,7 +54,17 @@ Rgb lower_envelope(const float* tile, size_t texels);
 
 /// Gathers what the per-texel fit needs one image at a time (a pack streams
 /// its images page by page): per texel, the excess over the image's lower
-/// envelope, its sum, and its half vectors' sums weighted by it.
+/// envelope, its sum, and its half vectors' sums weighted by it; for
+/// isotropic data also the excess itself (a float per texel and image).
+///
+/// Data that know azimuths (BTF, anisotropic): the flake's normal is the
+/// excess-squared-weighted mean half vector, its roughness the one whose lobe
+/// spreads over the images as the excess does, its colour the excess's sum
+/// over the lobe's. Isotropic data light a texel on a ring of half vectors,
+/// which no one lobe can: the flake's azimuth is drawn per texel, and its
+/// tilt, roughness and strength minimise the expected squared error over
+/// that azimuth (the lobe's mean and variance over its turns), which keeps
+/// a flake from being a rare and very bright glint.
 class NativeAccumulator {
 public:
     NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height);
@@ -67,16 +77,23 @@ public:
     NativeFit finish(const ClosureFit& base, std::span<const Rgb> lows, std::uint64_t seed = 1,
                      int threads = 0) const;
 
-private:
+    /// One texel's sums.
     struct Sums {
         double weight = 0.0;  ///< sum of the excess's luminance
         Vec3 h1, h2;          ///< half vectors weighted by it, and by its square
         double rgb[3] = {0, 0, 0};
     };
+
+private:
     const SamplingPlan& plan_;
     int width_, height_;
     bool isotropic_;
     std::vector<Sums> sums_;
+    // Isotropic data: each texel's excess (luminance) per captured pair, for
+    // the least-squares fit of a flake whose azimuth the data do not give.
+    std::vector<int> pair_of_slot_;
+    size_t pairs_ = 0;
+    std::vector<float> excess_;
 };
 
 /// The Native BRDF (1/sr) at texel (x, y) for light wi and camera wv.
