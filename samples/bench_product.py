@@ -1,8 +1,10 @@
 """Benchmark: Cycles render time of the product shot (samples/product_shot.py:
 a rounded coated box beside a Principled car paint box, a studio HDRI and two
 area softboxes, the denoiser on) against the same shot with the coated box
-in the Principled car paint too, at the same resolution and samples. Prints
-the times and their ratio (best of `repeats`).
+in the Principled car paint too, at the same resolution and samples: the
+coating in Native (Cycles' SVM, OSL off, as GPUs run it) and in Measured (OSL),
+each against the Principled shot in the same shading system. Prints the
+times and their ratios (best of `repeats`).
 
     .venv/bin/python samples/bench_product.py --dataset FILE [--resolution 320x180] [--samples 16] [--repeats 2]
 """
@@ -33,20 +35,23 @@ def main(argv: list[str]) -> int:
     except ValueError:
         parser.error(f"--resolution: expected WIDTHxHEIGHT, got '{args.resolution}'")
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    try:
-        product_shot.build_scene(args.dataset, Path(args.out) / "product-hdri.exr", resolution, args.samples)
-    except RuntimeError as e:
-        print(f"bench_product: error: {e}", file=sys.stderr)
-        return 1
-    coated = best_render_time(args.repeats)
-    box = bpy.data.objects["coated box"]
-    product_shot.car_paint(box)
-    box.material_slots[0].material = box.data.materials[-1]
-    principled = best_render_time(args.repeats)
-    print(f"product shot {args.resolution}, {args.samples} samples, denoiser on:")
-    print(f"  ecoat coated box     {coated:7.2f} s")
-    print(f"  Principled car paint {principled:7.2f} s")
-    print(f"  ratio                {coated / principled:7.2f}x")
+    print(f"product shot {args.resolution}, {args.samples} samples, denoiser on (best of {args.repeats}):")
+    print(f"  {'quality':10s} {'coated':>9s} {'Principled':>11s} {'ratio':>7s}")
+    for quality in ("NATIVE", "MEASURED"):
+        try:
+            scene = product_shot.build_scene(
+                args.dataset, Path(args.out) / "product-hdri.exr", resolution, args.samples, quality
+            )
+        except RuntimeError as e:
+            print(f"bench_product: error: {e}", file=sys.stderr)
+            return 1
+        coated = best_render_time(args.repeats)
+        box = bpy.data.objects["coated box"]
+        product_shot.car_paint(box)
+        box.material_slots[0].material = box.data.materials[-1]
+        scene.cycles.shading_system = quality == "MEASURED"  # Principled in the same shading system
+        principled = best_render_time(args.repeats)
+        print(f"  {quality.lower():10s} {coated:8.2f}s {principled:10.2f}s {coated / principled:6.2f}x")
     return 0
 
 

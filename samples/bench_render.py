@@ -48,8 +48,11 @@ def best_render_time(repeats: int) -> float:
     return best
 
 
-def time_render(dataset: str, material: str, resolution: tuple[int, int], samples: int, repeats: int) -> float:
-    demo_scene.build_scene(dataset, material, resolution, samples)
+def time_render(dataset, material: str, resolution, samples: int, repeats: int, quality: str) -> float:
+    """The best render time of the demo scene; the Principled scene in the
+    shading system `quality` renders in (Native: SVM; Measured: OSL)."""
+    scene = demo_scene.build_scene(dataset, material, resolution, samples, quality)
+    scene.cycles.shading_system = quality == "MEASURED"
     return best_render_time(repeats)
 
 
@@ -74,10 +77,10 @@ def crop_render(samples: int, folder: Path, name: str) -> np.ndarray:
     return np.clip(pixels, 0.0, 1.0)
 
 
-def timing(dataset: str | None, material: str, resolution: tuple[int, int], samples: int, repeats: int):
+def timing(dataset, material: str, resolution, samples: int, repeats: int, quality: str = "MEASURED"):
     """(seconds of the whole frame at `samples`, seconds per sample beyond
     the frame's set-up) of one material; its scene stays built."""
-    seconds = time_render(dataset, material, resolution, samples, repeats)
+    seconds = time_render(dataset, material, resolution, samples, repeats, quality)
     bpy.context.scene.cycles.samples = 4 * samples
     per_sample = (best_render_time(1) - seconds) / (3 * samples)
     bpy.context.scene.cycles.samples = samples
@@ -111,17 +114,20 @@ def main(argv: list[str]) -> int:
     p_rmse = noise("principled", n, ref)
     rows, p_times = [], []
     for name, path in datasets:
-        p_seconds, p_per_sample = timing(None, "principled", size, n, args.repeats)
-        seconds, per_sample = timing(path, "coating", size, n, args.repeats)
-        rmse = noise("coating", n, ref)
-        p_times.append((p_seconds, p_per_sample))
-        equal_noise = (seconds * rmse**2) / (p_seconds * p_rmse**2) if p_rmse > 0 else float("nan")
-        rows.append(
-            ("ecoat " + name, seconds, seconds / p_seconds, rmse, equal_noise, per_sample, per_sample / p_per_sample)
-        )
+        # Native in Cycles' SVM (OSL off, the kernel GPUs run) against the
+        # Principled scene in SVM; Measured (OSL) against it in OSL.
+        for quality in ("NATIVE", "MEASURED"):
+            p_seconds, p_per_sample = timing(None, "principled", size, n, args.repeats, quality)
+            seconds, per_sample = timing(path, "coating", size, n, args.repeats, quality)
+            rmse = noise("coating", n, ref)
+            p_times.append((p_seconds, p_per_sample))
+            equal_noise = (seconds * rmse**2) / (p_seconds * p_rmse**2) if p_rmse > 0 else float("nan")
+            label = f"ecoat {name} {quality.lower()}"
+            rows.append((label, seconds, seconds / p_seconds, rmse, equal_noise, per_sample, per_sample / p_per_sample))
     p_seconds = float(np.median([t for t, _ in p_times]))
     p_per_sample = float(np.median([t for _, t in p_times]))
-    print(f"bench: demo scene {width}x{height}, {n} samples, best of {args.repeats}, CPU, OSL")
+    print(f"bench: demo scene {width}x{height}, {n} samples, best of {args.repeats}, CPU")
+    print("bench: native rows in Cycles' SVM (OSL off), measured rows in OSL, each against Principled in the same")
     print(f"bench: equal noise from a crop's RMSE at {n} samples against {ref} (time x RMSE^2)")
     print(f"bench: per sample from the frame at {4 * n} samples less the frame at {n}")
     print("bench: each ratio against the Principled scene timed right before it (its row: the median)")

@@ -70,7 +70,11 @@ def _principled(panel: bpy.types.Object) -> None:
     panel.data.materials.append(mat)
 
 
-def build_scene(dataset: str | None, material: str, resolution: tuple[int, int], samples: int) -> bpy.types.Scene:
+def build_scene(
+    dataset: str | None, material: str, resolution: tuple[int, int], samples: int, quality: str = "MEASURED"
+) -> bpy.types.Scene:
+    """The demo scene with the coating in `quality` (Native with OSL off:
+    Cycles' SVM, the kernel GPUs run) or the Principled car paint."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     if not hasattr(bpy.types, "ECOAT_OT_assign_coating"):
         ecoat.register()
@@ -91,6 +95,8 @@ def build_scene(dataset: str | None, material: str, resolution: tuple[int, int],
         result = bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=TILES_PER_UV)
         if result != {"FINISHED"}:
             raise RuntimeError(f"assigning the coating failed: {result}")
+        panel.material_slots[0].material.ecoat.quality = quality
+        scene.cycles.shading_system = quality == "MEASURED"
     else:
         _principled(panel)
     return scene
@@ -103,6 +109,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--material", choices=("coating", "principled"), default="coating")
     parser.add_argument("--resolution", default="640x360", help="WIDTHxHEIGHT")
     parser.add_argument("--samples", type=int, default=32)
+    parser.add_argument("--quality", choices=("MEASURED", "NATIVE"), default="MEASURED")
     args = parser.parse_args(argv)
     if args.material == "coating" and not args.dataset:
         parser.error("--dataset is needed for --material coating")
@@ -111,7 +118,7 @@ def main(argv: list[str]) -> int:
     except ValueError:
         parser.error(f"--resolution: expected WIDTHxHEIGHT, got '{args.resolution}'")
     try:
-        scene = build_scene(args.dataset, args.material, (width, height), args.samples)
+        scene = build_scene(args.dataset, args.material, (width, height), args.samples, args.quality)
         start = time.perf_counter()
         out = Path(args.out)
         render.render_still(scene, out.with_suffix(".exr"), out.with_suffix(".png"))

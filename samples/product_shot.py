@@ -72,7 +72,12 @@ def car_paint(obj) -> None:
     obj.data.materials.append(mat)
 
 
-def build_scene(dataset: str, hdri: Path, resolution, samples: int) -> bpy.types.Scene:
+def build_scene(
+    dataset: str, hdri: Path, resolution, samples: int, quality: str = "MEASURED", close_up: bool = False
+) -> bpy.types.Scene:
+    """The shot; `quality` is the coating's (Native renders with Cycles' SVM,
+    OSL off, as on a GPU); `close_up` puts the camera a hand's width from the
+    coated box's front, where a tile spans a few dozen pixels."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     if not hasattr(bpy.types, "ECOAT_OT_assign_coating"):
         ecoat.register()
@@ -103,13 +108,24 @@ def build_scene(dataset: str, hdri: Path, resolution, samples: int) -> bpy.types
     coated = rounded_box("coated box", (-0.32, 0.0, 0.25))
     painted = rounded_box("car paint box", (0.32, 0.0, 0.25))
     car_paint(painted)
-    render.add_camera(scene, (0.0, -2.2, 0.95), rotation=(math.radians(72), 0.0, 0.0), lens=50)
+    if close_up:
+        render.add_camera(scene, (-0.30, -0.42, 0.30), rotation=(math.radians(88), 0.0, math.radians(4)), lens=50)
+    else:
+        render.add_camera(scene, (0.0, -2.2, 0.95), rotation=(math.radians(72), 0.0, 0.0), lens=50)
     bpy.ops.object.select_all(action="DESELECT")
     coated.select_set(True)
     bpy.context.view_layer.objects.active = coated
     if bpy.ops.ecoat.assign_coating(filepath=str(dataset)) != {"FINISHED"}:
         raise RuntimeError("assigning the coating failed")
+    use_quality(scene, coated, quality)
     return scene
+
+
+def use_quality(scene, obj, quality: str) -> None:
+    """The coating of `obj` in `quality`; Native with OSL off (SVM: the
+    kernel GPUs run), Measured with it on."""
+    obj.material_slots[0].material.ecoat.quality = quality
+    scene.cycles.shading_system = quality == "MEASURED"
 
 
 def main(argv: list[str]) -> int:
@@ -118,6 +134,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--out", default="out/product", help="output path without extension")
     parser.add_argument("--resolution", default="480x270", help="WIDTHxHEIGHT")
     parser.add_argument("--samples", type=int, default=32)
+    parser.add_argument("--quality", choices=("MEASURED", "NATIVE"), default="MEASURED")
+    parser.add_argument("--close-up", action="store_true", help="the camera close to the coated box")
     args = parser.parse_args(argv)
     try:
         width, height = (int(v) for v in args.resolution.lower().split("x"))
@@ -126,7 +144,14 @@ def main(argv: list[str]) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        scene = build_scene(args.dataset, out.with_name(out.name + "-hdri.exr"), (width, height), args.samples)
+        scene = build_scene(
+            args.dataset,
+            out.with_name(out.name + "-hdri.exr"),
+            (width, height),
+            args.samples,
+            args.quality,
+            args.close_up,
+        )
         start = time.perf_counter()
         render.render_still(scene, out.with_suffix(".exr"), out.with_suffix(".png"))
         print(f"product shot: {width}x{height}, {args.samples} samples in {time.perf_counter() - start:.1f} s")

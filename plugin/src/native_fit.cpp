@@ -41,12 +41,74 @@ double flake_brdf(Vec3 n, double alpha, Vec3 wi, Vec3 wv)
            ci / wi.z;
 }
 
-// A captured pair, its weight cos_i cos_v (how much it lights a pixel: the
-// fit's every sum is weighted by it, as the closures' fit is).
+// The directions a captured pair stands for: sums over the images weighted by
+// it approximate integrals over the directions (the plans are dense at the
+// highlight, so plain sums would make a broad flake lobe that matches a
+// narrow excess far too strong). Half-difference grids: the cell's span in
+// each varying angle with the Jacobian dwi dwv = 4 cos(theta_d) sin(theta_d)
+// sin(theta_h) dtheta_h dtheta_d dphi_h dphi_d; a BTF: the solid angles of
+// its two directions' ring cells.
+double axis_span(const Axis& a, double value_deg, double& lo, double& hi)
+{
+    switch (a.kind) {
+        case AxisKind::fixed:
+            lo = hi = value_deg;
+            return 0.0;
+        case AxisKind::square_root: {
+            const double n = a.count, k = a.continuous_index(value_deg);
+            auto at = [n](double x) {
+                x = std::clamp(x, 0.0, n);
+                return 90.0 * (x / n) * (x / n);
+            };
+            lo = at(k - 0.5);
+            hi = at(k + 0.5);
+            return hi - lo;
+        }
+        case AxisKind::uniform:
+        case AxisKind::periodic:
+            lo = value_deg - 0.5 * a.step;
+            hi = value_deg + 0.5 * a.step;
+            if (a.kind == AxisKind::uniform) lo = std::max(0.0, lo), hi = std::min(90.0, hi);
+            return hi - lo;
+    }
+    return 0.0;
+}
+
+double ring_cell_solid_angle(double theta_deg)
+{
+    constexpr int kAzimuthsPerRing[ECOAT_BTF_RINGS] = ECOAT_BTF_RING_AZIMUTHS;
+    const int ring =
+        std::clamp(int(std::lround(theta_deg / ECOAT_BTF_RING_STEP_DEG)), 0, ECOAT_BTF_RINGS - 1);
+    const double half = 0.5 * ECOAT_BTF_RING_STEP_DEG;
+    return 2.0 * kPi *
+           (std::cos(std::max(0.0, theta_deg - half) * kDegToRad) -
+            std::cos((theta_deg + half) * kDegToRad)) /
+           kAzimuthsPerRing[ring];
+}
+
+double pair_measure(const SamplingPlan& plan, const Sample& p)
+{
+    if (plan.options.representation == Representation::btf)
+        return ring_cell_solid_angle(p.theta_i) * ring_cell_solid_angle(p.theta_v);
+    const AngularGrid& g = plan.grid;
+    double lo, hi, m = 1.0;
+    if (axis_span(g.theta_h, p.theta_h, lo, hi) > 0.0)
+        m *= std::cos(lo * kDegToRad) - std::cos(hi * kDegToRad);
+    if (axis_span(g.theta_d, p.theta_d, lo, hi) > 0.0)
+        m *= 0.5 * (std::pow(std::sin(hi * kDegToRad), 2) - std::pow(std::sin(lo * kDegToRad), 2));
+    if (axis_span(g.phi_d, p.phi_d, lo, hi) > 0.0) m *= (hi - lo) * kDegToRad;
+    if (axis_span(g.phi_h, p.phi_h, lo, hi) > 0.0) m *= (hi - lo) * kDegToRad;
+    return m;
+}
+
+// A captured pair, its weight: the directions it stands for times cos_i cos_v
+// (how much it lights a pixel), for every sum of energy and error; and
+// cos_i cos_v alone, for where a texel's excess lies (its mean half vector
+// and spread, which the dense sampling at the highlight resolves best).
 struct Pair {
     int slot;
     Vec3 wi, wv, h;  // h: the half vector, or for isotropic data its tilt in the x-z plane
-    double w;
+    double w, cos_w;
 };
 
 std::vector<Pair> captured_pairs(const SamplingPlan& plan, bool isotropic)
@@ -58,7 +120,7 @@ std::vector<Pair> captured_pairs(const SamplingPlan& plan, bool isotropic)
         const Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
         Vec3 h = normalize(wi + wv);
         if (isotropic) h = {std::sqrt(h.x * h.x + h.y * h.y), 0.0, h.z};
-        out.push_back({s, wi, wv, h, wi.z * wv.z});
+        out.push_back({s, wi, wv, h, pair_measure(plan, p) * wi.z * wv.z, wi.z * wv.z});
     }
     return out;
 }
@@ -134,14 +196,14 @@ ModelTable model_table(const std::vector<Pair>& pairs, bool isotropic, int threa
                                 ring += flake_brdf(direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths),
                                                    alpha, p.wi, p.wv);
                             t.energy[at] += p.w * ring / kRingAzimuths;
-                            t.weight[at] += p.w * g;
-                            t.spread[at] = t.spread[at] + (p.w * g) * p.h;
+                            t.weight[at] += p.cos_w * g;
+                            t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
                         } else {
                             const double g =
                                 flake_brdf(direction_deg(k * kTiltStep, j * kAzimuthStep), alpha, p.wi, p.wv);
                             t.energy[at] += p.w * g;
-                            t.weight[at] += p.w * g;
-                            t.spread[at] = t.spread[at] + (p.w * g) * p.h;
+                            t.weight[at] += p.cos_w * g;
+                            t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
                         }
                     }
                 }
@@ -209,7 +271,7 @@ std::vector<Rgb> view_color_table(const ClosureFit& base, const std::vector<Pair
     for (const Pair& p : pairs) {
         const Rgb coat = closure_fit_brdf(coat_only, p.wi, p.wv), model = closure_fit_brdf(lobes, p.wi, p.wv);
         const Rgb low = lows[size_t(p.slot)];
-        const double w = p.wi.z * p.wv.z;
+        const double w = p.w;
         const int bin = std::clamp(int((1.0 - p.wv.z) * kViewColorBins), 0, kViewColorBins - 1);
         const double target[3] = {low.r - coat.r, low.g - coat.g, low.b - coat.b};
         const double given[3] = {model.r, model.g, model.b};
@@ -282,7 +344,7 @@ void NativeAccumulator::add(int slot, const float* tile, Rgb low)
     const Sample& p = plan_.samples[size_t(slot)];
     if (p.theta_i > kMaxElevation || p.theta_v > kMaxElevation) return;
     const Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
-    const double w = wi.z * wv.z;
+    const double cos_w = wi.z * wv.z, w = pair_measure(plan_, p) * cos_w;
     Vec3 h = normalize(wi + wv);
     if (isotropic_) h = {std::sqrt(h.x * h.x + h.y * h.y), 0.0, h.z};
     const double lo[3] = {low.r, low.g, low.b};
@@ -294,8 +356,9 @@ void NativeAccumulator::add(int slot, const float* tile, Rgb low)
         Sums& s = sums_[k];
         if (isotropic_) excess_[k * pairs_ + size_t(pair_of_slot_[size_t(slot)])] = float(y);
         s.weight += w * y;
-        s.h1 = s.h1 + (w * y) * h;
-        s.h2 = s.h2 + (w * y * y) * h;
+        s.spread_weight += cos_w * y;
+        s.h1 = s.h1 + (cos_w * y) * h;
+        s.h2 = s.h2 + (cos_w * y * y) * h;
         for (int c = 0; c < 3; ++c) s.rgb[c] += w * r[c];
     }
 }
@@ -332,7 +395,7 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
         const int ji = int(std::lround(azimuth / kAzimuthStep)) % kAzimuths;
         // The roughness whose lobe spreads over the pairs as the texel's
         // excess does (the mean resultant length of its half vectors).
-        const double data_spread = length(s.h1) / s.weight;
+        const double data_spread = length(s.h1) / s.spread_weight;
         size_t best = 0;
         double best_gap = 1e300;
         for (size_t m = 0; m < kRoughness.size(); ++m) {
@@ -469,7 +532,7 @@ NativeError native_fit_error(const Dataset& d, const NativeFit& fit)
     const int tw = d.header.tile_width, th = d.header.tile_height;
     double err = 0.0, ref = 0.0, mean_err = 0.0, mean_ref = 0.0;
     for (const Pair& p : captured_pairs(d.plan, false)) {
-        const double w = p.wi.z * p.wv.z;
+        const double w = p.w;
         double data_sum = 0.0, model_sum = 0.0;
         for (int y = 0; y < th; ++y)
             for (int x = 0; x < tw; ++x) {

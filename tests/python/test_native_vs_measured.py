@@ -162,3 +162,28 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
     value = psnr(image, expected)
     print(f"Native against its formula: {value:.1f} dB; mean {image.mean():.4f} against {expected.mean():.4f}")
     assert value >= 35.0
+
+
+def test_denoiser_keeps_the_native_flakes(scene, tmp_path):
+    """OpenImageDenoise at 16 samples keeps at least 90% of the flakes'
+    contrast of Native at 64 samples undenoised: Native's closures write the
+    flakes into the albedo and normal passes the denoiser is guided by."""
+    from conftest import run_ecoat
+
+    dataset = tmp_path / "metallic.exr"
+    args = f"--log-level warning synth --preset metallic --representation anisotropic --tile-size {TILE} --seed 3"
+    assert run_ecoat(*args.split(), "--out", str(dataset)).returncode == 0
+    panel(scene, dataset, "NATIVE")
+    scene.cycles.shading_system = False
+    reference = read_exr(render.render_still(scene, tmp_path / "reference.exr"))
+    scene.cycles.samples = 16
+    scene.cycles.use_denoising = True
+    scene.cycles.denoiser = "OPENIMAGEDENOISE"
+    scene.cycles.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+    denoised = read_exr(render.render_still(scene, tmp_path / "denoised.exr"))
+    kept = local_contrast(denoised) / local_contrast(reference)
+    print(
+        f"OIDN at 16 samples: flake contrast {local_contrast(denoised):.3f}, "
+        f"64 undenoised {local_contrast(reference):.3f} ({kept:.0%})"
+    )
+    assert kept >= 0.9

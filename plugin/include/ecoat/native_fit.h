@@ -79,8 +79,9 @@ public:
 
     /// One texel's sums.
     struct Sums {
-        double weight = 0.0;  ///< sum of the excess's luminance
-        Vec3 h1, h2;          ///< half vectors weighted by it, and by its square
+        double weight = 0.0;         ///< the excess's luminance integrated over the directions
+        double spread_weight = 0.0;  ///< its sum weighted by cos_i cos_v only
+        Vec3 h1, h2;                 ///< half vectors weighted by that, and by its square
         double rgb[3] = {0, 0, 0};
     };
 
