@@ -20,6 +20,18 @@ color ecoat_nonnegative(color c)
     return color(ecoat_nonnegative(c[0]), ecoat_nonnegative(c[1]), ecoat_nonnegative(c[2]));
 }
 
+// c where it is finite, else 0 (its sign kept): a sample of NaN or infinite
+// weight counts as no light.
+float ecoat_finite(float x)
+{
+    return isfinite(x) ? x : 0.0;
+}
+
+color ecoat_finite(color c)
+{
+    return color(ecoat_finite(c[0]), ecoat_finite(c[1]), ecoat_finite(c[2]));
+}
+
 struct EcoatFit {
     color diffuse;
     color glossy;

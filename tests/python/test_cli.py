@@ -146,9 +146,13 @@ def test_pack_writes_the_fixed_files(tmp_path, metallic_dataset):
         "ecoat_atlas_0.exr",
         "ecoat_cells.exr",
         "ecoat_corners.exr",
+        "ecoat_flake_color.exr",
+        "ecoat_flake_normal.exr",
+        "ecoat_flake_roughness.exr",
         "ecoat_means.exr",
         "ecoat_pack.json",
         "ecoat_pattern.exr",
+        "ecoat_view_color.exr",
     ]
     manifest = json.loads((tmp_path / "pack" / "ecoat_pack.json").read_text())
     assert manifest["slot_count"] == 83 and manifest["shader_inputs"]["tile_width"] == 32
