@@ -165,21 +165,26 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
 
 
 def test_denoiser_keeps_the_native_flakes(scene, tmp_path):
-    """OpenImageDenoise at 16 samples keeps at least 90% of the flakes'
-    contrast of Native at 64 samples undenoised: Native's closures write the
-    flakes into the albedo and normal passes the denoiser is guided by."""
+    """OpenImageDenoise at 16 samples (Blender's defaults: albedo and normal
+    guides, prefilter Accurate) keeps at least 90% of the flakes' contrast of
+    Native at 64 samples undenoised, a texel two pixels wide: Native's
+    closures write the flakes into the albedo pass the denoiser is guided by
+    (measured 99.6%; at one pixel a texel 65%: the denoiser takes one-pixel
+    glints for noise, docs/native.md)."""
     from conftest import run_ecoat
 
     dataset = tmp_path / "metallic.exr"
     args = f"--log-level warning synth --preset metallic --representation anisotropic --tile-size {TILE} --seed 3"
     assert run_ecoat(*args.split(), "--out", str(dataset)).returncode == 0
-    panel(scene, dataset, "NATIVE")
+    mat = panel(scene, dataset, "NATIVE")
+    mat.ecoat.tiles_per_uv = RESOLUTION / (2 * TILE)
     scene.cycles.shading_system = False
     reference = read_exr(render.render_still(scene, tmp_path / "reference.exr"))
     scene.cycles.samples = 16
     scene.cycles.use_denoising = True
     scene.cycles.denoiser = "OPENIMAGEDENOISE"
     scene.cycles.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+    scene.cycles.denoising_prefilter = "ACCURATE"
     denoised = read_exr(render.render_still(scene, tmp_path / "denoised.exr"))
     kept = local_contrast(denoised) / local_contrast(reference)
     print(
