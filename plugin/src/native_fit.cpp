@@ -170,43 +170,29 @@ struct ModelTable {
     }
 };
 
-ModelTable model_table(const std::vector<Pair>& pairs, bool isotropic, int threads)
+ModelTable model_table(const std::vector<Pair>& pairs, int threads)
 {
     ModelTable t;
-    t.azimuths = isotropic ? 1 : kAzimuths;
+    t.azimuths = kAzimuths;
     const size_t n = size_t(kTilts) * size_t(t.azimuths) * kRoughness.size();
     t.energy.assign(n, 0.0);
     t.weight.assign(n, 0.0);
     t.spread.assign(n, Vec3{0, 0, 0});
     auto rows = [&](int k0, int k1) {
         for (int k = k0; k < k1; ++k)
-            for (int j = 0; j < t.azimuths; ++j)
+            for (int j = 0; j < t.azimuths; ++j) {
+                const Vec3 normal = direction_deg(k * kTiltStep, j * kAzimuthStep);
                 for (size_t m = 0; m < kRoughness.size(); ++m) {
                     const double alpha = kRoughness[m] * kRoughness[m];
                     const size_t at = t.index(k, j, m);
                     for (const Pair& p : pairs) {
-                        if (isotropic) {
-                            // Aligned with the pair's half vector for the spread,
-                            // averaged over the azimuths for the energy.
-                            const Vec3 h3 = normalize(p.wi + p.wv);
-                            const double phi = azimuth_deg(h3);
-                            const double g = flake_brdf(direction_deg(k * kTiltStep, phi), alpha, p.wi, p.wv);
-                            double ring = 0.0;
-                            for (int q = 0; q < kRingAzimuths; ++q)
-                                ring += flake_brdf(direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths),
-                                                   alpha, p.wi, p.wv);
-                            t.energy[at] += p.w * ring / kRingAzimuths;
-                            t.weight[at] += p.cos_w * g;
-                            t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
-                        } else {
-                            const double g =
-                                flake_brdf(direction_deg(k * kTiltStep, j * kAzimuthStep), alpha, p.wi, p.wv);
-                            t.energy[at] += p.w * g;
-                            t.weight[at] += p.cos_w * g;
-                            t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
-                        }
+                        const double g = flake_brdf(normal, alpha, p.wi, p.wv);
+                        t.energy[at] += p.w * g;
+                        t.weight[at] += p.cos_w * g;
+                        t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
                     }
                 }
+            }
     };
     if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::clamp(threads, 1, kTilts);
@@ -232,14 +218,16 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
     t.mean.assign(size_t(kTilts) * kRoughness.size() * t.pairs, 0.f);
     t.square.assign(t.mean.size(), 0.f);
     auto rows = [&](int k0, int k1) {
-        for (int k = k0; k < k1; ++k)
+        for (int k = k0; k < k1; ++k) {
+            Vec3 ring[kRingAzimuths];
+            for (int q = 0; q < kRingAzimuths; ++q)
+                ring[q] = direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths);
             for (size_t m = 0; m < kRoughness.size(); ++m) {
                 const double alpha = kRoughness[m] * kRoughness[m];
                 for (size_t p = 0; p < t.pairs; ++p) {
                     double sum = 0.0, sum2 = 0.0;
                     for (int q = 0; q < kRingAzimuths; ++q) {
-                        const double g = flake_brdf(direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths),
-                                                    alpha, pairs[p].wi, pairs[p].wv);
+                        const double g = flake_brdf(ring[q], alpha, pairs[p].wi, pairs[p].wv);
                         sum += g;
                         sum2 += g * g;
                     }
@@ -247,6 +235,7 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
                     t.square[t.index(k, m) + p] = float(sum2 / kRingAzimuths);
                 }
             }
+        }
     };
     if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
     threads = std::clamp(threads, 1, kTilts);
@@ -384,7 +373,7 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
         fit_isotropic_flakes(fit, sums_, excess_, pairs, seed, threads);
         return fit;
     }
-    const ModelTable table = model_table(pairs, false, threads);
+    const ModelTable table = model_table(pairs, threads);
     for (size_t k = 0; k < sums_.size(); ++k) {
         const Sums& s = sums_[k];
         FlakeTexel& f = fit.flakes[k];
