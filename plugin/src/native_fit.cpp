@@ -160,6 +160,19 @@ double view_factor(const std::vector<Rgb>& table, double facing, int channel)
 // The model's sums over the captured pairs for each normal and roughness of
 // the grid: the energy (what a colour of 1 shows in all), and the half
 // vectors weighted by the BRDF (how far the lobe spreads over the pairs).
+// rows(k0, k1) for the tilts [k0, k1), the tilts split over `threads` threads
+// (0: all cores).
+template <typename Rows>
+void over_tilts(const Rows& rows, int threads)
+{
+    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    threads = std::clamp(threads, 1, kTilts);
+    std::vector<std::thread> pool;
+    for (int w = 0; w < threads; ++w)
+        pool.emplace_back(rows, kTilts * w / threads, kTilts * (w + 1) / threads);
+    for (auto& th : pool) th.join();
+}
+
 struct ModelTable {
     int azimuths = 1;
     std::vector<double> energy, weight;
@@ -194,12 +207,7 @@ ModelTable model_table(const std::vector<Pair>& pairs, int threads)
                 }
             }
     };
-    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    threads = std::clamp(threads, 1, kTilts);
-    std::vector<std::thread> pool;
-    for (int w = 0; w < threads; ++w)
-        pool.emplace_back(rows, kTilts * w / threads, kTilts * (w + 1) / threads);
-    for (auto& th : pool) th.join();
+    over_tilts(rows, threads);
     return t;
 }
 
@@ -237,12 +245,7 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
             }
         }
     };
-    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    threads = std::clamp(threads, 1, kTilts);
-    std::vector<std::thread> pool;
-    for (int w = 0; w < threads; ++w)
-        pool.emplace_back(rows, kTilts * w / threads, kTilts * (w + 1) / threads);
-    for (auto& th : pool) th.join();
+    over_tilts(rows, threads);
     return t;
 }
 
