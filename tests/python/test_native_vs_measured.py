@@ -13,8 +13,8 @@ from ecoat import render
 import scenes
 from conftest import psnr, read_exr, select_only
 
-RESOLUTION = 96
-TILE = 32
+RESOLUTION = 64
+TILE = 16
 SAMPLES = 64
 
 
@@ -52,7 +52,7 @@ def panel(scene, dataset, quality: str):
 def test_native_keeps_the_measured_look(scene, tmp_path, preset, representation):
     """Native at least 30 dB PSNR against Measured over the panel (64 samples
     each, no denoising), keeping at least 70% of Measured's flake contrast
-    (seen: 33.5 dB and 87% for the anisotropic metallic, 33.8 dB and 82% for
+    (seen: 32.8 dB and 83% for the anisotropic metallic, 34.2 dB and 101% for
     utp)."""
     from conftest import run_ecoat
 
@@ -113,7 +113,7 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
     pixel is what the pack's textures say, worked out here in numpy from the
     texture files (the flake: c D_n G2_n / (4 (n.wv) wi.z), n the texel's
     normal; the base lobes times the view table; no coat: its weight is
-    zeroed): at least 35 dB PSNR over the panel (seen: 121 dB, the same
+    zeroed): at least 35 dB PSNR over the panel (seen: 100.8 dB, the same
     numbers in float)."""
     from ecoat import material
 
@@ -121,7 +121,8 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
     light = np.array((0.6, 0.4, 1.6))
     render.add_point_light(scene, "light", tuple(light), 60.0)
     select_only(obj)
-    tiles = RESOLUTION / TILE
+    tile = 32  # the metallic_dataset fixture's
+    tiles = RESOLUTION / tile
     assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=tiles) == {"FINISHED"}
     mat = obj.material_slots[0].material
     mat.ecoat.randomize = False
@@ -141,7 +142,7 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
     wi = to_light / np.sqrt(d2)[:, None]
     wv = np.tile([0.0, 0.0, 1.0], (len(centres), 1))
     uv = (centres[:, :2] + 1.0) / 2.0 * tiles
-    texel = np.floor((uv - np.floor(uv)) * TILE).astype(int)
+    texel = np.floor((uv - np.floor(uv)) * tile).astype(int)
     n = tex["flake_normal"][texel[:, 1], texel[:, 0]] * 2 - 1
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     c = tex["flake_color"][texel[:, 1], texel[:, 0]]
