@@ -330,7 +330,15 @@ def _build_native(tree) -> None:
     b.feed(glossy.inputs["Color"], b.vmath("MULTIPLY", b.vmath("MULTIPLY", base["glossy_color"], view), artistic))
     b.feed(glossy.inputs["Roughness"], base["glossy_roughness"])
     flakes = b.new("ShaderNodeBsdfAnisotropic", NATIVE_FLAKES, distribution="GGX")
-    b.feed(flakes.inputs["Color"], b.vmath("MULTIPLY", flake_color, artistic))
+    # Diffuse bounce rays (a floor's) see the base and coat only, as Measured's
+    # other rays see its fitted closures: the flakes' glints, reached from a
+    # diffuse surface, are caustics Cycles never aims at (a grainy floor).
+    light_path = b.new("ShaderNodeLightPath")
+    not_diffuse = b.math("SUBTRACT", 1.0, light_path.outputs["Is Diffuse Ray"])
+    b.feed(
+        flakes.inputs["Color"],
+        b.vmath("SCALE", b.vmath("MULTIPLY", flake_color, artistic), scale=not_diffuse),
+    )
     b.feed(flakes.inputs["Roughness"], flake_roughness)
     b.feed(flakes.inputs["Normal"], flake_n)
     coat = b.new("ShaderNodeBsdfPrincipled", NATIVE_COAT)
