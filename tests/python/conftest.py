@@ -6,10 +6,12 @@ of Blender or Cycles is mocked.
 
 from __future__ import annotations
 
+import dis
 import math
 import os
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,71 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 ECOAT = ROOT / "build" / "bin" / "ecoat"
 sys.path.insert(0, str(ROOT / "addon"))
+
+
+# Modules whose tests render in a child process (a batch, a farm runtime, an
+# installed extension) or run a job of renders (the fidelity report): what the
+# byte-code scan below cannot see.
+RENDERS_IN_A_CHILD = {
+    "test_batch",
+    "test_batch_jobs",
+    "test_batch_safety",
+    "test_extension",
+    "test_flamenco",
+    "test_jobbundle",
+    "test_report",
+}
+_HERE = str(Path(__file__).resolve().parent)
+_SOURCES = (_HERE, str(Path(__file__).resolve().parents[2] / "addon"), str(Path(__file__).resolve().parents[2] / "samples"))
+
+
+def _calls_render(func, seen: set) -> bool:
+    """Whether FUNC, or a function of the tests, the add-on or the samples it
+    calls, calls bpy.ops.render.render (Cycles or EEVEE): read from its byte code."""
+    code = getattr(func, "__code__", None)
+    if code is None or code in seen or not code.co_filename.startswith(_SOURCES):
+        return False
+    seen.add(code)
+    stack = [code]
+    while stack:
+        c = stack.pop()
+        instructions = list(dis.get_instructions(c))
+        attrs = [i.argval for i in instructions if i.opname in ("LOAD_ATTR", "LOAD_METHOD")]
+        if any(attrs[k : k + 3] == ["ops", "render", "render"] for k in range(len(attrs))):
+            return True
+        stack.extend(k for k in c.co_consts if isinstance(k, types.CodeType))
+        called = []
+        for i, ins in enumerate(instructions):
+            if ins.opname not in ("LOAD_GLOBAL", "LOAD_NAME", "LOAD_DEREF"):
+                continue
+            target = func.__globals__.get(ins.argval)
+            if isinstance(target, types.ModuleType) and i + 1 < len(instructions):
+                target = getattr(target, str(instructions[i + 1].argval), None)
+            called.append(target)
+        if any(isinstance(f, types.FunctionType) and _calls_render(f, seen) for f in called):
+            return True
+    return False
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "render: renders in Cycles or EEVEE (here or in a child process); ./run test --quick leaves it out"
+    )
+
+
+def pytest_collection_modifyitems(config, items):
+    """Marks `render` every test that renders: by its module (RENDERS_IN_A_CHILD)
+    or by its byte code and its fixtures' (a call of bpy.ops.render.render)."""
+    for item in items:
+        if item.get_closest_marker("render"):
+            continue
+        funcs = [getattr(item, "function", None)]
+        info = getattr(item, "_fixtureinfo", None)
+        if info is not None:
+            funcs += [d.func for defs in info.name2fixturedefs.values() for d in defs]
+        seen: set = set()
+        if item.module.__name__ in RENDERS_IN_A_CHILD or any(_calls_render(f, seen) for f in funcs if f):
+            item.add_marker("render")
 
 
 def run_ecoat(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
