@@ -24,11 +24,8 @@ from . import contract, material, world
 # the closures; a scene synced now is freed of it.
 OLD_EXCLUDE_COLLECTION = "ecoat: coated objects"
 _world_problems: dict[str, str] = {}  # scene name -> what the last sync left out of the world
-# Shader input suffix of light i: light{i}_{suffix}.
-LIGHT_INPUTS = (
-    *("type", "position", "rotation", "scale", "color", "power"),
-    *("size", "size_y", "sphere", "shape", "spot_size", "spot_blend"),
-)
+# Shader input suffix of light i: light{i}_{suffix} (osl/ecoat_inputs.h).
+LIGHT_INPUTS = tuple(i.name for i in contract.light_inputs())
 # Light data property driving light{i}_size, per light type.
 _SIZE_PROPERTY = {"POINT": "shadow_soft_size", "SPOT": "shadow_soft_size", "SUN": "angle", "AREA": "size"}
 

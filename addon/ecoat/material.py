@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import packing, paths, render
+from . import contract, packing, paths, render
 
 SCRIPT_NODE = "ecoat_coating"
 OUTPUT_NODE = "ecoat output"  # Cycles: the OSL shader (Measured), else the Native nodes
@@ -55,20 +55,17 @@ NATIVE_SETTINGS = (
     *(("exposure", 1), ("tint", 3), ("flake_scale", 1), ("mapping", 1), ("tiles_per_uv", 1), ("tile_mm", 1)),
     *(("randomize", 1), ("random_seed", 1)),
 )
-# Shader inputs linked from the Texture Coordinate and Tangent nodes.
-LINKED_INPUTS = ("uv", "tangent", "object_position", "object_normal")
-# The material's ecoat settings the shader reads, each driven into the input
-# of the same name (a driver reads an enum as its index and a bool as 0/1,
-# which are the shader's codes); (name, components).
-DRIVEN_SETTINGS = (
-    *(("exposure", 1), ("tint", 3), ("flake_scale", 1), ("mapping", 1), ("tiles_per_uv", 1), ("tile_mm", 1)),
-    *(("randomize", 1), ("blend_width", 1), ("random_seed", 1), ("filter_lookups", 1), ("magnification", 1)),
-    ("stochastic_lookups", 1),
-)
+# The shader's inputs by owner (osl/ecoat_inputs.h, read by contract.py):
+# linked from the Texture Coordinate and Tangent nodes; the material's ecoat
+# settings the shader reads, each driven into the input of the same name (a
+# driver reads an enum as its index and a bool as 0/1, which are the shader's
+# codes), as (name, components); left at the shader's defaults (sampling) or
+# set when the lights are synced (the world's table, map and rotation,
+# ``world.py``).
+LINKED_INPUTS = tuple(i.name for i in contract.shader_inputs("LINKED"))
+DRIVEN_SETTINGS = tuple((i.name, i.components) for i in contract.shader_inputs("ARTIST"))
 ARTISTIC_INPUTS = tuple(name for name, _ in DRIVEN_SETTINGS)
-# Shader inputs left at the shader's defaults (sampling), and the world's
-# light table, map and rotation, set when the lights are synced (``world.py``).
-SCENE_INPUTS = ("light_strata", "world_samples", "world_table", "world_map", "world_rotation")
+SCENE_INPUTS = tuple(i.name for i in contract.shader_inputs("SCENE"))
 
 
 def build_material(name: str, pack: packing.Pack, dataset: str, share: bool = False) -> bpy.types.Material:

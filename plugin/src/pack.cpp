@@ -1,4 +1,5 @@
 #include "ecoat/pack.h"
+#include "ecoat/shader_inputs.h"
 
 #include <OpenImageIO/hash.h>
 #include <OpenImageIO/imagebuf.h>
@@ -676,20 +677,12 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     // Script node as they are, and only makes the file names in
     // "shader_file_inputs" absolute. Unused atlas inputs repeat page 0.
     nlohmann::json inputs = nlohmann::json::object();
-    nlohmann::json file_inputs = nlohmann::json::array();
-    for (int p = 0; p < kMaxAtlasPages; ++p) {
-        const std::string name = "atlas" + std::to_string(p);
-        inputs[name] = page_names[p < pl.pages ? p : 0];
-        file_inputs.push_back(name);
-    }
+    for (int p = 0; p < kMaxAtlasPages; ++p)
+        inputs["atlas" + std::to_string(p)] = page_names[p < pl.pages ? p : 0];
     inputs["cells"] = "ecoat_cells.exr";
-    file_inputs.push_back("cells");
     inputs["corners"] = "ecoat_corners.exr";
-    file_inputs.push_back("corners");
     inputs["pattern"] = "ecoat_pattern.exr";
-    file_inputs.push_back("pattern");
     inputs["means"] = "ecoat_means.exr";
-    file_inputs.push_back("means");
     inputs["means_width"] = mw;
     inputs["means_height"] = mh;
     inputs["atlas_gutter_x"] = gx;
@@ -720,6 +713,15 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     inputs["coat_weight"] = fit.coat_weight;
     inputs["coat_ior"] = fit.coat_ior;
     inputs["coat_roughness"] = fit.coat_roughness;
+    // Every input the shader's list gives the pack, and no other.
+    const std::vector<std::string> owned = pack_input_names(false);
+    for (const std::string& name : owned) {
+        if (!inputs.contains(name))
+            return Status::failure("pack: the shader input '" + name + "' was not written");
+    }
+    if (inputs.size() != owned.size())
+        return Status::failure("pack: a shader input is not in osl/ecoat_inputs.h");
+    const nlohmann::json file_inputs = pack_input_names(true);
 
     nlohmann::json j = {
         {"format_version", kPackFormatVersion},

@@ -2,6 +2,7 @@
 
 #include "ecoat/closure_fit.h"
 #include "ecoat/lookup.h"
+#include "ecoat/shader_inputs.h"
 
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
@@ -12,6 +13,8 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "test_util.h"
 
@@ -38,6 +41,14 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
     EXPECT_EQ(in["phi_d_kind"], ECOAT_AXIS_FIXED);
     EXPECT_EQ(in["cells_width"], 18);
     EXPECT_EQ(in["cells_height"], 6);
+    // Exactly the inputs osl/ecoat_inputs.h gives the pack, its files among them.
+    std::vector<std::string> keys;
+    for (const auto& [key, value] : in.items()) keys.push_back(key);
+    std::vector<std::string> owned = pack_input_names(false);
+    std::sort(keys.begin(), keys.end());
+    std::sort(owned.begin(), owned.end());
+    EXPECT_EQ(keys, owned);
+    EXPECT_EQ(j["shader_file_inputs"].get<std::vector<std::string>>(), pack_input_names(true));
     EXPECT_EQ(in["atlas0"], "ecoat_atlas_0.exr");
     EXPECT_EQ(in["atlas15"], "ecoat_atlas_0.exr");  // unused pages repeat page 0
     EXPECT_EQ(in["pattern"], "ecoat_pattern.exr");

@@ -30,20 +30,40 @@ def _script_node():
 
 
 def test_every_manifest_input_is_a_socket_and_every_socket_has_an_owner(scene, tmp_path, metallic_dataset):
+    # The compiled shader's sockets, the pack's manifest and the add-on's
+    # owner lists all agree with osl/ecoat_inputs.h: an input added to one of
+    # them only (a parameter written into the shader by hand, a manifest key
+    # the list lacks, an artist's input without a setting) fails here.
     script = _script_node()
     sockets = {s.name for s in script.inputs}
-    pack = packing.ensure_pack(metallic_dataset, tmp_path)
-    from_pack = set(pack.manifest["shader_inputs"])
-    assert from_pack <= sockets, f"manifest keys the shader does not have: {sorted(from_pack - sockets)}"
-    assert set(pack.manifest["shader_file_inputs"]) <= from_pack
+    listed = {i.name for i in contract.shader_inputs()}
     light_inputs = {f"light{i}_{name}" for i in range(lights.max_lights()) for name in lights.LIGHT_INPUTS}
-    owned = from_pack | light_inputs | set(material.LINKED_INPUTS + material.ARTISTIC_INPUTS + material.SCENE_INPUTS)
-    assert sockets == owned, f"sockets without an owner: {sorted(sockets - owned)}; owners without a socket: " + str(
-        sorted(owned - sockets)
+    assert sockets == listed | light_inputs, (
+        f"sockets not in ecoat_inputs.h: {sorted(sockets - listed - light_inputs)}; "
+        f"listed without a socket: {sorted((listed | light_inputs) - sockets)}"
     )
-    # Groups are disjoint: one owner per input.
-    groups = [from_pack, light_inputs, set(material.LINKED_INPUTS), set(material.ARTISTIC_INPUTS)]
-    assert sum(len(g) for g in groups) + len(material.SCENE_INPUTS) == len(owned)
+    pack = packing.ensure_pack(metallic_dataset, tmp_path)
+    by_owner = {owner: {i.name for i in contract.shader_inputs(owner)} for owner in contract.OWNERS}
+    assert set(pack.manifest["shader_inputs"]) == by_owner["PACK"] | by_owner["PACK_FILE"]
+    assert set(pack.manifest["shader_file_inputs"]) == by_owner["PACK_FILE"]
+    assert set(material.LINKED_INPUTS) == by_owner["LINKED"] and set(material.SCENE_INPUTS) == by_owner["SCENE"]
+    assert set(material.ARTISTIC_INPUTS) == by_owner["ARTIST"]
+    settings = bpy.data.materials.new("settings").ecoat
+    missing = [name for name in material.ARTISTIC_INPUTS if not hasattr(settings, name)]
+    assert not missing, f"artist's inputs without a material setting: {missing}"
+    for name, components in material.DRIVEN_SETTINGS:
+        assert max(1, getattr(settings.bl_rna.properties[name], "array_length", 0)) == components, name
+
+
+def test_a_bad_line_of_the_input_list_is_named():
+    good = '#define ECOAT_SHADER_INPUTS(X) \\\n    X(int, a, 1, PACK, none, none, "A", ())\n'
+    lights_list = '#define ECOAT_LIGHT_INPUTS(X, i) \\\n    X(i, float, power, 0.0, "power", ())\n'
+    inputs, light = contract.parse_inputs(good + lights_list)
+    assert [(i.type, i.name, i.owner) for i in inputs] == [("int", "a", "PACK")]
+    assert [i.name for i in light] == ["power"]
+    bad = good.replace("PACK", "NOBODY")
+    with pytest.raises(EcoatError, match="line 2: not an input"):
+        contract.parse_inputs(bad + lights_list)
 
 
 def test_the_shaders_unrolled_inputs_match_the_contract(scene):
