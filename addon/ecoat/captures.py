@@ -7,17 +7,13 @@ temporary file is removed.
 
 from __future__ import annotations
 
-import re
 import subprocess
 import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import paths
+from . import cli_log, paths
 from .errors import EcoatError
-
-# ecoat's progress lines: "ecoat: info: importing 83 photos: 40% (34/83)".
-_PROGRESS = re.compile(r"importing (\d+) (white-reference )?photos: \d+% \((\d+)/\d+\)")
 
 
 @dataclass(frozen=True)
@@ -51,8 +47,11 @@ class ImportJob:
 
     def __init__(self, table: Path, out: Path, options: CaptureOptions | None = None):
         self.table, self.out = Path(table), Path(out)
-        self._lines: list[str] = []
+        options = options or CaptureOptions()
+        self._records: list[cli_log.Record] = []
         self._fraction = 0.0
+        # With a white reference its photos are a pass of their own, before the sample's.
+        self._passes, self._pass, self._what = (2 if options.white_reference is not None else 1), -1, None
         self._lock = threading.Lock()
         self._process = subprocess.Popen(
             [
@@ -61,11 +60,12 @@ class ImportJob:
                 str(self.table),
                 "--out",
                 str(self.out),
-                *(options or CaptureOptions()).arguments(),
+                *options.arguments(),
             ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
+            env=cli_log.environment(),
         )
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -73,19 +73,19 @@ class ImportJob:
     def _read(self) -> None:
         assert self._process.stderr is not None
         for line in self._process.stderr:
+            record = cli_log.parse(line)
+            if record is None:
+                continue
             with self._lock:
-                self._lines.append(line.rstrip("\n"))
-                m = _PROGRESS.search(line)
-                if m:
-                    # With a white reference its photos come first: each pass is half the work.
-                    total, white, done = int(m.group(1)), m.group(2) is not None, int(m.group(3))
-                    self._fraction = done / max(total, 1)
-                    self._white_seen = getattr(self, "_white_seen", False) or white
-                    if self._white_seen:
-                        self._fraction = 0.5 * self._fraction + (0.0 if white else 0.5)
+                self._records.append(record)
+                progress = record.progress
+                if progress is not None:
+                    if progress.what != self._what:
+                        self._what, self._pass = progress.what, min(self._pass + 1, self._passes - 1)
+                    self._fraction = (self._pass + progress.fraction) / self._passes
 
     def progress(self) -> float:
-        """Fraction done, 0 to 1, from ecoat's progress lines."""
+        """Fraction done, 0 to 1, from ecoat's progress records."""
         with self._lock:
             return self._fraction
 
@@ -98,7 +98,7 @@ class ImportJob:
         self._reader.join()
         if self._process.returncode != 0:
             with self._lock:
-                errors = [ln.removeprefix("ecoat: error: ") for ln in self._lines if ln.startswith("ecoat: error:")]
+                errors = [r.message for r in self._records if r.level == "error"]
             raise EcoatError(
                 errors[-1] if errors else f"table '{self.table}': ecoat import failed ({self._process.returncode})"
             )
@@ -108,7 +108,7 @@ class ImportJob:
 
     def warnings(self) -> list[str]:
         with self._lock:
-            return [ln.removeprefix("ecoat: warning: ") for ln in self._lines if ln.startswith("ecoat: warning:")]
+            return [r.message for r in self._records if r.level == "warning"]
 
     def cancel(self) -> None:
         if self._process.poll() is None:

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import packing, paths
+from . import cli_log, packing, paths
 from .errors import EcoatError
 
 THUMBNAIL_SIZE = 128
@@ -77,9 +77,10 @@ def make_thumbnail(dataset: Path, cache: Path | None = None) -> Path:
         capture_output=True,
         text=True,
         check=False,
+        env=cli_log.environment(),
     )
     if result.returncode != 0 or not target.is_file():
-        raise EcoatError(result.stderr.strip().removeprefix("ecoat: error: ") or f"no thumbnail for '{dataset}'")
+        raise EcoatError(cli_log.last_error(result.stderr, f"no thumbnail for '{dataset}'"))
     return target
 
 

@@ -15,7 +15,6 @@ import atexit
 import hashlib
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -24,7 +23,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import contract, paths
+from . import cli_log, contract, paths
 from .errors import EcoatError
 
 try:
@@ -285,14 +284,15 @@ class PackJob:
             self._lock.release()
             return
         _remove_stale_partials(self.folder)
-        # Info level: ecoat reports "packing: NN% (k/n)" lines, read by a
-        # thread so that the pipe never fills and progress() can show them.
+        # Info level: ecoat reports its progress in JSON lines (cli_log), read
+        # by a thread so that the pipe never fills and progress() can show them.
         command = [paths.ecoat_binary(), "--log-level", "info", "pack", self.dataset, "--out", self.folder]
         self._process = subprocess.Popen(
             _tied_to_this_process([str(arg) for arg in (*command, "--page-size", self._page_size)]),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
+            env=cli_log.environment(),
         )
         _running.add(self._process)
         self._reader = threading.Thread(target=self._read_log, daemon=True)
@@ -300,12 +300,13 @@ class PackJob:
 
     def _read_log(self) -> None:
         for line in self._process.stderr:
-            line = line.rstrip("\n")
-            match = re.search(r": (\d+)% \(", line)
-            if match and "packing" in line:
-                self._fraction = int(match.group(1)) / 100.0
-            elif line.startswith("ecoat: error: "):
-                self._errors.append(line.removeprefix("ecoat: error: "))
+            record = cli_log.parse(line)
+            if record is None:
+                continue
+            if record.progress is not None:
+                self._fraction = record.progress.fraction
+            elif record.level == "error":
+                self._errors.append(record.message)
 
     def progress(self) -> float:
         """How far the pack is, 0 to 1 (1 when it is done)."""

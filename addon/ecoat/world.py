@@ -20,7 +20,7 @@ from pathlib import Path
 
 import bpy
 
-from . import packing, paths
+from . import cli_log, packing, paths
 
 TABLE_RESOLUTION = 256  # rows of the grid `ecoat world` builds the distribution on
 # Blender colour spaces whose pixels are scene-linear Rec.709 already.
@@ -268,10 +268,9 @@ def ensure_table(source: WorldSource) -> tuple[Path, Path]:
         return target, world_map
     command = [str(paths.ecoat_binary()), "world", *source.arguments(), "--resolution", str(TABLE_RESOLUTION)]
     command += ["--out", str(target), "--map", str(world_map)]
-    run = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    run = subprocess.run(command, capture_output=True, text=True, timeout=600, env=cli_log.environment())
     if run.returncode != 0:
-        message = run.stderr.strip().splitlines()[-1] if run.stderr.strip() else f"exit {run.returncode}"
-        raise EcoatError(message.removeprefix("ecoat: error: "))
+        raise EcoatError(cli_log.last_error(run.stderr, f"ecoat world: exit {run.returncode}"))
     return target, world_map
 
 

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 
@@ -29,6 +30,15 @@ std::atomic<int>& current_level()
 {
     static std::atomic<int> level{static_cast<int>(level_from_environment())};
     return level;
+}
+
+bool json_lines()
+{
+    static const bool json = [] {
+        const char* env = std::getenv("ECOAT_LOG_FORMAT");
+        return env && std::string_view(env) == "json";
+    }();
+    return json;
 }
 
 std::mutex& log_mutex()
@@ -63,12 +73,28 @@ LogLevel log_level()
     return static_cast<LogLevel>(current_level().load());
 }
 
-void log(LogLevel level, std::string_view message)
+namespace {
+
+void emit(LogLevel level, std::string_view message, const nlohmann::json* progress)
 {
     if (level == LogLevel::quiet || static_cast<int>(level) < current_level().load()) return;
+    std::string line;
+    if (json_lines()) {
+        nlohmann::json j = {{"level", level_tag(level)}, {"message", message}};
+        if (progress) j["progress"] = *progress;
+        line = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+    } else {
+        line = std::string("ecoat: ") + level_tag(level) + ": " + std::string(message);
+    }
     std::lock_guard<std::mutex> lock(log_mutex());
-    std::fprintf(stderr, "ecoat: %s: %.*s\n", level_tag(level), static_cast<int>(message.size()),
-                 message.data());
+    std::fprintf(stderr, "%s\n", line.c_str());
+}
+
+}  // namespace
+
+void log(LogLevel level, std::string_view message)
+{
+    emit(level, message, nullptr);
 }
 
 Progress::Progress(std::string_view what, long total) : what_(what), total_(total) {}
@@ -79,8 +105,11 @@ void Progress::step(long done)
     int percent = static_cast<int>(100 * done / total_);
     if (percent / 10 == last_percent_ / 10 && done != total_) return;
     last_percent_ = percent;
-    log_info(what_ + ": " + std::to_string(percent) + "% (" + std::to_string(done) + "/" +
-             std::to_string(total_) + ")");
+    const nlohmann::json progress = {{"what", what_}, {"done", done}, {"total", total_}};
+    emit(LogLevel::info,
+         what_ + ": " + std::to_string(percent) + "% (" + std::to_string(done) + "/" +
+             std::to_string(total_) + ")",
+         &progress);
 }
 
 }  // namespace ecoat

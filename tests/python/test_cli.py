@@ -303,3 +303,46 @@ def test_world_writes_its_map_and_refuses_targets_it_must_not_touch(tmp_path):
     r = run_ecoat("world", "--color", "1,1,1", "--out", str(tmp_path / "z.exr"), "--map", str(missing))
     assert r.returncode == 1 and "does not exist" in r.stderr, r.stderr
     assert not (tmp_path / "z.exr").exists()
+
+
+def test_json_log_lines_carry_the_progress_and_the_errors_the_add_on_reads(tmp_path, metallic_dataset):
+    import os
+    import sys
+
+    sys.path.insert(0, str(ECOAT.parents[2] / "addon"))
+    from ecoat import cli_log
+
+    env = cli_log.environment()
+    r = subprocess.run(
+        [str(ECOAT), "pack", str(metallic_dataset), "--out", str(tmp_path / "pack"), "--page-size", "256"],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    records = [json.loads(line) for line in lines]  # every line is one JSON object
+    progress = [rec["progress"] for rec in records if "progress" in rec]
+    assert progress and progress[-1]["what"] == "packing" and progress[-1]["done"] == progress[-1]["total"]
+    assert all(rec["level"] in ("debug", "info", "warning", "error") for rec in records)
+    # A failure's message arrives as an error record, as the add-on reports it.
+    r = subprocess.run(
+        [str(ECOAT), "pack", str(tmp_path / "missing.exr"), "--out", str(tmp_path / "p2")],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    assert r.returncode == 1
+    error = cli_log.last_error(r.stderr, "none")
+    assert "missing.exr" in error and not error.startswith("ecoat:")
+    # Without the variable the lines stay text for people.
+    plain = subprocess.run(
+        [str(ECOAT), "pack", str(tmp_path / "missing.exr"), "--out", str(tmp_path / "p3")],
+        capture_output=True,
+        text=True,
+        env={k: v for k, v in os.environ.items() if k != "ECOAT_LOG_FORMAT"},
+        check=False,
+    )
+    assert plain.stderr.startswith("ecoat: error: ")

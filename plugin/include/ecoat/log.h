@@ -15,6 +15,10 @@ Result<LogLevel> parse_log_level(std::string_view name);
 
 /// Messages below this level are dropped. Default: info; ECOAT_LOG_LEVEL
 /// (debug, info, warning, error, quiet) in the environment overrides it.
+/// Lines read "ecoat: LEVEL: message"; with ECOAT_LOG_FORMAT=json in the
+/// environment (what the add-on sets) each is one JSON object instead,
+/// {"level": ..., "message": ...}, and a progress line also carries
+/// "progress": {"what": ..., "done": k, "total": n}.
 void set_log_level(LogLevel level);
 LogLevel log_level();
 void log(LogLevel level, std::string_view message);
@@ -36,7 +40,8 @@ inline void log_error(std::string_view m)
     log(LogLevel::error, m);
 }
 
-/// Reports progress of a long job at most every few percent, at info level.
+/// Reports progress of a long job at most every few percent, at info level
+/// (in JSON lines with its numbers, see above).
 class Progress {
 public:
     Progress(std::string_view what, long total);
