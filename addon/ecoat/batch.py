@@ -1,16 +1,21 @@
 """Batch renders: frames, turntables and JSON jobs, from the command line.
 
-With the bpy module:
+With the bpy module (from the repository, or with the folder holding an installed `ecoat` on PYTHONPATH):
     PYTHONPATH=addon .venv/bin/python -m ecoat.batch --blend scene.blend --out renders/ --frames 1-24
-With a Blender binary (the .blend opened by Blender):
+With a Blender binary (the .blend opened by Blender), the script inside the repository or the installed extension:
     blender -b scene.blend -P addon/ecoat/batch.py -- --out renders/ --turntable 72 --turn object:Car
+    blender -b scene.blend -P ~/.config/blender/4.2/extensions/user_default/ecoat/batch.py -- --out renders/
+With the extension enabled (its package is bl_ext.<repo>.ecoat):
+    blender -b --python-expr "import bl_ext.user_default.ecoat.batch as b; b.cli()" -- --job job.json
 
 Options:
     --blend FILE          the .blend to open (module mode)
     --out DIR             where EXR and PNG files go (required)
-    --frames LIST         frames to render: 47, 1-30 or 3,5-10 (default: the scene's frame)
+    --frames LIST         frames to render: 47, 1-30 or 3,5-10 (default: the scene's frame; with
+                          --turntable, which of the turntable's frames)
     --turntable N         add a full turn of --turn in N frames and render them (the dynamics case)
-    --turn KIND:NAME      object:NAME or light:NAME to turn about the world Z axis
+    --turn KIND:NAME      object:NAME turns about its own vertical axis through its origin,
+                          light:NAME orbits the world Z axis
     --coating DATASET     assign this coating ...
     --objects A,B         ... to these objects, and/or
     --materials M,N       ... to the objects using these materials (default: the objects already coated)
@@ -19,40 +24,71 @@ Options:
     --overwrite           render frames whose outputs exist again (default: skip them)
     --job FILE.json       many renders: {"blend": ..., "out": ..., "coatings": [...], "objects": [...],
                           "cameras": [...], "frames": "1-4", "samples": 16, "resolution": "320x180",
-                          "turntable": 72, "turn": "object:Car", "overwrite": false};
+                          "turntable": 72, "turn": "object:Car", "overwrite": false, "chunk": 4};
                           every coating x camera x frame is rendered; paths are relative
                           to the job file
-Outputs are named <blend>_<coating>_<camera>_<frame>.exr/.png (coating and camera
-when given). A coating override keeps each slot's settings (mapping, scale,
+    --job-bundle DIR      with --job: write a farm job bundle (OpenJD template.yaml, Deadline Cloud's
+                          parameter_values.yaml and asset_references.yaml) instead of rendering
+    --pack-cache DIR      the pack cache to use (default: ECOAT_CACHE_DIR or the user's cache)
+    --pack-only           pack the coatings (and the .blend's own) into the cache, render nothing
+    --require-packs       never pack: fail when a coating's pack is not in the cache (farm render tasks)
+Outputs are named <blend>_<coating>-<digest>_<camera>_<frame>.exr/.png (coating and camera
+when given; <digest> is the start of the dataset's SHA-256, so a/paint.exr and b/paint.exr
+differ; names keep letters, digits and . _ + - only, so nothing lands outside --out).
+A coating override keeps each slot's settings (mapping, scale,
 randomize, exposure, tint, flake scale, quality). Frames whose EXR and PNG already exist and
 read back complete are skipped, so an interrupted job resumes; a frame is written
-under temporary names, checked, then renamed.
-Ctrl-C (SIGINT) stops after the frame being rendered. At most MAX_FRAMES renders a run.
-On a Flamenco farm, the job type in farm/ecoat_batch.js runs this script per chunk of frames.
-Exit codes: 0 done, 1 a render or file failed, 2 bad options, 130 stopped by Ctrl-C.
+under temporary names, checked, then renamed. A frame that fails is reported and the
+others still render (exit 1 names every failed frame).
+Ctrl-C (SIGINT) stops after the frame being rendered; a second Ctrl-C stops at once (exit 130);
+SIGTERM (a farm cancelling a task) stops at once (exit 143); neither leaves a partial output.
+At most MAX_FRAMES renders a run.
+On a farm: docs/farm.md (OpenJD / Deadline Cloud bundles, and the Flamenco job type in farm/ecoat_batch.js).
+Exit codes: 0 done, 1 a render or file failed, 2 bad options, 130 stopped by Ctrl-C, 143 by SIGTERM.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import itertools
 import json
 import math
 import os
+import re
 import signal
+import socket
 import struct
 import sys
+import threading
 import time
 import zlib
 from pathlib import Path
 
-if __package__ in (None, ""):  # run as a script by Blender (-P): make the package importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+if __package__ in (None, ""):
+    # Run as a script by Blender (-P). Inside an installed, enabled extension the
+    # package is already loaded as bl_ext.<repo>.ecoat: this file's modules are
+    # its modules (one copy of the add-on's state). Otherwise the folder above
+    # this one makes `ecoat` importable (the repository's addon/).
+    _here = Path(__file__).resolve().parent
+    __package__ = next(
+        (
+            name
+            for name, module in list(sys.modules.items())
+            if name.split(".")[-1] == "ecoat"
+            and any(Path(p).resolve() == _here for p in (getattr(module, "__path__", None) or ()))
+        ),
+        None,
+    )
+    if __package__ is None:
+        sys.path.insert(0, str(_here.parent))
+        __package__ = "ecoat"
+    importlib.import_module(__package__)
 
 import bpy  # noqa: E402
 
-from ecoat import lights, render  # noqa: E402
-from ecoat.errors import EcoatError  # noqa: E402
+from . import lights, packing, render  # noqa: E402
+from .errors import EcoatError  # noqa: E402
 
 
 class BatchError(Exception):
@@ -73,16 +109,79 @@ MAX_FRAMES = 100_000
 MAX_SAMPLES = 1 << 20
 MAX_RESOLUTION = 65_536
 
-# Set by the SIGINT handler: the batch stops once the current frame is written.
+# Set by the first Ctrl-C: the batch stops once the current frame is written.
 _stop_requested = False
+# The temporary files of the frame being written, removed when a signal stops
+# the batch at once (they are this run's own, never an output's name).
+_partials: set[Path] = set()
 
 
 def _request_stop(signum, frame) -> None:
     global _stop_requested
-    if _stop_requested:  # a second Ctrl-C: stop now
-        raise KeyboardInterrupt
-    _stop_requested = True
-    print("batch: Ctrl-C: stopping after this frame (again to stop now)", file=sys.stderr, flush=True)
+    if not _stop_requested:
+        _stop_requested = True
+        print("batch: Ctrl-C: stopping after this frame (again to stop now)", file=sys.stderr, flush=True)
+
+
+def _ignore(signum, frame) -> None:
+    """SIGTERM's Python handler: the watcher thread acts on it."""
+
+
+def _stop_now(message: str, code: int) -> None:
+    for tmp in list(_partials):
+        tmp.unlink(missing_ok=True)
+    print(f"batch: {message}: stopped at once", file=sys.stderr, flush=True)
+    os._exit(code)
+
+
+def _watch_signals() -> tuple | None:
+    """Python runs signal handlers between bytecodes of the main thread, so
+    during a frame's render (inside Cycles) a handler waits for the frame. The
+    C-level handler writes each signal's number to a wakeup socket at once; a
+    thread reads it (Blender releases the GIL while it renders) and stops the
+    process on a second SIGINT or a SIGTERM, removing the frame's temporaries.
+    Returns what to restore, or None off the main thread (a test, an add-on)."""
+    try:
+        reader, writer = socket.socketpair()
+        writer.setblocking(False)
+        previous = (
+            signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False),
+            signal.signal(signal.SIGINT, _request_stop),
+            signal.signal(signal.SIGTERM, _ignore),
+        )
+    except ValueError:  # not the main thread
+        return None
+
+    def watch() -> None:
+        interrupts = 0
+        while True:
+            try:
+                data = reader.recv(64)
+            except OSError:
+                return
+            if not data:
+                return
+            for number in data:
+                if number == signal.SIGTERM:
+                    _stop_now("SIGTERM", 128 + signal.SIGTERM)
+                if number == signal.SIGINT:
+                    interrupts += 1
+                    if interrupts >= 2:
+                        _stop_now("a second Ctrl-C", 130)
+
+    threading.Thread(target=watch, name="ecoat batch signals", daemon=True).start()
+    return previous, reader, writer
+
+
+def _unwatch_signals(watch: tuple | None) -> None:
+    if watch is None:
+        return
+    (wakeup, sigint, sigterm), reader, writer = watch
+    signal.set_wakeup_fd(wakeup)
+    signal.signal(signal.SIGINT, sigint)
+    signal.signal(signal.SIGTERM, sigterm)
+    writer.close()
+    reader.close()
 
 
 def parse_frames(text: str | None, scene) -> list[int]:
@@ -204,7 +303,12 @@ def frame_problem(exr: Path, png: Path) -> str | None:
 
 
 def add_turntable(scene, turn: str, frames: int) -> list[int]:
-    """Keyframes a full turn about world Z over `frames` frames (linear)."""
+    """A full turn in `frames` frames at a constant angular speed, the last frame
+    one step short of the first (3 frames: 0, 120, 240 degrees). An object turns
+    about the vertical axis through its own origin and stays where it is; a
+    light orbits the world Z axis. A driver on an empty's Z rotation does the
+    turning (Blender's simple expressions: no Python needed, no keys whose
+    interpolation the preferences decide)."""
     kind, _, name = turn.partition(":")
     obj = bpy.data.objects.get(name)
     if kind not in ("object", "light") or obj is None or (kind == "light") != (obj.type == "LIGHT"):
@@ -214,22 +318,17 @@ def add_turntable(scene, turn: str, frames: int) -> list[int]:
     start = scene.frame_start
     pivot = bpy.data.objects.new(f"ecoat turntable {name}", None)
     scene.collection.objects.link(pivot)
+    world = obj.matrix_world.copy()
     if kind == "object":
-        pivot.location = obj.matrix_world.translation
+        pivot.location = world.translation
+    bpy.context.view_layer.update()  # the pivot's matrix_world, before parenting to it
     obj.parent = pivot
-    obj.matrix_parent_inverse = pivot.matrix_world.inverted()
-    # Linear keys (a constant angular speed); the preference decides how new
-    # keys interpolate, across Blender versions' action layouts.
-    edit = bpy.context.preferences.edit
-    saved = edit.keyframe_new_interpolation_type
-    edit.keyframe_new_interpolation_type = "LINEAR"
-    try:
-        for k, angle in ((0, 0.0), (frames, 2.0 * math.pi)):
-            pivot.rotation_euler = (0.0, 0.0, angle)
-            pivot.keyframe_insert("rotation_euler", index=2, frame=start + k)
-    finally:
-        edit.keyframe_new_interpolation_type = saved
-    return list(range(start, start + frames))  # the last frame (a full turn) equals the first
+    obj.matrix_world = world  # where it was: the parent inverse makes up for the pivot
+    driver = pivot.driver_add("rotation_euler", 2).driver
+    driver.type = "SCRIPTED"
+    driver.expression = f"(frame - {start}) * {2.0 * math.pi / frames!r}"
+    bpy.context.view_layer.update()
+    return list(range(start, start + frames))
 
 
 # The shot's settings a coating override keeps (the dataset's own tile size
@@ -253,7 +352,7 @@ SHOT_SETTINGS = (
 def assign_coating(dataset: str, objects: list[str], materials: list[str] | None = None) -> None:
     """Puts `dataset` where the shot shows a coating (or the named materials),
     object by object, slot by slot, keeping each slot's settings."""
-    from ecoat import material
+    from . import material
 
     if materials:
         unknown = [m for m in materials if m not in bpy.data.materials]
@@ -303,20 +402,61 @@ def assign_coating(dataset: str, objects: list[str], materials: list[str] | None
                 setattr(new.ecoat, key, value)
 
 
+def safe_name(text: str) -> str:
+    """A name (a camera's, a coating's, a .blend's) as part of a file name:
+    letters, digits and . _ + - only, never starting with a dot, so no name
+    makes a folder, a hidden file or a path outside --out."""
+    return re.sub(r"[^A-Za-z0-9._+-]+", "_", text).lstrip(".") or "_"
+
+
+def coating_label(dataset: str) -> str:
+    """<file name>-<the first 8 hex digits of its SHA-256>: coatings of one
+    name from two folders differ, and an edited dataset is rendered anew."""
+    return f"{safe_name(Path(dataset).stem)}-{packing.file_digest(Path(dataset))[:8]}"
+
+
 def output_stem(blend: str | None, coating: str | None, camera: str | None) -> str:
     """<blend>_<coating>_<camera>: every render of a job has a name of its own."""
-    parts = (Path(blend or bpy.data.filepath or "render").stem, Path(coating).stem if coating else "", camera or "")
+    parts = (
+        safe_name(Path(blend or bpy.data.filepath or "render").stem),
+        coating_label(coating) if coating else "",
+        safe_name(camera) if camera else "",
+    )
     return "_".join(p for p in parts if p)
+
+
+def frame_outputs(out: Path, stem: str, frame: int) -> tuple[Path, Path]:
+    exr = out / f"{stem}_{frame:04d}.exr"
+    return exr, exr.with_suffix(".png")
+
+
+def check_outputs(plan: list[tuple[str, int]], out: Path) -> None:
+    """Refuses a run that would write one output twice (a frame listed twice,
+    two cameras or coatings of one name), naming each such output."""
+    seen, twice = set(), []
+    for stem, frame in plan:
+        exr, _ = frame_outputs(out, stem, frame)
+        if exr.parent.resolve() != out.resolve():  # safe_name makes this impossible; kept as the rule
+            raise OptionError(f"'{exr}' would be written outside --out '{out}'")
+        if exr.name in seen and exr.name not in twice:
+            twice.append(exr.name)
+        seen.add(exr.name)
+    if twice:
+        raise OptionError(
+            f"these outputs would be written twice: {', '.join(twice)} (a frame, camera or coating listed twice?)"
+        )
 
 
 def render_frames(
     scene, frames: list[int], out: Path, stem: str, progress: tuple[int, int], overwrite: bool = False
-) -> tuple[int, int]:
+) -> tuple[int, int, list[str]]:
+    """Renders `frames` (skipping those done); returns (rendered, skipped,
+    failures), a failure being 'frame N: why'; the other frames still render."""
     done, total = progress
-    # Several frames keep Cycles' scene between them (Persistent Data): the
+    # Frames of one chunk share Cycles' session (Persistent Data): the
     # coating's OSL shader is optimised and compiled once instead of every
-    # frame (0.5 s a frame on the demo scene), recompiled only when its
-    # inputs change. The artist's own setting comes back afterwards.
+    # frame, recompiled only when its inputs change (docs/farm.md says which
+    # changes do). The artist's own setting comes back afterwards.
     persistent = scene.render.use_persistent_data
     scene.render.use_persistent_data = persistent or len(frames) > 1
     try:
@@ -327,12 +467,14 @@ def render_frames(
 
 def _render_frames(
     scene, frames: list[int], out: Path, stem: str, done: int, total: int, overwrite: bool
-) -> tuple[int, int]:
+) -> tuple[int, int, list[str]]:
     rendered = skipped = 0
+    failures: list[str] = []
     for frame in frames:
+        if _stop_requested:
+            raise Interrupted(f"stopped by Ctrl-C before frame {frame} ({done}/{total})")
         done += 1
-        exr = out / f"{stem}_{frame:04d}.exr"
-        png = exr.with_suffix(".png")
+        exr, png = frame_outputs(out, stem, frame)
         if exr.is_file() and png.is_file() and not overwrite:
             problem = frame_problem(exr, png)
             if problem is None:
@@ -352,6 +494,7 @@ def _render_frames(
         # Rendered under temporary names and renamed only once both read back
         # whole: a full disk or a kill never leaves a frame that looks done.
         tmp_exr, tmp_png = out / f".partial-{exr.name}", out / f".partial-{png.name}"
+        _partials.update((tmp_exr, tmp_png))
         try:
             out.mkdir(parents=True, exist_ok=True)
             render.render_still(scene, tmp_exr, tmp_png)
@@ -360,26 +503,28 @@ def _render_frames(
                 raise BatchError(f"frame {frame}: the render was not written whole ({problem}; disk full?)")
             os.replace(tmp_exr, exr)
             os.replace(tmp_png, png)
-        except BatchError:
-            raise
+        except BatchError as e:
+            failures.append(str(e))
         except Exception as e:  # Blender's render errors arrive as RuntimeError; OSError from the disk
-            raise BatchError(f"frame {frame}: render failed: {e}") from None
+            failures.append(f"frame {frame}: render failed: {e}")
+        else:
+            print(f"batch: [{done}/{total}] {exr.name} in {time.perf_counter() - start:.1f} s", flush=True)
+            rendered += 1
         finally:
             for tmp in (tmp_exr, tmp_png):
                 tmp.unlink(missing_ok=True)
-        print(f"batch: [{done}/{total}] {exr.name} in {time.perf_counter() - start:.1f} s", flush=True)
-        rendered += 1
+            _partials.difference_update((tmp_exr, tmp_png))
+        if failures and failures[-1].startswith(f"frame {frame}:"):
+            print(f"batch: [{done}/{total}] error: {exr.name}: {failures[-1]}", file=sys.stderr, flush=True)
         if _stop_requested:
             raise Interrupted(f"stopped by Ctrl-C after frame {frame} ({done}/{total})")
-    return rendered, skipped
+    return rendered, skipped, failures
 
 
 def open_blend(path: str | None) -> None:
-    import ecoat
-
     # Registered first: the coating's drivers read the add-on's settings.
     if not hasattr(bpy.types, "ECOAT_OT_assign_coating"):
-        ecoat.register()
+        importlib.import_module(__package__).register()
     if path:
         if not Path(path).is_file():
             raise BatchError(f"--blend: file not found: '{path}'")
@@ -387,6 +532,82 @@ def open_blend(path: str | None) -> None:
             bpy.ops.wm.open_mainfile(filepath=str(path))
         except RuntimeError as e:
             raise BatchError(f"--blend: cannot open '{path}': {e}") from None
+
+
+def preflight(blend: str | None, coatings: list[str], cameras: list[str], objects: list[str]) -> None:
+    """Refuses a run that names a missing .blend, dataset, camera or object,
+    listing every missing name, before anything is opened or written. The
+    .blend's names are read from its library index, not by opening it."""
+    missing = []
+    if blend and not Path(blend).is_file():
+        missing.append(f".blend '{blend}'")
+    missing += [f"dataset '{c}'" for c in dict.fromkeys(coatings) if not Path(c).is_file()]
+    if (cameras or objects) and blend and Path(blend).is_file():
+        try:
+            with bpy.data.libraries.load(str(blend)) as (source, _):
+                names = set(source.objects)
+        except (OSError, RuntimeError) as e:
+            raise BatchError(f"--blend: cannot read '{blend}': {e}") from None
+        missing += [f"camera '{c}'" for c in dict.fromkeys(cameras) if c not in names]
+        missing += [f"object '{o}'" for o in dict.fromkeys(objects) if o not in names]
+    if missing:
+        raise OptionError(f"missing: {', '.join(missing)}")
+
+
+# ---- Packs on a farm: a Pack step packs every coating once into the job's
+# cache (--pack-only); Render tasks (--require-packs) never pack.
+
+
+def use_pack_cache(folder: str | None) -> None:
+    """Packs go to and come from `folder` (ECOAT_CACHE_DIR for this process)."""
+    if folder:
+        os.environ["ECOAT_CACHE_DIR"] = str(Path(folder).resolve())
+
+
+def _refuse_to_pack(dataset, cache=None, page_size=None):
+    raise EcoatError(
+        f"dataset '{dataset}': no pack of it in the cache '{cache or os.environ.get('ECOAT_CACHE_DIR', '')}' "
+        "(a render task never packs: run the job's Pack step first)"
+    )
+
+
+def forbid_packing() -> None:
+    """From here on every pack this process would start fails instead (the
+    add-on's packing module starts each one through start_pack)."""
+    packing.start_pack = _refuse_to_pack
+
+
+def check_packs(coatings: list[str]) -> None:
+    """Every coating the run assigns and every coating of the open scene has
+    its pack; else one message naming each that lacks one."""
+    from . import material
+
+    problems = []
+    for dataset in dict.fromkeys(coatings):
+        if packing.cached_pack(dataset) is None:
+            problems.append(f"dataset '{dataset}' is not packed in '{os.environ.get('ECOAT_CACHE_DIR', '')}'")
+    for mat in material.coating_materials():
+        script = mat.node_tree.nodes.get(material.SCRIPT_NODE)
+        cells = script.inputs["cells"].default_value if script is not None else ""
+        problem = packing.pack_problem(Path(cells).parent) if cells else "no pack"
+        if problem:
+            problems.append(f"material '{mat.name}' ({mat.ecoat.dataset}): {problem}")
+    if problems:
+        raise BatchError("packs missing (a render task never packs: run the Pack step first): " + "; ".join(problems))
+
+
+def pack_all(coatings: list[str]) -> None:
+    """Packs the open scene's coatings and `coatings`, each once, into the cache."""
+    from . import material
+
+    datasets = [bpy.path.abspath(m.ecoat.dataset) for m in material.coating_materials() if m.ecoat.dataset]
+    for dataset in dict.fromkeys([*datasets, *coatings]):
+        start = time.perf_counter()
+        if packing.cached_pack(dataset) is not None:
+            print(f"batch: '{dataset}' is packed already", flush=True)
+            continue
+        pack = packing.ensure_pack(dataset)
+        print(f"batch: packed '{dataset}' into '{pack.folder}' in {time.perf_counter() - start:.1f} s", flush=True)
 
 
 # The job file's schema: each key, the JSON type it takes, and what it means.
@@ -403,6 +624,7 @@ JOB_SCHEMA = {
     "turntable": (int, f"frames of a full turn, 2 to {MAX_FRAMES}"),
     "turn": (str, '"object:NAME" or "light:NAME", what the turntable turns'),
     "overwrite": (bool, "true renders frames that exist again"),
+    "chunk": (int, "frames per farm task in a job bundle, 1 or more (default 4)"),
 }
 
 
@@ -431,6 +653,8 @@ def check_job(job: dict, job_path: str) -> None:
     if faults:
         raise OptionError(f"{where}: " + "; ".join(faults))
     try:
+        if "chunk" in job and not 1 <= job["chunk"] <= MAX_FRAMES:
+            raise OptionError(f"'chunk' must be 1 to {MAX_FRAMES} frames, got {job['chunk']}")
         if "turntable" in job and not 2 <= job["turntable"] <= MAX_FRAMES:
             raise OptionError(f"'turntable' must be 2 to {MAX_FRAMES} frames, got {job['turntable']}")
         if "samples" in job:
@@ -451,7 +675,8 @@ def _relative_to(job_path: str, value: str) -> str:
     return str((Path(job_path).resolve().parent / value).resolve()) if value else value
 
 
-def run_job(job: dict, job_path: str) -> None:
+def resolve_job(job: dict, job_path: str) -> dict:
+    """The job checked, its paths made absolute (relative to the job file)."""
     check_job(job, job_path)
     job = dict(job)
     for key in ("blend", "out"):
@@ -459,28 +684,92 @@ def run_job(job: dict, job_path: str) -> None:
             job[key] = _relative_to(job_path, job[key])
     if "coatings" in job:
         job["coatings"] = [_relative_to(job_path, c) for c in job["coatings"]]
+    return job
+
+
+def job_frames(job: dict, scene, selected: str | None = None) -> list[int]:
+    """The frames a job renders: its turntable's, else its list, else the scene's."""
+    if "turntable" in job:
+        frames = list(range(scene.frame_start, scene.frame_start + job["turntable"]))
+        if selected:
+            wanted = set(parse_frames(selected, scene))
+            outside = sorted(wanted - set(frames))
+            if outside:
+                raise OptionError(f"--frames: {outside} are not frames of the {job['turntable']}-frame turntable")
+            frames = [f for f in frames if f in wanted]
+        return frames
+    return parse_frames(selected if selected else job.get("frames"), scene)
+
+
+def run_job(job: dict, job_path: str, pack_only: bool = False, require_packs: bool = False) -> int:
+    """Renders every coating x camera x frame of a resolved job; returns the exit code."""
     coatings = job.get("coatings") or [None]
     cameras = job.get("cameras") or [None]
-    combos = list(itertools.product(coatings, cameras))
+    preflight(job.get("blend"), job.get("coatings", []), job.get("cameras", []), job.get("objects", []))
+    if require_packs:
+        forbid_packing()
     open_blend(job.get("blend"))
-    frames = parse_frames(job.get("frames"), bpy.context.scene)
-    if "turntable" in job:
-        frames = list(range(bpy.context.scene.frame_start, bpy.context.scene.frame_start + job["turntable"]))
+    if require_packs:
+        check_packs(job.get("coatings", []))
+    if pack_only:
+        pack_all(job.get("coatings", []))
+        return 0
+    combos = list(itertools.product(coatings, cameras))
+    frames = job_frames(job, bpy.context.scene, job.get("select_frames"))
     if len(combos) * len(frames) > MAX_FRAMES:
         raise OptionError(f"job '{job_path}': {len(combos) * len(frames)} renders, more than {MAX_FRAMES}")
+    out = Path(job["out"])
+    stems = {combo: output_stem(job.get("blend"), *combo) for combo in combos}
+    check_outputs([(stems[combo], f) for combo in combos for f in frames], out)
     total = len(combos) * len(frames)
-    done = 0
+    done = rendered = skipped = 0
+    failures: list[str] = []
     for coating, camera in combos:
-        open_blend(job.get("blend"))  # each combination starts from the saved scene
+        if len(combos) > 1:
+            open_blend(job.get("blend"))  # each combination starts from the saved scene
         scene = bpy.context.scene
         apply_overrides(scene, job.get("samples"), job.get("resolution"), camera)
         if coating:
             assign_coating(coating, job.get("objects") or [], job.get("materials") or [])
+        if require_packs:
+            check_packs([])
         if "turntable" in job:
             add_turntable(scene, job["turn"], job["turntable"])
-        stem = output_stem(job.get("blend"), coating, camera)
-        render_frames(scene, frames, Path(job["out"]), stem, (done, total), job.get("overwrite", False))
+        stem = stems[coating, camera]
+        r, s, f = render_frames(scene, frames, out, stem, (done, total), job.get("overwrite", False))
+        rendered, skipped, failures = rendered + r, skipped + s, failures + [f"{stem}: {x}" for x in f]
         done += len(frames)
+    print(f"batch: {rendered} rendered, {skipped} skipped, {len(failures)} failed", flush=True)
+    if failures:
+        print(f"batch: error: {len(failures)} frames failed: " + "; ".join(failures), file=sys.stderr, flush=True)
+        return 1
+    return 0
+
+
+def write_bundle(job: dict, job_path: str, folder: Path, pack_cache: str | None) -> None:
+    """A resolved job as a farm job bundle (jobbundle.py); refused, before
+    anything is written, for what a render of it would refuse."""
+    from . import jobbundle
+
+    if not job.get("blend"):
+        raise OptionError(f"job '{job_path}': a job bundle needs 'blend'")
+    try:
+        jobbundle.check_folder(folder)
+    except jobbundle.BundleError as e:
+        raise OptionError(str(e)) from None
+    preflight(job["blend"], job.get("coatings", []), job.get("cameras", []), job.get("objects", []))
+    forbid_packing()  # exporting reads the scene; it never packs
+    open_blend(job["blend"])
+    frames = job_frames(job, bpy.context.scene)
+    combos = list(itertools.product(job.get("coatings") or [None], job.get("cameras") or [None]))
+    stems = [output_stem(job["blend"], *combo) for combo in combos]
+    check_outputs([(stem, f) for stem in stems for f in frames], Path(job["out"]))
+    try:
+        path = jobbundle.write(folder, job, frames, Path(pack_cache) if pack_cache else None)
+    except jobbundle.BundleError as e:
+        raise BatchError(str(e)) from None
+    tasks = len(combos) * len(jobbundle.chunks(frames, job.get("chunk", jobbundle.DEFAULT_CHUNK)))
+    print(f"batch: wrote '{path}': {len(frames) * len(combos)} renders in {tasks} tasks", flush=True)
 
 
 def apply_overrides(scene, samples, resolution, camera) -> None:
@@ -511,23 +800,52 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--resolution")
     parser.add_argument("--samples", type=int)
     parser.add_argument("--job")
+    parser.add_argument("--job-bundle")
+    parser.add_argument("--pack-cache")
+    parser.add_argument("--pack-only", action="store_true")
+    parser.add_argument("--require-packs", action="store_true")
     parser.add_argument("--overwrite", action="store_true")
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:
         return 2 if e.code else 0
-    try:
-        previous = signal.signal(signal.SIGINT, _request_stop)
-    except ValueError:  # not the main thread (called from a test or an add-on): no Ctrl-C to catch
-        previous = None
+    watch = _watch_signals()
     try:
         return _run(args)
     except KeyboardInterrupt:
         print("batch: stopped by Ctrl-C", file=sys.stderr)
         return 130
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        _unwatch_signals(watch)
+
+
+def cli() -> int:
+    """The entry for Blender's --python-expr: the options after '--'; exits."""
+    argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
+    sys.exit(main(argv))
+
+
+def _job_from_options(args) -> dict:
+    """The single-run options as a job (paths as given, relative to the working folder)."""
+    job = {"out": args.out}
+    for key, value in (
+        ("blend", args.blend),
+        ("samples", args.samples),
+        ("resolution", args.resolution),
+        ("turntable", args.turntable),
+        ("turn", args.turn),
+    ):
+        if value is not None:
+            job[key] = value
+    if args.coating:
+        job["coatings"] = [args.coating]
+    if args.camera:
+        job["cameras"] = [args.camera]
+    job["objects"] = [n for n in args.objects.split(",") if n]
+    job["materials"] = [m for m in args.materials.split(",") if m]
+    if args.overwrite:
+        job["overwrite"] = True
+    return job
 
 
 def _run(args) -> int:
@@ -536,6 +854,9 @@ def _run(args) -> int:
             raise OptionError(f"--turntable: expected 2 to {MAX_FRAMES} frames, got {args.turntable}")
         if args.samples is not None:
             check_samples(args.samples)
+        if args.pack_only and args.require_packs:
+            raise OptionError("--pack-only and --require-packs exclude each other")
+        use_pack_cache(args.pack_cache)
         if args.job:
             try:
                 job = json.loads(Path(args.job).read_text())
@@ -543,26 +864,25 @@ def _run(args) -> int:
                 raise BatchError(f"job '{args.job}': {e}") from None
             if not isinstance(job, dict):
                 raise BatchError(f"job '{args.job}': expected a JSON object")
-            run_job(job, args.job)
-            return 0
-        if not args.out:
+            job = resolve_job(job, args.job)
+            if args.job_bundle:
+                write_bundle(job, args.job, Path(args.job_bundle), args.pack_cache)
+                return 0
+            if args.frames:
+                job["select_frames"] = args.frames
+            return run_job(job, args.job, args.pack_only, args.require_packs)
+        if args.job_bundle:
+            raise OptionError("--job-bundle needs --job")
+        if not args.out and not args.pack_only:
             print("batch: error: --out is required", file=sys.stderr)
             return 2
         if (args.turntable is None) != (args.turn is None):
             print("batch: error: --turntable and --turn go together", file=sys.stderr)
             return 2
-        open_blend(args.blend)
-        scene = bpy.context.scene
-        apply_overrides(scene, args.samples, args.resolution, args.camera)
-        if args.coating:
-            assign_coating(
-                args.coating, [n for n in args.objects.split(",") if n], [m for m in args.materials.split(",") if m]
-            )
-        frames = add_turntable(scene, args.turn, args.turntable) if args.turntable else parse_frames(args.frames, scene)
-        stem = output_stem(args.blend, args.coating, args.camera)
-        rendered, skipped = render_frames(scene, frames, Path(args.out), stem, (0, len(frames)), args.overwrite)
-        print(f"batch: {rendered} rendered, {skipped} skipped", flush=True)
-        return 0
+        job = _job_from_options(args)
+        if args.frames:
+            job["select_frames"] = args.frames
+        return run_job(job, "the options", args.pack_only, args.require_packs)
     except Interrupted as e:
         print(f"batch: {e}", file=sys.stderr)
         return 130
