@@ -1,0 +1,221 @@
+"""Farm job bundles, run for real: `python -m ecoat.batch --job-bundle` writes an
+OpenJD template that `openjd check` accepts and `openjd run` (the reference
+runtime, openjd-cli from PyPI) renders on this machine as a farm worker would.
+Nothing of Blender, Cycles or OpenJD is mocked. Renders are 32x32 px, 1 sample."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import bpy
+import pytest
+
+import ecoat
+from ecoat import batch, packing, render
+
+import scenes
+from conftest import ROOT
+
+OPENJD = Path(sys.executable).with_name("openjd")
+pytestmark = pytest.mark.skipif(not OPENJD.is_file(), reason="openjd-cli is not installed in .venv (./run setup)")
+
+
+def batch_env() -> dict[str, str]:
+    return dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
+
+
+def run_batch(*args: str) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "ecoat.batch", *args]
+    return subprocess.run(command, capture_output=True, text=True, env=batch_env(), timeout=600, check=False)
+
+
+def openjd(*args: str) -> subprocess.CompletedProcess:
+    # The workers' environment comes from the template (PYTHONPATH), not from the test.
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run([str(OPENJD), *args], capture_output=True, text=True, env=env, timeout=600, check=False)
+
+
+def job_params(bundle: Path) -> str:
+    """parameter_values.yaml (Deadline Cloud's list form; JSON is YAML) as openjd run's inline JSON."""
+    values = json.loads((bundle / "parameter_values.yaml").read_text().split("\n", 1)[1])
+    return json.dumps({p["name"]: p["value"] for p in values["parameterValues"]})
+
+
+@pytest.fixture(scope="module")
+def farm(tmp_path_factory, lambert_dataset, metallic_dataset) -> dict:
+    """A job folder: a saved .blend (a coated plane, a camera 'Cam', a light),
+    two coatings of one file name in two folders, a job of 2 coatings x 2
+    frames in chunks of 2, exported as a bundle."""
+    root = tmp_path_factory.mktemp("farm")
+    for folder, dataset in (("a", lambert_dataset), ("b", metallic_dataset)):
+        (root / folder).mkdir()
+        shutil.copy(dataset, root / folder / "paint.exr")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not hasattr(bpy.types, "ECOAT_OT_assign_coating"):
+        ecoat.register()
+    scene = bpy.context.scene
+    scenes.oblique_scene(scene, resolution=32, samples=1)
+    scene.camera.name = "Cam"
+    render.add_point_light(scene, "key", (0.8, 0.0, 1.4), 50.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
+    bpy.ops.wm.save_as_mainfile(filepath=str(root / "shot.blend"))
+    job = {
+        "blend": "shot.blend",
+        "out": "renders",
+        "coatings": ["a/paint.exr", "b/paint.exr"],
+        "cameras": ["Cam"],
+        "frames": "1-2",
+        "samples": 1,
+        "resolution": "32x32",
+        "chunk": 2,
+    }
+    (root / "job.json").write_text(json.dumps(job))
+    r = run_batch("--job", str(root / "job.json"), "--job-bundle", str(root / "bundle"))
+    assert r.returncode == 0, r.stderr
+    outputs = []
+    for folder in ("a", "b"):
+        label = batch.coating_label(str(root / folder / "paint.exr"))
+        outputs += [root / "renders" / f"shot_{label}_Cam_{f:04d}.exr" for f in (1, 2)]
+    return {"root": root, "bundle": root / "bundle", "cache": root / "bundle" / "packs", "outputs": outputs}
+
+
+def manifests(cache: Path) -> dict[str, int]:
+    return {p.parent.name: p.stat().st_mtime_ns for p in cache.glob(f"*/{packing.MANIFEST}")}
+
+
+@pytest.mark.render
+def test_openjd_packs_once_then_renders_every_coating_and_frame(farm):
+    bundle, cache = farm["bundle"], farm["cache"]
+    assert {p.name for p in bundle.iterdir()} >= {"template.yaml", "parameter_values.yaml", "asset_references.yaml"}
+    check = openjd("check", str(bundle / "template.yaml"))
+    assert check.returncode == 0 and "passes validation" in check.stdout, check.stdout + check.stderr
+    assets = json.loads((bundle / "asset_references.yaml").read_text().split("\n", 1)[1])["assetReferences"]
+    assert str(farm["root"] / "shot.blend") in assets["inputs"]["filenames"]
+    assert str(farm["root"] / "renders") in assets["outputs"]["directories"]
+
+    # The Pack step alone (a task a coating): each coating packed once. The
+    # .blend's own coating is a/paint.exr's bytes under another name: the
+    # same pack, packed by whichever task came first, found by the other.
+    pack = openjd("run", str(bundle / "template.yaml"), "--job-param", job_params(bundle), "--step", "Pack")
+    assert pack.returncode == 0, pack.stdout[-3000:]
+    assert pack.stdout.count("batch: packed '") == 2, pack.stdout[-3000:]
+    assert f"packed '{farm['root'] / 'b' / 'paint.exr'}'" in pack.stdout
+    packed = manifests(cache)
+    digests = {packing.file_digest(farm["root"] / f / "paint.exr") for f in ("a", "b")}
+    assert set(packed) == digests
+
+    # The Render step alone: 4 EXR and 4 PNG, whole, named by coating, camera
+    # and frame; no task packed (the cache's manifests untouched).
+    run = openjd("run", str(bundle / "template.yaml"), "--job-param", job_params(bundle), "--step", "Render")
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert "packed '" not in run.stdout
+    assert manifests(cache) == packed
+    names = sorted(p.name for p in (farm["root"] / "renders").iterdir())
+    assert names == sorted([p.name for p in farm["outputs"]] + [p.with_suffix(".png").name for p in farm["outputs"]])
+    for exr in farm["outputs"]:
+        assert batch.frame_problem(exr, exr.with_suffix(".png")) is None
+    assert run.stdout.count(" rendered, 0 skipped, 0 failed") == 2  # two tasks (a chunk of 2 frames each)
+
+    # Run again (a re-queued job): nothing rendered, every output skipped, exit 0.
+    stamps = [p.stat().st_mtime_ns for p in farm["outputs"]]
+    again = openjd("run", str(bundle / "template.yaml"), "--job-param", job_params(bundle), "--step", "Render")
+    assert again.returncode == 0, again.stdout[-3000:]
+    assert again.stdout.count("0 rendered, 2 skipped, 0 failed") == 2, again.stdout[-3000:]
+    assert [p.stat().st_mtime_ns for p in farm["outputs"]] == stamps
+
+
+def test_a_render_task_never_packs(farm, tmp_path):
+    """With an empty cache a render task fails, saying the Pack step did not run."""
+    r = run_batch(
+        *("--blend", str(farm["root"] / "shot.blend"), "--out", str(tmp_path / "out"), "--frames", "1"),
+        *("--coating", str(farm["root"] / "b" / "paint.exr"), "--require-packs", "--pack-cache", str(tmp_path / "c")),
+    )
+    assert r.returncode == 1, r.stderr
+    assert "run the Pack step first" in r.stderr and "b/paint.exr" in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
+    assert not list((tmp_path / "c").glob(f"*/{packing.MANIFEST}"))
+
+
+def test_sigterm_on_a_render_task_leaves_nothing_that_looks_done(farm, tmp_path):
+    out = tmp_path / "out"
+    # The scene's own coating, 40 frames at 32 px and 16 samples: SIGTERM
+    # comes while a frame renders.
+    process = subprocess.Popen(
+        [
+            *(sys.executable, "-m", "ecoat.batch", "--blend", str(farm["root"] / "shot.blend"), "--out", str(out)),
+            *("--frames", "1-40", "--samples", "16"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=batch_env(),
+    )
+    for line in process.stdout:
+        if "] shot_0001.exr in" in line:
+            time.sleep(0.05)  # into the next frame's render
+            process.send_signal(signal.SIGTERM)
+            break
+    rest, stderr = process.communicate(timeout=120)
+    assert process.returncode == 143, (rest, stderr)
+    assert "SIGTERM" in stderr
+    # Every file named as an output reads back whole; nothing temporary is left.
+    exrs = sorted(out.glob("*.exr"))
+    assert 1 <= len(exrs) < 40
+    for exr in exrs:
+        assert batch.frame_problem(exr, exr.with_suffix(".png")) is None, exr
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [p.name for p in exrs] + [p.with_suffix(".png").name for p in exrs]
+    )
+
+
+def test_a_job_naming_missing_files_is_refused_before_anything_is_written(farm, tmp_path):
+    job = {
+        "blend": str(farm["root"] / "shot.blend"),
+        "out": str(tmp_path / "out"),
+        "coatings": [str(farm["root"] / "a" / "paint.exr"), "/no/such/one.exr", "/no/such/two.exr"],
+        "cameras": ["Cam", "Side", "Top"],
+    }
+    (tmp_path / "job.json").write_text(json.dumps(job))
+    for extra in ([], ["--job-bundle", str(tmp_path / "bundle")]):
+        r = run_batch("--job", str(tmp_path / "job.json"), *extra)
+        assert r.returncode == 2, r.stderr
+        for name in ("dataset '/no/such/one.exr'", "dataset '/no/such/two.exr'", "camera 'Side'", "camera 'Top'"):
+            assert name in r.stderr
+        assert "Traceback" not in r.stderr
+        assert not (tmp_path / "out").exists() and not (tmp_path / "bundle").exists()
+    (tmp_path / "job.json").write_text(json.dumps(dict(job, blend="/no/such.blend", coatings=[], cameras=[])))
+    r = run_batch("--job", str(tmp_path / "job.json"), "--job-bundle", str(tmp_path / "bundle"))
+    assert r.returncode == 2 and ".blend '/no/such.blend'" in r.stderr
+    assert not (tmp_path / "bundle").exists()
+
+
+def test_a_folder_ecoat_did_not_write_is_never_overwritten(farm, tmp_path):
+    theirs = tmp_path / "bundle"
+    theirs.mkdir()
+    (theirs / "template.yaml").write_text("someone else's\n")
+    job = farm["root"] / "job.json"
+    r = run_batch("--job", str(job), "--job-bundle", str(theirs))
+    assert r.returncode == 2 and "was not written by ecoat" in r.stderr, r.stderr
+    assert (theirs / "template.yaml").read_text() == "someone else's\n"
+    assert sorted(p.name for p in theirs.iterdir()) == ["template.yaml"]
+    # ecoat's own bundle is written again in place.
+    assert run_batch("--job", str(job), "--job-bundle", str(farm["bundle"])).returncode == 0
+
+
+def test_a_failing_frame_is_named_and_the_others_still_render(farm, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "shot_0001.exr").mkdir()  # frame 1 cannot be written: a folder holds its name
+    r = run_batch("--blend", str(farm["root"] / "shot.blend"), "--out", str(out), "--frames", "1-2")
+    assert r.returncode == 1, r.stderr
+    assert "frame 1:" in r.stderr and "Is a directory" in r.stderr, r.stderr
+    assert batch.frame_problem(out / "shot_0002.exr", out / "shot_0002.png") is None
+    assert "1 rendered, 0 skipped, 1 failed" in r.stdout
