@@ -11,7 +11,7 @@ from pathlib import Path
 import bpy
 import pytest
 
-from ecoat import render
+from ecoat import batch, render
 
 import scenes
 from conftest import ROOT, psnr, read_exr
@@ -60,7 +60,7 @@ def test_frames_render_resume_and_differ(blend, tmp_path):
 
 def test_turntable_turns_the_light_a_full_circle(blend, tmp_path):
     out = tmp_path / "turn"
-    r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1", "--turntable", "4", "--turn", "light:key")
+    r = run_batch("--blend", str(blend), "--out", str(out), "--turntable", "4", "--turn", "light:key")
     assert r.returncode == 0, r.stderr
     exrs = sorted(out.glob("*.exr"))
     assert len(exrs) == 4
@@ -78,8 +78,9 @@ def test_job_renders_every_coating_and_frame(blend, tmp_path, lambert_dataset, m
     r = run_batch("--job", str(job))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.exr"))
-    assert names == [f"scene_{c}_{f:04d}.exr" for c in ("lambert", "metallic") for f in (1, 2)]
-    assert psnr(read_exr(out / "scene_metallic_0001.exr"), read_exr(out / "scene_lambert_0001.exr")) < 30.0
+    labels = [batch.coating_label(c) for c in coatings]
+    assert names == sorted(f"scene_{c}_{f:04d}.exr" for c in labels for f in (1, 2))
+    assert psnr(read_exr(out / f"scene_{labels[1]}_0001.exr"), read_exr(out / f"scene_{labels[0]}_0001.exr")) < 30.0
 
 
 def test_override_by_material(blend, tmp_path, metallic_dataset):
@@ -97,7 +98,7 @@ def test_override_by_material(blend, tmp_path, metallic_dataset):
 @pytest.mark.parametrize(
     ("args", "code", "message"),
     [
-        (["--out", "x", "--blend", "/no/such.blend"], 1, "file not found"),
+        (["--out", "x", "--blend", "/no/such.blend"], 2, "missing: .blend '/no/such.blend'"),
         (["--out", "x", "--frames", "3-1"], 2, "--frames"),
         (["--out", "x", "--turntable", "4"], 2, "go together"),
         (["--frames", "1"], 2, "--out is required"),

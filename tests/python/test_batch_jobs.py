@@ -13,7 +13,7 @@ from pathlib import Path
 import bpy
 import pytest
 
-from ecoat import render
+from ecoat import batch, render
 
 import scenes
 from conftest import ROOT, read_exr
@@ -63,13 +63,14 @@ def test_outputs_carry_the_coating_and_overwrite_renders_again(shot, tmp_path, l
         r = run_batch("--blend", str(shot), "--out", str(out), "--frames", "1", "--coating", str(dataset))
         assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.exr"))
-    assert names == ["shot_lambert_0001.exr", "shot_metallic_0001.exr"], "the second coating skipped the first's"
-    stamp = (out / "shot_metallic_0001.exr").stat().st_mtime_ns
+    metallic = f"shot_{batch.coating_label(str(metallic_dataset))}_0001.exr"
+    assert names == sorted([f"shot_{batch.coating_label(str(lambert_dataset))}_0001.exr", metallic]), names
+    stamp = (out / metallic).stat().st_mtime_ns
     args = ("--blend", str(shot), "--out", str(out), "--frames", "1", "--coating", str(metallic_dataset))
     assert "skipped" in run_batch(*args).stdout
     r = run_batch(*args, "--overwrite")
     assert r.returncode == 0 and "1 rendered" in r.stdout
-    assert (out / "shot_metallic_0001.exr").stat().st_mtime_ns != stamp
+    assert (out / metallic).stat().st_mtime_ns != stamp
 
 
 def test_a_job_file_turns_a_turntable_with_paths_relative_to_it(shot, tmp_path, metallic_dataset):
@@ -90,7 +91,8 @@ def test_a_job_file_turns_a_turntable_with_paths_relative_to_it(shot, tmp_path, 
     r = run_batch("--job", "jobs/turn.json", cwd=tmp_path)  # relative to the job, not to the working folder
     assert r.returncode == 0, r.stderr
     frames = sorted((jobs / "renders").glob("*.exr"))
-    assert [p.name for p in frames] == [f"shot_paint_{f:04d}.exr" for f in (1, 2, 3, 4)]
+    label = batch.coating_label(str(jobs / "data" / "paint.exr"))
+    assert [p.name for p in frames] == [f"shot_{label}_{f:04d}.exr" for f in (1, 2, 3, 4)]
     first, half = read_exr(frames[0]), read_exr(frames[2])
     assert abs(first.mean() - half.mean()) > 1e-4 or (first != half).any(), "the light did not turn"
     bad = dict(job, turntable=1)
