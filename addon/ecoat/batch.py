@@ -406,7 +406,8 @@ def safe_name(text: str) -> str:
     """A name (a camera's, a coating's, a .blend's) as part of a file name:
     letters, digits and . _ + - only, never starting with a dot, so no name
     makes a folder, a hidden file or a path outside --out."""
-    return re.sub(r"[^A-Za-z0-9._+-]+", "_", text).lstrip(".") or "_"
+    name = re.sub(r"[^A-Za-z0-9._+-]+|\.{2,}", "_", text)
+    return re.sub(r"_{2,}", "_", name).strip("._") or "_"
 
 
 def coating_label(dataset: str) -> str:
