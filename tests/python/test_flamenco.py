@@ -1,4 +1,5 @@
-"""The Flamenco job type compiles into tasks that run ecoat's batch script.
+"""The Flamenco job type compiles into a pack task and render tasks of frame
+chunks that depend on it, all running ecoat's batch script.
 
 Flamenco's job compiler API (author, path, frameChunker) is replaced by a small
 stand-in so the job type can run under Node.js; what is checked is the job
@@ -29,7 +30,11 @@ global.frameChunker = (frames, size) => {
     return chunks;
 };
 global.author = {
-    Task: (name, type) => ({ name, type, commands: [], addCommand(c) { this.commands.push(c); } }),
+    Task: (name, type) => ({
+        name, type, commands: [], dependencies: [],
+        addCommand(c) { this.commands.push(c); },
+        addDependency(t) { this.dependencies.push(t.name); },
+    }),
     Command: (name, params) => ({ name, params }),
 };
 eval(fs.readFileSync(process.argv[2], "utf8") + "\\nglobal.compileJob = compileJob; global.JOB_TYPE = JOB_TYPE;");
@@ -62,8 +67,16 @@ def test_job_type_renders_chunks_through_the_batch_script(tmp_path):
     out = json.loads(r.stdout)
     assert {"frames", "chunk_size", "render_output_root", "coating", "objects", "blendfile"} <= set(out["keys"])
     tasks = out["tasks"]
-    assert [t["name"] for t in tasks] == ["ecoat-render-1-4", "ecoat-render-5-8", "ecoat-render-9-10"]
-    command = tasks[1]["commands"][0]
+    assert [t["name"] for t in tasks] == ["ecoat-pack", "ecoat-render-1-4", "ecoat-render-5-8", "ecoat-render-9-10"]
+    # The pack task packs the coating once into the job's cache; every render
+    # task depends on it and never packs.
+    pack = tasks[0]["commands"][0]["params"]["args"]
+    assert pack[:3] == ["--python", "{ecoat}/ecoat/batch.py", "--"]
+    assert "--pack-only" in pack and pack[pack.index("--coating") + 1] == "/coatings/utp.exr"
+    assert pack[pack.index("--pack-cache") + 1] == "/renders/ecoat-packs"
+    assert tasks[0]["dependencies"] == []
+    assert all(t["dependencies"] == ["ecoat-pack"] for t in tasks[1:])
+    command = tasks[2]["commands"][0]
     assert command["name"] == "blender-render"
     assert command["params"]["blendfile"] == "/shots/car.blend"
     args = command["params"]["args"]
@@ -71,3 +84,5 @@ def test_job_type_renders_chunks_through_the_batch_script(tmp_path):
     assert args[args.index("--frames") + 1] == "5-8"
     assert args[args.index("--coating") + 1] == "/coatings/utp.exr"
     assert args[args.index("--objects") + 1] == "Body,Door"
+    assert "--require-packs" in args and "--pack-only" not in args
+    assert args[args.index("--pack-cache") + 1] == "/renders/ecoat-packs"
