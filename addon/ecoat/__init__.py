@@ -57,13 +57,14 @@ def _check_native() -> None:
 def register() -> None:
     import bpy
 
-    from . import handlers, library_ui, operators, props, ui
+    from . import farm_ui, handlers, library_ui, operators, props, ui
 
     _check_native()
     _cycles_oslquery_on_path()
     props.register()
     for cls in (*operators.classes, *library_ui.classes, *ui.classes):
         bpy.utils.register_class(cls)
+    farm_ui.register()
     handlers.register()
     library_ui.restore_library()  # the last session's library, until the next refresh
 
@@ -71,9 +72,10 @@ def register() -> None:
 def unregister() -> None:
     import bpy
 
-    from . import handlers, library_ui, operators, props, ui
+    from . import farm_ui, handlers, library_ui, operators, props, ui
 
     handlers.unregister()
+    farm_ui.unregister()
     for cls in reversed((*operators.classes, *library_ui.classes, *ui.classes)):
         bpy.utils.unregister_class(cls)
     library_ui.unregister_previews()

@@ -544,11 +544,14 @@ def preflight(blend: str | None, coatings: list[str], cameras: list[str], object
         missing.append(f".blend '{blend}'")
     missing += [f"dataset '{c}'" for c in dict.fromkeys(coatings) if not Path(c).is_file()]
     if (cameras or objects) and blend and Path(blend).is_file():
-        try:
-            with bpy.data.libraries.load(str(blend)) as (source, _):
-                names = set(source.objects)
-        except (OSError, RuntimeError) as e:
-            raise BatchError(f"--blend: cannot read '{blend}': {e}") from None
+        if bpy.data.filepath and Path(bpy.data.filepath).resolve() == Path(blend).resolve():
+            names = set(bpy.data.objects.keys())  # the open file (Export Farm Job...)
+        else:
+            try:
+                with bpy.data.libraries.load(str(blend)) as (source, _):
+                    names = set(source.objects)
+            except (OSError, RuntimeError, ValueError) as e:
+                raise BatchError(f"--blend: cannot read '{blend}': {e}") from None
         missing += [f"camera '{c}'" for c in dict.fromkeys(cameras) if c not in names]
         missing += [f"object '{o}'" for o in dict.fromkeys(objects) if o not in names]
     if missing:

@@ -219,3 +219,37 @@ def test_a_failing_frame_is_named_and_the_others_still_render(farm, tmp_path):
     assert "frame 1:" in r.stderr and "Is a directory" in r.stderr, r.stderr
     assert batch.frame_problem(out / "shot_0002.exr", out / "shot_0002.png") is None
     assert "1 rendered, 0 skipped, 1 failed" in r.stdout
+
+
+def test_the_export_operator_writes_a_bundle_openjd_accepts(farm, tmp_path):
+    """Export Farm Job... in this process, on the saved shot: the same bundle
+    as the batch's, validated by openjd check; refusals are operator reports."""
+    bpy.ops.wm.open_mainfile(filepath=str(farm["root"] / "shot.blend"))
+    coatings = [str(farm["root"] / f / "paint.exr") for f in ("a", "b")]
+    bundle = tmp_path / "bundle"
+    ret = bpy.ops.ecoat.export_farm_job(
+        directory=str(bundle),
+        coatings=";".join(coatings),
+        cameras="Cam",
+        frames="1-5",
+        chunk=2,
+        out=str(tmp_path / "r"),
+    )
+    assert ret == {"FINISHED"}
+    check = openjd("check", str(bundle / "template.yaml"))
+    assert check.returncode == 0, check.stdout + check.stderr
+    template = json.loads((bundle / "template.yaml").read_text().split("\n", 1)[1])
+    render_step = next(s for s in template["steps"] if s["name"] == "Render")
+    params = {p["name"]: p["range"] for p in render_step["parameterSpace"]["taskParameterDefinitions"]}
+    assert params == {"Coating": coatings, "Camera": ["Cam"], "Frames": ["1-2", "3-4", "5"]}
+    assert render_step["dependencies"] == [{"dependsOn": "Pack"}]
+    # A missing camera and dataset: one report naming both, nothing written.
+    with pytest.raises(RuntimeError, match=r"dataset '/no/such\.exr'.*camera 'Side'"):
+        bpy.ops.ecoat.export_farm_job(directory=str(tmp_path / "b2"), coatings="/no/such.exr", cameras="Side")
+    assert not (tmp_path / "b2").exists()
+    # A folder someone else wrote: refused, untouched.
+    (tmp_path / "theirs").mkdir()
+    (tmp_path / "theirs" / "notes.txt").write_text("mine")
+    with pytest.raises(RuntimeError, match="not written by ecoat"):
+        bpy.ops.ecoat.export_farm_job(directory=str(tmp_path / "theirs"), coatings=coatings[0])
+    assert [p.name for p in (tmp_path / "theirs").iterdir()] == ["notes.txt"]
