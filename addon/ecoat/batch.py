@@ -116,7 +116,8 @@ _stop_requested = False
 _partials: set[Path] = set()
 
 
-def _request_stop(signum, frame) -> None:
+def _request_stop(signum=None, frame=None) -> None:
+    """The first Ctrl-C: said at once (from the watcher thread), acted on after the frame."""
     global _stop_requested
     if not _stop_requested:
         _stop_requested = True
@@ -168,6 +169,7 @@ def _watch_signals() -> tuple | None:
                     interrupts += 1
                     if interrupts >= 2:
                         _stop_now("a second Ctrl-C", 130)
+                    _request_stop()
 
     threading.Thread(target=watch, name="ecoat batch signals", daemon=True).start()
     return previous, reader, writer
