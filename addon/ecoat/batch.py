@@ -494,9 +494,10 @@ def _render_frames(
         if rendered == 0 or scene.ecoat.light_signature != lights.signature(scene):
             lights.sync(scene)
         start = time.perf_counter()
-        # Rendered under temporary names and renamed only once both read back
+        # Rendered under temporary names (this process's own: two runs writing
+        # one frame never share one) and renamed only once both read back
         # whole: a full disk or a kill never leaves a frame that looks done.
-        tmp_exr, tmp_png = out / f".partial-{exr.name}", out / f".partial-{png.name}"
+        tmp_exr, tmp_png = (out / f".partial-{os.getpid()}-{p.name}" for p in (exr, png))
         _partials.update((tmp_exr, tmp_png))
         try:
             out.mkdir(parents=True, exist_ok=True)
