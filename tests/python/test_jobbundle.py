@@ -253,3 +253,20 @@ def test_the_export_operator_writes_a_bundle_openjd_accepts(farm, tmp_path):
     with pytest.raises(RuntimeError, match="not written by ecoat"):
         bpy.ops.ecoat.export_farm_job(directory=str(tmp_path / "theirs"), coatings=coatings[0])
     assert [p.name for p in (tmp_path / "theirs").iterdir()] == ["notes.txt"]
+
+
+def test_templates_for_python_and_blender_workers_are_valid_openjd():
+    """Both runners' templates pass openjd-model's validation; chunks keep
+    gaps and order (a turntable's or a list's frames)."""
+    from ecoat import jobbundle
+
+    assert jobbundle.chunks([1, 2, 3, 4, 5], 2) == ["1-2", "3-4", "5"]
+    assert jobbundle.chunks([1, 2, 3, 7, 9, 10], 4) == ["1-3,7", "9-10"]
+    job = {"blend": "/s/shot.blend", "out": "/s/out", "coatings": ["/d/a.exr"], "turntable": 8, "turn": "object:Car"}
+    for runner in ("python", "blender"):
+        doc = jobbundle.template(job, list(range(1, 9)), runner)
+        assert jobbundle.validate(doc) is None, (runner, jobbundle.validate(doc))
+        args = doc["steps"][1]["script"]["actions"]["onRun"]["args"]
+        assert "--require-packs" in args and args[args.index("--turntable") + 1] == "8"
+    with pytest.raises(jobbundle.BundleError, match="cannot go into a job template"):
+        jobbundle.template(dict(job, objects=["{{Param.X}}"]), [1], "python")
