@@ -584,8 +584,21 @@ def forbid_packing() -> None:
     packing.start_pack = _refuse_to_pack
 
 
+def scene_coatings(scene) -> list:
+    """The coatings the scene's objects show (a replaced one left in the file is not)."""
+    from . import material
+
+    shown = {s.material for o in scene.objects for s in o.material_slots if s.material}
+    return [m for m in material.coating_materials() if m in shown]
+
+
+def scene_datasets(scene) -> list[str]:
+    """The datasets of the coatings the scene shows, as absolute paths."""
+    return list(dict.fromkeys(bpy.path.abspath(m.ecoat.dataset) for m in scene_coatings(scene) if m.ecoat.dataset))
+
+
 def check_packs(coatings: list[str]) -> None:
-    """Every coating the run assigns and every coating of the open scene has
+    """Every coating the run assigns and every coating the scene shows has
     its pack; else one message naming each that lacks one."""
     from . import material
 
@@ -593,7 +606,7 @@ def check_packs(coatings: list[str]) -> None:
     for dataset in dict.fromkeys(coatings):
         if packing.cached_pack(dataset) is None:
             problems.append(f"dataset '{dataset}' is not packed in '{os.environ.get('ECOAT_CACHE_DIR', '')}'")
-    for mat in material.coating_materials():
+    for mat in scene_coatings(bpy.context.scene):
         script = mat.node_tree.nodes.get(material.SCRIPT_NODE)
         cells = script.inputs["cells"].default_value if script is not None else ""
         problem = packing.pack_problem(Path(cells).parent) if cells else "no pack"
@@ -604,11 +617,13 @@ def check_packs(coatings: list[str]) -> None:
 
 
 def pack_all(coatings: list[str]) -> None:
-    """Packs the open scene's coatings and `coatings`, each once, into the cache."""
-    from . import material
-
-    datasets = [bpy.path.abspath(m.ecoat.dataset) for m in material.coating_materials() if m.ecoat.dataset]
-    for dataset in dict.fromkeys([*datasets, *coatings]):
+    """Packs the open scene's coatings and `coatings`, each once, into the cache.
+    A missing dataset of the scene's own is a warning (the job's coatings may
+    replace it; a render that keeps it fails, naming it)."""
+    own = scene_datasets(bpy.context.scene)
+    for dataset in [d for d in own if not Path(d).is_file()]:
+        print(f"batch: warning: the .blend's coating dataset '{dataset}' is missing: not packed", flush=True)
+    for dataset in dict.fromkeys([*(d for d in own if Path(d).is_file()), *coatings]):
         start = time.perf_counter()
         if packing.cached_pack(dataset) is not None:
             print(f"batch: '{dataset}' is packed already", flush=True)
@@ -772,7 +787,9 @@ def write_bundle(job: dict, job_path: str, folder: Path, pack_cache: str | None)
     stems = [output_stem(job["blend"], *combo) for combo in combos]
     check_outputs([(stem, f) for stem in stems for f in frames], Path(job["out"]))
     try:
-        path = jobbundle.write(folder, job, frames, Path(pack_cache) if pack_cache else None)
+        path = jobbundle.write(
+            folder, job, frames, Path(pack_cache) if pack_cache else None, inputs=scene_datasets(bpy.context.scene)
+        )
     except jobbundle.BundleError as e:
         raise BatchError(str(e)) from None
     tasks = len(combos) * len(jobbundle.chunks(frames, job.get("chunk", jobbundle.DEFAULT_CHUNK)))

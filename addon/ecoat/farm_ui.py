@@ -9,7 +9,7 @@ from pathlib import Path
 import bpy
 from bpy.props import IntProperty, StringProperty
 
-from . import batch, jobbundle, material
+from . import batch, jobbundle
 from .errors import EcoatError
 
 
@@ -41,11 +41,7 @@ class ECOAT_OT_export_farm_job(bpy.types.Operator):
     def invoke(self, context, event):
         scene = context.scene
         if not self.coatings:
-            self.coatings = ";".join(
-                dict.fromkeys(
-                    bpy.path.abspath(m.ecoat.dataset) for m in material.coating_materials() if m.ecoat.dataset
-                )
-            )
+            self.coatings = ";".join(batch.scene_datasets(scene))
         if not self.cameras and scene.camera is not None:
             self.cameras = scene.camera.name
         if not self.frames:
@@ -86,7 +82,7 @@ class ECOAT_OT_export_farm_job(bpy.types.Operator):
         batch.check_outputs(
             [(batch.output_stem(job["blend"], *combo), f) for combo in combos for f in frames], Path(job["out"])
         )
-        return jobbundle.write(folder, job, frames)
+        return jobbundle.write(folder, job, frames, inputs=batch.scene_datasets(scene))
 
 
 def _menu(self, context):

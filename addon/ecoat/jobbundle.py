@@ -163,10 +163,13 @@ def parameter_values(job: dict, pack_cache: Path, addon: Path, runner: str, prog
     return {"parameterValues": [{"name": k, "value": v} for k, v in values.items()]}
 
 
-def asset_references(job: dict, pack_cache: Path) -> dict:
+def asset_references(job: dict, pack_cache: Path, inputs: list[str] = ()) -> dict:
+    """The .blend, the job's datasets and `inputs` (the .blend's own coatings'
+    datasets, where they exist) in; the frames and the pack cache out."""
+    files = [job["blend"], *(job.get("coatings") or []), *(p for p in inputs if Path(p).is_file())]
     return {
         "assetReferences": {
-            "inputs": {"filenames": [job["blend"], *dict.fromkeys(job.get("coatings") or [])], "directories": []},
+            "inputs": {"filenames": list(dict.fromkeys(files)), "directories": []},
             "outputs": {"directories": [job["out"], str(pack_cache)]},
             "referencedPaths": [],
         }
@@ -196,10 +199,16 @@ def check_folder(folder: Path) -> None:
 
 
 def write(
-    folder: Path, job: dict, frames: list[int], pack_cache: Path | None = None, runner: str | None = None
+    folder: Path,
+    job: dict,
+    frames: list[int],
+    pack_cache: Path | None = None,
+    runner: str | None = None,
+    inputs: list[str] = (),
 ) -> Path:
     """Writes the bundle of a resolved job (absolute paths) into `folder`;
-    each file under a temporary name, then renamed. Returns the template."""
+    each file under a temporary name, then renamed. `inputs`: more files the
+    job reads (the .blend's own datasets). Returns the template."""
     folder = Path(folder)
     check_folder(folder)
     addon = Path(__file__).resolve().parents[1]
@@ -220,7 +229,7 @@ def write(
     contents = {
         "template.yaml": doc,
         "parameter_values.yaml": parameter_values(job, pack_cache, addon, runner, program),
-        "asset_references.yaml": asset_references(job, pack_cache),
+        "asset_references.yaml": asset_references(job, pack_cache, inputs),
     }
     try:
         folder.mkdir(parents=True, exist_ok=True)

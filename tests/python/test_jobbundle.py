@@ -83,7 +83,13 @@ def farm(tmp_path_factory, lambert_dataset, metallic_dataset) -> dict:
     for folder in ("a", "b"):
         label = batch.coating_label(str(root / folder / "paint.exr"))
         outputs += [root / "renders" / f"shot_{label}_Cam_{f:04d}.exr" for f in (1, 2)]
-    return {"root": root, "bundle": root / "bundle", "cache": root / "bundle" / "packs", "outputs": outputs}
+    return {
+        "root": root,
+        "bundle": root / "bundle",
+        "cache": root / "bundle" / "packs",
+        "outputs": outputs,
+        "own": lambert_dataset,  # the .blend's own coating
+    }
 
 
 def manifests(cache: Path) -> dict[str, int]:
@@ -97,7 +103,8 @@ def test_openjd_packs_once_then_renders_every_coating_and_frame(farm):
     check = openjd("check", str(bundle / "template.yaml"))
     assert check.returncode == 0 and "passes validation" in check.stdout, check.stdout + check.stderr
     assets = json.loads((bundle / "asset_references.yaml").read_text().split("\n", 1)[1])["assetReferences"]
-    assert str(farm["root"] / "shot.blend") in assets["inputs"]["filenames"]
+    inputs = [str(farm["root"] / p) for p in ("shot.blend", "a/paint.exr", "b/paint.exr")] + [str(farm["own"])]
+    assert sorted(assets["inputs"]["filenames"]) == sorted(inputs)
     assert str(farm["root"] / "renders") in assets["outputs"]["directories"]
 
     # The Pack step alone (a task a coating): each coating packed once. The
