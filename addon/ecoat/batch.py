@@ -111,9 +111,10 @@ MAX_RESOLUTION = 65_536
 
 # Set by the first Ctrl-C: the batch stops once the current frame is written.
 _stop_requested = False
-# The temporary files of the frame being written, removed when a signal stops
-# the batch at once (they are this run's own, never an output's name).
-_partials: set[Path] = set()
+# The folders this run writes frames into: when a signal stops the batch at
+# once, this process's temporaries there (.partial-<pid>-*, its own and
+# render.render_still's, never an output's name) are removed.
+_out_folders: set[Path] = set()
 
 
 def _request_stop(signum=None, frame=None) -> None:
@@ -129,8 +130,9 @@ def _ignore(signum, frame) -> None:
 
 
 def _stop_now(message: str, code: int) -> None:
-    for tmp in list(_partials):
-        tmp.unlink(missing_ok=True)
+    for folder in list(_out_folders):
+        for tmp in folder.glob(f".partial-{os.getpid()}-*"):
+            tmp.unlink(missing_ok=True)
     print(f"batch: {message}: stopped at once", file=sys.stderr, flush=True)
     os._exit(code)
 
@@ -468,6 +470,22 @@ def render_frames(
         scene.render.use_persistent_data = persistent
 
 
+def _remove_stale_partials(out: Path, outputs: tuple[Path, ...]) -> None:
+    """Temporaries of these outputs that a killed run (SIGKILL, a power cut)
+    left: .partial-<pid>-<name> whose process is gone."""
+    for output in outputs:
+        for tmp in out.glob(f".partial-*-{output.name}"):
+            pid = tmp.name.split("-", 2)[1]
+            if not pid.isdigit() or int(pid) == os.getpid():
+                continue
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                tmp.unlink(missing_ok=True)
+            except OSError:  # alive, another user's
+                pass
+
+
 def _render_frames(
     scene, frames: list[int], out: Path, stem: str, done: int, total: int, overwrite: bool
 ) -> tuple[int, int, list[str]]:
@@ -498,7 +516,8 @@ def _render_frames(
         # one frame never share one) and renamed only once both read back
         # whole: a full disk or a kill never leaves a frame that looks done.
         tmp_exr, tmp_png = (out / f".partial-{os.getpid()}-{p.name}" for p in (exr, png))
-        _partials.update((tmp_exr, tmp_png))
+        _out_folders.add(out)
+        _remove_stale_partials(out, (exr, png))
         try:
             out.mkdir(parents=True, exist_ok=True)
             render.render_still(scene, tmp_exr, tmp_png)
@@ -517,7 +536,6 @@ def _render_frames(
         finally:
             for tmp in (tmp_exr, tmp_png):
                 tmp.unlink(missing_ok=True)
-            _partials.difference_update((tmp_exr, tmp_png))
         if failures and failures[-1].startswith(f"frame {frame}:"):
             print(f"batch: [{done}/{total}] error: {exr.name}: {failures[-1]}", file=sys.stderr, flush=True)
         if _stop_requested:

@@ -203,3 +203,19 @@ def test_the_batch_runs_from_the_installed_extension(tmp_path, lambert_dataset):
     assert found["module"] == 0 and found["script"] == 0, r.stderr[-3000:]
     assert Path(found["script_file"]).is_relative_to(home / "blender" / "extensions" / "user_default" / "ecoat")
     assert found["outputs"] == ["a/shot_0001.exr", "b/shot_0001.exr"]
+
+
+def test_temporaries_a_killed_run_left_are_removed(blend, tmp_path):
+    """A run killed by SIGKILL leaves .partial-<pid>-<output>; the next run
+    that renders that frame removes it, and keeps a running process's."""
+    out = tmp_path / "out"
+    out.mkdir()
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead = out / f".partial-{gone.stdout.strip()}-scene_0001.exr"
+    alive = out / f".partial-{os.getpid()}-scene_0001.exr"  # this test's process: running
+    dead.write_bytes(b"half a frame")
+    alive.write_bytes(b"half a frame")
+    r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1")
+    assert r.returncode == 0, r.stderr
+    assert not dead.exists() and alive.exists()
+    assert batch.frame_problem(out / "scene_0001.exr", out / "scene_0001.png") is None
