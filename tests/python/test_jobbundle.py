@@ -130,12 +130,18 @@ def test_openjd_packs_once_then_renders_every_coating_and_frame(farm):
         assert batch.frame_problem(exr, exr.with_suffix(".png")) is None
     assert run.stdout.count(" rendered, 0 skipped, 0 failed") == 2  # two tasks (a chunk of 2 frames each)
 
-    # Run again (a re-queued job): nothing rendered, every output skipped, exit 0.
+    # The whole job again (a re-queued job: Pack, then Render): nothing packed,
+    # nothing rendered, every output skipped, exit 0.
     stamps = [p.stat().st_mtime_ns for p in farm["outputs"]]
-    again = openjd("run", str(bundle / "template.yaml"), "--job-param", job_params(bundle), "--step", "Render")
+    again = openjd(
+        *("run", str(bundle / "template.yaml"), "--job-param", job_params(bundle)),
+        *("--step", "Render", "--run-dependencies"),
+    )
     assert again.returncode == 0, again.stdout[-3000:]
+    assert "packed '" not in again.stdout and again.stdout.count("is packed already") >= 2
     assert again.stdout.count("0 rendered, 2 skipped, 0 failed") == 2, again.stdout[-3000:]
     assert [p.stat().st_mtime_ns for p in farm["outputs"]] == stamps
+    assert manifests(cache) == packed
 
 
 def test_a_render_task_never_packs(farm, tmp_path):
