@@ -41,7 +41,7 @@
 #define ECOAT_SHAPE_DISK 2
 #define ECOAT_SHAPE_ELLIPSE 3
 
-// The BTF's ring layout (SPEC §2): rings at elevations 0, 15, .. 75 degrees
+// The BTF's ring layout (docs/design.md): rings at elevations 0, 15, .. 75 degrees
 // with these many azimuths each, 81 directions in all.
 #define ECOAT_BTF_RINGS 6
 #define ECOAT_BTF_RING_STEP_DEG 15

@@ -8,7 +8,7 @@
 
 // x where it is positive and finite, else 0; c channel by channel. What the
 // shader hands Cycles as a closure weight or emission, and each sample of the
-// residual, so that no pixel goes below zero or NaN (SPEC §8). The test is
+// residual, so that no pixel goes below zero or NaN (docs/measured.md). The test is
 // explicit: a NaN fails every comparison, and isfinite() catches infinities.
 float ecoat_nonnegative(float x)
 {
@@ -101,7 +101,7 @@ float ecoat_ggx_pdf(float alpha, vector wi, vector wv, normal n)
 }
 
 // How the fitted closures' two lobes share the draws the shader makes from
-// them (README "How the light splits"): the glossy's share, by the lobes'
+// them (docs/measured.md): the glossy's share, by the lobes'
 // reflectances seen from wv (the glossy's colour, the coat's Fresnel times
 // its weight). 0 for each when there is neither: the lobes draw nothing.
 float ecoat_lobe_share(EcoatFit f, vector wv, normal n, output float total)

@@ -1,4 +1,4 @@
-// ecoat_lights.h — Cycles' lights, evaluated in the shader (SPEC §7).
+// ecoat_lights.h — Cycles' lights, evaluated in the shader (docs/measured.md).
 //
 // Units follow Cycles, so that a white Lambertian dataset (BRDF 1/pi) renders
 // as Cycles' Diffuse BSDF under the same light:

@@ -1,6 +1,6 @@
 """The coating material (the thin bpy layer).
 
-The material renders in one of two ways (SPEC §8), by its Quality setting:
+The material renders in one of two ways (docs/native.md), by its Quality setting:
 
 - **Measured**: a Texture Coordinate node (UVs) and a Tangent node (along the
   UV map's U) feeding the ecoat OSL Script node, whose closure goes to
@@ -27,7 +27,7 @@ EEVEE_OUTPUT_NODE = "ecoat eevee output"  # EEVEE and the viewport: the Native n
 # The fitted closures of materials made before Native (replaced by the Native
 # nodes when their pack is applied again).
 OLD_FIT_NODES = ("ecoat fit diffuse", "ecoat fit glossy", "ecoat fit coat", "ecoat fit")
-# The Native rendering (SPEC §8) in Cycles' and EEVEE's own nodes, inline in
+# The Native rendering (docs/native.md) in Cycles' and EEVEE's own nodes, inline in
 # the material's tree beside the Script node: its drivers then live, as the
 # Script node's do, in the material's own tree (a copied material keeps its
 # own, revive_drivers finds them) and no node group datablock can be shared
@@ -227,7 +227,7 @@ class _Nodes:
 
 
 def _build_native(tree) -> None:
-    """The Native nodes (SPEC §8), replacing the fitted closures of materials
+    """The Native nodes (docs/native.md), replacing the fitted closures of materials
     made before them: the base (a Diffuse BSDF and a Glossy BSDF, GGX, their
     colours times the pack's colour by the view angle), a Principled BSDF
     holding only its coat (black base, no specular), and the flakes (a Glossy

@@ -65,7 +65,7 @@ MANIFEST_KEYS = (
     *("shader_inputs", "shader_file_inputs", "files"),
 )
 # The manifest's "native" block (the Native rendering's textures and base,
-# SPEC §8): its texture files and its numbers.
+# docs/native.md): its texture files and its numbers.
 NATIVE_FILES = ("flake_normal", "flake_color", "flake_roughness", "view_color")
 NATIVE_COLOURS = ("diffuse_albedo", "glossy_color")
 NATIVE_NUMBERS = ("view_color_width", "glossy_roughness", "coat_weight", "coat_ior", "coat_roughness")
@@ -425,7 +425,7 @@ def shader_inputs(pack: Pack) -> dict:
 
 
 def native_inputs(pack: Pack) -> dict:
-    """The pack's Native block (SPEC §8) as the pack wrote it, with its file
+    """The pack's Native block (docs/native.md) as the pack wrote it, with its file
     names made absolute."""
     native = dict(pack.manifest["native"])
     for name in NATIVE_FILES:

@@ -4,7 +4,7 @@ by content), and the warnings for what cannot be turned into one.
 
 The fitted closures see the world through Cycles itself, whatever its nodes;
 the table lets the shader's emission add what the closures miss of the data
-(README "How the light splits"). Without a table the world still lights the
+(docs/measured.md). Without a table the world still lights the
 closures, and a warning says what was left out.
 """
 

@@ -14,7 +14,7 @@ namespace ecoat::cli {
 
 namespace {
 
-// The paper's pixel-lifetime experiment (SPEC §6) on a model or a dataset, as
+// The paper's pixel-lifetime experiment (docs/cli.md) on a model or a dataset, as
 // JSON: the medians over the highest-contrast pixels and the top pixel's curve.
 class LifetimeCommand final : public Command {
 public:

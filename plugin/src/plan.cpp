@@ -1,4 +1,4 @@
-// Sampling plans for the five representations (SPEC §2, §3).
+// Sampling plans for the five representations (docs/design.md).
 #include "ecoat/plan.h"
 
 #include <array>

@@ -108,7 +108,7 @@ double seconds_since(std::chrono::steady_clock::time_point t0)
 // 8 px tiles and a 320 px camera: at grazing views the tile is foreshortened
 // to about 3 camera px per texel, below which the camera's own blur costs
 // the 30 dB (16 px tiles: the worst tile 28-29 dB). 8-bit PNG fails on the
-// glints' dynamic range (see the README).
+// glints' dynamic range (docs/captures.md).
 // The camera is 20 m and the light 10 m away: at 1 m / 0.6 m (the defaults)
 // the directions vary by +-0.25 degrees over the 5 mm tile and the coat's
 // highlight at 75 degrees loses 20% against the exact directions synth uses.

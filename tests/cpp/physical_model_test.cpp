@@ -23,7 +23,7 @@ LifetimeSweep sweep(const char* preset, std::uint64_t seed = 1)
 
 }  // namespace
 
-// SPEC §6: a high-contrast pixel (camera at 45 degrees, light sweeping the
+// docs/cli.md: a high-contrast pixel (camera at 45 degrees, light sweeping the
 // plane in 1 degree steps) stays lit for 5 to 10 degrees; wider and smoother
 // for the large polychromatic flakes than for the fine ones, whose peaks
 // carry the shoulders of several flakes in one pixel.

@@ -22,7 +22,7 @@ SamplingPlan plan_for(Representation r, double h, double d, double pd = 5.0, dou
 
 }  // namespace
 
-// SPEC §3: every count in the paper.
+// docs/design.md: every count in the paper.
 TEST(Plan, IsotropicCounts)
 {
     SamplingPlan p = plan_for(Representation::isotropic, 5, 5, 5);

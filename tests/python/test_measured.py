@@ -1,5 +1,5 @@
 """Measured quality (the OSL shader: the fitted closures plus the data above
-them as emission, SPEC §7-8) keeps its defects away: no pixel below zero and
+them as emission, docs/measured.md) keeps its defects away: no pixel below zero and
 none NaN, the denoising albedo pass carries the flakes, and the coating's
 emission is no light source (emission sampling None).
 

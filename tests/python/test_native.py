@@ -1,4 +1,4 @@
-"""Native rendering (SPEC §8): the pack's per-texel flake textures and its base
+"""Native rendering (docs/native.md): the pack's per-texel flake textures and its base
 lobes in Cycles' own nodes, rendered by Cycles' SVM on the CPU (the kernel
 GPUs run) and by EEVEE, against Cycles' own closures:
 

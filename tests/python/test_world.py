@@ -1,5 +1,4 @@
-"""The world and the lamps on the measured data (README "How the light
-splits"), rendered by Cycles and compared with Cycles' own closures:
+"""The world and the lamps on the measured data (docs/measured.md), rendered by Cycles and compared with Cycles' own closures:
 
 - a dataset sampled from Cycles' Glossy BSDF (the `ggx` preset) under an HDRI
   alone (a bright softbox on a dim gradient) renders as that Glossy BSDF, on
@@ -144,7 +143,7 @@ def test_ggx_dataset_under_an_hdri_is_cycles_glossy(scene, tmp_path, ggx_dataset
     little it misses. Tolerance 40 dB for the sphere; 32 dB for the plane seen
     straight down, where the lookups' interpolation errors about the fit are
     all the emission carries and a shading point's sum of them, clamped at
-    zero (no pixel below zero, SPEC §8), keeps the positive ones (measured
+    zero (no pixel below zero, docs/measured.md), keeps the positive ones (measured
     32.6 dB; 41.9 dB without the clamp)."""
     if shape == "plane":
         obj = scenes.top_down_scene(scene, resolution=32, samples=64)
@@ -168,7 +167,7 @@ def test_the_worlds_table_alone_carries_the_data_under_a_rotated_hdri(scene, tmp
     sRGB colour space) against Cycles' Glossy. The table holds each pixel's
     radiance as it is, so the Environment Texture reads it the same way
     (Closest); Cycles' bilinear reconstruction of the softbox's sharp edges
-    gives up to 3% less light than the pixels hold (measured, README).
+    gives up to 3% less light than the pixels hold (measured, docs/measured.md).
     Tolerance: the mean within 1.5%, 30 dB (8 table directions per sample,
     64 samples)."""
     obj = scenes.top_down_scene(scene, resolution=24, samples=64)

@@ -1,5 +1,5 @@
 // ecoat/analysis.h — measurements made on coatings, as a gonioreflectometer
-// would make them (SPEC §6).
+// would make them (docs/cli.md).
 #pragma once
 
 #include <vector>

@@ -1,6 +1,6 @@
 // ecoat/angles.h — directions and Rusinkiewicz half-difference angles.
 //
-// Conventions, stated once for the whole library (SPEC §1):
+// Conventions, stated once for the whole library (docs/design.md):
 //   * Local shading frame: normal N = +z, tangent T = +x, bitangent B = +y.
 //   * A direction with elevation theta and azimuth phi is
 //     (sin(theta) cos(phi), sin(theta) sin(phi), cos(theta)).
@@ -129,8 +129,8 @@ inline constexpr double kPoleEpsilon = 1e-9;
 /// The arc cosine of x in [-1, 1] in radians, to within 2e-8 (Abramowitz and
 /// Stegun, Handbook of Mathematical Functions, 4.4.46: sqrt(1 - x) times a
 /// polynomial of degree 7 on [0, 1], and pi minus that below 0). What lookups
-/// use (`HalfDiffWanted`): it took 28 ns off a bivariate isotropic lookup's
-/// two arc cosines (167 -> 139 ns, README "Benchmarks").
+/// use (`HalfDiffWanted`): cheaper than the C library's, and well within
+/// the finest plan's cell.
 inline double acos_approx(double x)
 {
     const double f = std::fabs(x);

@@ -1,6 +1,6 @@
-// ecoat/btf.h — the BTF representation: 81 x 81 ring directions (SPEC §2),
+// ecoat/btf.h — the BTF representation: 81 x 81 ring directions (docs/design.md),
 // barycentric interpolation over the 3 closest directions on each side
-// (9 images, SPEC §4), and the specular fix of SPEC §5.
+// (9 images, docs/design.md), and the specular fix (docs/design.md).
 //
 // Angles in degrees, directions in the local frame of angles.h. Barycentric
 // weights are computed in the azimuthal equidistant plane of the hemisphere,

@@ -1,5 +1,5 @@
 // ecoat/closure_fit.h — a coating as Cycles' own closures, fitted to its data
-// (README "How the light splits").
+// (docs/measured.md).
 //
 // The fit is the sum of three closures the shader hands to Cycles, so that
 // they see every light, the world and bounce light through Cycles' own

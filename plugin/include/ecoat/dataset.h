@@ -17,7 +17,7 @@
 // Optional: ecoat:phi_d (float, the fixed phi_d of bivariate isotropic and the
 //   anisotropic grids; 90 when absent); ecoat:refraction_ior (float, > 1: the
 //   grid lies inside a clear coat of this index; 0 or absent: off).
-// Optional, BTF only (the specular fix's lobe, SPEC §5): ecoat:specular_k,
+// Optional, BTF only (the specular fix's lobe, docs/design.md): ecoat:specular_k,
 //   ecoat:specular_color_r/g/b, ecoat:specular_alpha (float).
 #pragma once
 

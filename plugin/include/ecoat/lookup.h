@@ -1,4 +1,4 @@
-// ecoat/lookup.h — the paper's interpolation over a dataset (SPEC §4), and the
+// ecoat/lookup.h — the paper's interpolation over a dataset (docs/design.md), and the
 // same interface over a procedural model (`synth:NAME`, the ground truth).
 //
 // Queries take wi (towards the light) and wv (towards the camera) in the local
@@ -131,7 +131,7 @@ private:
 Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed = 1,
                                                         const LookupOptions& options = {});
 
-/// Fits the BTF specular fix's lobe (SPEC §5). With `truth`, against the
+/// Fits the BTF specular fix's lobe (docs/design.md). With `truth`, against the
 /// model near the highlight (what the fixed BTF misses there); without, against
 /// the data: the excess of near-specular samples over the same light's
 /// off-specular level.

@@ -3,7 +3,7 @@
 // A sampling plan is also a capture recipe: every sample names the light and
 // camera directions (theta_i, phi_i, theta_v, phi_v) a gonioreflectometer must
 // reach, and its half-difference angles. All angles here are in degrees, in
-// the local frame of angles.h. The counts reproduce SPEC §3.
+// the local frame of angles.h. The counts reproduce docs/design.md.
 #pragma once
 
 #include <cmath>

@@ -2,7 +2,7 @@
 //
 // The model stands in for a gonioreflectometer: every captured sample of the
 // plan is evaluated at each tile pixel, and a BTF gets the specular fix's lobe
-// fitted against the model itself (SPEC §5).
+// fitted against the model itself (docs/design.md).
 #pragma once
 
 #include <cstdint>

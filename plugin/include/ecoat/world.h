@@ -1,7 +1,7 @@
 // ecoat/world.h — the world's light for the shader: a table of directions
 // drawn from an environment's radiance (ecoat_contract.h,
 // ECOAT_WORLD_TABLE_SIDE), so that the shader can weight the data by the world
-// where the world is bright (README "How the light splits").
+// where the world is bright (docs/measured.md).
 //
 // The environment is an equirectangular image in Cycles' convention (its
 // centre faces +X, its top +Z: u = 0.5 - atan2(y, x) / 2 pi, v = 1 -
@@ -18,7 +18,7 @@
 // The world's map beside it holds, for every direction of the image, the
 // radiance and the pdf of the table's distribution there: what the shader
 // needs to weight its own draws from the fitted closures' lobes against the
-// table's (multiple importance sampling, README "How the light splits").
+// table's (multiple importance sampling, docs/measured.md).
 #pragma once
 
 #include <optional>

@@ -15,7 +15,7 @@ representation; 2. dynamics: per-pixel variance over frames of a light turning
 about the vertical axis, against the ground truth's; 3. the cost of fixing
 phi_d; 4. sampling steps; 5. clear-coat refraction (the grid inside the coat,
 the lookup refracting the directions); 6. images captured against error;
-7. the pixel lifetime (SPEC §6, the paper's Fig. 4): a high-contrast pixel's
+7. the pixel lifetime (docs/cli.md, the paper's Fig. 4): a high-contrast pixel's
 response as the light sweeps the plane, its width and how smooth it is.
 """
 
