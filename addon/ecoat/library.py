@@ -58,7 +58,13 @@ def thumbnail_cache() -> Path:
 def make_thumbnail(dataset: Path, cache: Path | None = None) -> Path:
     """The cached preview of a dataset, made if missing; raises EcoatError."""
     cache = cache or thumbnail_cache()
-    target = cache / f"{packing.file_digest(dataset)}-{THUMBNAIL_SIZE}.png"
+    dataset = Path(dataset)
+    if not dataset.is_file():
+        raise EcoatError(f"dataset '{dataset}': file not found")
+    try:
+        target = cache / f"{packing.file_digest(dataset)}-{THUMBNAIL_SIZE}.png"
+    except OSError as e:
+        raise EcoatError(f"dataset '{dataset}': cannot read it ({e.strerror})") from None
     if target.is_file() and target.stat().st_size > 0:
         return target
     cache.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from . import captures, library
-from .errors import EcoatError
+from .errors import EcoatError, reported
 
 _previews = None
 _items: list[tuple] = []  # kept alive: Blender does not copy enum items
@@ -88,6 +88,7 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
 
     _timer = None
 
+    @reported
     def execute(self, context):
         wm = context.window_manager
         datasets = library.find_datasets([*library.default_folders(), *user_folders()])
@@ -96,9 +97,6 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
             coatings, problems = library.scan(
                 [*library.default_folders(), *user_folders()], progress=lambda done, _total: wm.progress_update(done)
             )
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
         finally:
             wm.progress_end()
         load_library(coatings)
@@ -107,6 +105,7 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         self.report({"INFO"}, f"ecoat: {len(coatings)} coating(s) in the library")
         return {"FINISHED"}
 
+    @reported
     def invoke(self, context, event):
         # In the UI: one dataset per timer tick, so Blender stays responsive
         # and Esc cancels.
@@ -119,6 +118,7 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def modal(self, context, event):
         wm = context.window_manager
         if event.type == "ESC":
@@ -135,10 +135,17 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         wm.progress_update(len(self._done) + len(self._problems))
         return {"RUNNING_MODAL"}
 
+    def _stop(self, wm) -> None:
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+
+    def _after_failure(self) -> None:
+        self._stop(bpy.context.window_manager)
+
     def _finish(self, context, cancelled: bool):
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
+        self._stop(context.window_manager)
         load_library(self._done)
         for problem in self._problems:
             self.report({"WARNING"}, f"ecoat: {problem}")
@@ -156,13 +163,12 @@ class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):
     filename_ext = ".exr"
     filter_glob: StringProperty(default="*.exr", options={"HIDDEN"})
 
+    @reported
     def execute(self, context):
-        path = Path(self.filepath)
-        try:
-            add_to_library(context, path)
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        if not self.filepath.strip():
+            raise EcoatError("choose a coating dataset (.exr) to import")
+        path = Path(bpy.path.abspath(self.filepath))
+        add_to_library(context, path)
         self.report({"INFO"}, f"ecoat: {path.name} imported")
         return {"FINISHED"}
 
@@ -179,6 +185,7 @@ class ECOAT_OT_library_add_folder(bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def execute(self, context):
         folder = Path(bpy.path.abspath(self.directory))
         if not folder.is_dir():
@@ -236,24 +243,17 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         return captures.start_import(Path(self.filepath), out, options)
 
     def _finish_job(self, context, job) -> set[str]:
-        try:
-            path = job.result()
-            add_to_library(context, path)
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        path = job.result()
+        add_to_library(context, path)
         for warning in job.warnings():
             self.report({"WARNING"}, f"ecoat: {warning}")
         self.report({"INFO"}, f"ecoat: {path.name} imported from {Path(self.filepath).name}")
         return {"FINISHED"}
 
+    @reported
     def execute(self, context):
         # Without a window (background mode, scripts): wait for the import.
-        try:
-            job = self._start()
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        job = self._start()
         if bpy.app.background or context.window is None:
             return self._finish_job(context, job)
         self._job = job
@@ -263,6 +263,7 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def modal(self, context, event):
         wm = context.window_manager
         if event.type == "ESC":
@@ -280,8 +281,15 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
 
     def _end(self, context):
         wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+
+    def _after_failure(self) -> None:
+        if self._job is not None:
+            self._job.cancel()
+        self._end(bpy.context)
 
 
 classes = (

@@ -17,6 +17,8 @@ The material renders in one of two ways (SPEC §8), by its Quality setting:
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import bpy
 
 from . import packing, paths, render
@@ -529,21 +531,28 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 
 def osl_problems(scene: bpy.types.Scene) -> list[str]:
     """Why the coatings set to Measured would not render it in this scene, for
-    a report (none when every coating is set to Native)."""
+    a report (none when every coating is set to Native). On a GPU device the
+    one line says that Native renders there: turning OSL on would not help."""
     if not any(m.ecoat.quality == "MEASURED" for m in coating_materials()):
         return []
-    problems = []
+    if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
+        return [
+            "on the GPU device the coating renders Native (its Quality setting); "
+            "Measured runs on the CPU device with Cycles OSL"
+        ]
     if scene.render.engine != "CYCLES" or not scene.cycles.shading_system:
-        problems.append(
+        return [
             "Measured quality renders in Cycles with Open Shading Language, which this scene has off; "
             "until then the coating renders Native"
-        )
-    if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
-        problems.append(
-            "Measured quality runs on the CPU (the shader's trace() calls keep it off GPUs); "
-            "on the GPU the coating renders Native"
-        )
-    return problems
+        ]
+    return []
+
+
+def osl_would_help(scene: bpy.types.Scene) -> bool:
+    """Whether Use Cycles OSL would make the Measured coatings render Measured:
+    OSL or Cycles off on the CPU device (on a GPU it would not)."""
+    off = scene.render.engine != "CYCLES" or not scene.cycles.shading_system
+    return off and scene.cycles.device == "CPU" and bool(osl_problems(scene))
 
 
 def use_cycles_osl(scene: bpy.types.Scene) -> None:
@@ -591,12 +600,22 @@ def revive_drivers() -> int:
     return revived
 
 
-def relink_packs() -> list[str]:
-    """Coatings whose packed textures are missing (a .blend opened on another
-    machine, or a cleared cache) are packed again from their dataset.
-    Returns what could not be relinked, for the console."""
-    from pathlib import Path
+# Packs being made again for coatings whose pack is missing, by dataset: in
+# the background (a subprocess of `ecoat pack`), so that opening a file never
+# waits for one; finish_rebuilds() applies each when it is done.
+_rebuilds: dict[Path, packing.PackJob] = {}
 
+
+def _dataset_of(mat: bpy.types.Material) -> Path:
+    return Path(bpy.path.abspath(mat.ecoat.dataset)).resolve()
+
+
+def relink_packs(wait: bool = True) -> list[str]:
+    """Coatings whose packed textures are missing (a .blend opened on another
+    machine, or a cleared cache) are packed again from their dataset: at
+    once where the pack is cached, else by a background pack that this call
+    waits for (`wait`) or leaves to finish_rebuilds(). Returns what could not
+    be relinked, for the console."""
     from .errors import EcoatError
 
     problems = []
@@ -615,18 +634,68 @@ def relink_packs() -> list[str]:
             except EcoatError as e:
                 problems.append(f"{mat.name}: {e}")
                 continue
-        # Verified by content (sizes and checksums the pack recorded), not only
-        # by the files being there: a truncated or zeroed pack is made again,
-        # and so is one made before Native (its format version is older).
-        if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None and has_native(mat):
+        if not _needs_pack(mat):
             continue
-        dataset = Path(bpy.path.abspath(mat.ecoat.dataset))
+        dataset = _dataset_of(mat)
         try:
-            pack = packing.ensure_pack(dataset)
+            pack = packing.cached_pack(dataset)
+            if pack is None:
+                if dataset not in _rebuilds:
+                    _rebuilds[dataset] = packing.start_pack(dataset)
+                    print(f"ecoat: info: packing '{dataset}' again in the background (its pack is missing)")
+                if not wait:
+                    continue
+                pack = _rebuilds.pop(dataset).result()
         except EcoatError as e:
             problems.append(f"{mat.name}: {e}")
             continue
-        apply_pack(mat, pack)
-        scene = bpy.context.scene
-        route(mat, scene is not None and osl_runs(scene))
+        _use_pack(mat, pack)
     return problems
+
+
+def _needs_pack(mat: bpy.types.Material) -> bool:
+    """Verified by content (sizes and checksums the pack recorded), not only
+    by the files being there: a truncated or zeroed pack is made again, and
+    so is one made before Native (its format version is older)."""
+    script = mat.node_tree.nodes.get(SCRIPT_NODE)
+    if script is None:
+        return False
+    return packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is not None or not has_native(mat)
+
+
+def _use_pack(mat: bpy.types.Material, pack: packing.Pack) -> None:
+    apply_pack(mat, pack)
+    scene = bpy.context.scene
+    route(mat, scene is not None and osl_runs(scene))
+
+
+def rebuilding() -> dict[Path, float]:
+    """The datasets being packed again, each with its progress (0 to 1)."""
+    return {dataset: job.progress() for dataset, job in _rebuilds.items()}
+
+
+def finish_rebuilds(wait: bool = False) -> list[str]:
+    """Applies the background packs that are done (all of them, waiting,
+    with `wait`) to the coatings of their dataset; returns the failures."""
+    from .errors import EcoatError
+
+    problems = []
+    for dataset, job in list(_rebuilds.items()):
+        if not wait and not job.done():
+            continue
+        del _rebuilds[dataset]
+        try:
+            pack = job.result()
+        except EcoatError as e:
+            problems.append(str(e))
+            continue
+        for mat in coating_materials():
+            if _dataset_of(mat) == dataset and _needs_pack(mat):
+                _use_pack(mat, pack)
+    return problems
+
+
+def cancel_rebuilds() -> None:
+    """Stops the background packs (another file opened, the add-on disabled)."""
+    while _rebuilds:
+        _rebuilds.popitem()[1].cancel()

@@ -7,7 +7,7 @@ from pathlib import Path
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from .errors import EcoatError
+from .errors import EcoatError, reported
 
 
 def _sync_lights(operator, scene) -> int:
@@ -120,6 +120,8 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         return targets
 
     def _dataset(self) -> Path:
+        if not self.filepath.strip():
+            raise EcoatError("choose a coating first (the library, Import, or the Dataset field)")
         return Path(bpy.path.abspath(self.filepath))
 
     def _indices(self) -> list[int] | None:
@@ -160,7 +162,7 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         problems = material.osl_problems(scene)
         for warning in (*lights.warnings(scene), *problems):
             self.report({"WARNING"}, f"ecoat: {warning}")
-        if problems:
+        if material.osl_would_help(scene):
             self.report({"WARNING"}, "ecoat: Effect Coating panel > Use Cycles OSL turns it on (the device stays)")
         scale = "shared settings" if shared else f"{mat.ecoat.tiles_per_uv:.4g} tiles per UV unit"
         self.report(
@@ -170,49 +172,38 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         )
         return {"FINISHED"}
 
-    def _guarded(self, step):
-        try:
-            return step()
-        except EcoatError as e:
-            self.report({"ERROR"}, str(e))
-        except Exception as e:  # never let an exception reach Blender
-            self.report({"ERROR"}, f"ecoat: unexpected failure: {e}")
-        return {"CANCELLED"}
-
+    @reported
     def execute(self, context):
         from . import packing
 
-        def step():
-            targets = self._targets(context)
-            wm = context.window_manager
-            wm.progress_begin(0, 1)
-            try:
-                pack = packing.ensure_pack(self._dataset(), page_size=self.page_size or None)
-            finally:
-                wm.progress_end()
-            return self._assign(context, targets, pack)
+        targets = self._targets(context)
+        dataset = self._dataset()
+        wm = context.window_manager
+        wm.progress_begin(0, 1)
+        try:
+            pack = packing.ensure_pack(dataset, page_size=self.page_size or None)
+        finally:
+            wm.progress_end()
+        return self._assign(context, targets, pack)
 
-        return self._guarded(step)
-
+    @reported
     def invoke(self, context, event):
         # In the UI a pack that is not cached yet is made in the background:
         # Blender stays responsive, shows progress, and Esc cancels.
         from . import packing
 
-        def step():
-            self._targets(context)
-            if packing.cached_pack(self._dataset(), page_size=self.page_size or None) is not None:
-                return self.execute(context)
-            self._job = packing.start_pack(self._dataset(), page_size=self.page_size or None)
-            wm = context.window_manager
-            wm.progress_begin(0, 1)
-            self._timer = wm.event_timer_add(0.1, window=context.window)
-            wm.modal_handler_add(self)
-            self.report({"INFO"}, "ecoat: packing the coating's textures (Esc cancels)")
-            return {"RUNNING_MODAL"}
+        self._targets(context)
+        if packing.cached_pack(self._dataset(), page_size=self.page_size or None) is not None:
+            return self.execute(context)
+        self._job = packing.start_pack(self._dataset(), page_size=self.page_size or None)
+        wm = context.window_manager
+        wm.progress_begin(0, 1)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        self.report({"INFO"}, "ecoat: packing the coating's textures (Esc cancels)")
+        return {"RUNNING_MODAL"}
 
-        return self._guarded(step)
-
+    @reported
     def modal(self, context, event):
         wm = context.window_manager
         if event.type == "ESC":
@@ -226,11 +217,18 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             wm.progress_update(self._job.progress())
             return {"PASS_THROUGH"}
         self._stop(wm)
-        return self._guarded(lambda: self._assign(context, self._targets(context), self._job.result()))
+        return self._assign(context, self._targets(context), self._job.result())
 
     def _stop(self, wm):
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+
+    def _after_failure(self):
+        if self._job is not None:
+            self._job.cancel()
+        self._stop(bpy.context.window_manager)
 
 
 class ECOAT_OT_use_osl(bpy.types.Operator):
@@ -245,6 +243,7 @@ class ECOAT_OT_use_osl(bpy.types.Operator):
         scene = context.scene
         return scene.render.engine != "CYCLES" or not scene.cycles.shading_system
 
+    @reported
     def execute(self, context):
         from . import material
 
@@ -268,15 +267,12 @@ class ECOAT_OT_physical_scale(bpy.types.Operator):
         obj = context.object
         return obj is not None and obj.type == "MESH" and material.is_coating(obj.active_material)
 
+    @reported
     def execute(self, context):
         from . import material
 
         mat = context.object.active_material
-        try:
-            mat.ecoat.tiles_per_uv = material.physical_tiles_per_uv([context.object], mat.ecoat.tile_mm)
-        except EcoatError as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
+        mat.ecoat.tiles_per_uv = material.physical_tiles_per_uv([context.object], mat.ecoat.tile_mm)
         self.report({"INFO"}, f"ecoat: {mat.ecoat.tiles_per_uv:.4g} tiles per UV unit")
         return {"FINISHED"}
 
@@ -294,12 +290,9 @@ class ECOAT_OT_refresh_lights(bpy.types.Operator):
 
         return bool(material.coating_materials())
 
+    @reported
     def execute(self, context):
-        try:
-            count = _sync_lights(self, context.scene)
-        except Exception as e:  # never let an exception reach Blender
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        count = _sync_lights(self, context.scene)
         self.report({"INFO"}, f"ecoat: {count} light(s) driven")
         return {"FINISHED"}
 

@@ -37,7 +37,8 @@ def _draw(layout, context) -> None:
         box = col.box()
         for problem in problems:
             box.label(text=problem, icon="ERROR")
-        box.operator("ecoat.use_osl", icon="CHECKMARK")
+        if material.osl_would_help(scene):
+            box.operator("ecoat.use_osl", icon="CHECKMARK")
     obj = context.object
     mat = obj.active_material if obj else None
     if mat is not None and material.is_coating(mat):

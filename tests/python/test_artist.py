@@ -167,9 +167,10 @@ def test_a_blend_on_a_machine_without_the_pack_packs_again(scene, tmp_path, monk
     fresh_cache = tmp_path / "other-machine-cache"
     monkeypatch.setenv("ECOAT_CACHE_DIR", str(fresh_cache))
     bpy.ops.wm.open_mainfile(filepath=str(blend))
+    # Packed in the background; the render waits for it.
+    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
     script = bpy.data.materials["ecoat: metallic"].node_tree.nodes["ecoat_coating"]
     assert script.inputs["atlas0"].default_value.startswith(str(fresh_cache))
-    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
     assert np.array_equal(before, after)
 
 

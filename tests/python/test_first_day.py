@@ -1,0 +1,121 @@
+"""An artist's first day (issue 28), with the real bpy: operator failures as
+one-line reports, the advice on a GPU device, opening coated files in any
+order, the tint's hue, UV stretch, no specks, the library's thumbnails."""
+
+from __future__ import annotations
+
+import bpy
+import pytest
+
+from ecoat import material
+
+import scenes
+from conftest import select_only
+
+
+def _error_of(call) -> str:
+    """The message of the ERROR report `call` makes (bpy raises it as a
+    RuntimeError); fails when the call succeeds."""
+    with pytest.raises(RuntimeError) as err:
+        call()
+    message = str(err.value)
+    assert "Traceback" not in message, f"a traceback reached Blender: {message}"
+    assert len(message.strip().splitlines()) == 1, f"not one line: {message!r}"
+    return message
+
+
+def test_import_dataset_on_a_missing_file_is_one_report(scene, tmp_path):
+    missing = tmp_path / "nowhere" / "paint.exr"
+    message = _error_of(lambda: bpy.ops.ecoat.import_dataset(filepath=str(missing)))
+    assert str(missing) in message and "not found" in message
+
+
+def test_assign_without_a_coating_says_choose_one(scene):
+    select_only(scenes.plane(scene))
+    message = _error_of(lambda: bpy.ops.ecoat.assign_coating(filepath=""))
+    assert "choose a coating first" in message and "'.'" not in message
+
+
+def test_an_unexpected_failure_is_one_report(scene, monkeypatch, lambert_dataset):
+    """Anything else that goes wrong inside an operator is a report naming it."""
+    from ecoat import packing
+
+    def broken(*_args, **_kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(packing, "ensure_pack", broken)
+    select_only(scenes.plane(scene))
+    message = _error_of(lambda: bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)))
+    assert "No space left on device" in message
+
+
+@pytest.mark.parametrize("shading_system", [True, False])
+def test_gpu_advice_says_native_renders_there(scene, capfd, lambert_dataset, shading_system):
+    obj = scenes.top_down_scene(scene, resolution=16, samples=1)
+    scene.cycles.device = "GPU"
+    scene.cycles.shading_system = shading_system
+    select_only(obj)
+    capfd.readouterr()
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    said = capfd.readouterr().out
+    assert "Use Cycles OSL" not in said, said
+    assert "renders Native" in said and "GPU" in said, said
+    assert not material.osl_would_help(scene)
+    scene.cycles.device = "CPU"
+    assert material.osl_would_help(scene) is (not shading_system)
+
+
+def _coated_plane(scene, dataset, resolution=16):
+    from ecoat import render
+
+    obj = scenes.oblique_scene(scene, resolution=resolution, samples=1)
+    render.add_point_light(scene, "key", (0.5, 0.2, 1.5), 50.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset)) == {"FINISHED"}
+    return obj, obj.material_slots[0].material
+
+
+@pytest.mark.parametrize("pack", ["present", "missing"])
+@pytest.mark.parametrize("enabled", ["before", "after"])
+def test_a_coated_file_opens_right_in_any_order(scene, tmp_path, monkeypatch, metallic_dataset, enabled, pack):
+    """The extension enabled before the file is opened, or after it as Blender
+    enables one (register() inside addon_utils' RestrictBlend, where bpy.data
+    is out of reach), with the pack there or gone: the render is the one the
+    file was saved with, bit for bit, never magenta; a missing pack is made in
+    the background, not while the file opens."""
+    import shutil
+    from pathlib import Path
+
+    import numpy as np
+    from _bpy_restrict_state import RestrictBlend
+
+    import ecoat
+    from ecoat import render
+
+    from conftest import read_exr
+
+    _, mat = _coated_plane(scene, metallic_dataset)
+    name = mat.name
+    before = read_exr(render.render_still(scene, tmp_path / "before.exr"))
+    blend = tmp_path / "handed-off.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    if pack == "missing":  # the farm or another machine: neither the pack nor the cache
+        old_pack = Path(mat.node_tree.nodes["ecoat_coating"].inputs["atlas0"].default_value).parent
+        shutil.move(str(old_pack), str(tmp_path / "pack-gone"))
+        monkeypatch.setenv("ECOAT_CACHE_DIR", str(tmp_path / "other-machine-cache"))
+    if enabled == "after":
+        ecoat.unregister()
+        try:
+            bpy.ops.wm.open_mainfile(filepath=str(blend))
+        finally:
+            with RestrictBlend():
+                ecoat.register()
+    else:
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        if pack == "missing":
+            assert material.rebuilding(), "the open waited for the pack instead of making it in the background"
+    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
+    assert not material.rebuilding()
+    script = bpy.data.materials[name].node_tree.nodes["ecoat_coating"]
+    if pack == "missing":
+        assert script.inputs["atlas0"].default_value.startswith(str(tmp_path / "other-machine-cache"))
+    assert np.array_equal(before, after), "the reopened file renders otherwise (magenta?)"
