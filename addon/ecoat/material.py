@@ -470,11 +470,10 @@ def drive_settings(mat: bpy.types.Material) -> None:
         _drive_native(mat)
 
 
-def uv_metres_per_unit(obj: bpy.types.Object) -> float:
-    """World-space metres one unit of the object's active UV map spans: the
-    square root of the mesh's world area over its UV area (object scale and
-    the scene's unit scale included). Raises EcoatError naming the object
-    when it has no UV map or a degenerate one."""
+def _uv_triangles(obj: bpy.types.Object):
+    """The mesh's triangles in world space (metres, object transform applied)
+    and in its active UV map: arrays (n, 3, 3) and (n, 3, 2). Raises
+    EcoatError naming the object when it has no UV map or no faces."""
     import numpy as np
 
     mesh = obj.data
@@ -493,8 +492,17 @@ def uv_metres_per_unit(obj: bpy.types.Object) -> float:
     mesh.loop_triangles.foreach_get("loops", tri_loops)
     uv = np.empty(len(mesh.loops) * 2)
     mesh.uv_layers.active.data.foreach_get("uv", uv)
-    p = verts[tri_verts].reshape(-1, 3, 3)
-    t = uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+    return verts[tri_verts].reshape(-1, 3, 3), uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+
+
+def uv_metres_per_unit(obj: bpy.types.Object) -> float:
+    """World-space metres one unit of the object's active UV map spans: the
+    square root of the mesh's world area over its UV area (object scale and
+    the scene's unit scale included). Raises EcoatError naming the object
+    when it has no UV map or a degenerate one."""
+    import numpy as np
+
+    p, t = _uv_triangles(obj)
     world = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
     e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
     uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
@@ -502,6 +510,50 @@ def uv_metres_per_unit(obj: bpy.types.Object) -> float:
         raise packing.EcoatError(f"mesh '{obj.name}': its UV map covers no area: unwrap it or use triplanar mapping")
     scale = bpy.context.scene.unit_settings.scale_length if bpy.context.scene else 1.0
     return float(np.sqrt(world / uv_area)) * scale
+
+
+# Above this ratio of a UV map's two axes' densities, the flakes show
+# stretched (an elongated flake reads as a scratch); the assignment says so.
+UV_STRETCH_LIMIT = 1.5
+
+
+def uv_stretch(obj: bpy.types.Object) -> float:
+    """How much the object's active UV map stretches the tile one way against
+    the other: per triangle, the ratio of the larger to the smaller singular
+    value of the map from UV to the surface (metres per UV unit along the
+    map's most and least stretched directions: 1 for a square-UV plane, 2 for
+    one scaled 2:1), averaged over the surface weighted by area. Triangles of
+    no UV area are left out; 1.0 when none has any."""
+    import numpy as np
+
+    p, t = _uv_triangles(obj)
+    edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (n, 3, 2)
+    uv_edges = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)  # (n, 2, 2)
+    det = uv_edges[:, 0, 0] * uv_edges[:, 1, 1] - uv_edges[:, 0, 1] * uv_edges[:, 1, 0]
+    area = 0.5 * np.linalg.norm(np.cross(edges[:, :, 0], edges[:, :, 1]), axis=1)
+    keep = (np.abs(det) > 1e-14) & (area > 0)
+    if not keep.any():
+        return 1.0
+    jacobian = edges[keep] @ np.linalg.inv(uv_edges[keep])  # metres per UV unit, (n, 3, 2)
+    sigma = np.linalg.svd(jacobian, compute_uv=False)
+    ratio = sigma[:, 0] / np.maximum(sigma[:, 1], 1e-30)
+    ratio = np.where(np.isfinite(ratio), ratio, 1e6)
+    return float((ratio * area[keep]).sum() / area[keep].sum())
+
+
+def uv_stretch_warning(obj: bpy.types.Object) -> str | None:
+    """A line for the artist when the object's UV map stretches the flakes
+    beyond UV_STRETCH_LIMIT, with the fix; None otherwise."""
+    try:
+        stretch = uv_stretch(obj)
+    except packing.EcoatError as e:  # no UV map, no faces: that is the warning
+        return str(e)
+    if stretch <= UV_STRETCH_LIMIT:
+        return None
+    return (
+        f"mesh '{obj.name}': its UV map stretches the flakes {stretch:.1f}:1; set Mapping to Triplanar "
+        "(the Effect Coating panel) or unwrap it without stretch"
+    )
 
 
 def physical_tiles_per_uv(objects, tile_mm: float) -> float:

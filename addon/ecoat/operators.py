@@ -160,7 +160,8 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             state.restore()
             raise
         problems = material.osl_problems(scene)
-        for warning in (*lights.warnings(scene), *problems):
+        stretched = [material.uv_stretch_warning(o) for o in targets] if mat.ecoat.mapping == "UV" else []
+        for warning in (*lights.warnings(scene), *problems, *filter(None, stretched)):
             self.report({"WARNING"}, f"ecoat: {warning}")
         if material.osl_would_help(scene):
             self.report({"WARNING"}, "ecoat: Effect Coating panel > Use Cycles OSL turns it on (the device stays)")

@@ -119,3 +119,87 @@ def test_a_coated_file_opens_right_in_any_order(scene, tmp_path, monkeypatch, me
     if pack == "missing":
         assert script.inputs["atlas0"].default_value.startswith(str(tmp_path / "other-machine-cache"))
     assert np.array_equal(before, after), "the reopened file renders otherwise (magenta?)"
+
+
+@pytest.mark.parametrize(
+    ("shape", "warned"),
+    [("square plane", False), ("plane scaled 2:1", True), ("uv sphere", True), ("default cube", False)],
+)
+def test_uv_stretch_is_measured_at_assignment(scene, capfd, lambert_dataset, shape, warned):
+    """The ratio of the UV map's two axes' densities (area-weighted over the
+    faces), said with the fix when above 1.5:1; Triplanar mapping says nothing."""
+    if shape == "uv sphere":
+        bpy.ops.mesh.primitive_uv_sphere_add()
+    elif shape == "default cube":
+        bpy.ops.mesh.primitive_cube_add()
+    else:
+        bpy.ops.mesh.primitive_plane_add()
+    obj = bpy.context.active_object
+    if shape == "plane scaled 2:1":
+        obj.scale = (2.0, 1.0, 1.0)
+        bpy.context.view_layer.update()
+    select_only(obj)
+    expected = {"square plane": 1.0, "plane scaled 2:1": 2.0, "default cube": 1.0}
+    if shape in expected:
+        assert material.uv_stretch(obj) == pytest.approx(expected[shape], abs=1e-6)
+    capfd.readouterr()
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    said = capfd.readouterr().out
+    assert ("stretches the flakes" in said) is warned, said
+    if warned:
+        assert "Triplanar" in said and f"'{obj.name}'" in said
+    capfd.readouterr()
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), mapping="TRIPLANAR") == {"FINISHED"}
+    assert "stretches the flakes" not in capfd.readouterr().out
+
+
+def _grey_world(scene, strength=1.0):
+    from ecoat import render
+
+    world = bpy.data.worlds.new("grey studio")
+    background = render.node_tree(world).nodes["Background"]
+    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    background.inputs["Strength"].default_value = strength
+    scene.world = world
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+def test_a_red_tint_makes_every_part_redder(scene, tmp_path, quality):
+    """A red tint (1, .35, .35) on a car paint under a white world and a key
+    light, a plane seen from 45 degrees out to grazing: the ratio red/green
+    rises in every part, the grazing rows (the clear coat's Fresnel there
+    dominates) and the key's highlight included, never towards teal-grey.
+    Tolerance: per-pixel noise at 8 samples (same seed both renders): 98% of
+    the lit pixels, and each region's mean ratios r/g and r/b by at least 3%."""
+    import numpy as np
+
+    from ecoat import render
+
+    from conftest import ROOT, read_exr
+
+    obj = scenes.oblique_scene(scene, resolution=48, samples=8)
+    _grey_world(scene)
+    render.add_point_light(scene, "key", (0.0, 1.0, 1.2), 60.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(ROOT / "build" / "samples" / "utp.exr")) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = quality
+    plain = read_exr(render.render_still(scene, tmp_path / "plain.exr"))
+    mat.ecoat.tint = (1.0, 0.35, 0.35)
+    tinted = read_exr(render.render_still(scene, tmp_path / "tinted.exr"))
+    lit = plain[..., 1] > 1e-3
+    assert lit.mean() > 0.9
+    gain = (tinted[..., 0] / np.maximum(tinted[..., 1], 1e-9)) / (plain[..., 0] / np.maximum(plain[..., 1], 1e-9))
+    print(f"{quality}: r/g gain min {gain[lit].min():.3f}, 2nd percentile {np.percentile(gain[lit], 2):.3f}")
+    assert np.mean(gain[lit] > 1.0) >= 0.98
+    row, column = np.unravel_index(np.argmax(plain.sum(axis=2)), lit.shape)
+    regions = {  # rows from the bottom: the top rows look out to the horizon
+        "grazing": (slice(40, 48), slice(None)),
+        "middle": (slice(8, 40), slice(None)),
+        "highlight": (slice(max(row - 2, 0), row + 3), slice(max(column - 2, 0), column + 3)),
+    }
+    for name, region in regions.items():
+        before, after = plain[region].reshape(-1, 3).mean(axis=0), tinted[region].reshape(-1, 3).mean(axis=0)
+        print(f"{quality} {name}: {np.round(before, 4)} -> {np.round(after, 4)}")
+        assert after[0] / after[1] > 1.03 * before[0] / before[1], name
+        assert after[0] / after[2] > 1.03 * before[0] / before[2], name
