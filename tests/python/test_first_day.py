@@ -203,3 +203,151 @@ def test_a_red_tint_makes_every_part_redder(scene, tmp_path, quality):
         print(f"{quality} {name}: {np.round(before, 4)} -> {np.round(after, 4)}")
         assert after[0] / after[1] > 1.03 * before[0] / before[1], name
         assert after[0] / after[2] > 1.03 * before[0] / before[2], name
+
+
+def _lattice_correlation(image, period: int) -> float:
+    """The largest autocorrelation of the image's relative brightness (over a
+    31-px box blur, which takes out the light's falloff) at the tile
+    lattice's lags: (T, 0), (0, T), (T, T), (T, -T), (2T, 0), (0, 2T). 1 is
+    a tile repeated as it is, 0 no trace of the lattice."""
+    import numpy as np
+
+    g = image.mean(axis=2)
+    k = 15
+    c = np.cumsum(np.cumsum(np.pad(g, k, mode="reflect"), axis=0), axis=1)
+    blur = (c[2 * k :, 2 * k :] - c[: -2 * k, 2 * k :] - c[2 * k :, : -2 * k] + c[: -2 * k, : -2 * k]) / (4 * k * k)
+    h = g / np.maximum(blur[: g.shape[0], : g.shape[1]], 1e-9) - 1.0
+    h -= h.mean()
+    spectrum = np.fft.fft2(h)
+    ac = np.real(np.fft.ifft2(spectrum * np.conj(spectrum)))
+    ac /= ac[0, 0]
+    t = period
+    return max(
+        ac[dy % g.shape[0], dx % g.shape[1]] for dy, dx in ((t, 0), (0, t), (t, t), (t, -t), (2 * t, 0), (0, 2 * t))
+    )
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+def test_randomized_tiles_leave_no_lattice_at_any_tile_size(scene, tmp_path, quality):
+    """Renders of the car paint under a sun at 10, 20 and 40 px per tile:
+    the tiles as they are repeat (lattice correlation above 0.3, the
+    control), randomized they leave none (below 0.08; the flakes' own
+    correlation at such lags, with 8 samples' noise, is within 0.04)."""
+    from ecoat import render
+
+    from conftest import ROOT, read_exr
+
+    obj = scenes.top_down_scene(scene, resolution=120, samples=8)
+    scene.cycles.filter_width = 1.5
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy, sun.rotation_euler = 3.0, (0.5, 0.3, 0.0)
+    scene.collection.objects.link(sun)
+    select_only(obj)
+    dataset = ROOT / "build" / "samples" / "utp.exr"
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=12.0) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = quality
+    for pixels in (10, 20, 40):
+        mat.ecoat.tiles_per_uv = 120 / pixels
+        found = {}
+        for randomize in (False, True):
+            mat.ecoat.randomize = randomize
+            image = read_exr(render.render_still(scene, tmp_path / f"{pixels}-{randomize}.exr"))
+            found[randomize] = _lattice_correlation(image, pixels)
+        print(f"{quality} at {pixels} px per tile: lattice correlation {found[False]:.3f} as tiled, {found[True]:.3f}")
+        assert found[False] > 0.3, "the control: a tile repeated as it is must show"
+        assert found[True] < 0.08
+
+
+def test_native_randomize_draws_turn_and_shift_independently(scene, tmp_path, lambert_dataset):
+    """The Native nodes' own turn and shift of each cell, rendered by Cycles
+    (an Emission of the nodes' values on the material's output: one point
+    sample per pixel, 8 px per cell, 256 cells): a cell's turn tells nothing
+    of its shift (|correlation| < 0.2, the sampling error of 256 cells is
+    about 0.06) and neighbouring cells' turns are unrelated (< 0.2)."""
+    import math
+
+    import numpy as np
+
+    from ecoat import render
+
+    from conftest import read_exr
+
+    obj = scenes.top_down_scene(scene, resolution=128, samples=1)
+    scene.cycles.shading_system = False
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=16.0) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = "NATIVE"
+    tree = mat.node_tree
+    image_node = tree.nodes[material.NATIVE_TEXTURES["flake_color"]]
+    tile = image_node.inputs["Vector"].links[0].from_socket  # the turned, shifted coordinates
+    rotate = next(n for n in tree.nodes if n.type == "VECTOR_ROTATE" and n.inputs["Angle"].links)
+    angle = rotate.inputs["Angle"].links[0].from_socket
+    emission = tree.nodes.new("ShaderNodeEmission")
+    combine = tree.nodes.new("ShaderNodeCombineXYZ")
+    separate = tree.nodes.new("ShaderNodeSeparateXYZ")
+    tree.links.new(tile, separate.inputs[0])
+    scale = tree.nodes.new("ShaderNodeMath")
+    scale.operation = "DIVIDE"
+    tree.links.new(angle, scale.inputs[0])
+    scale.inputs[1].default_value = 2 * math.pi  # quarter turns -> 0, .25, .5, .75
+    tree.links.new(scale.outputs[0], combine.inputs[0])
+    tree.links.new(separate.outputs[0], combine.inputs[1])
+    tree.links.new(separate.outputs[1], combine.inputs[2])
+    tree.links.new(combine.outputs[0], emission.inputs["Color"])
+    tree.links.new(emission.outputs[0], tree.nodes[material.OUTPUT_NODE].inputs["Surface"])
+    values = read_exr(render.render_still(scene, tmp_path / "cells.exr"))
+    centres = values[4::8, 4::8]  # each cell's centre pixel: (turn / 4, tile u, tile v)
+    turns = np.rint(centres[..., 0] * 4).astype(int) % 4
+    assert set(np.unique(turns)) == {0, 1, 2, 3}
+    # The centre (.5, .5) turned by k quarter turns, then shifted: the shift is
+    # the tile coordinate less the turned centre.
+    turned = {0: (0.5, 0.5), 1: (-0.5, 0.5), 2: (-0.5, -0.5), 3: (0.5, -0.5)}
+    shift_u = np.mod(centres[..., 1] - np.vectorize(lambda k: turned[k][0])(turns), 1.0)
+    shift_v = np.mod(centres[..., 2] - np.vectorize(lambda k: turned[k][1])(turns), 1.0)
+    for name, shift in (("u", shift_u), ("v", shift_v)):
+        r = np.corrcoef(turns.ravel(), shift.ravel())[0, 1]
+        print(f"correlation of the turn and the {name} shift: {r:+.3f}")
+        assert abs(r) < 0.2, name
+    for axis in (0, 1):
+        a, b = np.moveaxis(turns, axis, 0)[:-1].ravel(), np.moveaxis(turns, axis, 0)[1:].ravel()
+        r = np.corrcoef(a, b)[0, 1]
+        print(f"neighbouring turns along axis {axis}: {r:+.3f}")
+        assert abs(r) < 0.2
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+def test_no_specks_without_the_denoiser(tmp_path, metallic_dataset, quality):
+    """The demo scene (curved panel, key and rim lamps, dim world, floor) at
+    128 x 72 px, 32 samples, no denoiser: no channel below zero (tolerance
+    0), none NaN, and along the highlight (where the 5 x 5 neighbourhood's
+    median luminance is above a tenth of the brightest median) no pixel
+    below 2% of its neighbourhood's median: a zero-energy speck, not a dark
+    flake (the base and the coat light every pixel there)."""
+    import importlib.util
+
+    import numpy as np
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    from ecoat import render
+
+    from conftest import ROOT, read_exr
+
+    spec = importlib.util.spec_from_file_location("ecoat_sample_demo_scene", ROOT / "samples" / "demo_scene.py")
+    demo = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(demo)
+    scene = demo.build_scene(str(metallic_dataset), "coating", (128, 72), 32, quality)
+    scene.cycles.use_denoising = False
+    image = read_exr(render.render_still(scene, tmp_path / "demo.exr"))
+    assert int(np.isnan(image).sum()) == 0
+    assert float(image.min()) >= 0.0, f"a pixel at {image.min():.4g}"
+    luminance = image @ np.array([0.2126, 0.7152, 0.0722])
+    median = np.median(sliding_window_view(np.pad(luminance, 2, mode="edge"), (5, 5)), axis=(2, 3))
+    highlight = median > 0.1 * median.max()
+    assert highlight.sum() > 50, "the highlight is too small to judge"
+    specks = highlight & (luminance < 0.02 * median)
+    print(f"{quality}: {highlight.sum()} highlight pixels, {specks.sum()} specks, lowest {image.min():.4g}")
+    assert specks.sum() == 0, f"specks at {np.argwhere(specks)[:5].tolist()}"
