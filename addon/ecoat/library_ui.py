@@ -52,12 +52,90 @@ def load_library(coatings: list[library.Coating], remember: bool = True) -> None
     for index, (coating, label) in enumerate(zip(coatings, library.display_names(coatings), strict=True)):
         key = str(coating.dataset)
         if coating.thumbnail is not None and key not in _previews:
-            _previews.load(key, str(coating.thumbnail), "IMAGE")
+            _previews.load(key, str(exposed_thumbnail(coating.thumbnail)), "IMAGE")
         icon = _previews[key].icon_id if key in _previews else 0
         _items.append((key, label, key, icon, index))
     _coatings[:] = list(coatings)
     if remember:
         remember_library()
+
+
+# The library's previews exposed as a product shot is: the coated sphere's
+# mean at this display value (sRGB, 0 to 1), about a mid-grey, before a dark
+# studio grey (the pixels off the sphere).
+PREVIEW_MEAN, PREVIEW_BACKDROP = 0.5, 0.25
+
+
+def _srgb_to_linear(v):
+    import numpy as np
+
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(v):
+    import numpy as np
+
+    v = np.clip(v, 0.0, 1.0)
+    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
+
+
+def exposed_thumbnail(thumbnail: Path) -> Path:
+    """The preview of `ecoat thumbnail`'s PNG as the library shows it: the
+    PNG puts the data's 99th percentile at white, so a coating's glints leave
+    its sphere nearly black; here the sphere (the pixels off it are black)
+    is scaled, in linear light and alike in the three channels, so that its
+    mean display value is PREVIEW_MEAN, and a pixel brighter than white is
+    scaled down whole (its hue kept) rather than clipped channel by channel;
+    the pixels off it show PREVIEW_BACKDROP.
+    Made once beside the thumbnail in the cache (written under a temporary
+    name, then renamed); the thumbnail itself where it cannot be made."""
+    import numpy as np
+
+    target = thumbnail.with_name(f"{thumbnail.stem}-exposed.png")
+    if target.is_file() and target.stat().st_mtime_ns >= thumbnail.stat().st_mtime_ns:
+        return target
+    image = bpy.data.images.load(str(thumbnail), check_existing=False)
+    try:
+        width, height = image.size
+        rgba = np.empty(width * height * 4, dtype=np.float32)
+        image.pixels.foreach_get(rgba)  # an 8-bit PNG's values as stored: sRGB-encoded
+        rgba = rgba.reshape(-1, 4)
+        linear = _srgb_to_linear(rgba[:, :3].astype(np.float64))
+        sphere = linear.max(axis=1) > 0.0
+        if not sphere.any():
+            return thumbnail
+
+        def shown(scale):
+            v = linear[sphere] * scale
+            v /= np.maximum(v.max(axis=1, keepdims=True), 1.0)
+            return v
+
+        low, high = 1e-3, 1e4  # the scale, by bisection in log: the mean display value rises with it
+        for _ in range(60):
+            middle = (low * high) ** 0.5
+            if _linear_to_srgb(shown(middle)).mean() < PREVIEW_MEAN:
+                low = middle
+            else:
+                high = middle
+        out = rgba.copy()
+        out[sphere, :3] = _linear_to_srgb(shown(low))
+        out[~sphere, :3] = PREVIEW_BACKDROP
+        preview = bpy.data.images.new(f"ecoat preview {thumbnail.stem}", width, height, alpha=True)
+        try:
+            preview.pixels.foreach_set(out.ravel())
+            partial = target.with_name(f".partial-{os.getpid()}-{target.name}")
+            preview.filepath_raw = str(partial)
+            preview.file_format = "PNG"
+            preview.save()
+            os.replace(partial, target)
+        finally:
+            bpy.data.images.remove(preview)
+    except (OSError, RuntimeError) as e:  # a preview never stops the library
+        print(f"ecoat: warning: preview '{thumbnail}': {e}")
+        return thumbnail
+    finally:
+        bpy.data.images.remove(image)
+    return target
 
 
 def remember_library() -> None:

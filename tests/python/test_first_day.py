@@ -351,3 +351,40 @@ def test_no_specks_without_the_denoiser(tmp_path, metallic_dataset, quality):
     specks = highlight & (luminance < 0.02 * median)
     print(f"{quality}: {highlight.sum()} highlight pixels, {specks.sum()} specks, lowest {image.min():.4g}")
     assert specks.sum() == 0, f"specks at {np.argwhere(specks)[:5].tolist()}"
+
+
+def test_library_previews_are_exposed_like_a_product_shot(scene, tmp_path, metallic_dataset):
+    """`ecoat thumbnail`'s PNG puts the data's 99th percentile at white (its
+    glints), so its sphere is nearly black; the preview the library shows
+    has a mean of 0.35 to 0.6 of the 8-bit range over the whole square, and
+    the coating's colour kept: the sphere's mean linear r/g and b/g as in the
+    thumbnail's unclipped pixels, within 5%."""
+    import numpy as np
+
+    from ecoat import library, library_ui
+
+    from conftest import ROOT
+
+    def srgb_pixels(path):
+        image = bpy.data.images.load(str(path), check_existing=False)
+        try:
+            px = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+            image.pixels.foreach_get(px)
+        finally:
+            bpy.data.images.remove(image)
+        return px.reshape(-1, 4)[:, :3].astype(np.float64)
+
+    for dataset in (ROOT / "build" / "samples" / "utp.exr", ROOT / "build" / "samples" / "polychromatic.exr"):
+        thumbnail = library.make_thumbnail(dataset, cache=tmp_path / "thumbs")
+        preview = library_ui.exposed_thumbnail(thumbnail)
+        original, shown = srgb_pixels(thumbnail), srgb_pixels(preview)
+        print(f"{dataset.name}: thumbnail mean {255 * original.mean():.0f}/255, preview {255 * shown.mean():.0f}/255")
+        assert 0.35 <= shown.mean() <= 0.6
+        keep = (original.max(axis=1) > 0.02) & (original.max(axis=1) < 0.99) & (shown.max(axis=1) < 0.99)
+        a, b = (
+            library_ui._srgb_to_linear(original[keep]).mean(axis=0),
+            library_ui._srgb_to_linear(shown[keep]).mean(axis=0),
+        )
+        assert a[0] / a[1] == pytest.approx(b[0] / b[1], rel=0.05) and a[2] / a[1] == pytest.approx(
+            b[2] / b[1], rel=0.05
+        )
