@@ -123,17 +123,23 @@ def test_without_osl_a_metallic_paint_looks_as_its_data_does(scene, tmp_path, me
     look as the data does with OSL. The ratio of their means (48 px, 32
     samples):
     - the lamp behind the camera, every pixel off the highlight: 0.7-1.35
-      (measured 1.27). Native's base is fitted to each image's lower
+      (measured 0.96). Native's base is fitted to each image's lower
       envelope and each texel's flake keeps its excess over it, summed over
       the captured pairs with the weight cos_i cos_v; the flakes' lobes
       spread that excess a little wider than the data off the highlight;
-    - the lamp's highlight in view: 0.4-1.35 (measured 0.43). A flake of
+    - the lamp's highlight in view: 0.4-1.35 (measured 1.04). A flake of
       isotropic data lights at one azimuth where the data light a ring, and
       its lobe cannot follow the highlight's shoulder at this 45 degree
       view (docs/native.md)."""
     scenes.oblique_scene(scene, resolution=48, samples=32)
     render.add_point_light(scene, "light", lamp, POWER)
-    assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=4.0) == {"FINISHED"}
+    # 40 tiles per UV (half a metre a tile): a few hundred cells in view, so
+    # the mean is the coating's and not that of the few flakes that glint in
+    # a handful of 5 m cells (at 4 tiles per UV the ratio went from 0.6 to
+    # 3.3 with the random seed); the tiles in place, as Native and Measured
+    # randomize them differently (docs/native.md).
+    assert bpy.ops.ecoat.assign_coating(filepath=str(metallic_dataset), tiles_per_uv=40.0) == {"FINISHED"}
+    bpy.context.active_object.material_slots[0].material.ecoat.randomize = False
     with_osl = read_exr(render.render_still(scene, tmp_path / "osl.exr"))
     scene.cycles.shading_system = False
     without = read_exr(render.render_still(scene, tmp_path / "svm.exr"))
