@@ -165,7 +165,12 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             self.report({"WARNING"}, f"ecoat: {warning}")
         if material.osl_would_help(scene):
             self.report({"WARNING"}, "ecoat: Effect Coating panel > Use Cycles OSL turns it on (the device stays)")
-        scale = "shared settings" if shared else f"{mat.ecoat.tiles_per_uv:.4g} tiles per UV unit"
+        if shared:
+            scale = "shared settings"
+        elif mat.ecoat.mapping == "TRIPLANAR":
+            scale = f"triplanar, {mat.ecoat.tile_mm:.4g} mm tiles"
+        else:
+            scale = f"{mat.ecoat.tiles_per_uv:.4g} tiles per UV unit"
         self.report(
             {"INFO"},
             f"ecoat: {dataset.name} on {len(targets)} mesh(es) as '{mat.name}' ({scale}), "
