@@ -92,9 +92,16 @@ def exposed_thumbnail(thumbnail: Path) -> Path:
     import numpy as np
 
     target = thumbnail.with_name(f"{thumbnail.stem}-exposed.png")
-    if target.is_file() and target.stat().st_mtime_ns >= thumbnail.stat().st_mtime_ns:
-        return target
-    image = bpy.data.images.load(str(thumbnail), check_existing=False)
+    try:
+        if target.is_file() and target.stat().st_mtime_ns >= thumbnail.stat().st_mtime_ns:
+            return target
+        # Where bpy.data is out of reach (register() inside Blender's
+        # RestrictBlend, the remembered library) the preview waits for the
+        # next refresh: an AttributeError here.
+        image = bpy.data.images.load(str(thumbnail), check_existing=False)
+    except (OSError, RuntimeError, AttributeError) as e:
+        print(f"ecoat: info: preview '{thumbnail}' shown as it is for now: {e}")
+        return thumbnail
     try:
         width, height = image.size
         rgba = np.empty(width * height * 4, dtype=np.float32)
