@@ -11,7 +11,7 @@ from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from . import captures, library
-from .errors import EcoatError
+from .errors import EcoatError, reported
 
 _previews = None
 _items: list[tuple] = []  # kept alive: Blender does not copy enum items
@@ -52,12 +52,97 @@ def load_library(coatings: list[library.Coating], remember: bool = True) -> None
     for index, (coating, label) in enumerate(zip(coatings, library.display_names(coatings), strict=True)):
         key = str(coating.dataset)
         if coating.thumbnail is not None and key not in _previews:
-            _previews.load(key, str(coating.thumbnail), "IMAGE")
+            _previews.load(key, str(exposed_thumbnail(coating.thumbnail)), "IMAGE")
         icon = _previews[key].icon_id if key in _previews else 0
         _items.append((key, label, key, icon, index))
     _coatings[:] = list(coatings)
     if remember:
         remember_library()
+
+
+# The library's previews exposed as a product shot is: the coated sphere's
+# mean at this display value (sRGB, 0 to 1), about a mid-grey, before a dark
+# studio grey (the pixels off the sphere).
+PREVIEW_MEAN, PREVIEW_BACKDROP = 0.5, 0.25
+
+
+def _srgb_to_linear(v):
+    import numpy as np
+
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(v):
+    import numpy as np
+
+    v = np.clip(v, 0.0, 1.0)
+    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055)
+
+
+def exposed_thumbnail(thumbnail: Path) -> Path:
+    """The preview of `ecoat thumbnail`'s PNG as the library shows it: the
+    PNG puts the data's 99th percentile at white, so a coating's glints leave
+    its sphere nearly black; here the sphere (the pixels off it are black)
+    is scaled, in linear light and alike in the three channels, so that its
+    mean display value is PREVIEW_MEAN, and a pixel brighter than white is
+    scaled down whole (its hue kept) rather than clipped channel by channel;
+    the pixels off it show PREVIEW_BACKDROP.
+    Made once beside the thumbnail in the cache (written under a temporary
+    name, then renamed); the thumbnail itself where it cannot be made."""
+    import numpy as np
+
+    target = thumbnail.with_name(f"{thumbnail.stem}-exposed.png")
+    try:
+        if target.is_file() and target.stat().st_mtime_ns >= thumbnail.stat().st_mtime_ns:
+            return target
+        # Where bpy.data is out of reach (register() inside Blender's
+        # RestrictBlend, the remembered library) the preview waits for the
+        # next refresh: an AttributeError here.
+        image = bpy.data.images.load(str(thumbnail), check_existing=False)
+    except (OSError, RuntimeError, AttributeError) as e:
+        print(f"ecoat: info: preview '{thumbnail}' shown as it is for now: {e}")
+        return thumbnail
+    try:
+        width, height = image.size
+        rgba = np.empty(width * height * 4, dtype=np.float32)
+        image.pixels.foreach_get(rgba)  # an 8-bit PNG's values as stored: sRGB-encoded
+        rgba = rgba.reshape(-1, 4)
+        linear = _srgb_to_linear(rgba[:, :3].astype(np.float64))
+        sphere = linear.max(axis=1) > 0.0
+        if not sphere.any():
+            return thumbnail
+
+        def shown(scale):
+            v = linear[sphere] * scale
+            v /= np.maximum(v.max(axis=1, keepdims=True), 1.0)
+            return v
+
+        low, high = 1e-3, 1e4  # the scale, by bisection in log: the mean display value rises with it
+        for _ in range(60):
+            middle = (low * high) ** 0.5
+            if _linear_to_srgb(shown(middle)).mean() < PREVIEW_MEAN:
+                low = middle
+            else:
+                high = middle
+        out = rgba.copy()
+        out[sphere, :3] = _linear_to_srgb(shown(low))
+        out[~sphere, :3] = PREVIEW_BACKDROP
+        preview = bpy.data.images.new(f"ecoat preview {thumbnail.stem}", width, height, alpha=True)
+        try:
+            preview.pixels.foreach_set(out.ravel())
+            partial = target.with_name(f".partial-{os.getpid()}-{target.name}")
+            preview.filepath_raw = str(partial)
+            preview.file_format = "PNG"
+            preview.save()
+            os.replace(partial, target)
+        finally:
+            bpy.data.images.remove(preview)
+    except (OSError, RuntimeError) as e:  # a preview never stops the library
+        print(f"ecoat: warning: preview '{thumbnail}': {e}")
+        return thumbnail
+    finally:
+        bpy.data.images.remove(image)
+    return target
 
 
 def remember_library() -> None:
@@ -88,6 +173,7 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
 
     _timer = None
 
+    @reported
     def execute(self, context):
         wm = context.window_manager
         datasets = library.find_datasets([*library.default_folders(), *user_folders()])
@@ -96,9 +182,6 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
             coatings, problems = library.scan(
                 [*library.default_folders(), *user_folders()], progress=lambda done, _total: wm.progress_update(done)
             )
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
         finally:
             wm.progress_end()
         load_library(coatings)
@@ -107,6 +190,7 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         self.report({"INFO"}, f"ecoat: {len(coatings)} coating(s) in the library")
         return {"FINISHED"}
 
+    @reported
     def invoke(self, context, event):
         # In the UI: one dataset per timer tick, so Blender stays responsive
         # and Esc cancels.
@@ -119,6 +203,7 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def modal(self, context, event):
         wm = context.window_manager
         if event.type == "ESC":
@@ -135,10 +220,17 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         wm.progress_update(len(self._done) + len(self._problems))
         return {"RUNNING_MODAL"}
 
+    def _stop(self, wm) -> None:
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+
+    def _after_failure(self) -> None:
+        self._stop(bpy.context.window_manager)
+
     def _finish(self, context, cancelled: bool):
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
+        self._stop(context.window_manager)
         load_library(self._done)
         for problem in self._problems:
             self.report({"WARNING"}, f"ecoat: {problem}")
@@ -156,13 +248,12 @@ class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):
     filename_ext = ".exr"
     filter_glob: StringProperty(default="*.exr", options={"HIDDEN"})
 
+    @reported
     def execute(self, context):
-        path = Path(self.filepath)
-        try:
-            add_to_library(context, path)
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        if not self.filepath.strip():
+            raise EcoatError("choose a coating dataset (.exr) to import")
+        path = Path(bpy.path.abspath(self.filepath))
+        add_to_library(context, path)
         self.report({"INFO"}, f"ecoat: {path.name} imported")
         return {"FINISHED"}
 
@@ -179,6 +270,7 @@ class ECOAT_OT_library_add_folder(bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def execute(self, context):
         folder = Path(bpy.path.abspath(self.directory))
         if not folder.is_dir():
@@ -236,24 +328,17 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         return captures.start_import(Path(self.filepath), out, options)
 
     def _finish_job(self, context, job) -> set[str]:
-        try:
-            path = job.result()
-            add_to_library(context, path)
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        path = job.result()
+        add_to_library(context, path)
         for warning in job.warnings():
             self.report({"WARNING"}, f"ecoat: {warning}")
         self.report({"INFO"}, f"ecoat: {path.name} imported from {Path(self.filepath).name}")
         return {"FINISHED"}
 
+    @reported
     def execute(self, context):
         # Without a window (background mode, scripts): wait for the import.
-        try:
-            job = self._start()
-        except EcoatError as e:
-            self.report({"ERROR"}, f"ecoat: {e}")
-            return {"CANCELLED"}
+        job = self._start()
         if bpy.app.background or context.window is None:
             return self._finish_job(context, job)
         self._job = job
@@ -263,6 +348,7 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def modal(self, context, event):
         wm = context.window_manager
         if event.type == "ESC":
@@ -280,8 +366,15 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
 
     def _end(self, context):
         wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+
+    def _after_failure(self) -> None:
+        if self._job is not None:
+            self._job.cancel()
+        self._end(bpy.context)
 
 
 classes = (

@@ -17,6 +17,8 @@ The material renders in one of two ways (docs/native.md), by its Quality setting
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import bpy
 
 from . import contract, packing, paths, render
@@ -280,14 +282,18 @@ def _build_native(tree) -> None:
     p_tri = b.combine(b.math("MULTIPLY", b.math("MULTIPLY", flip, u), per_metre), b.math("MULTIPLY", v, per_metre), 0.0)
     p = b.mix(setting["mapping"], p_uv, p_tri)
     # Randomize Tiles: cell floor(p) turns its tile by floor(4 r) quarter
-    # turns and shifts it by (r_u, r_v) of a tile, r from a White Noise of
-    # the cell and the seed.
+    # turns and shifts it by (r_u, r_v) of a tile, r, r_u and r_v three
+    # independent draws of a White Noise of the cell and the seed: its Value,
+    # and its Color's green and blue. (Its Color's red is its Value: a shift
+    # by it tied each cell's u offset to its turn, so that the cells of one
+    # turn showed the same quarter of the tile, a pattern of aligned motifs.)
     cell = b.vmath("FLOOR", p)
     noise = b.new("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
     b.feed(noise.inputs["Vector"], b.vmath("ADD", cell, b.combine(0.0, 0.0, setting["random_seed"])))
     turns = b.math("FLOOR", b.math("MULTIPLY", noise.outputs["Value"], 3.9999))
     angle = b.math("MULTIPLY", turns, b.math("MULTIPLY", setting["randomize"], pi / 2))
-    shift = b.vmath("MULTIPLY", noise.outputs["Color"], (1.0, 1.0, 0.0))
+    _, r_u, r_v = b.separate(noise.outputs["Color"])
+    shift = b.combine(r_u, r_v, 0.0)
     shifted = b.vmath("ADD", b.turn(b.vmath("SUBTRACT", p, cell), angle), shift)
     tile = b.mix(setting["randomize"], p, shifted)
 
@@ -465,11 +471,10 @@ def drive_settings(mat: bpy.types.Material) -> None:
         _drive_native(mat)
 
 
-def uv_metres_per_unit(obj: bpy.types.Object) -> float:
-    """World-space metres one unit of the object's active UV map spans: the
-    square root of the mesh's world area over its UV area (object scale and
-    the scene's unit scale included). Raises EcoatError naming the object
-    when it has no UV map or a degenerate one."""
+def _uv_triangles(obj: bpy.types.Object):
+    """The mesh's triangles in world space (metres, object transform applied)
+    and in its active UV map: arrays (n, 3, 3) and (n, 3, 2). Raises
+    EcoatError naming the object when it has no UV map or no faces."""
     import numpy as np
 
     mesh = obj.data
@@ -488,8 +493,17 @@ def uv_metres_per_unit(obj: bpy.types.Object) -> float:
     mesh.loop_triangles.foreach_get("loops", tri_loops)
     uv = np.empty(len(mesh.loops) * 2)
     mesh.uv_layers.active.data.foreach_get("uv", uv)
-    p = verts[tri_verts].reshape(-1, 3, 3)
-    t = uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+    return verts[tri_verts].reshape(-1, 3, 3), uv.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+
+
+def uv_metres_per_unit(obj: bpy.types.Object) -> float:
+    """World-space metres one unit of the object's active UV map spans: the
+    square root of the mesh's world area over its UV area (object scale and
+    the scene's unit scale included). Raises EcoatError naming the object
+    when it has no UV map or a degenerate one."""
+    import numpy as np
+
+    p, t = _uv_triangles(obj)
     world = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
     e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
     uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
@@ -497,6 +511,50 @@ def uv_metres_per_unit(obj: bpy.types.Object) -> float:
         raise packing.EcoatError(f"mesh '{obj.name}': its UV map covers no area: unwrap it or use triplanar mapping")
     scale = bpy.context.scene.unit_settings.scale_length if bpy.context.scene else 1.0
     return float(np.sqrt(world / uv_area)) * scale
+
+
+# Above this ratio of a UV map's two axes' densities, the flakes show
+# stretched (an elongated flake reads as a scratch); the assignment says so.
+UV_STRETCH_LIMIT = 1.5
+
+
+def uv_stretch(obj: bpy.types.Object) -> float:
+    """How much the object's active UV map stretches the tile one way against
+    the other: per triangle, the ratio of the larger to the smaller singular
+    value of the map from UV to the surface (metres per UV unit along the
+    map's most and least stretched directions: 1 for a square-UV plane, 2 for
+    one scaled 2:1), averaged over the surface weighted by area. Triangles of
+    no UV area are left out; 1.0 when none has any."""
+    import numpy as np
+
+    p, t = _uv_triangles(obj)
+    edges = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (n, 3, 2)
+    uv_edges = np.stack([t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]], axis=2)  # (n, 2, 2)
+    det = uv_edges[:, 0, 0] * uv_edges[:, 1, 1] - uv_edges[:, 0, 1] * uv_edges[:, 1, 0]
+    area = 0.5 * np.linalg.norm(np.cross(edges[:, :, 0], edges[:, :, 1]), axis=1)
+    keep = (np.abs(det) > 1e-14) & (area > 0)
+    if not keep.any():
+        return 1.0
+    jacobian = edges[keep] @ np.linalg.inv(uv_edges[keep])  # metres per UV unit, (n, 3, 2)
+    sigma = np.linalg.svd(jacobian, compute_uv=False)
+    ratio = sigma[:, 0] / np.maximum(sigma[:, 1], 1e-30)
+    ratio = np.where(np.isfinite(ratio), ratio, 1e6)
+    return float((ratio * area[keep]).sum() / area[keep].sum())
+
+
+def uv_stretch_warning(obj: bpy.types.Object) -> str | None:
+    """A line for the artist when the object's UV map stretches the flakes
+    beyond UV_STRETCH_LIMIT, with the fix; None otherwise."""
+    try:
+        stretch = uv_stretch(obj)
+    except packing.EcoatError as e:  # no UV map, no faces: that is the warning
+        return str(e)
+    if stretch <= UV_STRETCH_LIMIT:
+        return None
+    return (
+        f"mesh '{obj.name}': its UV map stretches the flakes {stretch:.1f}:1; set Mapping to Triplanar "
+        "(the Effect Coating panel) or unwrap it without stretch"
+    )
 
 
 def physical_tiles_per_uv(objects, tile_mm: float) -> float:
@@ -526,21 +584,28 @@ def coated_objects(scene: bpy.types.Scene) -> list[bpy.types.Object]:
 
 def osl_problems(scene: bpy.types.Scene) -> list[str]:
     """Why the coatings set to Measured would not render it in this scene, for
-    a report (none when every coating is set to Native)."""
+    a report (none when every coating is set to Native). On a GPU device the
+    one line says that Native renders there: turning OSL on would not help."""
     if not any(m.ecoat.quality == "MEASURED" for m in coating_materials()):
         return []
-    problems = []
+    if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
+        return [
+            "on the GPU device the coating renders Native (its Quality setting); "
+            "Measured runs on the CPU device with Cycles OSL"
+        ]
     if scene.render.engine != "CYCLES" or not scene.cycles.shading_system:
-        problems.append(
+        return [
             "Measured quality renders in Cycles with Open Shading Language, which this scene has off; "
             "until then the coating renders Native"
-        )
-    if scene.render.engine == "CYCLES" and scene.cycles.device == "GPU":
-        problems.append(
-            "Measured quality runs on the CPU (the shader's trace() calls keep it off GPUs); "
-            "on the GPU the coating renders Native"
-        )
-    return problems
+        ]
+    return []
+
+
+def osl_would_help(scene: bpy.types.Scene) -> bool:
+    """Whether Use Cycles OSL would make the Measured coatings render Measured:
+    OSL or Cycles off on the CPU device (on a GPU it would not)."""
+    off = scene.render.engine != "CYCLES" or not scene.cycles.shading_system
+    return off and scene.cycles.device == "CPU" and bool(osl_problems(scene))
 
 
 def use_cycles_osl(scene: bpy.types.Scene) -> None:
@@ -588,12 +653,22 @@ def revive_drivers() -> int:
     return revived
 
 
-def relink_packs() -> list[str]:
-    """Coatings whose packed textures are missing (a .blend opened on another
-    machine, or a cleared cache) are packed again from their dataset.
-    Returns what could not be relinked, for the console."""
-    from pathlib import Path
+# Packs being made again for coatings whose pack is missing, by dataset: in
+# the background (a subprocess of `ecoat pack`), so that opening a file never
+# waits for one; finish_rebuilds() applies each when it is done.
+_rebuilds: dict[Path, packing.PackJob] = {}
 
+
+def _dataset_of(mat: bpy.types.Material) -> Path:
+    return Path(bpy.path.abspath(mat.ecoat.dataset)).resolve()
+
+
+def relink_packs(wait: bool = True) -> list[str]:
+    """Coatings whose packed textures are missing (a .blend opened on another
+    machine, or a cleared cache) are packed again from their dataset: at
+    once where the pack is cached, else by a background pack that this call
+    waits for (`wait`) or leaves to finish_rebuilds(). Returns what could not
+    be relinked, for the console."""
     from .errors import EcoatError
 
     problems = []
@@ -612,18 +687,68 @@ def relink_packs() -> list[str]:
             except EcoatError as e:
                 problems.append(f"{mat.name}: {e}")
                 continue
-        # Verified by content (sizes and checksums the pack recorded), not only
-        # by the files being there: a truncated or zeroed pack is made again,
-        # and so is one made before Native (its format version is older).
-        if packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is None and has_native(mat):
+        if not _needs_pack(mat):
             continue
-        dataset = Path(bpy.path.abspath(mat.ecoat.dataset))
+        dataset = _dataset_of(mat)
         try:
-            pack = packing.ensure_pack(dataset)
+            pack = packing.cached_pack(dataset)
+            if pack is None:
+                if dataset not in _rebuilds:
+                    _rebuilds[dataset] = packing.start_pack(dataset)
+                    print(f"ecoat: info: packing '{dataset}' again in the background (its pack is missing)")
+                if not wait:
+                    continue
+                pack = _rebuilds.pop(dataset).result()
         except EcoatError as e:
             problems.append(f"{mat.name}: {e}")
             continue
-        apply_pack(mat, pack)
-        scene = bpy.context.scene
-        route(mat, scene is not None and osl_runs(scene))
+        _use_pack(mat, pack)
     return problems
+
+
+def _needs_pack(mat: bpy.types.Material) -> bool:
+    """Verified by content (sizes and checksums the pack recorded), not only
+    by the files being there: a truncated or zeroed pack is made again, and
+    so is one made before Native (its format version is older)."""
+    script = mat.node_tree.nodes.get(SCRIPT_NODE)
+    if script is None:
+        return False
+    return packing.pack_problem(Path(script.inputs["cells"].default_value).parent) is not None or not has_native(mat)
+
+
+def _use_pack(mat: bpy.types.Material, pack: packing.Pack) -> None:
+    apply_pack(mat, pack)
+    scene = bpy.context.scene
+    route(mat, scene is not None and osl_runs(scene))
+
+
+def rebuilding() -> dict[Path, float]:
+    """The datasets being packed again, each with its progress (0 to 1)."""
+    return {dataset: job.progress() for dataset, job in _rebuilds.items()}
+
+
+def finish_rebuilds(wait: bool = False) -> list[str]:
+    """Applies the background packs that are done (all of them, waiting,
+    with `wait`) to the coatings of their dataset; returns the failures."""
+    from .errors import EcoatError
+
+    problems = []
+    for dataset, job in list(_rebuilds.items()):
+        if not wait and not job.done():
+            continue
+        del _rebuilds[dataset]
+        try:
+            pack = job.result()
+        except EcoatError as e:
+            problems.append(str(e))
+            continue
+        for mat in coating_materials():
+            if _dataset_of(mat) == dataset and _needs_pack(mat):
+                _use_pack(mat, pack)
+    return problems
+
+
+def cancel_rebuilds() -> None:
+    """Stops the background packs (another file opened, the add-on disabled)."""
+    while _rebuilds:
+        _rebuilds.popitem()[1].cancel()

@@ -1,0 +1,391 @@
+"""An artist's first day (issue 28), with the real bpy: operator failures as
+one-line reports, the advice on a GPU device, opening coated files in any
+order, the tint's hue, UV stretch, no specks, the library's thumbnails."""
+
+from __future__ import annotations
+
+import bpy
+import pytest
+
+from ecoat import material
+
+import scenes
+from conftest import select_only
+
+
+def _error_of(call) -> str:
+    """The message of the ERROR report `call` makes (bpy raises it as a
+    RuntimeError); fails when the call succeeds."""
+    with pytest.raises(RuntimeError) as err:
+        call()
+    message = str(err.value)
+    assert "Traceback" not in message, f"a traceback reached Blender: {message}"
+    assert len(message.strip().splitlines()) == 1, f"not one line: {message!r}"
+    return message
+
+
+def test_import_dataset_on_a_missing_file_is_one_report(scene, tmp_path):
+    missing = tmp_path / "nowhere" / "paint.exr"
+    message = _error_of(lambda: bpy.ops.ecoat.import_dataset(filepath=str(missing)))
+    assert str(missing) in message and "not found" in message
+
+
+def test_assign_without_a_coating_says_choose_one(scene):
+    select_only(scenes.plane(scene))
+    message = _error_of(lambda: bpy.ops.ecoat.assign_coating(filepath=""))
+    assert "choose a coating first" in message and "'.'" not in message
+
+
+def test_an_unexpected_failure_is_one_report(scene, monkeypatch, lambert_dataset):
+    """Anything else that goes wrong inside an operator is a report naming it."""
+    from ecoat import packing
+
+    def broken(*_args, **_kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(packing, "ensure_pack", broken)
+    select_only(scenes.plane(scene))
+    message = _error_of(lambda: bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)))
+    assert "No space left on device" in message
+
+
+@pytest.mark.parametrize("shading_system", [True, False])
+def test_gpu_advice_says_native_renders_there(scene, capfd, lambert_dataset, shading_system):
+    obj = scenes.top_down_scene(scene, resolution=16, samples=1)
+    scene.cycles.device = "GPU"
+    scene.cycles.shading_system = shading_system
+    select_only(obj)
+    capfd.readouterr()
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    said = capfd.readouterr().out
+    assert "Use Cycles OSL" not in said, said
+    assert "renders Native" in said and "GPU" in said, said
+    assert not material.osl_would_help(scene)
+    scene.cycles.device = "CPU"
+    assert material.osl_would_help(scene) is (not shading_system)
+
+
+def _coated_plane(scene, dataset, resolution=16):
+    from ecoat import render
+
+    obj = scenes.oblique_scene(scene, resolution=resolution, samples=1)
+    render.add_point_light(scene, "key", (0.5, 0.2, 1.5), 50.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset)) == {"FINISHED"}
+    return obj, obj.material_slots[0].material
+
+
+@pytest.mark.parametrize("pack", ["present", "missing"])
+@pytest.mark.parametrize("enabled", ["before", "after"])
+def test_a_coated_file_opens_right_in_any_order(scene, tmp_path, monkeypatch, metallic_dataset, enabled, pack):
+    """The extension enabled before the file is opened, or after it as Blender
+    enables one (register() inside addon_utils' RestrictBlend, where bpy.data
+    is out of reach), with the pack there or gone: the render is the one the
+    file was saved with, bit for bit, never magenta; a missing pack is made in
+    the background, not while the file opens."""
+    import shutil
+    from pathlib import Path
+
+    import numpy as np
+    from _bpy_restrict_state import RestrictBlend
+
+    import ecoat
+    from ecoat import render
+
+    from conftest import read_exr
+
+    _, mat = _coated_plane(scene, metallic_dataset)
+    name = mat.name
+    before = read_exr(render.render_still(scene, tmp_path / "before.exr"))
+    blend = tmp_path / "handed-off.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    if pack == "missing":  # the farm or another machine: neither the pack nor the cache
+        old_pack = Path(mat.node_tree.nodes["ecoat_coating"].inputs["atlas0"].default_value).parent
+        shutil.move(str(old_pack), str(tmp_path / "pack-gone"))
+        monkeypatch.setenv("ECOAT_CACHE_DIR", str(tmp_path / "other-machine-cache"))
+    if enabled == "after":
+        ecoat.unregister()
+        try:
+            bpy.ops.wm.open_mainfile(filepath=str(blend))
+        finally:
+            with RestrictBlend():
+                ecoat.register()
+    else:
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        if pack == "missing":
+            assert material.rebuilding(), "the open waited for the pack instead of making it in the background"
+    after = read_exr(render.render_still(bpy.context.scene, tmp_path / "after.exr"))
+    assert not material.rebuilding()
+    script = bpy.data.materials[name].node_tree.nodes["ecoat_coating"]
+    if pack == "missing":
+        assert script.inputs["atlas0"].default_value.startswith(str(tmp_path / "other-machine-cache"))
+    assert np.array_equal(before, after), "the reopened file renders otherwise (magenta?)"
+
+
+@pytest.mark.parametrize(
+    ("shape", "warned"),
+    [("square plane", False), ("plane scaled 2:1", True), ("uv sphere", True), ("default cube", False)],
+)
+def test_uv_stretch_is_measured_at_assignment(scene, capfd, lambert_dataset, shape, warned):
+    """The ratio of the UV map's two axes' densities (area-weighted over the
+    faces), said with the fix when above 1.5:1; Triplanar mapping says nothing."""
+    if shape == "uv sphere":
+        bpy.ops.mesh.primitive_uv_sphere_add()
+    elif shape == "default cube":
+        bpy.ops.mesh.primitive_cube_add()
+    else:
+        bpy.ops.mesh.primitive_plane_add()
+    obj = bpy.context.active_object
+    if shape == "plane scaled 2:1":
+        obj.scale = (2.0, 1.0, 1.0)
+        bpy.context.view_layer.update()
+    select_only(obj)
+    expected = {"square plane": 1.0, "plane scaled 2:1": 2.0, "default cube": 1.0}
+    if shape in expected:
+        assert material.uv_stretch(obj) == pytest.approx(expected[shape], abs=1e-6)
+    capfd.readouterr()
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=1.0) == {"FINISHED"}
+    said = capfd.readouterr().out
+    assert ("stretches the flakes" in said) is warned, said
+    if warned:
+        assert "Triplanar" in said and f"'{obj.name}'" in said
+    capfd.readouterr()
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), mapping="TRIPLANAR") == {"FINISHED"}
+    assert "stretches the flakes" not in capfd.readouterr().out
+
+
+def _grey_world(scene, strength=1.0):
+    from ecoat import render
+
+    world = bpy.data.worlds.new("grey studio")
+    background = render.node_tree(world).nodes["Background"]
+    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    background.inputs["Strength"].default_value = strength
+    scene.world = world
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+def test_a_red_tint_makes_every_part_redder(scene, tmp_path, quality):
+    """A red tint (1, .35, .35) on a car paint under a white world and a key
+    light, a plane seen from 45 degrees out to grazing: the ratio red/green
+    rises in every part, the grazing rows (the clear coat's Fresnel there
+    dominates) and the key's highlight included, never towards teal-grey.
+    Tolerance: per-pixel noise at 8 samples (same seed both renders): 98% of
+    the lit pixels, and each region's mean ratios r/g and r/b by at least 3%."""
+    import numpy as np
+
+    from ecoat import render
+
+    from conftest import ROOT, read_exr
+
+    obj = scenes.oblique_scene(scene, resolution=48, samples=8)
+    _grey_world(scene)
+    render.add_point_light(scene, "key", (0.0, 1.0, 1.2), 60.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(ROOT / "build" / "samples" / "utp.exr")) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = quality
+    plain = read_exr(render.render_still(scene, tmp_path / "plain.exr"))
+    mat.ecoat.tint = (1.0, 0.35, 0.35)
+    tinted = read_exr(render.render_still(scene, tmp_path / "tinted.exr"))
+    lit = plain[..., 1] > 1e-3
+    assert lit.mean() > 0.9
+    gain = (tinted[..., 0] / np.maximum(tinted[..., 1], 1e-9)) / (plain[..., 0] / np.maximum(plain[..., 1], 1e-9))
+    print(f"{quality}: r/g gain min {gain[lit].min():.3f}, 2nd percentile {np.percentile(gain[lit], 2):.3f}")
+    assert np.mean(gain[lit] > 1.0) >= 0.98
+    row, column = np.unravel_index(np.argmax(plain.sum(axis=2)), lit.shape)
+    regions = {  # rows from the bottom: the top rows look out to the horizon
+        "grazing": (slice(40, 48), slice(None)),
+        "middle": (slice(8, 40), slice(None)),
+        "highlight": (slice(max(row - 2, 0), row + 3), slice(max(column - 2, 0), column + 3)),
+    }
+    for name, region in regions.items():
+        before, after = plain[region].reshape(-1, 3).mean(axis=0), tinted[region].reshape(-1, 3).mean(axis=0)
+        print(f"{quality} {name}: {np.round(before, 4)} -> {np.round(after, 4)}")
+        assert after[0] / after[1] > 1.03 * before[0] / before[1], name
+        assert after[0] / after[2] > 1.03 * before[0] / before[2], name
+
+
+def _lattice_correlation(image, period: int) -> float:
+    """The largest autocorrelation of the image's relative brightness (over a
+    31-px box blur, which takes out the light's falloff) at the tile
+    lattice's lags: (T, 0), (0, T), (T, T), (T, -T), (2T, 0), (0, 2T). 1 is
+    a tile repeated as it is, 0 no trace of the lattice."""
+    import numpy as np
+
+    g = image.mean(axis=2)
+    k = 15
+    c = np.cumsum(np.cumsum(np.pad(g, k, mode="reflect"), axis=0), axis=1)
+    blur = (c[2 * k :, 2 * k :] - c[: -2 * k, 2 * k :] - c[2 * k :, : -2 * k] + c[: -2 * k, : -2 * k]) / (4 * k * k)
+    h = g / np.maximum(blur[: g.shape[0], : g.shape[1]], 1e-9) - 1.0
+    h -= h.mean()
+    spectrum = np.fft.fft2(h)
+    ac = np.real(np.fft.ifft2(spectrum * np.conj(spectrum)))
+    ac /= ac[0, 0]
+    t = period
+    return max(
+        ac[dy % g.shape[0], dx % g.shape[1]] for dy, dx in ((t, 0), (0, t), (t, t), (t, -t), (2 * t, 0), (0, 2 * t))
+    )
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+def test_randomized_tiles_leave_no_lattice_at_any_tile_size(scene, tmp_path, quality):
+    """Renders of the car paint under a sun at 10, 20 and 40 px per tile
+    (4 samples): the tiles as they are repeat (at 10 px, lattice
+    correlation above 0.3, the control), randomized they leave none (below
+    0.08; measured 0.014 to 0.046 at 8 samples)."""
+    from ecoat import render
+
+    from conftest import ROOT, read_exr
+
+    obj = scenes.top_down_scene(scene, resolution=120, samples=4)
+    scene.cycles.filter_width = 1.5
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy, sun.rotation_euler = 3.0, (0.5, 0.3, 0.0)
+    scene.collection.objects.link(sun)
+    select_only(obj)
+    dataset = ROOT / "build" / "samples" / "utp.exr"
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=12.0) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = quality
+    for pixels in (10, 20, 40):
+        mat.ecoat.tiles_per_uv = 120 / pixels
+        found = {}
+        for randomize in (False, True) if pixels == 10 else (True,):
+            mat.ecoat.randomize = randomize
+            image = read_exr(render.render_still(scene, tmp_path / f"{pixels}-{randomize}.exr"))
+            found[randomize] = _lattice_correlation(image, pixels)
+        print(f"{quality} at {pixels} px per tile: lattice correlation {found}")
+        if False in found:
+            assert found[False] > 0.3, "the control: a tile repeated as it is must show"
+        assert found[True] < 0.08
+
+
+def test_native_randomize_draws_turn_and_shift_independently(scene, tmp_path, lambert_dataset):
+    """The Native nodes' own turn and shift of each cell, rendered by Cycles
+    (an Emission of the nodes' values on the material's output: one point
+    sample per pixel, 8 px per cell, 256 cells): a cell's turn tells nothing
+    of its shift (|correlation| < 0.2, the sampling error of 256 cells is
+    about 0.06) and neighbouring cells' turns are unrelated (< 0.2)."""
+    import math
+
+    import numpy as np
+
+    from ecoat import render
+
+    from conftest import read_exr
+
+    obj = scenes.top_down_scene(scene, resolution=128, samples=1)
+    scene.cycles.shading_system = False
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset), tiles_per_uv=16.0) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = "NATIVE"
+    tree = mat.node_tree
+    image_node = tree.nodes[material.NATIVE_TEXTURES["flake_color"]]
+    tile = image_node.inputs["Vector"].links[0].from_socket  # the turned, shifted coordinates
+    rotate = next(n for n in tree.nodes if n.type == "VECTOR_ROTATE" and n.inputs["Angle"].links)
+    angle = rotate.inputs["Angle"].links[0].from_socket
+    emission = tree.nodes.new("ShaderNodeEmission")
+    combine = tree.nodes.new("ShaderNodeCombineXYZ")
+    separate = tree.nodes.new("ShaderNodeSeparateXYZ")
+    tree.links.new(tile, separate.inputs[0])
+    scale = tree.nodes.new("ShaderNodeMath")
+    scale.operation = "DIVIDE"
+    tree.links.new(angle, scale.inputs[0])
+    scale.inputs[1].default_value = 2 * math.pi  # quarter turns -> 0, .25, .5, .75
+    tree.links.new(scale.outputs[0], combine.inputs[0])
+    tree.links.new(separate.outputs[0], combine.inputs[1])
+    tree.links.new(separate.outputs[1], combine.inputs[2])
+    tree.links.new(combine.outputs[0], emission.inputs["Color"])
+    tree.links.new(emission.outputs[0], tree.nodes[material.OUTPUT_NODE].inputs["Surface"])
+    values = read_exr(render.render_still(scene, tmp_path / "cells.exr"))
+    centres = values[4::8, 4::8]  # each cell's centre pixel: (turn / 4, tile u, tile v)
+    turns = np.rint(centres[..., 0] * 4).astype(int) % 4
+    assert set(np.unique(turns)) == {0, 1, 2, 3}
+    # The centre (.5, .5) turned by k quarter turns, then shifted: the shift is
+    # the tile coordinate less the turned centre.
+    turned = {0: (0.5, 0.5), 1: (-0.5, 0.5), 2: (-0.5, -0.5), 3: (0.5, -0.5)}
+    shift_u = np.mod(centres[..., 1] - np.vectorize(lambda k: turned[k][0])(turns), 1.0)
+    shift_v = np.mod(centres[..., 2] - np.vectorize(lambda k: turned[k][1])(turns), 1.0)
+    for name, shift in (("u", shift_u), ("v", shift_v)):
+        r = np.corrcoef(turns.ravel(), shift.ravel())[0, 1]
+        print(f"correlation of the turn and the {name} shift: {r:+.3f}")
+        assert abs(r) < 0.2, name
+    for axis in (0, 1):
+        a, b = np.moveaxis(turns, axis, 0)[:-1].ravel(), np.moveaxis(turns, axis, 0)[1:].ravel()
+        r = np.corrcoef(a, b)[0, 1]
+        print(f"neighbouring turns along axis {axis}: {r:+.3f}")
+        assert abs(r) < 0.2
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+def test_no_specks_without_the_denoiser(tmp_path, metallic_dataset, quality):
+    """The demo scene (curved panel, key and rim lamps, dim world, floor) at
+    128 x 72 px, 32 samples, no denoiser: no channel below zero (tolerance
+    0), none NaN, and along the highlight (where the 5 x 5 neighbourhood's
+    median luminance is above a tenth of the brightest median) no pixel
+    below 2% of its neighbourhood's median: a zero-energy speck, not a dark
+    flake (the base and the coat light every pixel there)."""
+    import importlib.util
+
+    import numpy as np
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    from ecoat import render
+
+    from conftest import ROOT, read_exr
+
+    spec = importlib.util.spec_from_file_location("ecoat_sample_demo_scene", ROOT / "samples" / "demo_scene.py")
+    demo = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(demo)
+    scene = demo.build_scene(str(metallic_dataset), "coating", (128, 72), 32, quality)
+    scene.cycles.use_denoising = False
+    image = read_exr(render.render_still(scene, tmp_path / "demo.exr"))
+    assert int(np.isnan(image).sum()) == 0
+    assert float(image.min()) >= 0.0, f"a pixel at {image.min():.4g}"
+    luminance = image @ np.array([0.2126, 0.7152, 0.0722])
+    median = np.median(sliding_window_view(np.pad(luminance, 2, mode="edge"), (5, 5)), axis=(2, 3))
+    highlight = median > 0.1 * median.max()
+    assert highlight.sum() > 50, "the highlight is too small to judge"
+    specks = highlight & (luminance < 0.02 * median)
+    print(f"{quality}: {highlight.sum()} highlight pixels, {specks.sum()} specks, lowest {image.min():.4g}")
+    assert specks.sum() == 0, f"specks at {np.argwhere(specks)[:5].tolist()}"
+
+
+def test_library_previews_are_exposed_like_a_product_shot(scene, tmp_path, metallic_dataset):
+    """`ecoat thumbnail`'s PNG puts the data's 99th percentile at white (its
+    glints), so its sphere is nearly black; the preview the library shows
+    has a mean of 0.35 to 0.6 of the 8-bit range over the whole square, and
+    the coating's colour kept: the sphere's mean linear r/g and b/g as in the
+    thumbnail's unclipped pixels, within 5%."""
+    import numpy as np
+
+    from ecoat import library, library_ui
+
+    from conftest import ROOT
+
+    def srgb_pixels(path):
+        image = bpy.data.images.load(str(path), check_existing=False)
+        try:
+            px = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+            image.pixels.foreach_get(px)
+        finally:
+            bpy.data.images.remove(image)
+        return px.reshape(-1, 4)[:, :3].astype(np.float64)
+
+    for dataset in (ROOT / "build" / "samples" / "utp.exr", ROOT / "build" / "samples" / "polychromatic.exr"):
+        thumbnail = library.make_thumbnail(dataset, cache=tmp_path / "thumbs")
+        preview = library_ui.exposed_thumbnail(thumbnail)
+        original, shown = srgb_pixels(thumbnail), srgb_pixels(preview)
+        print(f"{dataset.name}: thumbnail mean {255 * original.mean():.0f}/255, preview {255 * shown.mean():.0f}/255")
+        assert 0.35 <= shown.mean() <= 0.6
+        keep = (original.max(axis=1) > 0.02) & (original.max(axis=1) < 0.99) & (shown.max(axis=1) < 0.99)
+        a, b = (
+            library_ui._srgb_to_linear(original[keep]).mean(axis=0),
+            library_ui._srgb_to_linear(shown[keep]).mean(axis=0),
+        )
+        assert a[0] / a[1] == pytest.approx(b[0] / b[1], rel=0.05) and a[2] / a[1] == pytest.approx(
+            b[2] / b[1], rel=0.05
+        )
