@@ -281,8 +281,9 @@ def _build_native(tree) -> None:
     per_metre = b.math("MULTIPLY", b.math("DIVIDE", 1000.0, b.math("MAXIMUM", setting["tile_mm"], 1e-3)), scale)
     p_tri = b.combine(b.math("MULTIPLY", b.math("MULTIPLY", flip, u), per_metre), b.math("MULTIPLY", v, per_metre), 0.0)
     p = b.mix(setting["mapping"], p_uv, p_tri)
-    # Randomize Tiles: cell floor(p) turns its tile by floor(4 r) quarter
-    # turns and shifts it by (r_u, r_v) of a tile, r, r_u and r_v three
+    # Randomize Tiles: cell floor(p) turns its tile by floor(2 r) half turns
+    # (as the shader does: quarter turns show a tile's directional motifs
+    # crosswise, a herringbone) and shifts it by (r_u, r_v) of a tile, r, r_u and r_v three
     # independent draws of a White Noise of the cell and the seed: its Value,
     # and its Color's green and blue. (Its Color's red is its Value: a shift
     # by it tied each cell's u offset to its turn, so that the cells of one
@@ -290,8 +291,8 @@ def _build_native(tree) -> None:
     cell = b.vmath("FLOOR", p)
     noise = b.new("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
     b.feed(noise.inputs["Vector"], b.vmath("ADD", cell, b.combine(0.0, 0.0, setting["random_seed"])))
-    turns = b.math("FLOOR", b.math("MULTIPLY", noise.outputs["Value"], 3.9999))
-    angle = b.math("MULTIPLY", turns, b.math("MULTIPLY", setting["randomize"], pi / 2))
+    turns = b.math("FLOOR", b.math("MULTIPLY", noise.outputs["Value"], 1.9999))
+    angle = b.math("MULTIPLY", turns, b.math("MULTIPLY", setting["randomize"], pi))
     _, r_u, r_v = b.separate(noise.outputs["Color"])
     shift = b.combine(r_u, r_v, 0.0)
     shifted = b.vmath("ADD", b.turn(b.vmath("SUBTRACT", p, cell), angle), shift)

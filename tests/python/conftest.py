@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT / "addon"))
 RENDERS_IN_A_CHILD = {
     "test_batch",
     "test_batch_jobs",
+    "test_batch_names",
     "test_batch_safety",
     "test_extension",
     "test_flamenco",
@@ -35,7 +36,11 @@ RENDERS_IN_A_CHILD = {
     "test_report",
 }
 _HERE = str(Path(__file__).resolve().parent)
-_SOURCES = (_HERE, str(Path(__file__).resolve().parents[2] / "addon"), str(Path(__file__).resolve().parents[2] / "samples"))
+_SOURCES = (
+    _HERE,
+    str(Path(__file__).resolve().parents[2] / "addon"),
+    str(Path(__file__).resolve().parents[2] / "samples"),
+)
 
 
 def _calls_render(func, seen: set) -> bool:

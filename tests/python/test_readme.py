@@ -72,7 +72,12 @@ def test_the_readmes_batch_commands_take_their_options():
     assert lines
     env = dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
     r = subprocess.run(
-        [sys.executable, "-m", "ecoat.batch", "--help"], capture_output=True, text=True, env=env, check=False, timeout=120
+        [sys.executable, "-m", "ecoat.batch", "--help"],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+        timeout=120,
     )
     assert r.returncode == 0, r.stderr
     for line in lines:

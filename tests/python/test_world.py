@@ -1,4 +1,5 @@
-"""The world and the lamps on the measured data (docs/measured.md), rendered by Cycles and compared with Cycles' own closures:
+"""The world and the lamps on the measured data (docs/measured.md), rendered by Cycles
+and compared with Cycles' own closures:
 
 - a dataset sampled from Cycles' Glossy BSDF (the `ggx` preset) under an HDRI
   alone (a bright softbox on a dim gradient) renders as that Glossy BSDF, on
