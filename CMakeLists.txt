@@ -29,7 +29,15 @@ endif()
 # Debian's OpenImageIO CMake package names an OpenCV include folder that only
 # exists with libopencv-dev installed; its pkg-config file has no such tie.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# The extension's build (tools/package.py) takes OpenImageIO from its wheel,
+# which carries no format or codec ecoat does not use (cmake/oiio_wheel.cmake).
+set(ECOAT_OIIO_WHEEL "" CACHE PATH "The unpacked openimageio wheel; empty: the system's OpenImageIO")
+if(ECOAT_OIIO_WHEEL)
+  include(cmake/oiio_wheel.cmake)
+else()
+  pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+  add_library(ecoat::oiio ALIAS PkgConfig::OIIO)
+endif()
 # OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 find_package(nlohmann_json REQUIRED)

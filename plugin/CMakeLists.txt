@@ -20,7 +20,7 @@ add_library(ecoat_core STATIC
 )
 # osl/ holds ecoat_contract.h, the constants shared with the shader and the add-on.
 target_include_directories(ecoat_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/osl)
-target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE PkgConfig::OIIO Threads::Threads)
+target_link_libraries(ecoat_core PUBLIC nlohmann_json::nlohmann_json PRIVATE ecoat::oiio Threads::Threads)
 ecoat_warnings(ecoat_core)
 set_target_properties(ecoat_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
@@ -33,9 +33,12 @@ add_executable(ecoat
   cli/import_commands.cpp
   cli/world_command.cpp
 )
-target_link_libraries(ecoat PRIVATE ecoat_core CLI11::CLI11)
+# ecoat::oiio: the CLI includes OpenImageIO's headers too, those of the
+# OpenImageIO it links (the wheel's in the extension's build).
+target_link_libraries(ecoat PRIVATE ecoat_core ecoat::oiio CLI11::CLI11)
+target_compile_definitions(ecoat PRIVATE ECOAT_VERSION="${PROJECT_VERSION}")
 ecoat_warnings(ecoat)
 
 add_executable(ecoat_bench bench/bench.cpp)
-target_link_libraries(ecoat_bench PRIVATE ecoat_core PkgConfig::OIIO)
+target_link_libraries(ecoat_bench PRIVATE ecoat_core ecoat::oiio)
 ecoat_warnings(ecoat_bench)

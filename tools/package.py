@@ -1,29 +1,52 @@
 """Builds the installable ecoat extension for this platform with Blender's own
 extension tooling (``blender_ext.py`` of bpy's ``bl_pkg``).
 
-    .venv/bin/python tools/package.py [--build-dir build] [--out out] [--platform linux-x64]
+    .venv/bin/python tools/package.py [--build-dir build-package] [--out out] [--platform linux-x64]
 
-Steps: build (``cmake --build``), lay out the extension's tree with the CMake
-install rules (``cmake --install --prefix build/extension``: the add-on, ``bin/ecoat``
-with its ``lib/``, ``osl/``, ``samples/``), name the platform in the staged
-manifest, ``validate`` it and ``build`` the zip: ``out/ecoat-VERSION-PLATFORM.zip``
-(the platform with ``_`` as ``bl_pkg`` names split packages). Used by ``./run package``
-and ``tests/python/test_extension.py``.
+Steps: fetch OpenImageIO's own wheel and source distribution from PyPI (pinned,
+checked against their SHA-256, kept in ``BUILD_DIR/deps``; docs/packaging.md
+says why this OpenImageIO and not the system's), configure ``BUILD_DIR`` (its own
+build, not the development one: ``build/`` links the system's OpenImageIO) with
+``-DECOAT_OIIO_WHEEL``, build the binary and the sample coatings, lay out the
+extension's tree with the CMake install rules (``cmake --install --strip
+--prefix BUILD_DIR/extension``: the add-on, ``bin/ecoat`` with its ``lib/``,
+``osl/``, ``samples/``), name the platform in the staged manifest, ``validate`` it
+and ``build`` the zip: ``out/ecoat-VERSION-PLATFORM.zip`` (the platform with ``_``
+as ``bl_pkg`` names split packages). Used by ``./run package`` and
+``tests/python/test_extension.py``.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib.util
 import re
 import shutil
 import subprocess
 import sys
+import tarfile
 import tomllib
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = "blender_manifest.toml"
+BUILD_DIR = ROOT / "build-package"
+
+# OpenImageIO's wheel: its libOpenImageIO has OpenEXR, OpenColorIO and the few
+# formats it reads inside (hidden symbols) and needs only zlib and the C/C++
+# runtime. Its headers come from the same release's source distribution.
+OIIO_VERSION = "3.2.3.0"
+OIIO_SOURCE = ("openimageio-3.2.3.0.tar.gz", "380dc0e7f35bd4db3b16e80688f9b7eaf9177de56be94866e2abcc249b582331")
+# The native part's platform (Blender's name) -> (pip's platform tag, wheel, SHA-256).
+OIIO_WHEELS = {
+    "linux-x64": (
+        "manylinux_2_28_x86_64",
+        "openimageio-3.2.3.0-cp311-cp311-manylinux_2_28_x86_64.whl",
+        "beed98fbdea69aecd0d3e0235f60c5027ff8ad1a39cde6a38eb91cebd1a20467",
+    ),
+}
 
 
 class PackageError(RuntimeError):
@@ -86,28 +109,108 @@ def build_zip(source: Path, out_dir: Path, platform: str) -> Path:
     return target
 
 
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _pip_download(deps_dir: Path, name: str, sha256: str, *options: str) -> Path:
+    """One pinned file of the openimageio release from PyPI (pip), checked against its SHA-256."""
+    target = deps_dir / name
+    if not target.is_file():
+        _run(
+            f"downloading {name}",
+            [sys.executable, "-m", "pip", "download", "-q", "--disable-pip-version-check", "--no-deps",
+             *options, "--dest", deps_dir, f"openimageio=={OIIO_VERSION}"],
+        )  # fmt: skip
+        if not target.is_file():
+            raise PackageError(f"pip downloaded no '{target}'")
+    if _sha256(target) != sha256:
+        target.unlink()
+        raise PackageError(f"'{target}' is not the pinned openimageio {OIIO_VERSION} (SHA-256 differs): removed")
+    return target
+
+
+def fetch_oiio(deps_dir: Path, platform: str) -> tuple[Path, Path]:
+    """The unpacked OpenImageIO wheel for ``platform`` and its source
+    distribution's headers, in ``deps_dir`` (fetched once)."""
+    if platform not in OIIO_WHEELS:
+        raise PackageError(f"no pinned OpenImageIO wheel for {platform} (tools/package.py OIIO_WHEELS)")
+    tag, wheel_name, wheel_sha = OIIO_WHEELS[platform]
+    deps_dir.mkdir(parents=True, exist_ok=True)
+    wheel_dir = deps_dir / f"openimageio-{OIIO_VERSION}-{platform}"
+    source_dir = deps_dir / f"openimageio-{OIIO_VERSION}"
+    if not (wheel_dir / ".complete").is_file():
+        wheel = _pip_download(
+            deps_dir, wheel_name, wheel_sha, "--only-binary=:all:", "--platform", tag, "--python-version", "3.11"
+        )
+        shutil.rmtree(wheel_dir, ignore_errors=True)
+        with zipfile.ZipFile(wheel) as z:
+            z.extractall(wheel_dir, [n for n in z.namelist() if n.startswith("OpenImageIO/lib/")])
+        (wheel_dir / ".complete").write_text(wheel_sha + "\n")
+    if not (source_dir / ".complete").is_file():
+        source = _pip_download(deps_dir, OIIO_SOURCE[0], OIIO_SOURCE[1], "--no-binary=:all:")
+        shutil.rmtree(source_dir, ignore_errors=True)
+        prefix = source_dir.name + "/"
+        with tarfile.open(source) as t:
+            members = [
+                m
+                for m in t.getmembers()
+                if m.name in (prefix + "CMakeLists.txt", prefix + "LICENSE.md", prefix + "THIRD-PARTY.md")
+                or m.name.startswith(prefix + "src/include/")
+            ]
+            t.extractall(deps_dir, members, filter="data")
+        (source_dir / ".complete").write_text(OIIO_SOURCE[1] + "\n")
+    return wheel_dir, source_dir
+
+
+def configure(build_dir: Path, native_platform: str) -> None:
+    """The extension's own CMake build, with OpenImageIO from its wheel."""
+    wheel_dir, source_dir = fetch_oiio(build_dir / "deps", native_platform)
+    if (build_dir / "CMakeCache.txt").is_file():
+        return
+    _run(
+        "cmake configure",
+        ["cmake", "-S", ROOT, "-B", build_dir, "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
+         "-DECOAT_BUILD_TESTS=OFF", f"-DECOAT_OIIO_WHEEL={wheel_dir}", f"-DECOAT_OIIO_SOURCE={source_dir}"],
+    )  # fmt: skip
+
+
 def stage(build_dir: Path, stage_dir: Path) -> Path:
-    """Builds, then lays out the extension's tree with the CMake install rules."""
+    """Builds the binary and the samples, then lays out the extension's tree
+    with the CMake install rules (binaries stripped)."""
     if not (build_dir / "CMakeCache.txt").is_file():
-        raise PackageError(f"no CMake build in '{build_dir}': run './run build'")
-    _run("cmake --build", ["cmake", "--build", build_dir])
+        raise PackageError(f"no CMake build in '{build_dir}': run './run package'")
+    _run("cmake --build", ["cmake", "--build", build_dir, "--target", "ecoat", "samples"])
     if stage_dir.exists():
         shutil.rmtree(stage_dir)
-    _run("cmake --install", ["cmake", "--install", build_dir, "--prefix", stage_dir])
+    _run("cmake --install", ["cmake", "--install", build_dir, "--strip", "--prefix", stage_dir])
     return stage_dir
 
 
-def package(build_dir: Path = ROOT / "build", out_dir: Path = ROOT / "out", platform: str | None = None) -> Path:
-    """The extension zip for ``platform`` (this one by default) from ``build_dir``."""
-    platform = platform or this_platform()
+def package(build_dir: Path = BUILD_DIR, out_dir: Path = ROOT / "out", platform: str | None = None) -> Path:
+    """The extension zip for ``platform`` (this one by default) from ``build_dir``
+    (configured here when it is not yet)."""
+    native = this_platform()
+    platform = platform or native
+    configure(build_dir, native)
     source = stage(build_dir, build_dir / "extension")
     set_platforms(source / MANIFEST, [platform])
     return build_zip(source, out_dir, platform)
 
 
+def installed_size(zip_path: Path) -> int:
+    """Bytes the zip's files take once extracted."""
+    with zipfile.ZipFile(zip_path) as z:
+        return sum(i.file_size for i in z.infolist())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--build-dir", type=Path, default=ROOT / "build")
+    parser.add_argument("--build-dir", type=Path, default=BUILD_DIR, help="the extension's own build folder")
     parser.add_argument("--out", type=Path, default=ROOT / "out", help="folder the zip is written to")
     parser.add_argument(
         "--platform",
@@ -121,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     except PackageError as e:
         print(f"package: {e}", file=sys.stderr)
         return 1
-    print(f"{zip_path} ({zip_path.stat().st_size / 1e6:.1f} MB)")
+    print(f"{zip_path} ({zip_path.stat().st_size / 1e6:.1f} MB, {installed_size(zip_path) / 1e6:.1f} MB installed)")
     return 0
 
 

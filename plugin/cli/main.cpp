@@ -2,6 +2,7 @@
 // file of its kind; this file only parses the command line and runs the one
 // chosen. Failures become a message on standard error and an exit code:
 // 1 for a failed operation (bad file, write error), 2 for a bad option.
+#include <OpenImageIO/imageio.h>
 #include <CLI/CLI.hpp>
 
 #include <exception>
@@ -16,8 +17,18 @@ int main(int argc, char** argv)
     using namespace ecoat;
     CLI::App app{"ecoat: measured effect coatings for Cycles"};
     app.require_subcommand(1);
+    // The version, and the OpenImageIO this binary runs with (the extension
+    // carries its own: docs/packaging.md).
+    const int oiio = OIIO::openimageio_version();
+    app.set_version_flag(
+        "--version", std::string("ecoat ") + ECOAT_VERSION + " (OpenImageIO " + std::to_string(oiio / 10000) +
+                         "." + std::to_string(oiio / 100 % 100) + "." + std::to_string(oiio % 100) + ")");
     std::string log_level;
     app.add_option("--log-level", log_level, "debug, info, warning, error, quiet");
+    // Options a subcommand does not know go to its parent, so that the global
+    // --log-level may also follow the subcommand (`ecoat synth --log-level
+    // debug ...`). Subcommands inherit this setting when they are added.
+    app.fallthrough();
 
     cli::Commands commands;
     cli::add_dataset_commands(commands);

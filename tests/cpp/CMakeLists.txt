@@ -16,7 +16,7 @@ add_executable(ecoat_tests
   world_test.cpp
   physical_model_test.cpp
 )
-target_link_libraries(ecoat_tests PRIVATE ecoat_core PkgConfig::OIIO Threads::Threads GTest::gtest GTest::gtest_main Imath::Imath)
+target_link_libraries(ecoat_tests PRIVATE ecoat_core ecoat::oiio Threads::Threads GTest::gtest GTest::gtest_main Imath::Imath)
 ecoat_warnings(ecoat_tests)
 target_compile_definitions(ecoat_tests PRIVATE ECOAT_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
 gtest_discover_tests(ecoat_tests DISCOVERY_TIMEOUT 60)

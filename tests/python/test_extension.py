@@ -2,8 +2,9 @@
 runs) with Blender's own tooling, installed into a fresh bpy with an empty user
 folder by Blender's own operator, and rendered without the repository on any path.
 
-The zip is built once per session (about 1.5 minutes: cmake --install, then
-bl_pkg's deflate of about 350 MB of binary and libraries).
+The zip is built once per session by the extension's own build
+(build-package/, OpenImageIO from its wheel: docs/packaging.md); the first
+time it compiles ecoat there, later only what changed.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ package = _load("ecoat_package_tool", ROOT / "tools" / "package.py")
 
 @pytest.fixture(scope="session")
 def extension_zip(tmp_path_factory) -> Path:
-    return package.package(ROOT / "build", tmp_path_factory.mktemp("dist"))
+    return package.package(package.BUILD_DIR, tmp_path_factory.mktemp("dist"))
 
 
 def fresh_env(home: Path) -> dict[str, str]:
@@ -179,6 +180,40 @@ def test_zip_holds_the_native_part_shader_and_samples(extension_zip):
     assert f'platforms = ["{package.this_platform()}"]' in manifest
 
 
+# Issue 28: the Debian OpenImageIO's libraries made a 126 MB zip (346 MB installed).
+MAX_ZIP_BYTES = 30_000_000
+
+
+def test_zip_is_small_and_its_binary_runs_in_an_empty_environment(extension_zip, tmp_path):
+    """At most 30 MB; extracted as Blender extracts it (no file modes), the
+    binary runs with an empty environment from its own lib/ alone: --version
+    names the wheel's OpenImageIO, and it packs a library coating."""
+    assert extension_zip.stat().st_size <= MAX_ZIP_BYTES, extension_zip.stat().st_size
+    installed = tmp_path / "ecoat"
+    with zipfile.ZipFile(extension_zip) as z:
+        z.extractall(installed)
+    binary = installed / "bin" / "ecoat"
+    binary.chmod(0o755)
+    empty = {"PATH": "/usr/bin:/bin"}  # no LD_LIBRARY_PATH, no OCIO, no HOME
+    r = subprocess.run([str(binary), "--version"], env=empty, capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"ecoat 0.1.0 (OpenImageIO {package.OIIO_VERSION.rsplit('.', 1)[0]})", r.stdout
+    pack = tmp_path / "pack"
+    r = subprocess.run(
+        [str(binary), "--log-level", "warning", "pack", str(installed / "samples" / "utp.exr"), "--out", str(pack)],
+        env=empty,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (pack / "ecoat_pack.json").is_file(), sorted(p.name for p in pack.iterdir())
+    # Nothing but OpenImageIO, OpenColorIO and what those two need.
+    libs = sorted(p.name for p in (installed / "lib").iterdir())
+    assert not [n for n in libs if n.startswith(("libopenvdb", "libicu", "libgdal", "libavcodec", "librsvg"))], libs
+
+
 def test_fresh_blender_installs_enables_and_renders_a_library_coating(extension_zip, tmp_path):
     found, output = run_fresh_bpy(INSTALL_AND_RENDER, tmp_path / "home", str(extension_zip), str(ROOT))
     assert found["repo_on_sys_path"] == []
@@ -196,7 +231,17 @@ def test_fresh_blender_installs_enables_and_renders_a_library_coating(extension_
     # The binary loads its libraries from the extension's lib/, the C/C++
     # runtime alone from the system.
     ldd = subprocess.run(["ldd", str(installed / "bin" / "ecoat")], capture_output=True, text=True, check=True)
-    system = ("linux-vdso", "libc.so", "libm.so", "libstdc++", "libgcc_s", "ld-linux", "libpthread", "libresolv")
+    system = (
+        "linux-vdso",
+        "libc.so",
+        "libm.so",
+        "libdl.so",
+        "libstdc++",
+        "libgcc_s",
+        "ld-linux",
+        "libpthread",
+        "libresolv",
+    )
     for line in ldd.stdout.splitlines():
         name, _, where = line.strip().partition(" => ")
         if not Path(name.split()[0]).name.startswith(system):
