@@ -34,8 +34,8 @@ class CaptureOptions:
         args = ["--tile-size", str(self.tile_size), "--tile-mm", repr(float(self.tile_mm))]
         if self.white_reference is not None:
             args += ["--white-reference", str(self.white_reference)]
-        if self.markers:
-            args += ["--markers", "auto"]
+        # ecoat refuses to guess the tile: the markers, or the whole photo said so.
+        args += ["--markers", "auto"] if self.markers else ["--whole-photo"]
         if self.allow_missing:
             args.append("--allow-missing")
         return args

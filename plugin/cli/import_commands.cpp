@@ -109,10 +109,19 @@ public:
         auto* corners =
             c->add_flag("--corners", corners_, "the tile's corners are the table's 'corners' column")
                 ->excludes(crop);
-        c->add_option("--markers", markers_, "auto: find the four fiducial markers in each photo")
-            ->check(CLI::IsMember({"auto"}))
+        auto* markers =
+            c->add_option("--markers", markers_, "auto: find the four fiducial markers in each photo")
+                ->check(CLI::IsMember({"auto"}))
+                ->excludes(crop)
+                ->excludes(corners);
+        // Without a rectification the import is refused: averaging the whole
+        // photo (the board, the markers and the tile) must be asked for.
+        c->add_flag("--whole-photo", whole_photo_,
+                    "the whole photo is the tile (the photos are already rectified tiles); one of "
+                    "--markers, --crop, --corners or this is needed")
             ->excludes(crop)
-            ->excludes(corners);
+            ->excludes(corners)
+            ->excludes(markers);
         c->add_option("--tile-size", tile_size_, "tile edge, px (default 64)")->check(CLI::Range(1, 4096));
         c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 5)")
             ->check(CLI::Range(1e-3, 1e4));
@@ -151,6 +160,8 @@ public:
             o.geometry.mode = TileGeometry::Mode::corners;
         } else if (!markers_.empty()) {
             o.geometry.mode = TileGeometry::Mode::markers;
+        } else if (whole_photo_) {
+            o.geometry.mode = TileGeometry::Mode::whole;
         }
         o.tile_size = tile_size_;
         o.tile_mm = tile_mm_;
@@ -160,7 +171,7 @@ public:
         o.threads = threads_;
         auto d = import_images(o);
         // The library names a bad option value as "option --NAME: ...": exit 2.
-        if (!d) return fail(d.error(), d.error().rfind("option ", 0) == 0 ? 2 : 1);
+        if (!d) return fail(d.error(), d.invalid_argument() || d.error().rfind("option ", 0) == 0 ? 2 : 1);
         if (Status st = write_out(*d, out_); !st) return fail(st.error());
         return 0;
     }
@@ -170,7 +181,7 @@ private:
     PlanArgs plan_;
     ColorArgs color_;
     double tolerance_ = 0.5, tile_mm_ = 5.0, albedo_ = 0.99, calibration_ = 0.0;
-    bool allow_missing_ = false, corners_ = false;
+    bool allow_missing_ = false, corners_ = false, whole_photo_ = false;
     int tile_size_ = 64, threads_ = 0;
 };
 

@@ -10,9 +10,11 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -183,8 +185,13 @@ std::string json_text(const nlohmann::json& v)
 Result<Table> read_table(const std::string& path)
 {
     using R = Result<Table>;
+    std::error_code ec;
+    if (fs::is_directory(path, ec)) return R::failure("cannot read table '" + path + "': it is a folder");
+    errno = 0;
     std::ifstream in(path, std::ios::binary);
-    if (!in) return R::failure("cannot read table '" + path + "'");
+    if (!in)
+        return R::failure("cannot read table '" + path +
+                          "': " + (errno ? std::strerror(errno) : "it cannot be opened"));
     std::stringstream ss;
     ss << in.rdbuf();
     const std::string text = ss.str();
@@ -642,6 +649,8 @@ Result<std::vector<float>> tile_of(const Table& table, const Row& row, const Imp
     std::array<Point2, 4> corners;
     const double w = photo->width, h = photo->height;
     switch (given ? TileGeometry::Mode::corners : o.geometry.mode) {
+        case TileGeometry::Mode::unset:  // import_images refuses it before any photo is read
+            return R::failure(at + ": no rectification chosen");
         case TileGeometry::Mode::whole:
             corners = {Point2{0, 0}, Point2{w, 0}, Point2{w, h}, Point2{0, h}};
             break;
@@ -726,6 +735,48 @@ double mean_luminance(const std::vector<float>& t)
     return s / double(std::max<size_t>(1, t.size() / 3));
 }
 
+// The plan's "diffuse part": the samples whose half vector lies at least
+// this far from the normal, where a coating's specular lobes (the clear coat,
+// a metal's highlight, the flakes' glints, which sit within about 25 degrees
+// of the mirror direction) have faded and what remains is a diffuse base, no
+// brighter than a white reference. Near the highlight any glossy coating is
+// brighter than white, and says nothing about the white.
+constexpr double kDiffuseHalfAngleDeg = 30.0;
+// A white "far darker than the sample": the sample's BRDF over twice a
+// perfect white's (2 / pi) at every diffuse sample (a wrong exposure of the
+// white, the tables swapped).
+constexpr double kFarDarker = 2.0;
+
+// What a white reference can tell about itself: that it is far darker than
+// the sample everywhere on the diffuse part of the plan. `where(k)` names
+// the white's row of matched sample k. (A white texel at or below the
+// camera's black is refused where the ratio is taken.)
+template <class Where>
+Status check_white_reference(const SamplingPlan& plan, const std::vector<int>& samples,
+                             const std::vector<std::vector<float>>& tiles,
+                             const std::vector<std::vector<float>>& white_tiles, double albedo, Where where)
+{
+    double lowest = 1e300;
+    size_t lowest_k = 0, diffuse = 0;
+    for (size_t k = 0; k < samples.size(); ++k) {
+        const Sample& p = plan.samples[size_t(samples[k])];
+        const Vec3 h = normalize(direction_deg(p.theta_i, p.phi_i) + direction_deg(p.theta_v, p.phi_v));
+        if (std::acos(clamp_unit(h.z)) * kRadToDeg < kDiffuseHalfAngleDeg) continue;
+        const double white = mean_luminance(white_tiles[k]);
+        const double ratio = white > 0.0 ? mean_luminance(tiles[k]) / white : 1e300;
+        ++diffuse;
+        if (ratio < lowest) lowest = ratio, lowest_k = k;
+    }
+    if (diffuse == 0 || lowest * albedo <= kFarDarker) return {};
+    char ratio_text[32];
+    std::snprintf(ratio_text, sizeof ratio_text, "%.3g", lowest);
+    return Status::failure(
+        "white reference " + where(lowest_k) + ": far darker than the sample at every one of " +
+        std::to_string(diffuse) + " diffuse geometries (half angle >= " +
+        std::to_string(int(kDiffuseHalfAngleDeg)) + " deg; sample / white >= " + ratio_text +
+        ", where no coating beats a white): its exposure is wrong, or the tables are swapped");
+}
+
 }  // namespace
 
 namespace {
@@ -756,7 +807,7 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
     std::vector<int> white_rows;
     if (!o.white_reference.empty()) {
         auto wt = read_table(o.white_reference);
-        if (!wt) return R::failure(wt.error());
+        if (!wt) return R::failure("--white-reference: " + wt.error());
         white = wt.take();
         Matching wm = match(m.plan, *white, o.tolerance_deg);
         for (size_t k = 0; k < samples.size(); ++k) {
@@ -801,21 +852,13 @@ Result<Dataset> import_table(const Table& table_in, const ImportImagesOptions& o
         // A white Lambertian of albedo A has BRDF A / pi: the sample's BRDF is
         // its ratio to the white at the same pixel, times A / pi. Irradiance
         // falloff, the light's colour and the lens cancel in the ratio.
-        std::vector<double> ratio(samples.size());
-        for (size_t k = 0; k < samples.size(); ++k)
-            ratio[k] = mean_luminance(tiles[k]) / std::max(1e-30, mean_luminance(white_tiles[k]));
-        std::vector<double> sorted = ratio;
-        std::nth_element(sorted.begin(), sorted.begin() + long(sorted.size() / 2), sorted.end());
-        if (sorted[sorted.size() / 2] * o.white_albedo > 1.1) {
-            // A coating over 10% brighter than a perfect white (BRDF 1 / pi)
-            // at most geometries is no coating: the white reference is too
-            // dark (a wrong exposure, the tables swapped).
-            size_t worst = size_t(std::max_element(ratio.begin(), ratio.end()) - ratio.begin());
-            const Row& wr = white->rows[white_rows[worst]];
-            return R::failure("white reference " + white->where(wr) + " (photo '" + wr.file +
-                              "'): darker than the sample (sample / white = " + std::to_string(ratio[worst]) +
-                              " here, and the sample above a perfect white in most rows)");
-        }
+        if (Status st = check_white_reference(m.plan, samples, tiles, white_tiles, o.white_albedo,
+                                              [&](size_t k) {
+                                                  const Row& wr = white->rows[white_rows[k]];
+                                                  return white->where(wr) + " (photo '" + wr.file + "')";
+                                              });
+            !st)
+            return R::failure(st.error());
         const float scale = float(o.white_albedo / kPi);
         for (size_t k = 0; k < samples.size(); ++k) {
             const std::vector<float>& wt = white_tiles[k];
@@ -916,6 +959,7 @@ Result<Dataset> import_utia(const std::string& dir, const UtiaOptions& u)
     o.plan = PlanOptions::paper_defaults(Representation::btf);
     o.tolerance_deg = u.tolerance_deg;
     o.color = u.color;
+    o.geometry.mode = TileGeometry::Mode::whole;
     o.tile_size = std::max(first->width, first->height);
     o.tile_mm = u.tile_mm;
     o.calibration = u.scale;
@@ -928,6 +972,10 @@ Result<Dataset> import_images(const ImportImagesOptions& o)
     using R = Result<Dataset>;
     if (o.tile_size < 1 || o.tile_size > 4096) return R::failure("tile size must lie in 1..4096 px");
     if (!(o.tolerance_deg > 0.0)) return R::failure("the matching tolerance must be positive");
+    if (o.geometry.mode == TileGeometry::Mode::unset)
+        return R::invalid("table '" + o.table +
+                          "': no rectification: give --markers auto, --crop X,Y,W,H or --corners to find the "
+                          "tile in each photo, or --whole-photo to average the whole photo as the tile");
     if (!o.white_reference.empty() && !(o.white_albedo > 0.0 && o.white_albedo <= 1.0))
         return R::failure("the white reference's albedo must lie in (0, 1]");
     auto color = ColorConverter::open(o.color);

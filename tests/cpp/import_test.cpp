@@ -321,5 +321,49 @@ TEST(ImportUtia, SrgbAndXyzImagesImportToTheSameRec709)
                 << "slot " << s << " channel " << c;
 }
 
+// Issue 28: without a rectification the import once averaged the whole
+// photo silently. Refused as the caller's mistake, before any file is read
+// (the table does not exist), naming the ways to choose one.
+TEST(ImportImages, RefusesToRunWithoutARectification)
+{
+    ImportImagesOptions o;
+    o.table = (test::temp_dir("import_no_rectification") / "absent.csv").string();
+    auto d = import_images(o);
+    ASSERT_FALSE(d.ok());
+    EXPECT_TRUE(d.invalid_argument()) << d.error();
+    for (const char* way :
+         {"no rectification", "--markers", "--crop", "--corners", "--whole-photo", "absent.csv"})
+        EXPECT_NE(d.error().find(way), std::string::npos) << way << " not in: " << d.error();
+}
+
+// A white-reference table that cannot be read names the option and the reason.
+TEST(ImportImages, AnUnreadableWhiteReferenceNamesTheOption)
+{
+    auto dir = test::temp_dir("import_no_white");
+    SimulateCaptureOptions sim;
+    sim.preset = "lambert";
+    sim.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    sim.camera_width = 48;
+    sim.camera_height = 36;
+    sim.format = SimulateCaptureOptions::Format::exr;
+    sim.white_reference = false;
+    sim.threads = 2;
+    ASSERT_TRUE(simulate_capture(sim, dir.string()).ok());
+    ImportImagesOptions o;
+    o.table = (dir / "captures.csv").string();
+    o.white_reference = (dir / "white.csv").string();
+    o.geometry.mode = TileGeometry::Mode::whole;
+    o.tile_size = 1;
+    o.threads = 2;
+    auto d = import_images(o);
+    ASSERT_FALSE(d.ok());
+    EXPECT_EQ(d.error(),
+              "--white-reference: cannot read table '" + o.white_reference + "': No such file or directory");
+    o.white_reference = dir.string();  // a folder
+    d = import_images(o);
+    ASSERT_FALSE(d.ok());
+    EXPECT_EQ(d.error(), "--white-reference: cannot read table '" + dir.string() + "': it is a folder");
+}
+
 }  // namespace
 }  // namespace ecoat

@@ -244,6 +244,108 @@ def test_white_reference_darker_than_the_sample_is_refused(lambert_capture, tmp_
     assert not out.exists()
 
 
+def test_no_rectification_is_refused_unless_the_whole_photo_is_asked_for(lambert_capture, tmp_path):
+    """Without --markers, --crop or --corners the import once averaged the
+    whole photo (board, markers and tile) silently: now a usage error (exit 2)
+    naming the ways out, nothing written; --whole-photo means it."""
+    out = tmp_path / "out.exr"
+    r = import_images(lambert_capture / "captures.csv", out, "--tile-size", "2", "--calibration", "1")
+    assert r.returncode == 2, r.stderr
+    assert "no rectification" in r.stderr and "captures.csv" in r.stderr, r.stderr
+    for option in ("--markers", "--crop", "--corners", "--whole-photo"):
+        assert option in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not out.exists()
+    r = import_images(lambert_capture / "captures.csv", out, "--tile-size", "2", "--calibration", "1", "--whole-photo")
+    assert r.returncode == 0, r.stderr
+    assert out.is_file()
+    r = import_images(lambert_capture / "captures.csv", out, "--whole-photo", "--markers", "auto")
+    assert r.returncode == 2 and "excludes" in r.stderr, r.stderr
+
+
+@pytest.fixture(scope="module")
+def glossy_capture(tmp_path_factory) -> Path:
+    """A glossy coating (GGX, roughness 0.2: no diffuse base) at the bivariate plan, and its white reference."""
+    return simulate(
+        tmp_path_factory.mktemp("glossy") / "ggx",
+        *"--preset ggx --param roughness=0.2 --camera 96x72 --format exr".split(),
+    )
+
+
+def half_angle(row: dict) -> float:
+    """Degrees between the half vector of a row's light and view directions and the normal."""
+
+    def d(theta, phi):
+        t, p = np.radians(float(theta)), np.radians(float(phi))
+        return np.array([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])
+
+    h = d(row["theta_i"], row["phi_i"]) + d(row["theta_v"], row["phi_v"])
+    return float(np.degrees(np.arccos(h[2] / np.linalg.norm(h))))
+
+
+def test_glossy_coating_brighter_than_white_near_the_highlight_imports(glossy_capture, tmp_path):
+    """A capture that photographs mostly around the highlight (every bivariate
+    sample within 15 degrees of it, and a third as many diffuse ones, half
+    angle >= 45 degrees; the rest filled): there a glossy coating beats a
+    white reference in most rows, which says nothing about the white, and the
+    import goes through (it was refused as 'darker than the sample'). The
+    highlight survives: each photographed sample's mean within 10% of
+    synth:ggx (the model itself) where it is above 10% of a perfect white."""
+    rows = read_rows(glossy_capture / "captures.csv")
+    near = [r for r in rows if half_angle(r) < 15.0]
+    diffuse = [r for r in rows if half_angle(r) >= 45.0]
+    picked = near + diffuse[: len(near) // 3]
+    table = write_rows(tmp_path / "highlight.csv", [dict(r, file=str(glossy_capture / r["file"])) for r in picked])
+    out = tmp_path / "ggx.exr"
+    r = import_images(
+        table,
+        out,
+        *"--markers auto --tile-size 2 --representation bivariate-isotropic --allow-missing --white-reference".split(),
+        str(glossy_capture / "white.csv"),
+    )
+    assert r.returncode == 0, r.stderr
+    samples = [{k: float(v) for k, v in row.items() if k.startswith(("theta", "phi"))} for row in picked]
+    got = texel_values(out, 2, samples).mean(axis=(1, 2))  # [sample]
+    brighter = (got > 1.0 / np.pi).mean()
+    assert brighter > 0.5, brighter  # the issue's case: most rows brighter than white
+    lines = "".join(f"{s['theta_i']} {s['phi_i']} {s['theta_v']} {s['phi_v']} 0.5 0.5\n" for s in samples)
+    ref = run_ecoat("lookup", "--dataset", "synth:ggx", "--param", "roughness=0.2", stdin=lines)
+    assert ref.returncode == 0, ref.stderr
+    truth = np.array([[float(t) for t in line.split()] for line in ref.stdout.splitlines()]).mean(axis=1)
+    lit = truth > 0.1 / np.pi  # darker, the grey board around the tile bleeds in at this camera size
+    assert lit.sum() >= len(near) // 2, (lit.sum(), len(near))
+    assert np.all(np.abs(got[lit] / truth[lit] - 1.0) < 0.10), got[lit] / truth[lit]
+
+
+def test_missing_white_reference_table_names_the_option(lambert_capture, tmp_path):
+    out = tmp_path / "out.exr"
+    missing = tmp_path / "nowhere" / "white.csv"
+    r = import_images(lambert_capture / "captures.csv", out, "--markers", "auto", "--white-reference", str(missing))
+    assert r.returncode == 1, r.stderr
+    assert f"--white-reference: cannot read table '{missing}': No such file or directory" in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_log_level_is_taken_after_a_subcommand(lambert_capture, tmp_path):
+    """--log-level is global: before the subcommand, and after it, at any depth."""
+    args = ("synth", "--preset", "lambert", "--representation", "isotropic", "--tile-size", "1")
+    default = run_ecoat(*args, "--out", str(tmp_path / "a.exr"))
+    assert default.returncode == 0 and "info:" in default.stderr, default.stderr
+    quiet = run_ecoat(*args, "--log-level", "warning", "--out", str(tmp_path / "b.exr"))
+    assert quiet.returncode == 0, quiet.stderr
+    assert "info:" not in quiet.stderr, quiet.stderr
+    debug = run_ecoat(*args[:1], "--log-level", "debug", *args[1:], "--out", str(tmp_path / "c.exr"))
+    assert debug.returncode == 0, debug.stderr
+    out = tmp_path / "d.exr"
+    nested = import_images(
+        lambert_capture / "captures.csv", out, "--markers", "auto", "--tile-size", "2", "--log-level", "warning"
+    )
+    assert nested.returncode == 0, nested.stderr
+    assert "info:" not in nested.stderr and out.is_file(), nested.stderr
+    bad = run_ecoat(*args, "--log-level", "loud", "--out", str(tmp_path / "e.exr"))
+    assert bad.returncode == 2 and "--log-level" in bad.stderr, bad.stderr
+
+
 def test_missing_samples_are_named_unless_allowed(lambert_capture, tmp_path):
     """A plan given explicitly with a photo removed: refused, naming the
     sample; --allow-missing fills it from the nearest and writes the file."""
@@ -251,7 +353,7 @@ def test_missing_samples_are_named_unless_allowed(lambert_capture, tmp_path):
     del rows[10]
     table = write_rows(tmp_path / "t.csv", [dict(r, file=str(lambert_capture / r["file"])) for r in rows])
     out = tmp_path / "out.exr"
-    opts = ("--representation", "bivariate-isotropic", "--tile-size", "2", "--calibration", "1")
+    opts = ("--representation", "bivariate-isotropic", "--tile-size", "2", "--calibration", "1", "--whole-photo")
     r = import_images(table, out, *opts)
     assert r.returncode == 1 and "sample 10 " in r.stderr and "t.csv" in r.stderr, r.stderr
     assert not out.exists()

@@ -54,11 +54,12 @@ struct ColorOptions {
 /// Where the tile lies in each photograph.
 struct TileGeometry {
     enum class Mode {
+        unset,    ///< none chosen: import_images refuses (averaging the whole photo must be asked for)
         whole,    ///< the whole photograph is the tile
         crop,     ///< an axis-aligned rectangle, `crop` = x, y, width, height (px)
         corners,  ///< per row: the table's `corners` column (8 numbers, px)
         markers,  ///< the four fiducial markers of the layout above, found in each photo
-    } mode = Mode::whole;
+    } mode = Mode::unset;
     std::array<double, 4> crop{};
 };
 
