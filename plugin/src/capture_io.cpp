@@ -100,10 +100,16 @@ std::string lower(std::string_view s)
 std::string canonical_of(std::string_view name)
 {
     std::string l = lower(name);
-    if (l == "linear" || l == "lin_rec709" || l == "linear rec.709" || l == "scene_linear" || l == "lin_srgb")
+    // OpenImageIO 3 names a file's colour space by the colour interop IDs
+    // ("srgb_rec709_scene", "lin_rec709_scene"), OpenImageIO 2 as the file
+    // says ("sRGB", "Linear"): the extension's build links the former.
+    if (l == "linear" || l == "lin_rec709" || l == "linear rec.709" || l == "scene_linear" ||
+        l == "lin_srgb" || l == "lin_rec709_scene")
         return "lin_rec709";
-    if (l == "srgb" || l == "srgb_tx" || l == "srgb - texture") return "srgb";
-    if (l == "xyz" || l == "cie-xyz-d65" || l == "linear cie-xyz d65" || l == "xyz_d65") return "xyz";
+    if (l == "srgb" || l == "srgb_tx" || l == "srgb - texture" || l == "srgb_rec709_scene") return "srgb";
+    if (l == "xyz" || l == "cie-xyz-d65" || l == "linear cie-xyz d65" || l == "xyz_d65" ||
+        l == "lin_ciexyzd65_scene")
+        return "xyz";
     return "";
 }
 
@@ -234,7 +240,8 @@ Result<Photo> read_photo(const std::string& path, const ColorConverter& color, c
         if (!said.empty() && color.resolve(said))
             space = said;
         else
-            space = spec.format.is_floating_point() ? "lin_rec709" : "srgb";
+            // The file's own pixel type: once read as float, OpenImageIO 3's spec says float.
+            space = buf.nativespec().format.is_floating_point() ? "lin_rec709" : "srgb";
     }
     Photo p;
     p.width = spec.width;
