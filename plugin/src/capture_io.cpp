@@ -353,8 +353,13 @@ Result<std::vector<float>> rectify(const Photo& photo, const std::array<Point2, 
         return R::failure("warp: " + warped.geterror());
     OIIO::ImageBuf tile{OIIO::ImageSpec(tile_size, tile_size, 3, OIIO::TypeDesc::FLOAT)};
     if (k > 1) {
-        if (!OIIO::ImageBufAlgo::resize(tile, warped, "box", 1.0f, {}, 1))
-            return R::failure("resize: " + tile.geterror());
+#if OIIO_VERSION >= OIIO_MAKE_VERSION(3, 0, 0)  // the extension's build; the positional form is deprecated
+        const OIIO::ParamValue box[] = {{"filtername", "box"}, {"filterwidth", 1.0f}};
+        const bool resized = OIIO::ImageBufAlgo::resize(tile, warped, box, {}, 1);
+#else
+        const bool resized = OIIO::ImageBufAlgo::resize(tile, warped, "box", 1.0f, {}, 1);
+#endif
+        if (!resized) return R::failure("resize: " + tile.geterror());
     } else {
         tile = std::move(warped);
     }
