@@ -60,14 +60,7 @@ def _ground(scene: bpy.types.Scene) -> None:
 
 
 def _principled(panel: bpy.types.Object) -> None:
-    mat = bpy.data.materials.new("principled metallic")
-    bsdf = render.node_tree(mat).nodes["Principled BSDF"]
-    bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.82, 1.0)
-    bsdf.inputs["Metallic"].default_value = 1.0
-    bsdf.inputs["Roughness"].default_value = 0.35
-    bsdf.inputs["Coat Weight"].default_value = 1.0
-    bsdf.inputs["Coat Roughness"].default_value = 0.05
-    panel.data.materials.append(mat)
+    render.add_car_paint(panel, "principled metallic", (0.8, 0.8, 0.82), metallic=1.0, roughness=0.35)
 
 
 def build_scene(

@@ -62,14 +62,7 @@ def rounded_box(name: str, location) -> bpy.types.Object:
 
 
 def car_paint(obj) -> None:
-    mat = bpy.data.materials.new("principled car paint")
-    bsdf = render.node_tree(mat).nodes["Principled BSDF"]
-    bsdf.inputs["Base Color"].default_value = (0.55, 0.05, 0.04, 1.0)
-    bsdf.inputs["Metallic"].default_value = 0.7
-    bsdf.inputs["Roughness"].default_value = 0.35
-    bsdf.inputs["Coat Weight"].default_value = 1.0
-    bsdf.inputs["Coat Roughness"].default_value = 0.03
-    obj.data.materials.append(mat)
+    render.add_car_paint(obj, "principled car paint", (0.55, 0.05, 0.04), 0.7, 0.35, coat_roughness=0.03)
 
 
 def build_scene(

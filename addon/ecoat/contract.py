@@ -61,14 +61,18 @@ def parse(text: str, source: str = HEADER) -> dict[str, int | tuple[int, ...]]:
     return constants
 
 
+def _read_header(name: str) -> tuple[str, str]:
+    """(text, path) of one of the shader's headers; raises EcoatError naming it."""
+    path = paths.shader_path().parent / name
+    try:
+        return path.read_text(), str(path)
+    except OSError as e:
+        raise EcoatError(f"the shader's header '{path}' cannot be read: {e.strerror}") from None
+
+
 @cache
 def constants() -> dict[str, int | tuple[int, ...]]:
-    path = paths.shader_path().parent / HEADER
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise EcoatError(f"the shader's contract '{path}' cannot be read: {e.strerror}") from None
-    return parse(text, str(path))
+    return parse(*_read_header(HEADER))
 
 
 def get(name: str):
@@ -110,12 +114,7 @@ def parse_inputs(text: str, source: str = INPUTS_HEADER) -> tuple[tuple[ShaderIn
 
 @cache
 def _inputs() -> tuple[tuple[ShaderInput, ...], tuple[ShaderInput, ...]]:
-    path = paths.shader_path().parent / INPUTS_HEADER
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise EcoatError(f"the shader's input list '{path}' cannot be read: {e.strerror}") from None
-    return parse_inputs(text, str(path))
+    return parse_inputs(*_read_header(INPUTS_HEADER))
 
 
 def shader_inputs(owner: str | None = None) -> tuple[ShaderInput, ...]:

@@ -12,6 +12,7 @@ from bpy_extras.io_utils import ImportHelper
 
 from . import captures, library
 from .errors import EcoatError, reported
+from .modal import ModalJob
 
 _previews = None
 _items: list[tuple] = []  # kept alive: Blender does not copy enum items
@@ -165,13 +166,11 @@ def on_library_choice(self, context) -> None:
         self.dataset = self.library_choice
 
 
-class ECOAT_OT_library_refresh(bpy.types.Operator):
+class ECOAT_OT_library_refresh(ModalJob, bpy.types.Operator):
     """Find the coatings in the library folders and make their previews (Esc cancels)"""
 
     bl_idname = "ecoat.library_refresh"
     bl_label = "Refresh Coating Library"
-
-    _timer = None
 
     @reported
     def execute(self, context):
@@ -195,49 +194,34 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         # In the UI: one dataset per timer tick, so Blender stays responsive
         # and Esc cancels.
         self._pending = library.find_datasets([*library.default_folders(), *user_folders()])
+        self._total = max(len(self._pending), 1)
         self._done: list[library.Coating] = []
         self._problems: list[str] = []
-        wm = context.window_manager
-        wm.progress_begin(0, max(len(self._pending), 1))
-        self._timer = wm.event_timer_add(0.01, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
+        return self.start_job(context, 0.01)
 
-    @reported
-    def modal(self, context, event):
-        wm = context.window_manager
-        if event.type == "ESC":
-            return self._finish(context, cancelled=True)
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
+    cancel_message = "ecoat: library refresh cancelled"
+
+    def job_step(self, context):
         if not self._pending:
-            return self._finish(context, cancelled=False)
+            return None
         dataset = self._pending.pop(0)
         try:
             self._done.append(library.Coating(dataset.stem, dataset, library.make_thumbnail(dataset)))
         except EcoatError as e:
             self._problems.append(str(e))
-        wm.progress_update(len(self._done) + len(self._problems))
-        return {"RUNNING_MODAL"}
+        return (len(self._done) + len(self._problems)) / self._total
 
-    def _stop(self, wm) -> None:
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-            wm.progress_end()
-
-    def _after_failure(self) -> None:
-        self._stop(bpy.context.window_manager)
-
-    def _finish(self, context, cancelled: bool):
-        self._stop(context.window_manager)
-        load_library(self._done)
-        for problem in self._problems:
-            self.report({"WARNING"}, f"ecoat: {problem}")
-        if cancelled:
-            self.report({"WARNING"}, "ecoat: library refresh cancelled")
-            return {"CANCELLED"}
+    def job_finish(self, context):
+        self._load()
         return {"FINISHED"}
+
+    def job_cancel(self, context):
+        self._load()  # what was previewed before Esc stays
+
+    def _load(self) -> None:
+        load_library(getattr(self, "_done", []))
+        for problem in getattr(self, "_problems", []):
+            self.report({"WARNING"}, f"ecoat: {problem}")
 
 
 class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):
@@ -297,7 +281,7 @@ def add_to_library(context, path: Path) -> None:
     context.scene.ecoat.dataset = str(path)
 
 
-class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
+class ECOAT_OT_import_captures(ModalJob, bpy.types.Operator, ImportHelper):
     """Turn a table of captured photographs (CSV or JSON) into a coating dataset (Esc cancels)"""
 
     bl_idname = "ecoat.import_captures"
@@ -314,7 +298,6 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         name="Dataset", description="Dataset to write (default: beside the table)", subtype="FILE_PATH"
     )
 
-    _timer = None
     _job = None
 
     def _start(self):
@@ -342,39 +325,19 @@ class ECOAT_OT_import_captures(bpy.types.Operator, ImportHelper):
         if bpy.app.background or context.window is None:
             return self._finish_job(context, job)
         self._job = job
-        wm = context.window_manager
-        wm.progress_begin(0, 100)
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
+        return self.start_job(context, 0.1)
 
-    @reported
-    def modal(self, context, event):
-        wm = context.window_manager
-        if event.type == "ESC":
-            self._job.cancel()
-            self._end(context)
-            self.report({"WARNING"}, "ecoat: import of captures cancelled")
-            return {"CANCELLED"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        wm.progress_update(int(100 * self._job.progress()))
-        if not self._job.done():
-            return {"RUNNING_MODAL"}
-        self._end(context)
+    cancel_message = "ecoat: import of captures cancelled"
+
+    def job_step(self, context):
+        return None if self._job.done() else self._job.progress()
+
+    def job_finish(self, context):
         return self._finish_job(context, self._job)
 
-    def _end(self, context):
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-            wm.progress_end()
-
-    def _after_failure(self) -> None:
+    def job_cancel(self, context):
         if self._job is not None:
             self._job.cancel()
-        self._end(bpy.context)
 
 
 classes = (

@@ -7,13 +7,13 @@ from pathlib import Path
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from . import lights, material, packing
 from .errors import EcoatError, reported
+from .modal import ModalJob
 
 
 def _sync_lights(operator, scene) -> int:
     """Drives the coatings from the scene's lights, reporting what is left out."""
-    from . import lights
-
     count = lights.sync(scene)
     for warning in lights.warnings(scene):
         operator.report({"WARNING"}, f"ecoat: {warning}")
@@ -47,7 +47,7 @@ class _SceneState:
             bpy.data.materials.remove(mat)
 
 
-class ECOAT_OT_assign_coating(bpy.types.Operator):
+class ECOAT_OT_assign_coating(ModalJob, bpy.types.Operator):
     """Assign a measured coating to the chosen material slots of the selected meshes"""
 
     bl_idname = "ecoat.assign_coating"
@@ -98,7 +98,6 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
         subtype="PIXEL",
     )
 
-    _timer = None
     _job = None
 
     @classmethod
@@ -133,8 +132,6 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
             raise EcoatError(f"slot indices '{self.slot_indices}': expected numbers like '0,2'") from None
 
     def _assign(self, context, targets, pack):
-        from . import lights, material
-
         scene = context.scene
         dataset = self._dataset()
         indices = self._indices()
@@ -180,8 +177,6 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
 
     @reported
     def execute(self, context):
-        from . import packing
-
         targets = self._targets(context)
         dataset = self._dataset()
         wm = context.window_manager
@@ -196,45 +191,24 @@ class ECOAT_OT_assign_coating(bpy.types.Operator):
     def invoke(self, context, event):
         # In the UI a pack that is not cached yet is made in the background:
         # Blender stays responsive, shows progress, and Esc cancels.
-        from . import packing
-
         self._targets(context)
         if packing.cached_pack(self._dataset(), page_size=self.page_size or None) is not None:
             return self.execute(context)
         self._job = packing.start_pack(self._dataset(), page_size=self.page_size or None)
-        wm = context.window_manager
-        wm.progress_begin(0, 1)
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.modal_handler_add(self)
         self.report({"INFO"}, "ecoat: packing the coating's textures (Esc cancels)")
-        return {"RUNNING_MODAL"}
+        return self.start_job(context, 0.1)
 
-    @reported
-    def modal(self, context, event):
-        wm = context.window_manager
-        if event.type == "ESC":
-            self._job.cancel()
-            self._stop(wm)
-            self.report({"WARNING"}, "ecoat: packing cancelled; nothing changed")
-            return {"CANCELLED"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        if not self._job.done():
-            wm.progress_update(self._job.progress())
-            return {"PASS_THROUGH"}
-        self._stop(wm)
+    cancel_message = "ecoat: packing cancelled; nothing changed"
+
+    def job_step(self, context):
+        return None if self._job.done() else self._job.progress()
+
+    def job_finish(self, context):
         return self._assign(context, self._targets(context), self._job.result())
 
-    def _stop(self, wm):
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-            wm.progress_end()
-
-    def _after_failure(self):
+    def job_cancel(self, context):
         if self._job is not None:
             self._job.cancel()
-        self._stop(bpy.context.window_manager)
 
 
 class ECOAT_OT_use_osl(bpy.types.Operator):
@@ -251,8 +225,6 @@ class ECOAT_OT_use_osl(bpy.types.Operator):
 
     @reported
     def execute(self, context):
-        from . import material
-
         material.use_cycles_osl(context.scene)
         for problem in material.osl_problems(context.scene):
             self.report({"WARNING"}, f"ecoat: {problem}")
@@ -268,15 +240,11 @@ class ECOAT_OT_physical_scale(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        from . import material
-
         obj = context.object
         return obj is not None and obj.type == "MESH" and material.is_coating(obj.active_material)
 
     @reported
     def execute(self, context):
-        from . import material
-
         mat = context.object.active_material
         mat.ecoat.tiles_per_uv = material.physical_tiles_per_uv([context.object], mat.ecoat.tile_mm)
         self.report({"INFO"}, f"ecoat: {mat.ecoat.tiles_per_uv:.4g} tiles per UV unit")
@@ -292,8 +260,6 @@ class ECOAT_OT_refresh_lights(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        from . import material
-
         return bool(material.coating_materials())
 
     @reported

@@ -53,6 +53,20 @@ def black_world(scene: bpy.types.Scene) -> None:
     scene.world = world
 
 
+def add_car_paint(obj, name: str, color, metallic: float, roughness: float, coat_roughness: float = 0.05):
+    """A Principled car paint on OBJ: a metal of COLOR under a full clear coat,
+    no flakes (what measured coatings are compared with)."""
+    mat = bpy.data.materials.new(name)
+    bsdf = node_tree(mat).nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Metallic"].default_value = metallic
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Coat Weight"].default_value = 1.0
+    bsdf.inputs["Coat Roughness"].default_value = coat_roughness
+    obj.data.materials.append(mat)
+    return mat
+
+
 def add_point_light(scene, name: str, location, power: float, color=(1.0, 1.0, 1.0)) -> bpy.types.Object:
     data = bpy.data.lights.new(name, "POINT")
     data.energy = power

@@ -72,26 +72,23 @@ def _draw(layout, context) -> None:
         box.prop(mat.ecoat, "stochastic_lookups")
 
 
-class ECOAT_PT_material(bpy.types.Panel):
+class _CoatingPanel:
+    """The Effect Coating panel's contents, wherever it is shown."""
+
     bl_label = "Effect Coating"
+
+    def draw(self, context):
+        _draw(self.layout, context)
+
+
+class ECOAT_PT_material(_CoatingPanel, bpy.types.Panel):
     bl_idname = "ECOAT_PT_material"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
-    bl_context = "material"
-
-    def draw(self, context):
-        _draw(self.layout, context)
+    bl_space_type, bl_region_type, bl_context = "PROPERTIES", "WINDOW", "material"
 
 
-class ECOAT_PT_sidebar(bpy.types.Panel):
-    bl_label = "Effect Coating"
+class ECOAT_PT_sidebar(_CoatingPanel, bpy.types.Panel):
     bl_idname = "ECOAT_PT_sidebar"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Coating"
-
-    def draw(self, context):
-        _draw(self.layout, context)
+    bl_space_type, bl_region_type, bl_category = "VIEW_3D", "UI", "Coating"
 
 
 classes = (ECOAT_PT_material, ECOAT_PT_sidebar)

@@ -362,6 +362,7 @@ std::string exr_header_problem(Read read, std::uint64_t size)
     // tile) of the data window's width, whatever the file holds.
     std::int64_t width = 0, height = 0;
     double pixel_bytes = 0.0, tile_area = 0.0;
+    int compression = -1;
     for (int part = 0;; ++part) {
         std::string name, type;
         for (;;) {
@@ -389,6 +390,11 @@ std::string exr_header_problem(Read read, std::uint64_t size)
                     } else {
                         tile_area = double(std::uint32_t(i32(0))) * double(std::uint32_t(i32(4)));
                     }
+                }
+                if (name == "compression" && type == "compression" && ok) {
+                    unsigned char c = 0;
+                    ok = pos < size && read(pos, 1, &c);
+                    compression = c;
                 }
                 ok = ok && skip(std::uint64_t(fixed_size));
             } else if (type == "chlist") {
@@ -438,7 +444,31 @@ std::string exr_header_problem(Read read, std::uint64_t size)
               << " GB of pixels) in a file of " << size << " bytes: truncated or corrupt";
             return m.str();
         }
-        if (!multipart) break;
+        if (!multipart) {
+            // The chunk offset table follows the header: each chunk must start
+            // after it and inside the file (OpenEXR 3.2 and later rebuild a
+            // table that does not, so a file's acceptance would otherwise hang
+            // on the library's version). Counted with the most scanlines a
+            // chunk of this compression can hold (a tiled file: its first
+            // tile), so that no valid table is read beyond its end.
+            static const int kLinesPerChunk[] = {1, 1, 1, 16, 32, 16, 32, 32, 32, 256};
+            const int lines = compression >= 0 && compression < 10 ? kLinesPerChunk[compression] : 256;
+            const std::int64_t chunks =
+                tile_area > 0.0 ? 1 : std::min<std::int64_t>((height + lines - 1) / lines, 1 << 20);
+            const std::uint64_t table_end = pos + 8 * std::uint64_t(chunks);
+            for (std::int64_t k = 0; k < chunks; ++k) {
+                unsigned char b[8];
+                if (table_end > size || !read(pos + 8 * std::uint64_t(k), 8, b))
+                    return "chunk offset table runs past the end of the file: truncated";
+                std::uint64_t offset = 0;
+                for (int i = 7; i >= 0; --i) offset = offset << 8 | b[i];
+                if (offset < table_end || offset >= size)
+                    return "chunk " + std::to_string(k) + " is said to start at byte " +
+                           std::to_string(offset) + ", outside the file's " + std::to_string(size) +
+                           " bytes: truncated or corrupt";
+            }
+            break;
+        }
         // Multi-part: headers follow one another until an empty one.
         char c;
         if (pos >= size || !read(pos, 1, &c)) return "header is cut short";

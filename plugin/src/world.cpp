@@ -92,8 +92,13 @@ Result<Grid> load_grid(const WorldOptions& o)
         g.height = std::min(g.height, std::max(4, spec.height));
         g.width = 2 * g.height;
         g.rgb.assign(size_t(g.width) * g.height * 3, 0.f);
-        OIIO::ImageBuf small =
-            OIIO::ImageBufAlgo::resize(rgb, "box", 0.0f, OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3));
+        const OIIO::ROI grid_roi(0, g.width, 0, g.height, 0, 1, 0, 3);
+#if OIIO_VERSION >= OIIO_MAKE_VERSION(3, 0, 0)  // the keyword form; the positional one is deprecated there
+        const OIIO::ParamValue box[] = {{"filtername", "box"}};
+        OIIO::ImageBuf small = OIIO::ImageBufAlgo::resize(rgb, box, grid_roi);
+#else
+        OIIO::ImageBuf small = OIIO::ImageBufAlgo::resize(rgb, "box", 0.0f, grid_roi);
+#endif
         if (small.has_error() || !small.initialized())
             return R::failure(what + ": cannot be resampled: " + small.geterror());
         small.get_pixels(OIIO::ROI(0, g.width, 0, g.height, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, g.rgb.data());

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import bpy
@@ -14,13 +11,8 @@ import pytest
 from ecoat import batch, render
 
 import scenes
-from conftest import ROOT, psnr, read_exr
-
-
-def run_batch(*args: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-    command = [sys.executable, "-m", "ecoat.batch", *args]
-    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=600, check=False)
+from batchrun import run_batch
+from conftest import psnr, read_exr
 
 
 @pytest.fixture

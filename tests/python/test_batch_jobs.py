@@ -5,9 +5,6 @@ job paths relative to the job file."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import bpy
@@ -16,13 +13,8 @@ import pytest
 from ecoat import batch, render
 
 import scenes
-from conftest import ROOT, read_exr
-
-
-def run_batch(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-    command = [sys.executable, "-m", "ecoat.batch", *args]
-    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=600, check=False, cwd=cwd)
+from batchrun import run_batch
+from conftest import read_exr
 
 
 @pytest.fixture

@@ -21,16 +21,8 @@ import pytest
 from ecoat import batch, render
 
 import scenes
+from batchrun import run_batch, start_batch
 from conftest import ECOAT, ROOT, read_exr
-
-
-def batch_env() -> dict[str, str]:
-    return dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-
-
-def run_batch(*args: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "ecoat.batch", *args]
-    return subprocess.run(command, capture_output=True, text=True, env=batch_env(), timeout=600, check=False)
 
 
 @pytest.fixture
@@ -113,14 +105,7 @@ def test_a_second_ctrl_c_stops_at_once(scene, tmp_path, lambert_dataset):
     assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "slow.blend"))
     out = tmp_path / "out"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "ecoat.batch", "--blend", str(tmp_path / "slow.blend"), "--out", str(out)]
-        + ["--frames", "1-10"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=batch_env(),
-    )
+    process = start_batch("--blend", str(tmp_path / "slow.blend"), "--out", str(out), "--frames", "1-10")
     for line in process.stdout:
         if "] slow_0001.exr in" in line:
             frame_time = float(line.rsplit(" in ", 1)[1].split()[0])

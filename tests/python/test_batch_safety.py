@@ -4,10 +4,6 @@ as done only when its files read back whole."""
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import bpy
@@ -16,22 +12,7 @@ import pytest
 from ecoat import batch, render
 
 import scenes
-from conftest import ROOT
-
-
-def batch_env() -> dict[str, str]:
-    return dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-
-
-def run_batch(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ecoat.batch", *args],
-        capture_output=True,
-        text=True,
-        env=batch_env(),
-        timeout=600,
-        check=False,
-    )
+from batchrun import run_batch, signal_at, start_batch
 
 
 @pytest.fixture
@@ -107,19 +88,9 @@ def test_a_broken_frame_is_rendered_again(blend, tmp_path):
 
 def test_ctrl_c_stops_after_the_current_frame(blend, tmp_path):
     out = tmp_path / "out"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "ecoat.batch", "--blend", str(blend), "--out", str(out), "--frames", "1-40"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=batch_env(),
-    )
-    seen = 0
-    for line in process.stdout:
-        if "] scene_" in line:
-            seen += 1
-            process.send_signal(signal.SIGINT)
-            break
+    process = start_batch("--blend", str(blend), "--out", str(out), "--frames", "1-40")
+    assert signal_at(process, "] scene_")
+    seen = 1
     rest, stderr = process.communicate(timeout=300)
     assert process.returncode == 130, (rest, stderr)
     assert "Ctrl-C" in stderr

@@ -11,7 +11,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import bpy
@@ -21,19 +20,10 @@ import ecoat
 from ecoat import batch, packing, render
 
 import scenes
-from conftest import ROOT
+from batchrun import run_batch, signal_at, start_batch
 
 OPENJD = Path(sys.executable).with_name("openjd")
 pytestmark = pytest.mark.skipif(not OPENJD.is_file(), reason="openjd-cli is not installed in .venv (./run setup)")
-
-
-def batch_env() -> dict[str, str]:
-    return dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-
-
-def run_batch(*args: str) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "ecoat.batch", *args]
-    return subprocess.run(command, capture_output=True, text=True, env=batch_env(), timeout=600, check=False)
 
 
 def openjd(*args: str) -> subprocess.CompletedProcess:
@@ -161,21 +151,10 @@ def test_sigterm_on_a_render_task_leaves_nothing_that_looks_done(farm, tmp_path)
     out = tmp_path / "out"
     # The scene's own coating, 40 frames at 32 px and 16 samples: SIGTERM
     # comes while a frame renders.
-    process = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "ecoat.batch", "--blend", str(farm["root"] / "shot.blend"), "--out", str(out)),
-            *("--frames", "1-40", "--samples", "16"),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=batch_env(),
+    process = start_batch(
+        "--blend", str(farm["root"] / "shot.blend"), "--out", str(out), "--frames", "1-40", "--samples", "16"
     )
-    for line in process.stdout:
-        if "] shot_0001.exr in" in line:
-            time.sleep(0.05)  # into the next frame's render
-            process.send_signal(signal.SIGTERM)
-            break
+    assert signal_at(process, "] shot_0001.exr in", signal.SIGTERM, delay=0.05)  # into the next frame's render
     rest, stderr = process.communicate(timeout=120)
     assert process.returncode == 143, (rest, stderr)
     assert "SIGTERM" in stderr

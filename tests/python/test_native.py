@@ -235,14 +235,7 @@ def _panel(scene, tmp_path) -> bpy.types.Object:
 
 def _principled(obj) -> None:
     """A Principled car paint: a grey metal under a clear coat, no flakes."""
-    mat = bpy.data.materials.new("principled paint")
-    bsdf = render.node_tree(mat).nodes["Principled BSDF"]
-    bsdf.inputs["Base Color"].default_value = (0.6, 0.6, 0.62, 1.0)
-    bsdf.inputs["Metallic"].default_value = 1.0
-    bsdf.inputs["Roughness"].default_value = 0.4
-    bsdf.inputs["Coat Weight"].default_value = 1.0
-    bsdf.inputs["Coat Roughness"].default_value = 0.05
-    obj.data.materials.append(mat)
+    render.add_car_paint(obj, "principled paint", (0.6, 0.6, 0.62), metallic=1.0, roughness=0.4)
 
 
 def _albedo_pass(scene, tmp_path: Path) -> np.ndarray:
