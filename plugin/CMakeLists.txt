@@ -1,5 +1,6 @@
 add_library(ecoat_core STATIC
   src/analysis.cpp
+  src/atomic_file.cpp
   src/btf.cpp
   src/capture_io.cpp
   src/capture_sim.cpp
@@ -28,6 +29,7 @@ add_executable(ecoat
   cli/main.cpp
   cli/command.cpp
   cli/options.cpp
+  cli/outputs.cpp
   cli/dataset_commands.cpp
   cli/analysis_commands.cpp
   cli/import_commands.cpp

@@ -19,6 +19,7 @@
 #include "ecoat/reference.h"
 #include "ecoat/synth.h"
 #include "options.h"
+#include "outputs.h"
 
 namespace ecoat::cli {
 
@@ -84,12 +85,15 @@ public:
             ->check(CLI::Range(1, 4096));
         cmd->add_option("--seed", options_.seed, "random seed (default 1)");
         cmd->add_option("--out", out_, "dataset file to write (.exr)")->required();
+        cmd->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         pitch_.add_to(cmd, " (sets the tile's size to tile px x pitch)");
         return cmd;
     }
 
     int run() override
     {
+        if (int code = check_output_file("--out", out_, {model_.file}, OutputKind::dataset, overwrite_))
+            return code;
         auto plan = plan_.options();
         if (!plan) return fail(plan);
         auto params = model_.parameters();
@@ -111,6 +115,7 @@ private:
     ModelArgs model_;
     PitchArgs pitch_;
     std::string out_;
+    bool overwrite_ = false;
 };
 
 class LookupCommand final : public Command {
@@ -120,12 +125,13 @@ public:
         auto* cmd =
             app.add_subcommand("lookup", "interpolated BRDF (r g b, 1/sr); queries on stdin without --wi");
         cmd->add_option("--dataset", dataset_, "dataset file, or synth:NAME for the exact model")->required();
-        auto* wi = cmd->add_option("--wi", wi_, "light direction THETA,PHI (degrees)");
+        auto* wi = wi_option_ = cmd->add_option("--wi", wi_, "light direction THETA,PHI (degrees)");
         auto* wv = cmd->add_option("--wv", wv_, "camera direction THETA,PHI (degrees)")->needs(wi);
         wi->needs(wv);
         cmd->add_option("--uv", uv_, "tile position U,V in [0,1), wrapping (default 0.5,0.5)");
         cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
-        cmd->add_option("--threads", threads_, "threads for batch queries (0: all cores)");
+        cmd->add_option("--threads", threads_, "threads for batch queries (0: all cores)")
+            ->check(CLI::Range(0, 4096));
         specular_.add_to(cmd);
         model_.add_to(cmd);
         cmd->add_flag("--binary", binary_,
@@ -149,7 +155,7 @@ public:
         options->model_pixel = synth_pixels_ > 0 ? 1.0 / synth_pixels_ : 0.0;
         auto ev = open_evaluator(dataset_, seed_, *options);
         if (!ev) return fail(ev.error());
-        if (!wi_.empty()) return run_one(**ev);
+        if (wi_option_->count() > 0) return run_one(**ev);
         std::vector<LookupQuery> queries;
         if (int code = binary_ ? read_binary(queries) : read_text(queries); code != 0) return code;
         std::vector<Rgb> results(queries.size());
@@ -251,6 +257,7 @@ private:
     }
 
     std::string dataset_, wi_, wv_, uv_;
+    CLI::Option* wi_option_ = nullptr;
     std::uint64_t seed_ = 1;
     int threads_ = 0, synth_pixels_ = 0;
     bool binary_ = false;
@@ -274,6 +281,7 @@ public:
 
     int run() override
     {
+        if (int code = check_output_folder("--out", out_, {dataset_})) return code;
         auto options = specular_.options();
         if (!options) return fail(options);
         if (Status st = pack_dataset_file(dataset_, out_, *options, pack_); !st) return fail(st);
@@ -297,11 +305,14 @@ public:
         cmd->add_option("--against", against_, "synth:NAME: fit against the exact model (default: the data)");
         cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
         cmd->add_option("--out", out_, "dataset file to write")->required();
+        cmd->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         return cmd;
     }
 
     int run() override
     {
+        if (int code = check_output_file("--out", out_, {dataset_}, OutputKind::dataset, overwrite_))
+            return code;
         auto d = read_dataset(dataset_);
         if (!d) return fail(d.error());
         if (d->header.plan.representation != Representation::btf)
@@ -326,6 +337,7 @@ public:
 private:
     std::string dataset_, against_, out_;
     std::uint64_t seed_ = 1;
+    bool overwrite_ = false;
 };
 
 class ThumbnailCommand final : public Command {
@@ -338,11 +350,14 @@ public:
         cmd->add_option("--out", out_, "PNG file to write")->required();
         cmd->add_option("--size", size_, "edge in pixels (default 128)")->check(CLI::Range(8, 2048));
         cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
+        cmd->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat thumbnail");
         return cmd;
     }
 
     int run() override
     {
+        if (int code = check_output_file("--out", out_, {dataset_}, OutputKind::thumbnail, overwrite_))
+            return code;
         auto ev = open_evaluator(dataset_, seed_);
         if (!ev) return fail(ev.error());
         Image img = render_sphere(**ev, size_, Vec3{-0.5, 0.6, 1.0});
@@ -354,6 +369,7 @@ private:
     std::string dataset_, out_;
     int size_ = 128;
     std::uint64_t seed_ = 1;
+    bool overwrite_ = false;
 };
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "ecoat/dataset.h"
 #include "ecoat/log.h"
 #include "options.h"
+#include "outputs.h"
 
 namespace ecoat::cli {
 
@@ -99,6 +100,7 @@ public:
                       "CSV or JSON: file, theta_i, phi_i, theta_v, phi_v [, exposure, corners]")
             ->required();
         c->add_option("--out", out_, "dataset file to write (.exr)")->required();
+        c->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         plan_.add_to(c, false, " (default: inferred from the table's angles)");
         c->add_option("--tolerance", tolerance_,
                       "degrees between a photo's directions and its sample's (default 0.5)")
@@ -124,12 +126,21 @@ public:
                       "BRDF = pixel / exposure x this, without a white reference")
             ->check(CLI::PositiveNumber)
             ->excludes(white);
-        c->add_option("--threads", threads_, "threads (0: all cores)");
+        c->add_option("--threads", threads_, "threads (0: all cores)")->check(CLI::Range(0, 4096));
         return c;
     }
 
     int run() override
     {
+        // Never one of the inputs: the tables, and every photo they name.
+        std::vector<std::string> inputs = {table_, white_};
+        for (const std::string& t : {table_, white_}) {
+            if (t.empty()) continue;
+            auto files = table_files(t);
+            if (!files) return fail(files.error());
+            inputs.insert(inputs.end(), files->begin(), files->end());
+        }
+        if (int code = check_output_file("--out", out_, inputs, OutputKind::dataset, overwrite_)) return code;
         ImportImagesOptions o;
         o.table = table_;
         if (!plan_.representation.empty()) {
@@ -170,7 +181,7 @@ private:
     PlanArgs plan_;
     ColorArgs color_;
     double tolerance_ = 0.5, tile_mm_ = 5.0, albedo_ = 0.99, calibration_ = 0.0;
-    bool allow_missing_ = false, corners_ = false;
+    bool allow_missing_ = false, corners_ = false, overwrite_ = false;
     int tile_size_ = 64, threads_ = 0;
 };
 
@@ -181,6 +192,7 @@ public:
         auto* c = parent.add_subcommand("merl", "a MERL BRDF file (.binary) to an isotropic dataset");
         c->add_option("file", file_, "MERL .binary file")->required();
         c->add_option("--out", out_, "dataset file to write (.exr)")->required();
+        c->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         plan_.add_to(c, false, " (isotropic or bivariate-isotropic; default bivariate-isotropic)");
         c->add_option("--tile-size", tile_size_, "edge of the uniform tile, px (default 1)")
             ->check(CLI::Range(1, 4096));
@@ -189,6 +201,8 @@ public:
     }
     int run() override
     {
+        if (int code = check_output_file("--out", out_, {file_}, OutputKind::dataset, overwrite_))
+            return code;
         auto p = plan_.options();
         if (!p) return fail(p);
         if (p->representation != Representation::isotropic &&
@@ -206,6 +220,7 @@ private:
     PlanArgs plan_;
     int tile_size_ = 1;
     double tile_mm_ = 5.0;
+    bool overwrite_ = false;
 };
 
 class ImportUtia final : public Command {
@@ -216,6 +231,7 @@ public:
             parent.add_subcommand("utia", "a UTIA BTF folder (tl*_pl*_tv*_pv* images) to a BTF dataset");
         c->add_option("dir", dir_, "the folder (one subfolder per view, or all images in it)")->required();
         c->add_option("--out", out_, "dataset file to write (.exr)")->required();
+        c->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         color_.add_to(c, "sRGB for PNG, CIE XYZ (D65) for EXR");
         c->add_option("--tolerance", tolerance_,
                       "degrees between a name's directions and the ring's (default 0.5)")
@@ -223,11 +239,16 @@ public:
         c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 10)")
             ->check(CLI::Range(1e-3, 1e4));
         c->add_option("--scale", scale_, "multiply every value (default 1)")->check(CLI::PositiveNumber);
-        c->add_option("--threads", threads_, "threads (0: all cores)");
+        c->add_option("--threads", threads_, "threads (0: all cores)")->check(CLI::Range(0, 4096));
         return c;
     }
     int run() override
     {
+        std::vector<std::string> inputs;
+        std::error_code ec;
+        for (fs::recursive_directory_iterator it(dir_, ec), end; !ec && it != end; it.increment(ec))
+            inputs.push_back(it->path().string());
+        if (int code = check_output_file("--out", out_, inputs, OutputKind::dataset, overwrite_)) return code;
         UtiaOptions o;
         o.color = color_.options();
         o.tolerance_deg = tolerance_;
@@ -245,6 +266,7 @@ private:
     ColorArgs color_;
     double tolerance_ = 0.5, tile_mm_ = 10.0, scale_ = 1.0;
     int threads_ = 0;
+    bool overwrite_ = false;
 };
 
 // `import` only groups its three sub-subcommands.
@@ -298,13 +320,16 @@ public:
         c->add_option("--light-distance", light_mm_, "point light to sample, mm (default 600)")
             ->check(CLI::PositiveNumber);
         c->add_flag("--no-white-reference", no_white_, "do not photograph the white reference (white.csv)");
-        c->add_option("--threads", threads_, "threads (0: all cores)");
+        c->add_option("--threads", threads_, "threads (0: all cores)")->check(CLI::Range(0, 4096));
         c->add_option("--out", out_, "folder for photos/, white/, captures.csv and white.csv")->required();
+        c->add_flag("--overwrite", overwrite_, "replace --out even where it is not a simulated capture");
         return c;
     }
     int run() override
     {
+        if (int code = check_output_folder("--out", out_, {model_.file})) return code;
         SimulateCaptureOptions o;
+        o.overwrite = overwrite_;
         o.preset = preset_;
         o.seed = seed_;
         auto params = model_.parameters();
@@ -338,7 +363,7 @@ private:
     std::uint64_t seed_ = 1;
     PlanArgs plan_;
     double jitter_ = 0.0, noise_ = -1.0, camera_mm_ = 1000.0, light_mm_ = 600.0;
-    bool no_white_ = false;
+    bool no_white_ = false, overwrite_ = false;
     int threads_ = 0;
 };
 

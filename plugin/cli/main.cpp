@@ -4,16 +4,81 @@
 // 1 for a failed operation (bad file, write error), 2 for a bad option.
 #include <CLI/CLI.hpp>
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
 #include <exception>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "command.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/log.h"
+
+namespace {
+
+// A file-size limit (RLIMIT_FSIZE) makes a write fail with EFBIG, which the
+// writer reports, instead of killing the process. SIGTERM, SIGINT and SIGHUP
+// are taken by one thread, before any other starts, so that the temporaries
+// of the writes under way are removed (ecoat/atomic_file.h) before the exit
+// with the signal's usual status.
+void handle_signals()
+{
+    ::signal(SIGXFSZ, SIG_IGN);
+    static sigset_t stops;
+    sigemptyset(&stops);
+    for (int sig : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&stops, sig);
+    if (pthread_sigmask(SIG_BLOCK, &stops, nullptr) != 0) return;
+    std::thread([] {
+        int sig = 0;
+        if (sigwait(&stops, &sig) != 0) return;
+        ecoat::remove_registered_temporaries();
+        ecoat::log_error(std::string("stopped by ") +
+                         (sig == SIGTERM  ? "SIGTERM"
+                          : sig == SIGINT ? "SIGINT"
+                                          : "SIGHUP") +
+                         "; the files being written were removed, the earlier ones left as they were");
+        ::_exit(128 + sig);
+    }).detach();
+}
+
+// Every value of every option, once for all (numbers are parsed by CLI11 or
+// by the commands from text): never empty, and no number in it (alone or
+// among commas: "nan", "inf,0", "1e999") that is not finite. Range checks
+// stay with each option.
+void check_values(CLI::App* app)
+{
+    static const CLI::Validator finite(
+        [](std::string& value) -> std::string {
+            if (value.empty()) return "an empty value";
+            size_t start = 0;
+            while (start <= value.size()) {
+                size_t stop = value.find(',', start);
+                if (stop == std::string::npos) stop = value.size();
+                const std::string piece = value.substr(start, stop - start);
+                char* end = nullptr;
+                const double x = std::strtod(piece.c_str(), &end);
+                if (!piece.empty() && end && *end == '\0' && !std::isfinite(x))
+                    return "'" + value + "' is not a finite number";
+                start = stop + 1;
+            }
+            return {};
+        },
+        "", "FINITE");
+    for (CLI::Option* opt : app->get_options())
+        if (opt->get_expected_min() > 0) opt->check(finite);
+    for (CLI::App* sub : app->get_subcommands([](CLI::App*) { return true; })) check_values(sub);
+}
+
+}  // namespace
 
 int main(int argc, char** argv)
 {
     using namespace ecoat;
+    handle_signals();
     CLI::App app{"ecoat: measured effect coatings for Cycles"};
     app.require_subcommand(1);
     std::string log_level;
@@ -26,6 +91,7 @@ int main(int argc, char** argv)
     cli::add_world_commands(commands);
     std::vector<CLI::App*> apps;
     for (auto& c : commands) apps.push_back(c->add_to(app));
+    check_values(&app);
 
     try {
         app.parse(argc, argv);

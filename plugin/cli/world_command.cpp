@@ -7,9 +7,11 @@
 #include <filesystem>
 
 #include "command.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/log.h"
 #include "ecoat/world.h"
 #include "options.h"
+#include "outputs.h"
 
 namespace ecoat::cli {
 
@@ -40,6 +42,7 @@ public:
             "--map", map_,
             "also the world's map (.exr): its radiance and the table's pdf per direction, for the "
             "shader's draws from the fitted closures' lobes");
+        cmd->add_flag("--overwrite", overwrite_, "replace --out and --map even where they are not ecoat's");
         return cmd;
     }
 
@@ -83,17 +86,23 @@ public:
                 return fail("cannot write '" + target + "': the folder '" + folder.string() +
                             "' does not exist");
         }
-        // Never overwrites a file ecoat did not write.
-        if (!ours(out_, "ecoat:world_table"))
-            return fail("cannot write '" + out_ + "': it exists and is not an ecoat world table");
-        if (!map_.empty() && !ours(map_, "ecoat:world_map"))
-            return fail("cannot write '" + map_ + "': it exists and is not an ecoat world map");
+        // Never overwrites an input or a file ecoat did not write.
+        const std::vector<std::string> inputs = {image_, ocio_config_};
+        if (int code = check_output_file("--out", out_, inputs, OutputKind::world_table, overwrite_))
+            return code;
+        if (!map_.empty())
+            if (int code = check_output_file("--map", map_, inputs, OutputKind::world_map, overwrite_))
+                return code;
+        remove_stale_temporaries(fs::path(out_));
+        if (!map_.empty()) remove_stale_temporaries(fs::path(map_));
         auto light = world_light(o);
         if (!light) return fail(light);
         // Both written under temporary names first and renamed only when
         // both are whole, so a failed map leaves no new table beside an old
         // map (nor the other way round).
         const fs::path table_tmp = partial(out_), map_tmp = map_.empty() ? fs::path() : partial(map_);
+        register_temporary(table_tmp);  // removed if the process is told to stop
+        if (!map_tmp.empty()) register_temporary(map_tmp);
         auto drop = [&] {
             std::error_code rm;
             fs::remove(table_tmp, rm);
@@ -103,7 +112,14 @@ public:
         if (st && !map_.empty()) st = write_world_map(light->map, map_tmp.string());
         if (!st) {
             drop();
-            return fail(st);
+            // The message names the files given, not their temporaries.
+            std::string why = st.error();
+            for (const auto& [tmp, given] : {std::pair{table_tmp, out_}, std::pair{map_tmp, map_}}) {
+                const std::string name = tmp.filename().string(), shown = fs::path(given).filename().string();
+                for (size_t at; !name.empty() && (at = why.find(name)) != std::string::npos;)
+                    why.replace(at, name.size(), shown);
+            }
+            return fail(why);
         }
         std::error_code mv;
         if (!map_.empty()) fs::rename(map_tmp, map_, mv);
@@ -112,33 +128,20 @@ public:
             drop();
             return fail("cannot write '" + out_ + "': " + mv.message());
         }
+        unregister_temporary(table_tmp);
+        if (!map_tmp.empty()) unregister_temporary(map_tmp);
         log_info("wrote the world's light table " + out_ + (map_.empty() ? "" : " and its map " + map_));
         return 0;
     }
 
 private:
-    // True where `path` does not exist or is a file ecoat wrote (its marker
-    // attribute set).
-    static bool ours(const std::string& path, const char* marker)
-    {
-        std::error_code ec;
-        if (!fs::exists(path, ec)) return true;
-        auto in = OIIO::ImageInput::open(path);
-        const bool mine = in && in->spec().get_int_attribute(marker, 0) == 1;
-        if (in) in->close();
-        return mine;
-    }
-
-    // A temporary name beside `path`, for this process.
-    static fs::path partial(const std::string& path)
-    {
-        const fs::path p(path);
-        return p.parent_path() / (".partial-" + std::to_string(::getpid()) + "-" + p.filename().string());
-    }
+    // A unique temporary name beside `path`.
+    static fs::path partial(const std::string& path) { return temporary_name_for(path); }
 
     std::string image_, color_, rotation_, out_, map_, colorspace_, ocio_config_;
     double strength_ = 1.0;
     int resolution_ = 256;
+    bool overwrite_ = false;
 };
 
 }  // namespace

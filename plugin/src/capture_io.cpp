@@ -14,6 +14,8 @@
 #include <filesystem>
 #include <sstream>
 
+#include "atomic_image.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/log.h"
 #include "exr_header.h"
 
@@ -219,7 +221,8 @@ Result<Photo> read_photo(const std::string& path, const ColorConverter& color, c
 {
     using R = Result<Photo>;
     std::error_code ec;
-    if (!fs::is_regular_file(path, ec)) return R::failure("cannot read photo '" + path + "': no such file");
+    if (std::string why = input_file_problem(path); !why.empty())
+        return R::failure("cannot read photo '" + path + "': " + why);
     if (std::string problem = exr_file_problem(path); !problem.empty())
         return R::failure("cannot read photo '" + path + "': " + problem);
     OIIO::ImageBuf buf(path);
@@ -270,25 +273,16 @@ Status write_photo(const std::string& path, const Photo& photo, SimulateCaptureO
         spec.attribute("oiio:ColorSpace", "sRGB");
         if (format == F::jpg) spec.attribute("Compression", "jpeg:95");
     }
-    fs::path target(path);
-    std::string tmp_name = ".";
-    tmp_name += target.filename().string();
-    tmp_name += ".partial";
-    tmp_name += target.extension().string();
-    fs::path tmp = target.parent_path() / tmp_name;
-    auto out = OIIO::ImageOutput::create(tmp.string());
+    auto file = AtomicFile::open(path);
+    if (!file) return Status::failure(file.error());
+    AtomicFileProxy proxy(*file);
+    auto out = OIIO::ImageOutput::create(path);
     if (!out) return Status::failure("cannot write '" + path + "': no writer for this extension");
-    if (!out->open(tmp.string(), spec) || !out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()) ||
-        !out->close()) {
-        std::string err = out->geterror();
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        return Status::failure("cannot write '" + path + "': " + err);
-    }
-    std::error_code ec;
-    fs::rename(tmp, target, ec);
-    if (ec) return Status::failure("cannot write '" + path + "': " + ec.message());
-    return {};
+    if (!out->set_ioproxy(&proxy) || !out->open(path, spec) ||
+        !out->write_image(OIIO::TypeDesc::FLOAT, pixels.data()))
+        file->fail(out->geterror());
+    if (!out->close()) file->fail(out->geterror());
+    return file->commit();
 }
 
 bool homography(const std::array<Point2, 4>& from, const std::array<Point2, 4>& to, std::array<double, 9>& h)

@@ -18,9 +18,11 @@
 #include <mutex>
 #include <random>
 #include <thread>
+#include <vector>
 
 #include "capture_io.h"
 #include "ecoat/angles.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/capture.h"
 #include "ecoat/log.h"
 
@@ -273,23 +275,62 @@ Status write_table(const std::string& path, const std::vector<std::string>& file
                    const std::vector<Sample>& samples, const std::vector<double>& exposures,
                    const std::vector<std::string>& corners)
 {
-    std::string tmp = path + ".partial";
-    {
-        std::ofstream out(tmp);
-        if (!out) return Status::failure("cannot write '" + path + "'");
-        out << "file,theta_i,phi_i,theta_v,phi_v,exposure,corners\n";
-        char buf[512];
-        for (size_t k = 0; k < files.size(); ++k) {
-            const Sample& s = samples[k];
-            std::snprintf(buf, sizeof buf, "%s,%.6f,%.6f,%.6f,%.6f,%.9g,%s\n", files[k].c_str(), s.theta_i,
-                          s.phi_i, s.theta_v, s.phi_v, exposures[k], corners[k].c_str());
-            out << buf;
-        }
-        if (!out.flush()) return Status::failure("cannot write '" + path + "'");
+    std::string text = "file,theta_i,phi_i,theta_v,phi_v,exposure,corners\n";
+    char buf[512];
+    for (size_t k = 0; k < files.size(); ++k) {
+        const Sample& s = samples[k];
+        std::snprintf(buf, sizeof buf, "%s,%.6f,%.6f,%.6f,%.6f,%.9g,%s\n", files[k].c_str(), s.theta_i,
+                      s.phi_i, s.theta_v, s.phi_v, exposures[k], corners[k].c_str());
+        text += buf;
     }
+    return write_file_atomically(path, text);
+}
+
+// Removes an earlier capture (now at `old`): the names simulate_capture
+// writes, regular files only; anything else stays, and so does the folder.
+void remove_capture(const fs::path& old)
+{
     std::error_code ec;
-    fs::rename(tmp, path, ec);
-    if (ec) return Status::failure("cannot write '" + path + "': " + ec.message());
+    if (!fs::is_regular_file(fs::symlink_status(old / kCaptureMarker, ec))) {
+        fs::remove_all(old, ec);  // a stranger's folder, replaced as told (--overwrite)
+        return;
+    }
+    auto ours = [](const std::string& name) {
+        const size_t dot = name.find('.');
+        return dot == 4 && name.find_first_not_of("0123456789") == 4 &&
+               (name.substr(dot) == ".png" || name.substr(dot) == ".jpg" || name.substr(dot) == ".exr");
+    };
+    for (const char* sub : {"photos", "white"}) {
+        std::vector<fs::path> files;
+        for (fs::directory_iterator it(old / sub, ec), end; !ec && it != end; it.increment(ec))
+            if (ours(it->path().filename().string()) && fs::is_regular_file(it->symlink_status(ec)))
+                files.push_back(it->path());
+        for (const auto& f : files) fs::remove(f, ec);
+        fs::remove(old / sub, ec);  // only if now empty
+    }
+    for (const char* name : {"captures.csv", "white.csv", kCaptureMarker})
+        if (fs::is_regular_file(fs::symlink_status(old / name, ec))) fs::remove(old / name, ec);
+    fs::remove(old, ec);  // only if now empty
+}
+
+// `target` may be absent, an empty folder, or an earlier capture; anything
+// else only with `overwrite`. Never the folder one works in.
+Status capture_target(const fs::path& target, const std::string& dir, bool overwrite)
+{
+    std::error_code ec;
+    const std::string refused = "cannot write the capture into '" + dir + "': ";
+    const fs::path cwd = fs::current_path(ec).lexically_normal();
+    if (!ec) {
+        auto [t, c] = std::mismatch(target.begin(), target.end(), cwd.begin(), cwd.end());
+        if (t == target.end()) return Status::failure(refused + "it is the current folder or holds it");
+    }
+    const fs::file_status st = fs::symlink_status(target, ec);
+    if (!fs::exists(st)) return {};
+    if (!fs::is_directory(st)) return Status::failure(refused + "it exists and is not a folder");
+    if (fs::is_empty(target, ec) || overwrite) return {};
+    if (!fs::is_regular_file(fs::symlink_status(target / kCaptureMarker, ec)))
+        return Status::failure(refused + "the folder exists and is not a simulated capture (no " +
+                               kCaptureMarker + "); name a new or empty folder, or give --overwrite");
     return {};
 }
 
@@ -317,9 +358,31 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
             "the camera must be at least 10 tiles and the light 3 tiles away from the sample");
 
     std::error_code ec;
-    fs::create_directories(fs::path(dir) / "photos", ec);
-    if (o.white_reference) fs::create_directories(fs::path(dir) / "white", ec);
+    fs::path target = fs::absolute(dir, ec).lexically_normal();
+    if (target.filename().empty()) target = target.parent_path();
+    if (Status st = capture_target(target, dir, o.overwrite); !st) return st;
+    remove_stale_temporaries(target);
+    const fs::path build = temporary_name_for(target.string());
+    struct Cleanup {
+        fs::path path;
+        bool keep = false;
+        ~Cleanup()
+        {
+            std::error_code rm;
+            if (!keep) fs::remove_all(path, rm);
+            unregister_temporary(path);
+        }
+    } cleanup{build};
+    register_temporary(build);  // removed if the process is told to stop
+    fs::create_directories(build / "photos", ec);
+    if (!ec && o.white_reference) fs::create_directories(build / "white", ec);
     if (ec) return Status::failure("cannot create '" + dir + "': " + ec.message());
+    // Messages name the folder given, not the temporary one.
+    auto named = [&](std::string message) {
+        for (size_t at; (at = message.find(build.string())) != std::string::npos;)
+            message.replace(at, build.string().size(), target.string());
+        return Status::failure(message);
+    };
 
     // One photo per distinct light/camera pair: a plan can list one pair more
     // than once (bivariate anisotropic lists the pair at the normal once per
@@ -358,14 +421,14 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
             float tile_max = 0.f;
             Photo photo = render(shot, tile_max);
             auto e = expose_and_write(std::move(photo), tile_max, o, 2 * std::uint64_t(k),
-                                      (fs::path(dir) / files[k]).string(), *color);
+                                      (build / files[k]).string(), *color);
             Result<double> we = 1.0;
             if (e && o.white_reference) {
                 shot.model = nullptr;
                 white_files[k] = std::string("white/") + name;
                 Photo white = render(shot, tile_max);
                 we = expose_and_write(std::move(white), tile_max, o, 2 * std::uint64_t(k) + 1,
-                                      (fs::path(dir) / white_files[k]).string(), *color);
+                                      (build / white_files[k]).string(), *color);
             }
             std::lock_guard<std::mutex> lock(mutex);
             if (!e || !we) {
@@ -383,15 +446,19 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
     worker();
     for (auto& t : pool) t.join();
-    if (!error.empty()) return Status::failure(error);
-    if (Status st = write_table((fs::path(dir) / "captures.csv").string(), files, shots, exposures, corners);
-        !st)
-        return st;
+    if (!error.empty()) return named(error);
     if (o.white_reference)
-        if (Status st = write_table((fs::path(dir) / "white.csv").string(), white_files, shots,
-                                    white_exposures, corners);
+        if (Status st =
+                write_table((build / "white.csv").string(), white_files, shots, white_exposures, corners);
             !st)
-            return st;
+            return named(st.error());
+    if (Status st = write_table((build / "captures.csv").string(), files, shots, exposures, corners); !st)
+        return named(st.error());
+    if (Status st = write_file_atomically((build / kCaptureMarker).string(), "ecoat simulate-capture\n"); !st)
+        return named(st.error());
+    if (Status st = capture_target(target, dir, o.overwrite); !st) return st;  // again: time has passed
+    if (Status st = place_folder(build, target, "captures.csv", remove_capture); !st) return st;
+    cleanup.keep = true;
     return {};
 }
 

@@ -6,6 +6,8 @@
 // its own reflectance. Each flake reflects in a narrow lobe about its normal.
 #include "ecoat/coating_model.h"
 
+#include "ecoat/atomic_file.h"
+
 #include "shading.h"
 
 #include <algorithm>
@@ -219,6 +221,8 @@ std::vector<std::string> coating_preset_names()
 Result<ModelParameters> read_model_parameters(const std::string& path)
 {
     using R = Result<ModelParameters>;
+    if (std::string why = input_file_problem(path); !why.empty())
+        return R::failure("model parameters '" + path + "': " + why);
     std::ifstream f(path);
     if (!f) return R::failure("model parameters '" + path + "': file not found or unreadable");
     nlohmann::json j;

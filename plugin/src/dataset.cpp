@@ -1,5 +1,7 @@
 #include "ecoat/dataset.h"
 
+#include "atomic_image.h"
+
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imageio.h>
@@ -156,16 +158,16 @@ Status write_dataset(const Dataset& d, const std::string& path)
 
     // Assemble the atlas one row of tiles at a time.
     std::vector<float> scan(size_t(cols) * tw * th * 3);
-    fs::path target(path);
-    std::string tmp_name = ".";  // (not "." + string: GCC 12 warns falsely, -Wrestrict)
-    tmp_name += target.filename().string();
-    tmp_name += ".partial.exr";
-    fs::path tmp = target.parent_path() / tmp_name;
+    // Through an AtomicFile (atomic_image.h): the target is replaced only by
+    // a whole file, and a full disk stops the write with its cause.
+    auto file = AtomicFile::open(path);
+    if (!file) return Status::failure(file.error());
+    AtomicFileProxy proxy(*file);
     auto out = OIIO::ImageOutput::create("openexr");
     if (!out) return Status::failure("cannot write '" + path + "': OpenEXR output unavailable");
-    if (!out->open(tmp.string(), spec))
+    if (!out->set_ioproxy(&proxy) || !out->open(path, spec))
         return Status::failure("cannot write '" + path + "': " + out->geterror());
-    for (int r = 0; r < rows; ++r) {
+    for (int r = 0; r < rows && !file->failed(); ++r) {
         std::fill(scan.begin(), scan.end(), 0.f);
         for (int c = 0; c < cols; ++c) {
             int s = r * cols + c;
@@ -174,23 +176,11 @@ Status write_dataset(const Dataset& d, const std::string& path)
                 std::copy_n(d.texel(s, 0, y), size_t(tw) * 3,
                             scan.data() + (size_t(y) * cols * tw + size_t(c) * tw) * 3);
         }
-        if (!out->write_scanlines(r * th, (r + 1) * th, 0, TypeDesc::FLOAT, scan.data())) {
-            std::string err = out->geterror();
-            out->close();
-            std::error_code ec;
-            fs::remove(tmp, ec);
-            return Status::failure("cannot write '" + path + "': " + err);
-        }
+        if (!out->write_scanlines(r * th, (r + 1) * th, 0, TypeDesc::FLOAT, scan.data()))
+            file->fail(out->geterror());
     }
-    if (!out->close()) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        return Status::failure("cannot write '" + path + "': " + out->geterror());
-    }
-    std::error_code ec;
-    fs::rename(tmp, target, ec);
-    if (ec) return Status::failure("cannot write '" + path + "': " + ec.message());
-    return {};
+    if (!out->close()) file->fail(out->geterror());
+    return file->commit();
 }
 
 struct DatasetReader::Input {

@@ -23,6 +23,7 @@
 
 #include "capture_io.h"
 #include "ecoat/angles.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/capture.h"
 #include "ecoat/log.h"
 #include "ecoat/lookup.h"
@@ -183,6 +184,9 @@ std::string json_text(const nlohmann::json& v)
 Result<Table> read_table(const std::string& path)
 {
     using R = Result<Table>;
+    // Only a regular file: a FIFO would block the read for ever.
+    if (std::string why = input_file_problem(path); !why.empty())
+        return R::failure("cannot read table '" + path + "': " + why);
     std::ifstream in(path, std::ios::binary);
     if (!in) return R::failure("cannot read table '" + path + "'");
     std::stringstream ss;
@@ -921,6 +925,15 @@ Result<Dataset> import_utia(const std::string& dir, const UtiaOptions& u)
     o.calibration = u.scale;
     o.threads = u.threads;
     return import_table(table, o, *color);
+}
+
+Result<std::vector<std::string>> table_files(const std::string& path)
+{
+    auto table = read_table(path);
+    if (!table) return Result<std::vector<std::string>>::failure(table.error());
+    std::vector<std::string> files;
+    for (const Row& r : table->rows) files.push_back(r.file);
+    return files;
 }
 
 Result<Dataset> import_images(const ImportImagesOptions& o)

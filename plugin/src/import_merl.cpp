@@ -16,6 +16,7 @@
 #include <fstream>
 #include <vector>
 
+#include "ecoat/atomic_file.h"
 #include "ecoat/capture.h"
 #include "ecoat/log.h"
 
@@ -45,6 +46,8 @@ Result<Dataset> import_merl(const std::string& path, const PlanOptions& plan, in
         plan.representation != Representation::bivariate_isotropic)
         return R::failure(at +
                           ": MERL data are isotropic; the plan must be isotropic or bivariate-isotropic");
+    if (std::string why = input_file_problem(path); !why.empty())
+        return R::failure("cannot read " + at + ": " + why);
     std::ifstream in(path, std::ios::binary);
     if (!in) return R::failure("cannot read " + at);
     std::int32_t dims[3];

@@ -10,6 +10,7 @@
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <cmath>
@@ -22,6 +23,8 @@
 #include <sstream>
 #include <vector>
 
+#include "atomic_image.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/closure_fit.h"
 #include "ecoat/log.h"
 #include "ecoat/native_fit.h"
@@ -52,8 +55,7 @@ bool is_pack_file_name(const std::string& name)
 {
     if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_corners.exr" ||
         name == "ecoat_pattern.exr" || name == "ecoat_means.exr" || name == kFlakeNormalFile ||
-        name == kFlakeColorFile || name == kFlakeRoughnessFile || name == kViewColorFile ||
-        name.rfind(".partial-", 0) == 0)
+        name == kFlakeColorFile || name == kFlakeRoughnessFile || name == kViewColorFile)
         return true;
     const std::string prefix = "ecoat_atlas_", suffix = ".exr";
     if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
@@ -63,25 +65,52 @@ bool is_pack_file_name(const std::string& name)
     return number.find_first_not_of("0123456789") == std::string::npos;
 }
 
-// Files in `dir` that ecoat did not write (at most a few, for a message);
-// fails when the folder cannot be listed.
-Result<std::vector<std::string>> foreign_entries(const fs::path& dir)
+// Entries of `dir` that ecoat did not write. An ecoat pack is recognised by
+// its manifest, a regular file: the names its "files" lists (and the
+// manifest) are ecoat's, nothing else; where the manifest does not parse (a
+// damaged pack, which the add-on's cache remakes) ecoat's own file names.
+// `partial`: one of pack's own temporary folders, which may have no manifest
+// yet. Symbolic links are never ecoat's. Fails when the folder cannot be listed.
+Result<std::vector<std::string>> foreign_entries(const fs::path& dir, bool partial = false)
 {
-    std::vector<std::string> foreign;
+    using R = Result<std::vector<std::string>>;
     std::error_code ec;
-    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-        const std::string name = it->path().filename().string();
-        if (!is_pack_file_name(name) || !it->is_regular_file(ec)) foreign.push_back(name);
+    std::vector<std::string> foreign;
+    const fs::path manifest = dir / "ecoat_pack.json";
+    const bool has_manifest = fs::is_regular_file(fs::symlink_status(manifest, ec));
+    std::vector<std::string> listed;
+    bool parsed = false;
+    if (has_manifest) {
+        std::ifstream in(manifest, std::ios::binary);
+        const auto j = nlohmann::json::parse(in, nullptr, false);
+        if (j.is_object() && j.contains("files") && j["files"].is_object()) {
+            parsed = true;
+            for (const auto& [name, record] : j["files"].items()) listed.push_back(name);
+            listed.push_back("ecoat_pack.json");
+        }
     }
-    if (ec) return Result<std::vector<std::string>>::failure(ec.message());
+    std::vector<std::string> names;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        names.push_back(it->path().filename().string());
+        std::error_code st_ec;
+        const bool regular = fs::is_regular_file(it->symlink_status(st_ec));
+        const std::string& name = names.back();
+        const bool ours =
+            parsed ? std::find(listed.begin(), listed.end(), name) != listed.end() : is_pack_file_name(name);
+        if (!regular || !ours) foreign.push_back(name);
+    }
+    if (ec) return R::failure(ec.message());
+    if (!has_manifest && !partial && !names.empty() && foreign.empty())
+        foreign.push_back("no ecoat_pack.json");
     return foreign;
 }
 
-// Removes a folder that holds only what ecoat writes; anything else stays.
-void remove_pack_folder(const fs::path& dir)
+// Removes what ecoat wrote in a folder that holds only that; anything else
+// stays, and so does the folder.
+void remove_pack_folder(const fs::path& dir, bool partial = false)
 {
     std::error_code ec;
-    auto foreign = foreign_entries(dir);
+    auto foreign = foreign_entries(dir, partial);
     if (!foreign || !foreign->empty()) return;
     std::vector<fs::path> files;
     for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
@@ -101,6 +130,14 @@ Result<fs::path> pack_target(const std::string& out_dir)
     if (target.filename().empty()) target = target.parent_path();  // "dir/" or "."
     if (target == target.root_path())
         return R::failure("cannot pack into '" + out_dir + "': a pack needs a folder of its own");
+    // The folder one works in (or one above it) is never replaced: `--out .`.
+    const fs::path cwd = fs::current_path(ec).lexically_normal();
+    if (!ec) {
+        auto [t, c] = std::mismatch(target.begin(), target.end(), cwd.begin(), cwd.end());
+        if (t == target.end())
+            return R::failure("cannot pack into '" + out_dir +
+                              "': it is the current folder or holds it; name a folder of its own");
+    }
     const fs::file_status st = fs::symlink_status(target, ec);
     if (!fs::exists(st)) return target;
     const std::string refused = "cannot pack into '" + out_dir + "': ";
@@ -143,7 +180,7 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
         const long id = std::strtol(pid.c_str(), nullptr, 10);
         if (id == ::getpid() || (::kill(pid_t(id), 0) != 0 && errno == ESRCH)) stale.push_back(it->path());
     }
-    for (const auto& p : stale) remove_pack_folder(p);
+    for (const auto& p : stale) remove_pack_folder(p, true);
     fs::path dir = parent / (prefix + std::to_string(::getpid()));
     if (!fs::create_directory(dir, ec) || ec)
         return Result<fs::path>::failure(
@@ -152,33 +189,14 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
     return dir;
 }
 
-// Moves the finished pack into place: a plain rename where nothing is, an
-// atomic exchange with an earlier pack (whose files are then removed).
+// Moves the finished pack into place (place_folder): renamed where nothing
+// is, moved file by file into an empty folder (which keeps its mode and
+// owner), atomically exchanged with an earlier pack (whose files are then
+// removed).
 Status move_pack_into_place(const fs::path& dir, const fs::path& target, const std::string& out_dir)
 {
-    std::error_code ec;
     if (auto checked = pack_target(out_dir); !checked) return Status::failure(checked.error());
-    if (!fs::exists(fs::symlink_status(target, ec)) || fs::is_empty(target, ec)) {
-        fs::rename(dir, target, ec);  // replaces an empty folder
-        if (ec) return Status::failure("cannot move the pack into '" + out_dir + "': " + ec.message());
-        return {};
-    }
-    if (::renameat2(AT_FDCWD, dir.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0) {
-        // No exchange on this file system: the old pack aside, the new in.
-        const fs::path aside = dir.string() + "-old";
-        fs::rename(target, aside, ec);
-        if (ec) return Status::failure("cannot replace the pack in '" + out_dir + "': " + ec.message());
-        fs::rename(dir, target, ec);
-        if (ec) {
-            std::error_code back;
-            fs::rename(aside, target, back);
-            return Status::failure("cannot move the pack into '" + out_dir + "': " + ec.message());
-        }
-        remove_pack_folder(aside);
-        return {};
-    }
-    remove_pack_folder(dir);  // now the earlier pack
-    return {};
+    return place_folder(dir, target, "ecoat_pack.json", [](const fs::path& old) { remove_pack_folder(old); });
 }
 
 // ---- Checked writes --------------------------------------------------------
@@ -189,27 +207,6 @@ double free_bytes(const fs::path& dir)
     struct statvfs v {};
     if (::statvfs(dir.c_str(), &v) != 0) return -1.0;
     return double(v.f_bavail) * double(v.f_frsize);
-}
-
-// Writes `text` to `path`, every byte checked, flushed to the disk.
-Status write_file_checked(const fs::path& path, const std::string& text)
-{
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0) return Status::failure("cannot write '" + path.string() + "': " + std::strerror(errno));
-    size_t done = 0;
-    while (done < text.size()) {
-        ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) {
-            const std::string why = n < 0 ? std::strerror(errno) : "nothing written";
-            ::close(fd);
-            return Status::failure("cannot write '" + path.string() + "': " + why);
-        }
-        done += size_t(n);
-    }
-    if (::fsync(fd) != 0 || ::close(fd) != 0)
-        return Status::failure("cannot write '" + path.string() + "': " + std::strerror(errno));
-    return {};
 }
 
 // One axis of the grid as the shader's inputs NAME_kind, NAME_count and
@@ -241,11 +238,11 @@ double texture_bytes_bound(const ImageSpec& spec, bool mipmap)
 
 Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
 {
-    fs::path tmp = target.parent_path() / (".partial-" + target.filename().string());
-    // OpenEXR's tile writer deadlocks when a write fails (OpenEXR 3.1: a full
-    // disk hangs `pack` for ever), so a texture is written only where it fits
-    // whatever its compression.
-    const double need = texture_bytes_bound(image.spec(), mipmap), free = free_bytes(target.parent_path());
+    // A clear message before the work where the disk surely cannot hold the
+    // texture; a disk that fills during the write (another process, a
+    // file-size limit) is caught by the AtomicFile (atomic_image.h).
+    const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
+    const double need = texture_bytes_bound(image.spec(), mipmap), free = free_bytes(folder);
     if (free >= 0.0 && free < need) {
         std::ostringstream m;
         m.precision(3);
@@ -253,43 +250,27 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
           << free / 1e6 << " MB free, the texture may take up to " << need / 1e6 << " MB)";
         return Status::failure(m.str());
     }
+    auto file = AtomicFile::open(target.string());
+    if (!file) return Status::failure(file.error());
+    AtomicFileProxy proxy(*file);
     ImageSpec config;
     config.attribute("maketx:fileformatname", "openexr");
     config.attribute("maketx:nomipmap", mipmap ? 0 : 1);
     config.attribute("maketx:filtername", "box");
     config.attribute("compression", "zip");
     config.attribute("wrapmodes", "clamp,clamp");
+    set_ioproxy_attribute(config, &proxy);
     std::ostringstream messages;
-    if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, image, tmp.string(), config,
+    if (!OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, image, target.string(), config,
                                           &messages)) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        return Status::failure("cannot write texture '" + target.filename().string() +
-                               "': " + OIIO::geterror() + " " + messages.str());
+        // OpenImageIO 2.4's maketx writes the whole texture to the proxy, then
+        // tries to rename a temporary file it never made: that failure alone
+        // is expected.
+        const std::string why = OIIO::geterror();
+        if (why.find("Could not rename") == std::string::npos || proxy.size() == 0)
+            file->fail(why + " " + messages.str());
     }
-    // Read back: the header, and the last MIP level's pixels (the end of the file).
-    auto in = OIIO::ImageInput::open(tmp.string());
-    bool readable = in && in->spec().width == image.spec().width && in->spec().height == image.spec().height;
-    if (readable) {
-        int levels = 0;
-        while (in->seek_subimage(0, levels)) ++levels;
-        readable = levels > 0 && in->seek_subimage(0, levels - 1);
-        std::vector<float> last(readable ? in->spec().image_pixels() * in->spec().nchannels : 0);
-        readable =
-            readable && in->read_image(0, levels - 1, 0, in->spec().nchannels, TypeDesc::FLOAT, last.data());
-    }
-    if (in) in->close();
-    if (!readable) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        return Status::failure("cannot write texture '" + target.filename().string() +
-                               "': the written file does not read back (disk full?)");
-    }
-    std::error_code ec;
-    fs::rename(tmp, target, ec);
-    if (ec)
-        return Status::failure("cannot write texture '" + target.filename().string() + "': " + ec.message());
-    return {};
+    return file->commit();
 }
 
 namespace {
@@ -522,11 +503,17 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         bool keep = false;
         ~Cleanup()
         {
-            if (!keep) remove_pack_folder(path);
+            if (!keep) remove_pack_folder(path, true);
+            unregister_temporary(path);
         }
     } cleanup{dir};
+    register_temporary(dir);  // removed if the process is told to stop
+    // Messages name the pack's folder, not the temporary one it is built in.
     auto in_pack = [&](const Status& st) {
-        return Status::failure("cannot pack into '" + out_dir + "': " + st.error());
+        std::string why = st.error();
+        for (size_t at; (at = why.find(dir.string())) != std::string::npos;)
+            why.replace(at, dir.string().size(), target.string());
+        return Status::failure("cannot pack into '" + out_dir + "': " + why);
     };
 
     log_info("packing " + std::to_string(d.slot_count()) + " images into " + std::to_string(pl.pages) +
@@ -737,13 +724,27 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         {"native", *native_inputs},
         {"files", files},
     };
-    fs::path manifest = dir / "ecoat_pack.json";
-    fs::path tmp = dir / ".partial-ecoat_pack.json";
-    if (Status st = write_file_checked(tmp, j.dump(2) + "\n"); !st) return in_pack(st);
-    fs::rename(tmp, manifest, ec);
-    if (ec) return Status::failure("cannot write '" + manifest.string() + "': " + ec.message());
+    const fs::path manifest = dir / "ecoat_pack.json";
+    if (Status st = write_file_atomically(manifest.string(), j.dump(2) + "\n"); !st) return in_pack(st);
     if (Status st = move_pack_into_place(dir, target, out_dir); !st) return st;
     cleanup.keep = true;
+    return {};
+}
+
+}  // namespace
+
+namespace {
+
+// The manifest is JSON, whose text is UTF-8: a path that is not is refused
+// by name, before any work.
+Status check_utf8(const std::string& path, const std::string& what)
+{
+    try {
+        (void)nlohmann::json(path).dump();
+    } catch (const nlohmann::json::exception&) {
+        return Status::failure("cannot pack " + what + " '" + path +
+                               "': the name is not valid UTF-8 (the manifest records it); rename it");
+    }
     return {};
 }
 
@@ -752,6 +753,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
 Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::string& source_path,
                     const LookupOptions& options, const PackOptions& pack)
 {
+    if (Status st = check_utf8(source_path, "the dataset"); !st) return st;
+    if (Status st = check_utf8(out_dir, "into"); !st) return st;
     const size_t per_slot = size_t(d.header.tile_width) * d.header.tile_height * 3;
     auto load = [&](int first, int count, std::vector<float>& out) {
         out.assign(d.texels.begin() + long(first * per_slot),
@@ -764,6 +767,8 @@ Status pack_dataset(const Dataset& d, const std::string& out_dir, const std::str
 Status pack_dataset_file(const std::string& path, const std::string& out_dir, const LookupOptions& options,
                          const PackOptions& pack)
 {
+    if (Status st = check_utf8(path, "the dataset"); !st) return st;
+    if (Status st = check_utf8(out_dir, "into"); !st) return st;
     auto reader = DatasetReader::open(path);
     if (!reader) return Status::failure(reader.error());
     auto load = [&](int first, int count, std::vector<float>& out) {

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <filesystem>
 
+#include "atomic_image.h"
+
 namespace ecoat {
 
 namespace fs = std::filesystem;
@@ -69,31 +71,14 @@ Status write_preview_png(const Image& image, const std::string& path)
     OIIO::ImageBuf scaled = OIIO::ImageBufAlgo::mul(buf, scale);
     OIIO::ImageBuf display = OIIO::ImageBufAlgo::colorconvert(scaled, "linear", "sRGB");
     if (display.has_error()) return Status::failure("preview '" + path + "': " + display.geterror());
-    fs::path target(path);
-    fs::path tmp = target.parent_path() / (".partial-" + target.filename().string());
-    auto failed = [&](const std::string& why) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        return Status::failure("cannot write preview '" + path + "': " + why);
-    };
-    if (!display.write(tmp.string(), OIIO::TypeDesc::UINT8, "png")) return failed(display.geterror());
-    // The PNG writer does not always notice a full disk: the file is read
-    // back and compared, byte for byte, with what was meant to be written.
-    const OIIO::ImageSpec& want = display.spec();
-    std::vector<unsigned char> expected(size_t(want.width) * want.height * 3), found(expected.size());
-    if (!display.get_pixels(display.roi(), OIIO::TypeDesc::UINT8, expected.data()))
-        return failed(display.geterror());
-    auto in = OIIO::ImageInput::open(tmp.string());
-    bool same = in && in->spec().width == want.width && in->spec().height == want.height &&
-                in->spec().nchannels == 3 &&
-                in->read_image(0, 0, 0, 3, OIIO::TypeDesc::UINT8, found.data()) && found == expected;
-    if (in) in->close();
-    OIIO::geterror();  // a failed open leaves its message here: the one below says it all
-    if (!same) return failed("the written file does not read back as written (disk full?)");
-    std::error_code ec;
-    fs::rename(tmp, target, ec);
-    if (ec) return Status::failure("cannot write preview '" + path + "': " + ec.message());
-    return {};
+    auto file = AtomicFile::open(path);
+    if (!file) return Status::failure(file.error());
+    AtomicFileProxy proxy(*file);
+    // Marks the file as ecoat's, so that a later thumbnail may replace it.
+    display.specmod().attribute("ecoat:thumbnail", "1");
+    display.set_write_ioproxy(&proxy);
+    if (!display.write(path, OIIO::TypeDesc::UINT8, "png")) file->fail(display.geterror());
+    return file->commit();
 }
 
 }  // namespace ecoat

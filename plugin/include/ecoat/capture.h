@@ -91,6 +91,10 @@ struct ImportImagesOptions {
 /// table. Every failure names the file and the row.
 Result<Dataset> import_images(const ImportImagesOptions& options);
 
+/// The photo files a table names (resolved as import_images resolves them),
+/// so that an output is never one of them.
+Result<std::vector<std::string>> table_files(const std::string& table);
+
 /// The MERL BRDF file (Matusik et al. 2003): int32 dims 90, 90, 180 (theta_h
 /// index square-root mapped, theta_d, phi_d over [0, 180)), then R, G, B
 /// planes of float64 scaled by 1/1500, 1.15/1500, 1.66/1500. Resampled onto
@@ -133,13 +137,22 @@ struct SimulateCaptureOptions {
     bool white_reference = true;         ///< also photograph a white sample (white.csv)
     ColorOptions color;                  ///< for the sRGB encoding of png/jpg
     int threads = 0;
+    /// Replace a non-empty folder that is not an earlier simulated capture.
+    bool overwrite = false;
 };
+
+/// The marker file of a folder simulate_capture made.
+inline constexpr const char* kCaptureMarker = ".ecoat-capture";
 
 /// Writes `dir`/photos/NNNN.ext and `dir`/captures.csv (file, angles,
 /// exposure, and the tile's true corners in the photo, which `import images
 /// --corners` reads), and with a white reference `dir`/white/NNNN.ext and
 /// `dir`/white.csv, one photograph per distinct light/camera pair of the plan
-/// (a pair the plan lists twice is photographed once).
+/// (a pair the plan lists twice is photographed once). All of it is built in
+/// a temporary folder beside `dir` and moved into place at the end
+/// (place_folder): `dir` may be absent, an empty folder (filled), or an
+/// earlier capture (its marker file kCaptureMarker; replaced); anything else
+/// is refused unless `overwrite`.
 Status simulate_capture(const SimulateCaptureOptions& options, const std::string& dir);
 
 }  // namespace ecoat

@@ -1,0 +1,472 @@
+"""Faults under every writer of the command line (docs/robustness.md).
+
+Real files, real processes, nothing mocked. Each writer of `WRITERS` is run
+against a full file system (a small tmpfs, where this machine lets us mount
+one), a file-size limit (RLIMIT_FSIZE, which always works), SIGTERM and SIGKILL
+in the middle of its write, and its own inputs as --out. After each: the exit
+code, a message naming the output, the previous output byte for byte as it was,
+and no temporary left beside it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import resource
+import signal
+import stat
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ECOAT, run_ecoat
+
+# ---- Inputs shared by the writers ---------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("fault-inputs")
+    made = {}
+    dataset = base / "lambert.exr"
+    r = run_ecoat(*"--log-level warning synth --preset lambert --tile-size 8 --out".split(), str(dataset))
+    assert r.returncode == 0, r.stderr
+    made["dataset"] = dataset
+    btf = base / "btf.exr"
+    r = run_ecoat(
+        *"--log-level warning synth --preset metallic --representation btf --tile-size 2 --out".split(), str(btf)
+    )
+    assert r.returncode == 0, r.stderr
+    made["btf"] = btf
+    # A MERL file of the published layout (int32 90 90 180, three float64 planes).
+    merl = base / "white.binary"
+    n = 90 * 90 * 180
+    with merl.open("wb") as f:
+        f.write(struct.pack("<3i", 90, 90, 180))
+        f.write(np.full(3 * n, 200.0, dtype="<f8").tobytes())
+    made["merl"] = merl
+    capture = base / "capture"
+    r = run_ecoat(
+        *"--log-level warning simulate-capture --preset lambert --camera 48x36".split(),
+        *"--format png --no-white-reference --out".split(),
+        str(capture),
+    )
+    assert r.returncode == 0, r.stderr
+    made["capture"] = capture
+    made["table"] = capture / "captures.csv"
+    made["photo"] = sorted((capture / "photos").iterdir())[0]
+    params = base / "params.json"
+    params.write_text("{}")
+    made["params"] = params
+    return made
+
+
+# Each writer: (arguments given the inputs and the output, the output is a folder).
+WRITERS = {
+    "synth": (lambda i, out: ["synth", "--preset", "lambert", "--tile-size", "16", "--out", out], False),
+    "fit-specular": (lambda i, out: ["fit-specular", str(i["btf"]), "--out", out], False),
+    "import-images": (
+        lambda i, out: ["import", "images", str(i["table"]), "--tile-size", "8", "--calibration", "1", "--out", out],
+        False,
+    ),
+    "import-merl": (lambda i, out: ["import", "merl", str(i["merl"]), "--tile-size", "8", "--out", out], False),
+    "thumbnail": (lambda i, out: ["thumbnail", "synth:vmp", "--size", "96", "--out", out], False),
+    "world": (lambda i, out: ["world", "--color", "0.5,0.6,0.7", "--resolution", "16", "--out", out], False),
+    "simulate-capture": (
+        lambda i, out: [
+            *"simulate-capture --preset lambert --camera 48x36 --format png --no-white-reference --out".split(),
+            out,
+        ],
+        True,
+    ),
+    "pack": (lambda i, out: ["pack", str(i["dataset"]), "--out", out], True),
+}
+SUFFIX = {"thumbnail": ".png", "simulate-capture": "", "pack": ""}
+
+
+def out_path(folder: Path, writer: str) -> Path:
+    return folder / (writer + SUFFIX.get(writer, ".exr"))
+
+
+def args_of(writer: str, inputs: dict, out: Path) -> list[str]:
+    return ["--log-level", "warning", *WRITERS[writer][0](inputs, str(out))]
+
+
+def snapshot(path: Path) -> dict[str, str]:
+    """Every file under `path` (or `path` itself) by its SHA-256."""
+    if path.is_file():
+        return {"": hashlib.sha256(path.read_bytes()).hexdigest()}
+    return {
+        str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(path.rglob("*"))
+        if p.is_file()
+    }
+
+
+def entries(folder: Path) -> set[str]:
+    return {p.name for p in folder.iterdir()}
+
+
+def run_limited(args: list[str], fsize: int | None = None, timeout: float = 120) -> subprocess.CompletedProcess:
+    def limit():
+        if fsize is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+
+    return subprocess.run(
+        [str(ECOAT), *args], capture_output=True, text=True, timeout=timeout, preexec_fn=limit, check=False
+    )
+
+
+def make_old(writer: str, inputs: dict, folder: Path) -> tuple[Path, dict[str, str]]:
+    """A complete earlier output of `writer` in `folder`, and its snapshot."""
+    out = out_path(folder, writer)
+    r = run_limited(args_of(writer, inputs, out))
+    assert r.returncode == 0, r.stderr
+    return out, snapshot(out)
+
+
+def assert_untouched(out: Path, before: dict[str, str], names_before: set[str], r) -> None:
+    assert snapshot(out) == before, f"{out} changed: {r.stderr}"
+    assert entries(out.parent) == names_before, f"left behind: {entries(out.parent) - names_before}"
+
+
+# ---- A file-size limit and a full file system ------------------------------------
+
+
+@pytest.mark.parametrize("writer", sorted(WRITERS))
+def test_file_size_limit_fails_with_a_message_and_keeps_the_old_output(writer, inputs, tmp_path):
+    """RLIMIT_FSIZE below the size of the output's largest file: SIGXFSZ is ignored, the write
+    fails with EFBIG, exit 1 naming the output, the old output as it was, no
+    temporary left. (Before: death by SIGXFSZ, exit 153, temporaries left.)"""
+    out, before = make_old(writer, inputs, tmp_path)
+    names = entries(tmp_path)
+    # Half the largest file the writer wrote: it cannot write that one.
+    largest = max(p.stat().st_size for p in ([out] if out.is_file() else out.rglob("*")) if p.is_file())
+    r = run_limited(args_of(writer, inputs, out), fsize=largest // 2)
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    assert str(out.name) in r.stderr and ("File too large" in r.stderr or "full" in r.stderr), r.stderr
+    assert_untouched(out, before, names, r)
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    """A 2 MiB tmpfs, mounted for the test (root only); skipped, with the
+    reason, where mounting is not permitted."""
+    mount = tmp_path / "tmpfs"
+    mount.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def fill(folder: Path) -> Path:
+    """Fills the file system of `folder` to the last byte."""
+    filler = folder / "filler"
+    with open(filler, "wb", buffering=0) as f:
+        block = b"\0" * 65536
+        try:
+            while True:
+                f.write(block)
+        except OSError:
+            pass
+        try:
+            while True:
+                f.write(b"\0" * 512)
+        except OSError:
+            pass
+    return filler
+
+
+@pytest.mark.parametrize("writer", sorted(WRITERS))
+def test_full_disk_fails_with_a_message_and_keeps_the_old_output(writer, inputs, small_tmpfs):
+    """A full file system: exit 1 naming the output and the cause; the old
+    output as it was; no temporary left. (Before: synth and import merl exited 0
+    leaving an empty file, simulate-capture left empty photos, pack hung.)"""
+    out, before = make_old(writer, inputs, small_tmpfs)
+    fill(small_tmpfs)
+    names = entries(small_tmpfs)
+    r = run_limited(args_of(writer, inputs, out), timeout=60)
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    assert out.name in r.stderr and ("No space left" in r.stderr or "full" in r.stderr), r.stderr
+    assert_untouched(out, before, names, r)
+
+
+# ---- Signals in the middle of the write -----------------------------------------
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+@pytest.mark.parametrize("writer", sorted(WRITERS))
+def test_signal_mid_write_keeps_the_old_output_and_leaves_no_temporary(writer, sig, inputs, tmp_path):
+    """The signal half-way through the writer's usual run time: either it
+    finished (exit 0, a whole new output) or the old output is as it was; after
+    SIGTERM nothing of the write is left, after SIGKILL nothing once the next
+    run of the writer has cleaned up (a killed process cannot)."""
+    out, before = make_old(writer, inputs, tmp_path)
+    names = entries(tmp_path)
+    start = time.monotonic()
+    r = run_limited(args_of(writer, inputs, out))
+    took = time.monotonic() - start
+    assert r.returncode == 0, r.stderr
+    before = snapshot(out)  # the second run's output: the one to keep
+    p = subprocess.Popen([str(ECOAT), *args_of(writer, inputs, out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(took / 2)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    finished = p.returncode == 0
+    if not finished:
+        assert p.returncode in (-sig, 128 + sig), (p.returncode, err)
+        assert snapshot(out) == before
+    if sig == signal.SIGKILL and not finished:
+        r = run_limited(args_of(writer, inputs, out))
+        assert r.returncode == 0, r.stderr
+    assert entries(tmp_path) == names, f"left behind: {entries(tmp_path) - names}"
+
+
+# ---- Two writers to one path --------------------------------------------------------
+
+
+def test_two_concurrent_writers_leave_one_whole_output(tmp_path):
+    """Two synths of different seeds to one path at once: both exit 0 and the
+    file reads as one of the two outputs, every looked-up value exactly. (Before:
+    a shared temporary name; unreadable twice in 10 trials.)"""
+
+    def values(path: Path) -> str:
+        queries = "".join(f"{t} 0 {t} 180 {u} 0.5\n" for t in (0, 20, 40, 60) for u in (0.1, 0.5, 0.9))
+        r = run_ecoat("lookup", "--dataset", str(path), stdin=queries)
+        assert r.returncode == 0, r.stderr
+        return r.stdout
+
+    refs = []
+    for seed in (1, 2):
+        ref = tmp_path / f"ref{seed}.exr"
+        r = run_ecoat("synth", "--preset", "vmp", "--tile-size", "16", "--seed", str(seed), "--out", str(ref))
+        assert r.returncode == 0, r.stderr
+        refs.append(values(ref))
+    assert refs[0] != refs[1]
+    out = tmp_path / "shared.exr"
+    for _ in range(2):
+        procs = [
+            subprocess.Popen(
+                [str(ECOAT), "synth", "--preset", "vmp", "--tile-size", "16", "--seed", str(seed), "--out", str(out)],
+                stderr=subprocess.PIPE,
+            )
+            for seed in (1, 2)
+        ]
+        for p in procs:
+            _, err = p.communicate(timeout=120)
+            assert p.returncode == 0, err
+        assert values(out) in refs
+    assert entries(tmp_path) == {"ref1.exr", "ref2.exr", "shared.exr"}
+
+
+# ---- --out naming an input ------------------------------------------------------------
+
+SAME_AS_INPUT = {
+    "synth --params": lambda i: ["synth", "--preset", "vmp", "--params", str(i["params"]), "--out", str(i["params"])],
+    "fit-specular dataset": lambda i: ["fit-specular", str(i["btf"]), "--out", str(i["btf"])],
+    "import images table": lambda i: ["import", "images", str(i["table"]), "--out", str(i["table"])],
+    "import images photo": lambda i: ["import", "images", str(i["table"]), "--out", str(i["photo"])],
+    "import merl file": lambda i: ["import", "merl", str(i["merl"]), "--out", str(i["merl"])],
+    "thumbnail dataset": lambda i: ["thumbnail", str(i["dataset"]), "--out", str(i["dataset"])],
+    "world image": lambda i: ["world", "--image", str(i["dataset"]), "--out", str(i["dataset"])],
+    "pack into the dataset's folder": lambda i: ["pack", str(i["dataset"]), "--out", str(i["dataset"].parent)],
+    "simulate-capture over its --params": lambda i: [
+        *"simulate-capture --preset vmp --params".split(),
+        str(i["params"]),
+        "--out",
+        str(i["params"].parent),
+    ],
+}
+
+
+@pytest.mark.parametrize("case", sorted(SAME_AS_INPUT))
+def test_out_naming_an_input_is_refused(case, inputs):
+    """--out equal to (or holding) an input: refused with exit 2 naming it,
+    the input byte for byte as it was. (Before: import and thumbnail
+    overwrote their own inputs.)"""
+    args = SAME_AS_INPUT[case](inputs)
+    before = {k: snapshot(v) for k, v in inputs.items() if k != "capture"}
+    r = run_ecoat(*args)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert args[-1] in r.stderr and "input" in r.stderr, r.stderr
+    assert {k: snapshot(v) for k, v in inputs.items() if k != "capture"} == before
+
+
+def test_out_through_a_link_to_an_input_is_refused(inputs, tmp_path):
+    """The same file under another name (a hard link) is still the input."""
+    link = tmp_path / "other-name.binary"
+    os.link(inputs["merl"], link)
+    r = run_ecoat("import", "merl", str(inputs["merl"]), "--out", str(link))
+    assert r.returncode == 2 and str(link) in r.stderr, r.stderr
+
+
+# ---- Strangers' files and folders -----------------------------------------------------
+
+
+@pytest.mark.parametrize("writer", ["synth", "thumbnail", "import-merl", "fit-specular", "world"])
+def test_a_strangers_file_is_replaced_only_with_overwrite(writer, inputs, tmp_path):
+    """An existing file ecoat did not write: refused (exit 1, named); with
+    --overwrite replaced by a whole output."""
+    out = out_path(tmp_path, writer)
+    out.write_bytes(b"the user's own file\n")
+    r = run_ecoat(*args_of(writer, inputs, out))
+    assert r.returncode == 1 and str(out) in r.stderr and "--overwrite" in r.stderr, r.stderr
+    assert out.read_bytes() == b"the user's own file\n"
+    r = run_ecoat(*args_of(writer, inputs, out), "--overwrite")
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes() != b"the user's own file\n"
+
+
+@pytest.mark.parametrize("writer", ["synth", "thumbnail", "world"])
+def test_its_own_output_is_replaced_without_overwrite(writer, inputs, tmp_path):
+    out, before = make_old(writer, inputs, tmp_path)
+    r = run_ecoat(*args_of(writer, inputs, out))
+    assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("writer", ["simulate-capture", "pack"])
+def test_an_empty_folder_is_filled_keeping_its_mode(writer, inputs, tmp_path):
+    """A folder given as --out is filled, never replaced: its inode and mode
+    stay. (Before: pack replaced it, mode and owner lost.)"""
+    out = tmp_path / "given"
+    out.mkdir()
+    out.chmod(0o750)
+    ino = out.stat().st_ino
+    r = run_ecoat(*args_of(writer, inputs, out))
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_ino == ino and stat.S_IMODE(out.stat().st_mode) == 0o750
+    assert any(out.iterdir())
+    # And a second run replaces its own output there.
+    r = run_ecoat(*args_of(writer, inputs, out))
+    assert r.returncode == 0, r.stderr
+
+
+def test_simulate_capture_refuses_a_strangers_folder(inputs, tmp_path):
+    """(Before: an existing folder was written over.)"""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "captures.csv").write_text("the user's\n")
+    r = run_ecoat(*args_of("simulate-capture", inputs, out))
+    assert r.returncode == 1 and str(out) in r.stderr, r.stderr
+    assert (out / "captures.csv").read_text() == "the user's\n"
+
+
+@pytest.mark.parametrize("name", ["ecoat_atlas_7.exr", ".partial-x", "ecoat_pack.json"])
+def test_pack_keeps_user_files_that_look_like_its_own(name, inputs, tmp_path):
+    """A pack folder holding a user's file named like ecoat's (or a symlink
+    named ecoat_pack.json) is refused; the file stays. (Before: deleted.)"""
+    out = tmp_path / "pack"
+    r = run_ecoat("pack", str(inputs["dataset"]), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    user = out / name
+    if name == "ecoat_pack.json":
+        keep = tmp_path / "mine.json"
+        keep.write_text("{}")
+        user.unlink()
+        user.symlink_to(keep)
+    else:
+        user.write_text("mine")
+    r = run_ecoat("pack", str(inputs["dataset"]), "--out", str(out))
+    assert r.returncode == 1 and "not an ecoat pack" in r.stderr, r.stderr
+    assert user.is_symlink() if name == "ecoat_pack.json" else user.read_text() == "mine"
+
+
+def test_pack_refuses_the_current_folder(inputs, tmp_path):
+    here = tmp_path / "here"
+    here.mkdir()
+    r = subprocess.run(
+        [str(ECOAT), "pack", str(inputs["dataset"]), "--out", "."], cwd=here, capture_output=True, text=True
+    )
+    assert r.returncode == 1 and "current folder" in r.stderr, r.stderr
+    assert not any(here.iterdir())
+
+
+# ---- Numbers ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        ("lookup --dataset synth:vmp --wi 30,0 --wv 30,180 --specular-k nan", "--specular-k"),
+        ("lookup --dataset synth:vmp --wi nan,0 --wv 30,180", "--wi"),
+        ("lifetime --dataset synth:vmp --dpi nan", "--dpi"),
+        ("lifetime --dataset synth:vmp --dpi inf", "--dpi"),
+        ("lookup --dataset synth:vmp --threads -5", "--threads"),
+        ("synth --preset vmp --max-elevation nan --out x.exr", "--max-elevation"),
+        ("world --color 1,1,1 --strength 1e999 --out w.exr", "--strength"),
+        ("world --color nan,1,1 --out w.exr", "--color"),
+    ],
+)
+def test_non_finite_and_out_of_range_numbers_are_refused_by_name(args, option, tmp_path):
+    r = subprocess.run([str(ECOAT), *args.split()], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and option in r.stderr, (r.returncode, r.stderr)
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_empty_wi_is_refused(tmp_path):
+    """(Before: `--wi ''` fell through to reading queries from stdin.)"""
+    r = subprocess.run(
+        [str(ECOAT), "lookup", "--dataset", "synth:vmp", "--wi", "", "--wv", "30,0"],
+        input="",
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "--wi" in r.stderr, r.stderr
+
+
+# ---- Inputs that are not files ----------------------------------------------------------
+
+
+def test_an_import_table_that_is_a_fifo_is_refused(tmp_path):
+    """(Before: the importer hung on the open.)"""
+    fifo = tmp_path / "captures.csv"
+    os.mkfifo(fifo)
+    r = run_ecoat("import", "images", str(fifo), "--out", str(tmp_path / "d.exr"))
+    assert r.returncode == 1 and str(fifo) in r.stderr and "not a regular file" in r.stderr, r.stderr
+
+
+def test_a_folder_given_as_a_photo_is_a_folder(tmp_path):
+    """(Before: "no such file".)"""
+    (tmp_path / "p.png").mkdir()
+    table = tmp_path / "t.csv"
+    table.write_text("file,theta_i,phi_i,theta_v,phi_v\np.png,30,0,30,180\n")
+    r = run_ecoat(
+        "import",
+        "images",
+        str(table),
+        "--representation",
+        "isotropic",
+        "--allow-missing",
+        "--out",
+        str(tmp_path / "d.exr"),
+    )
+    assert r.returncode == 1 and "p.png" in r.stderr and "is a folder" in r.stderr, r.stderr
+
+
+def test_a_non_utf8_file_name_is_named(inputs, tmp_path):
+    """A dataset whose name is not UTF-8 packs, or fails naming the file; never
+    a JSON library's message. (Before: "unexpected failure: ... invalid UTF-8".)"""
+    odd = Path(os.fsdecode(bytes(tmp_path) + b"/caf\xe9.exr"))
+    odd.write_bytes(inputs["dataset"].read_bytes())
+    r = subprocess.run(
+        [str(ECOAT), "pack", str(odd), "--out", str(tmp_path / "pack")],
+        capture_output=True,
+        text=True,
+        errors="replace",
+        timeout=120,
+    )
+    assert "unexpected failure" not in r.stderr, r.stderr
+    if r.returncode != 0:
+        assert "caf" in r.stderr and "UTF-8" in r.stderr, r.stderr
+    else:
+        json.loads((tmp_path / "pack" / "ecoat_pack.json").read_text())
