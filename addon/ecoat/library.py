@@ -11,7 +11,10 @@ see `paths.sample_folders`), then any the user adds in the add-on's preferences 
 from __future__ import annotations
 
 import os
+import stat
 import subprocess
+import threading
+import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +23,11 @@ from . import packing, paths
 from .errors import EcoatError
 
 THUMBNAIL_SIZE = 128
+# Budgets of a scan, so that a strange library never hangs Blender: the largest
+# dataset hashed, the seconds one thumbnail may take, the seconds of a scan.
+MAX_DATASET_BYTES = int(os.environ.get("ECOAT_LIBRARY_MAX_BYTES", str(16 << 30)))
+THUMBNAIL_TIMEOUT = float(os.environ.get("ECOAT_THUMBNAIL_TIMEOUT", "120"))
+SCAN_SECONDS = float(os.environ.get("ECOAT_LIBRARY_SCAN_SECONDS", "900"))
 
 
 @dataclass(frozen=True)
@@ -36,14 +44,37 @@ def default_folders() -> list[Path]:
     return folders
 
 
+def dataset_problem(dataset: Path) -> str | None:
+    """Why `dataset` is not opened at all (checked before any read or hash):
+    not there, not a regular file (a FIFO, a link to /dev/zero), or larger
+    than MAX_DATASET_BYTES; None when it may be read."""
+    try:
+        st = Path(dataset).stat()
+    except OSError:
+        return f"dataset '{dataset}': file not found"
+    if stat.S_ISDIR(st.st_mode):
+        return f"dataset '{dataset}': it is a folder"
+    if not stat.S_ISREG(st.st_mode):
+        return f"dataset '{dataset}': not a regular file"
+    if st.st_size > MAX_DATASET_BYTES:
+        return f"dataset '{dataset}': {st.st_size} bytes, more than the library reads ({MAX_DATASET_BYTES})"
+    return None
+
+
 def find_datasets(folders: Iterable[Path]) -> list[Path]:
-    """OpenEXR files in the folders (not their subfolders), sorted by name, no duplicates."""
+    """Regular OpenEXR files in the folders (not their subfolders), sorted by
+    name, no duplicates."""
     seen, found = set(), []
     for folder in folders:
         folder = Path(folder)
         if not folder.is_dir():
             continue
         for path in sorted(folder.glob("*.exr")):
+            try:
+                if not stat.S_ISREG(path.stat().st_mode):
+                    continue  # a FIFO, a device or a folder named *.exr
+            except OSError:
+                continue
             key = path.resolve()
             if key not in seen:
                 seen.add(key)
@@ -55,14 +86,25 @@ def thumbnail_cache() -> Path:
     return paths.cache_root().parent / "thumbnails"
 
 
-def make_thumbnail(dataset: Path, cache: Path | None = None) -> Path:
-    """The cached preview of a dataset, made if missing; raises EcoatError."""
+def make_thumbnail(dataset: Path, cache: Path | None = None, cancel: threading.Event | None = None) -> Path:
+    """The cached preview of a dataset, made if missing; raises EcoatError
+    (also when `cancel` is set, or after THUMBNAIL_TIMEOUT seconds). The file
+    is checked (dataset_problem) before it is hashed."""
     cache = cache or thumbnail_cache()
-    target = cache / f"{packing.file_digest(dataset)}-{THUMBNAIL_SIZE}.png"
+    dataset = Path(dataset)
+    problem = dataset_problem(dataset)
+    if problem is not None:
+        raise EcoatError(problem)
+    try:
+        target = cache / f"{packing.file_digest(dataset)}-{THUMBNAIL_SIZE}.png"
+    except OSError as e:
+        raise EcoatError(f"dataset '{dataset}': cannot read it ({e.strerror})") from None
     if target.is_file() and target.stat().st_size > 0:
         return target
+    if cancel is not None and cancel.is_set():
+        raise EcoatError(f"no thumbnail for '{dataset}': cancelled")
     cache.mkdir(parents=True, exist_ok=True)
-    result = subprocess.run(
+    process = subprocess.Popen(
         [
             str(paths.ecoat_binary()),
             "--log-level",
@@ -74,12 +116,25 @@ def make_thumbnail(dataset: Path, cache: Path | None = None) -> Path:
             "--size",
             str(THUMBNAIL_SIZE),
         ],
-        capture_output=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
         text=True,
-        check=False,
+        errors="replace",
     )
-    if result.returncode != 0 or not target.is_file():
-        raise EcoatError(result.stderr.strip().removeprefix("ecoat: error: ") or f"no thumbnail for '{dataset}'")
+    deadline = time.monotonic() + THUMBNAIL_TIMEOUT
+    while True:
+        try:
+            _, stderr = process.communicate(timeout=0.1)
+            break
+        except subprocess.TimeoutExpired:
+            cancelled = cancel is not None and cancel.is_set()
+            if cancelled or time.monotonic() > deadline:
+                process.terminate()  # ecoat removes what it was writing
+                process.communicate()
+                why = "cancelled" if cancelled else f"it took over {THUMBNAIL_TIMEOUT:g} s"
+                raise EcoatError(f"no thumbnail for '{dataset}': {why}") from None
+    if process.returncode != 0 or not target.is_file():
+        raise EcoatError(stderr.strip().removeprefix("ecoat: error: ") or f"no thumbnail for '{dataset}'")
     return target
 
 
@@ -89,10 +144,15 @@ def scan(
     cache: Path | None = None,
 ) -> tuple[list[Coating], list[str]]:
     """Every dataset with its thumbnail, and the problems met. `progress(done,
-    total)` is called after each dataset; returning False cancels the scan."""
+    total)` is called after each dataset; returning False cancels the scan,
+    as does running past SCAN_SECONDS."""
     datasets = find_datasets(folders)
     coatings, problems = [], []
+    deadline = time.monotonic() + SCAN_SECONDS
     for k, dataset in enumerate(datasets):
+        if time.monotonic() > deadline:
+            problems.append(f"library scan stopped after {SCAN_SECONDS:g} s; {len(datasets) - k} dataset(s) not seen")
+            break
         try:
             thumb = make_thumbnail(dataset, cache)
             coatings.append(Coating(dataset.stem, dataset, thumb))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 
 import bpy
@@ -108,31 +109,56 @@ class ECOAT_OT_library_refresh(bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
-        # In the UI: one dataset per timer tick, so Blender stays responsive
-        # and Esc cancels.
+        # In the UI: each dataset's thumbnail made on a worker thread, never on
+        # Blender's, so that Blender stays responsive and Esc cancels at once.
         self._pending = library.find_datasets([*library.default_folders(), *user_folders()])
         self._done: list[library.Coating] = []
         self._problems: list[str] = []
+        self._cancel = threading.Event()
+        self._worker = None
+        self._result = None
         wm = context.window_manager
         wm.progress_begin(0, max(len(self._pending), 1))
-        self._timer = wm.event_timer_add(0.01, window=context.window)
+        self._timer = wm.event_timer_add(0.05, window=context.window)
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
+
+    def _start(self, dataset):
+        def work():
+            try:
+                self._result = library.Coating(
+                    dataset.stem, dataset, library.make_thumbnail(dataset, cancel=self._cancel)
+                )
+            except EcoatError as e:
+                self._result = e
+            except Exception as e:  # never let a worker's surprise reach Blender unreported
+                self._result = EcoatError(f"no thumbnail for '{dataset}': {e}")
+
+        self._result = None
+        self._worker = threading.Thread(target=work, daemon=True)
+        self._worker.start()
 
     def modal(self, context, event):
         wm = context.window_manager
         if event.type == "ESC":
+            self._cancel.set()
+            if self._worker is not None:
+                self._worker.join(timeout=5)
             return self._finish(context, cancelled=True)
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
+        if self._worker is not None:
+            if self._worker.is_alive():
+                return {"RUNNING_MODAL"}
+            result, self._worker = self._result, None
+            if isinstance(result, EcoatError):
+                self._problems.append(str(result))
+            elif result is not None:
+                self._done.append(result)
+            wm.progress_update(len(self._done) + len(self._problems))
         if not self._pending:
             return self._finish(context, cancelled=False)
-        dataset = self._pending.pop(0)
-        try:
-            self._done.append(library.Coating(dataset.stem, dataset, library.make_thumbnail(dataset)))
-        except EcoatError as e:
-            self._problems.append(str(e))
-        wm.progress_update(len(self._done) + len(self._problems))
+        self._start(self._pending.pop(0))
         return {"RUNNING_MODAL"}
 
     def _finish(self, context, cancelled: bool):

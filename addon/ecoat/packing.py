@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import contract, paths
+from . import contract, manifest_check, paths
 from .errors import EcoatError
 
 try:
@@ -96,7 +96,14 @@ def _examine(folder: Path) -> tuple[dict | None, str | None]:
 
 
 def _read_manifest(folder: Path) -> tuple[dict | None, str | None]:
+    # Only a regular file of the pack, of a manifest's size: a FIFO or a link
+    # to /dev/zero would block or never end.
+    problem = manifest_check.name_problem(folder, MANIFEST)
+    if problem is not None:
+        return None, problem
     try:
+        if (folder / MANIFEST).stat().st_size > manifest_check.MAX_MANIFEST_BYTES:
+            return None, "the manifest is too large to be one ecoat wrote"
         manifest = json.loads((folder / MANIFEST).read_text())
     except OSError:
         return None, "no manifest"
@@ -112,6 +119,8 @@ def _read_manifest(folder: Path) -> tuple[dict | None, str | None]:
     if missing:
         return None, f"the manifest lacks {', '.join(missing)}"
     problem = _native_problem(manifest.get("native"))
+    if problem is None:  # every value by type and range, every file inside the pack
+        problem = manifest_check.problem(folder, manifest, SHADER_REPRESENTATIONS, contract.get("MAX_ATLAS_PAGES"))
     if problem is not None:
         return None, problem
     return manifest, None
