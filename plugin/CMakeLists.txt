@@ -14,6 +14,7 @@ add_library(ecoat_core STATIC
   src/lookup.cpp
   src/native_fit.cpp
   src/pack.cpp
+  src/pack_manifest.cpp
   src/physical_model.cpp
   src/reference.cpp
   src/synth.cpp

@@ -28,6 +28,7 @@
 #include "ecoat/closure_fit.h"
 #include "ecoat/log.h"
 #include "ecoat/native_fit.h"
+#include "ecoat/pack_manifest.h"
 #include "texture_file.h"
 
 namespace ecoat {
@@ -66,28 +67,23 @@ bool is_pack_file_name(const std::string& name)
 }
 
 // Entries of `dir` that ecoat did not write. An ecoat pack is recognised by
-// its manifest, a regular file: the names its "files" lists (and the
+// its manifest (read_pack_manifest: a regular file, every value checked):
+// the names its "files" lists (and the
 // manifest) are ecoat's, nothing else; where the manifest does not parse (a
-// damaged pack, which the add-on's cache remakes) ecoat's own file names.
-// `partial`: one of pack's own temporary folders, which may have no manifest
-// yet. Symbolic links are never ecoat's. Fails when the folder cannot be listed.
-Result<std::vector<std::string>> foreign_entries(const fs::path& dir, bool partial = false)
+// damaged pack, or one whose manifest is gone: the add-on's cache remakes
+// such packs) ecoat's own file names. Symbolic links are never ecoat's.
+// Fails when the folder cannot be listed.
+Result<std::vector<std::string>> foreign_entries(const fs::path& dir)
 {
     using R = Result<std::vector<std::string>>;
     std::error_code ec;
     std::vector<std::string> foreign;
-    const fs::path manifest = dir / "ecoat_pack.json";
-    const bool has_manifest = fs::is_regular_file(fs::symlink_status(manifest, ec));
     std::vector<std::string> listed;
-    bool parsed = false;
-    if (has_manifest) {
-        std::ifstream in(manifest, std::ios::binary);
-        const auto j = nlohmann::json::parse(in, nullptr, false);
-        if (j.is_object() && j.contains("files") && j["files"].is_object()) {
-            parsed = true;
-            for (const auto& [name, record] : j["files"].items()) listed.push_back(name);
-            listed.push_back("ecoat_pack.json");
-        }
+    auto manifest = read_pack_manifest(dir);
+    const bool parsed = manifest.ok();
+    if (parsed) {
+        listed = manifest->files;
+        listed.push_back("ecoat_pack.json");
     }
     std::vector<std::string> names;
     for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
@@ -100,17 +96,15 @@ Result<std::vector<std::string>> foreign_entries(const fs::path& dir, bool parti
         if (!regular || !ours) foreign.push_back(name);
     }
     if (ec) return R::failure(ec.message());
-    if (!has_manifest && !partial && !names.empty() && foreign.empty())
-        foreign.push_back("no ecoat_pack.json");
     return foreign;
 }
 
 // Removes what ecoat wrote in a folder that holds only that; anything else
 // stays, and so does the folder.
-void remove_pack_folder(const fs::path& dir, bool partial = false)
+void remove_pack_folder(const fs::path& dir)
 {
     std::error_code ec;
-    auto foreign = foreign_entries(dir, partial);
+    auto foreign = foreign_entries(dir);
     if (!foreign || !foreign->empty()) return;
     std::vector<fs::path> files;
     for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
@@ -180,7 +174,7 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
         const long id = std::strtol(pid.c_str(), nullptr, 10);
         if (id == ::getpid() || (::kill(pid_t(id), 0) != 0 && errno == ESRCH)) stale.push_back(it->path());
     }
-    for (const auto& p : stale) remove_pack_folder(p, true);
+    for (const auto& p : stale) remove_pack_folder(p);
     fs::path dir = parent / (prefix + std::to_string(::getpid()));
     if (!fs::create_directory(dir, ec) || ec)
         return Result<fs::path>::failure(
@@ -503,7 +497,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         bool keep = false;
         ~Cleanup()
         {
-            if (!keep) remove_pack_folder(path, true);
+            if (!keep) remove_pack_folder(path);
             unregister_temporary(path);
         }
     } cleanup{dir};

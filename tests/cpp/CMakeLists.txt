@@ -12,11 +12,12 @@ add_executable(ecoat_tests
   dataset_test.cpp
   lookup_test.cpp
   pack_test.cpp
+  pack_manifest_test.cpp
   native_fit_test.cpp
   world_test.cpp
   physical_model_test.cpp
 )
 target_link_libraries(ecoat_tests PRIVATE ecoat_core PkgConfig::OIIO Threads::Threads GTest::gtest GTest::gtest_main Imath::Imath)
 ecoat_warnings(ecoat_tests)
-target_compile_definitions(ecoat_tests PRIVATE ECOAT_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp")
+target_compile_definitions(ecoat_tests PRIVATE ECOAT_TEST_TMP="${CMAKE_BINARY_DIR}/test-tmp" ECOAT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(ecoat_tests DISCOVERY_TIMEOUT 60)
