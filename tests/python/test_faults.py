@@ -221,13 +221,10 @@ def test_signal_mid_write_keeps_the_old_output_and_leaves_no_temporary(writer, s
     finished (exit 0, a whole new output) or the old output is as it was; after
     SIGTERM nothing of the write is left, after SIGKILL nothing once the next
     run of the writer has cleaned up (a killed process cannot)."""
-    out, before = make_old(writer, inputs, tmp_path)
-    names = entries(tmp_path)
     start = time.monotonic()
-    r = run_limited(args_of(writer, inputs, out))
+    out, before = make_old(writer, inputs, tmp_path)
     took = time.monotonic() - start
-    assert r.returncode == 0, r.stderr
-    before = snapshot(out)  # the second run's output: the one to keep
+    names = entries(tmp_path)
     p = subprocess.Popen([str(ECOAT), *args_of(writer, inputs, out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(took / 2)
     p.send_signal(sig)
@@ -259,15 +256,15 @@ def test_two_concurrent_writers_leave_one_whole_output(tmp_path):
     refs = []
     for seed in (1, 2):
         ref = tmp_path / f"ref{seed}.exr"
-        r = run_ecoat("synth", "--preset", "vmp", "--tile-size", "16", "--seed", str(seed), "--out", str(ref))
+        r = run_ecoat("synth", "--preset", "vmp", "--tile-size", "8", "--seed", str(seed), "--out", str(ref))
         assert r.returncode == 0, r.stderr
         refs.append(values(ref))
     assert refs[0] != refs[1]
     out = tmp_path / "shared.exr"
-    for _ in range(2):
+    for _ in range(3):
         procs = [
             subprocess.Popen(
-                [str(ECOAT), "synth", "--preset", "vmp", "--tile-size", "16", "--seed", str(seed), "--out", str(out)],
+                [str(ECOAT), "synth", "--preset", "vmp", "--tile-size", "8", "--seed", str(seed), "--out", str(out)],
                 stderr=subprocess.PIPE,
             )
             for seed in (1, 2)
