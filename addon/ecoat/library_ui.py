@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 
 import bpy
@@ -191,24 +192,46 @@ class ECOAT_OT_library_refresh(ModalJob, bpy.types.Operator):
 
     @reported
     def invoke(self, context, event):
-        # In the UI: one dataset per timer tick, so Blender stays responsive
-        # and Esc cancels.
         self._pending = library.find_datasets([*library.default_folders(), *user_folders()])
         self._total = max(len(self._pending), 1)
         self._done: list[library.Coating] = []
         self._problems: list[str] = []
-        return self.start_job(context, 0.01)
+        self._cancel = threading.Event()
+        self._worker = None
+        self._result = None
+        return self.start_job(context, 0.05)
 
     cancel_message = "ecoat: library refresh cancelled"
 
+    def _start(self, dataset):
+        def work():
+            try:
+                self._result = library.Coating(
+                    dataset.stem, dataset, library.make_thumbnail(dataset, cancel=self._cancel)
+                )
+            except EcoatError as e:
+                self._result = e
+            except Exception as e:  # never let a worker's surprise reach Blender unreported
+                self._result = EcoatError(f"no thumbnail for '{dataset}': {e}")
+
+        self._result = None
+        self._worker = threading.Thread(target=work, daemon=True)
+        self._worker.start()
+
     def job_step(self, context):
+        # Each dataset's thumbnail is made on a worker thread, never on
+        # Blender's, so that Blender stays responsive and Esc cancels at once.
+        if self._worker is not None:
+            if self._worker.is_alive():
+                return (len(self._done) + len(self._problems)) / self._total
+            result, self._worker = self._result, None
+            if isinstance(result, EcoatError):
+                self._problems.append(str(result))
+            elif result is not None:
+                self._done.append(result)
         if not self._pending:
             return None
-        dataset = self._pending.pop(0)
-        try:
-            self._done.append(library.Coating(dataset.stem, dataset, library.make_thumbnail(dataset)))
-        except EcoatError as e:
-            self._problems.append(str(e))
+        self._start(self._pending.pop(0))
         return (len(self._done) + len(self._problems)) / self._total
 
     def job_finish(self, context):
@@ -216,6 +239,11 @@ class ECOAT_OT_library_refresh(ModalJob, bpy.types.Operator):
         return {"FINISHED"}
 
     def job_cancel(self, context):
+        cancel, worker = getattr(self, "_cancel", None), getattr(self, "_worker", None)
+        if cancel is not None:
+            cancel.set()
+        if worker is not None:
+            worker.join(timeout=5)
         self._load()  # what was previewed before Esc stays
 
     def _load(self) -> None:
