@@ -357,8 +357,7 @@ TEST(ImportImages, AnUnreadableWhiteReferenceNamesTheOption)
     o.threads = 2;
     auto d = import_images(o);
     ASSERT_FALSE(d.ok());
-    EXPECT_EQ(d.error(),
-              "--white-reference: cannot read table '" + o.white_reference + "': No such file or directory");
+    EXPECT_EQ(d.error(), "--white-reference: cannot read table '" + o.white_reference + "': no such file");
     o.white_reference = dir.string();  // a folder
     d = import_images(o);
     ASSERT_FALSE(d.ok());

@@ -455,6 +455,7 @@ def test_a_folder_given_as_a_photo_is_a_folder(tmp_path):
         "--representation",
         "isotropic",
         "--allow-missing",
+        "--whole-photo",
         "--out",
         str(tmp_path / "d.exr"),
     )

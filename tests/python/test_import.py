@@ -322,7 +322,7 @@ def test_missing_white_reference_table_names_the_option(lambert_capture, tmp_pat
     missing = tmp_path / "nowhere" / "white.csv"
     r = import_images(lambert_capture / "captures.csv", out, "--markers", "auto", "--white-reference", str(missing))
     assert r.returncode == 1, r.stderr
-    assert f"--white-reference: cannot read table '{missing}': No such file or directory" in r.stderr, r.stderr
+    assert f"--white-reference: cannot read table '{missing}': no such file" in r.stderr, r.stderr
     assert not out.exists()
 
 
