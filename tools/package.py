@@ -1,12 +1,13 @@
 """Builds the installable ecoat extension for this platform with Blender's own
 extension tooling (``blender_ext.py`` of bpy's ``bl_pkg``).
 
-    .venv/bin/python tools/package.py [--build-dir build-package] [--out out] [--platform linux-x64]
+    .venv/bin/python tools/package.py [--build-dir build] [--out out] [--platform linux-x64]
+    .venv/bin/python tools/package.py --configure [--werror]     (what ./run build does first)
 
 Steps: fetch OpenImageIO's own wheel and source distribution from PyPI (pinned,
 checked against their SHA-256, kept in ``BUILD_DIR/deps``; docs/packaging.md
-says why this OpenImageIO and not the system's), configure ``BUILD_DIR`` (its own
-build, not the development one: ``build/`` links the system's OpenImageIO) with
+says why this OpenImageIO and not the system's), configure ``BUILD_DIR`` (the
+one build, ``build/``: the tests run the binary that ships) with
 ``-DECOAT_OIIO_WHEEL``, build the binary and the sample coatings, lay out the
 extension's tree with the CMake install rules (``cmake --install --strip
 --prefix BUILD_DIR/extension``: the add-on, ``bin/ecoat`` with its ``lib/``,
@@ -32,7 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = "blender_manifest.toml"
-BUILD_DIR = ROOT / "build-package"
+BUILD_DIR = ROOT / "build"
 
 # OpenImageIO's wheel: its libOpenImageIO has OpenEXR, OpenColorIO and the few
 # formats it reads inside (hidden symbols) and needs only zlib and the C/C++
@@ -167,15 +168,17 @@ def fetch_oiio(deps_dir: Path, platform: str) -> tuple[Path, Path]:
     return wheel_dir, source_dir
 
 
-def configure(build_dir: Path, native_platform: str) -> None:
-    """The extension's own CMake build, with OpenImageIO from its wheel."""
+def configure(build_dir: Path, native_platform: str, werror: bool = False) -> None:
+    """The CMake build (the development one and the extension's are one: the
+    tests run the binary that ships), with OpenImageIO from its wheel."""
     wheel_dir, source_dir = fetch_oiio(build_dir / "deps", native_platform)
     if (build_dir / "CMakeCache.txt").is_file():
         return
     _run(
         "cmake configure",
         ["cmake", "-S", ROOT, "-B", build_dir, "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
-         "-DECOAT_BUILD_TESTS=OFF", f"-DECOAT_OIIO_WHEEL={wheel_dir}", f"-DECOAT_OIIO_SOURCE={source_dir}"],
+         f"-DECOAT_WERROR={'ON' if werror else 'OFF'}",
+         f"-DECOAT_OIIO_WHEEL={wheel_dir}", f"-DECOAT_OIIO_SOURCE={source_dir}"],
     )  # fmt: skip
 
 
@@ -210,7 +213,7 @@ def installed_size(zip_path: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--build-dir", type=Path, default=BUILD_DIR, help="the extension's own build folder")
+    parser.add_argument("--build-dir", type=Path, default=BUILD_DIR, help="the build folder (default: build/)")
     parser.add_argument("--out", type=Path, default=ROOT / "out", help="folder the zip is written to")
     parser.add_argument(
         "--platform",
@@ -218,8 +221,17 @@ def main(argv: list[str] | None = None) -> int:
         help=f"the platform the manifest names (default: this one, {this_platform()}); "
         "the native part is always the one the build made",
     )
+    parser.add_argument(
+        "--configure",
+        action="store_true",
+        help="only fetch OpenImageIO and configure the build folder (what ./run build does first)",
+    )
+    parser.add_argument("--werror", action="store_true", help="with --configure: warnings are errors (CI)")
     args = parser.parse_args(argv)
     try:
+        if args.configure:
+            configure(args.build_dir, this_platform(), werror=args.werror)
+            return 0
         zip_path = package(args.build_dir, args.out, args.platform)
     except PackageError as e:
         print(f"package: {e}", file=sys.stderr)

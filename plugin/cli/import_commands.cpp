@@ -143,10 +143,12 @@ public:
     {
         // Never one of the inputs: the tables, and every photo they name.
         std::vector<std::string> inputs = {table_, white_};
-        for (const std::string& t : {table_, white_}) {
-            if (t.empty()) continue;
-            auto files = table_files(t);
-            if (!files) return fail(files.error());
+        const std::pair<const std::string*, std::string> tables[] = {{&table_, ""},
+                                                                     {&white_, "--white-reference: "}};
+        for (const auto& [t, option] : tables) {
+            if (t->empty()) continue;
+            auto files = table_files(*t);
+            if (!files) return fail(option + files.error());
             inputs.insert(inputs.end(), files->begin(), files->end());
         }
         if (int code = check_output_file("--out", out_, inputs, OutputKind::dataset, overwrite_)) return code;

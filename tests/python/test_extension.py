@@ -2,9 +2,8 @@
 runs) with Blender's own tooling, installed into a fresh bpy with an empty user
 folder by Blender's own operator, and rendered without the repository on any path.
 
-The zip is built once per session by the extension's own build
-(build-package/, OpenImageIO from its wheel: docs/packaging.md); the first
-time it compiles ecoat there, later only what changed.
+The zip is built once per session from the one build (build/, OpenImageIO
+from its wheel: docs/packaging.md), which the tests' binary is too.
 """
 
 from __future__ import annotations
