@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <exception>
@@ -116,7 +117,14 @@ int main(int argc, char** argv)
     }
     try {
         for (size_t k = 0; k < commands.size(); ++k)
-            if (*apps[k]) return commands[k]->run();
+            if (*apps[k]) {
+                const int code = commands[k]->run();
+                // Told to stop: the command may have failed on the files the
+                // signal thread removed; that thread ends the process with
+                // the signal's status, not this failure's.
+                while (stop_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+                return code;
+            }
     } catch (const std::exception& e) {
         return cli::fail(std::string("unexpected failure: ") + e.what());
     }

@@ -91,12 +91,31 @@ std::set<std::string>& registry()
     return r;
 }
 
+// Set once the process is told to stop: a temporary registered after that
+// (a writer thread that was between making it and registering it) is
+// removed at once.
+bool& stopping()
+{
+    static bool s = false;
+    return s;
+}
+
+void remove_path(const std::string& p)
+{
+    std::error_code ec;
+    // Several passes: a writer thread may add a file while one runs.
+    for (int pass = 0; pass < 3 && fs::exists(fs::symlink_status(p, ec)); ++pass) fs::remove_all(p, ec);
+}
+
 }  // namespace
 
 void register_temporary(const fs::path& path)
 {
     std::lock_guard<std::mutex> lock(registry_mutex());
-    registry().insert(path.string());
+    if (stopping())
+        remove_path(path.string());
+    else
+        registry().insert(path.string());
 }
 
 void unregister_temporary(const fs::path& path)
@@ -105,14 +124,17 @@ void unregister_temporary(const fs::path& path)
     registry().erase(path.string());
 }
 
+bool stop_requested()
+{
+    std::lock_guard<std::mutex> lock(registry_mutex());
+    return stopping();
+}
+
 void remove_registered_temporaries()
 {
     std::lock_guard<std::mutex> lock(registry_mutex());
-    for (const auto& p : registry()) {
-        std::error_code ec;
-        // Twice: a writer thread may add a file while the first pass runs.
-        for (int pass = 0; pass < 3 && fs::exists(fs::symlink_status(p, ec)); ++pass) fs::remove_all(p, ec);
-    }
+    stopping() = true;
+    for (const auto& p : registry()) remove_path(p);
     registry().clear();
 }
 

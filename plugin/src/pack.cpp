@@ -181,6 +181,7 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
         return Result<fs::path>::failure(
             "cannot pack into '" + out_dir + "': cannot create folder '" + dir.string() +
             "': " + (ec ? ec.message() : "it exists and holds files ecoat did not write"));
+    register_temporary(dir);  // removed if the process is told to stop
     return dir;
 }
 
@@ -502,7 +503,6 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             unregister_temporary(path);
         }
     } cleanup{dir};
-    register_temporary(dir);  // removed if the process is told to stop
     // Messages name the pack's folder, not the temporary one it is built in.
     auto in_pack = [&](const Status& st) {
         std::string why = st.error();

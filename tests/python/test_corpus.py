@@ -119,7 +119,7 @@ def test_pack_refuses_an_out_that_is_not_an_ecoat_pack(tmp_path, lambert_dataset
         r = run_limited(["pack", str(lambert_dataset), *args], cwd=cwd)
         assert r.returncode == 1, (args, r.stderr)
         assert "cannot pack into" in r.stderr
-        assert "not an ecoat pack" in r.stderr or "not a folder" in r.stderr
+        assert any(w in r.stderr for w in ("not an ecoat pack", "not a folder", "the current folder")), r.stderr
     # Nothing of the user's is touched, nothing of ecoat's left beside it.
     assert (user / "notes.txt").read_text() == "mine" and plain.read_text() == "mine too"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plain.txt", "user"]

@@ -85,6 +85,8 @@ void remove_stale_temporaries(const std::filesystem::path& target);
 void register_temporary(const std::filesystem::path& path);
 void unregister_temporary(const std::filesystem::path& path);
 void remove_registered_temporaries();
+/// Whether remove_registered_temporaries() has run: the process is stopping.
+bool stop_requested();
 
 /// Moves the folder `built` (a temporary beside `target`) into place:
 /// renamed where nothing is; where `target` is an empty folder, its entries
