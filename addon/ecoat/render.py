@@ -67,6 +67,15 @@ def add_car_paint(obj, name: str, color, metallic: float, roughness: float, coat
     return mat
 
 
+def add_sun(scene, rotation, strength: float, angle: float = 0.0) -> bpy.types.Object:
+    """A sun of `strength` W/m² turned by `rotation` (Euler XYZ), `angle` its disc."""
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+    sun.data.energy, sun.data.angle = strength, angle
+    sun.rotation_euler = rotation
+    scene.collection.objects.link(sun)
+    return sun
+
+
 def add_point_light(scene, name: str, location, power: float, color=(1.0, 1.0, 1.0)) -> bpy.types.Object:
     data = bpy.data.lights.new(name, "POINT")
     data.energy = power

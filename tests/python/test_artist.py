@@ -232,10 +232,7 @@ def _tiled_plane_under_a_sun(scene, dataset, resolution=64, tiles=4.0):
     render.black_world(scene)
     obj = scenes.plane(scene)
     render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=scenes.PLANE_SIZE)
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
-    sun.data.energy, sun.data.angle = 3.0, 0.0
-    sun.rotation_euler = (0.5, 0.3, 0.0)
-    scene.collection.objects.link(sun)
+    render.add_sun(scene, (0.5, 0.3, 0.0), 3.0)
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=tiles) == {"FINISHED"}
     mat = obj.material_slots[0].material
     mat.ecoat.stochastic_lookups = False  # one sample: every pixel the whole interpolation

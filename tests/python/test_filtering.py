@@ -23,10 +23,7 @@ def _distant_plane(scene, dataset, tiles: float, resolution: int = 32):
     """The top-down plane, lit by a sun, `tiles` tiles across its width."""
     obj = scenes.top_down_scene(scene, resolution=resolution, samples=1)
     scene.cycles.filter_width = 1.5  # Cycles' default pixel filter: each sample its own point
-    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
-    sun.data.energy, sun.data.angle = 3.0, 0.0
-    sun.rotation_euler = (0.5, 0.3, 0.0)
-    scene.collection.objects.link(sun)
+    render.add_sun(scene, (0.5, 0.3, 0.0), 3.0)
     assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=tiles) == {"FINISHED"}
     mat = obj.material_slots[0].material
     mat.ecoat.randomize = False

@@ -8,12 +8,11 @@ option the README passes; `./run` commands by `run`'s own list; the batch's
 
 from __future__ import annotations
 
-import os
 import re
 import shlex
 import subprocess
-import sys
 
+from batchrun import run_batch
 from conftest import ECOAT, ROOT
 
 README = ROOT / "README.md"
@@ -70,15 +69,7 @@ def test_every_run_command_in_the_readme_is_one_run_knows():
 def test_the_readmes_batch_commands_take_their_options():
     lines = [c for c in commands() if "-m ecoat.batch" in c]
     assert lines
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "addon"))
-    r = subprocess.run(
-        [sys.executable, "-m", "ecoat.batch", "--help"],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=False,
-        timeout=120,
-    )
+    r = run_batch("--help")
     assert r.returncode == 0, r.stderr
     for line in lines:
         for option in options_of(shlex.split(line)):
