@@ -47,19 +47,15 @@ namespace {
 // ecoat did not write is ever deleted.
 
 // Native's textures (pack.h), each named once.
-constexpr const char* kFlakeNormalFile = "ecoat_flake_normal.exr";
-constexpr const char* kFlakeColorFile = "ecoat_flake_color.exr";
-constexpr const char* kFlakeRoughnessFile = "ecoat_flake_roughness.exr";
-constexpr const char* kViewColorFile = "ecoat_view_color.exr";
 
 // The names ecoat writes into a pack folder (pack.h), and its temporaries.
 bool is_pack_file_name(const std::string& name)
 {
-    if (name == "ecoat_pack.json" || name == "ecoat_cells.exr" || name == "ecoat_corners.exr" ||
-        name == "ecoat_pattern.exr" || name == "ecoat_means.exr" || name == kFlakeNormalFile ||
-        name == kFlakeColorFile || name == kFlakeRoughnessFile || name == kViewColorFile)
+    if (name == kPackManifestFile || name == kCellsFile || name == kCornersFile || name == kPatternFile ||
+        name == kMeansFile || name == kFlakeNormalFile || name == kFlakeColorFile ||
+        name == kFlakeRoughnessFile || name == kViewColorFile)
         return true;
-    const std::string prefix = "ecoat_atlas_", suffix = ".exr";
+    const std::string prefix = kAtlasPrefix, suffix = kAtlasSuffix;
     if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
         name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
         return false;
@@ -84,7 +80,7 @@ Result<std::vector<std::string>> foreign_entries(const fs::path& dir)
     const bool parsed = manifest.ok();
     if (parsed) {
         listed = manifest->files;
-        listed.push_back("ecoat_pack.json");
+        listed.push_back(kPackManifestFile);
     }
     std::vector<std::string> names;
     for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
@@ -192,7 +188,7 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
 Status move_pack_into_place(const fs::path& dir, const fs::path& target, const std::string& out_dir)
 {
     if (auto checked = pack_target(out_dir); !checked) return Status::failure(checked.error());
-    return place_folder(dir, target, "ecoat_pack.json", [](const fs::path& old) { remove_pack_folder(old); });
+    return place_folder(dir, target, kPackManifestFile, [](const fs::path& old) { remove_pack_folder(old); });
 }
 
 // ---- Checked writes --------------------------------------------------------
@@ -552,7 +548,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             int x0 = (k % pl.columns) * pw, y0 = (k / pl.columns) * ph;
             page.set_pixels(OIIO::ROI(x0, x0 + pw, y0, y0 + ph, 0, 1, 0, 3), TypeDesc::FLOAT, framed.data());
         }
-        std::string name = "ecoat_atlas_" + std::to_string(p) + ".exr";
+        std::string name = kAtlasPrefix + std::to_string(p) + kAtlasSuffix;
         if (Status st = write_texture(page, name, true); !st) return st;
         page_names.push_back(name);
         progress.step(p + 1);
@@ -580,7 +576,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
                     cells.setpixel(ih, rest, px, 3);
                 }
         }
-        if (Status st = write_texture(cells, "ecoat_cells.exr", false); !st) return st;
+        if (Status st = write_texture(cells, kCellsFile, false); !st) return st;
     }
     {
         // The corners: per cell, the slots of the 2 x 2 cells from it along
@@ -623,13 +619,13 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             }
             corners.setpixel(idx[0], cell % ch, px, 4);
         }
-        if (Status st = write_texture(corners, "ecoat_corners.exr", false); !st) return st;
+        if (Status st = write_texture(corners, kCornersFile, false); !st) return st;
     }
     {
         ImageBuf pattern(ImageSpec(tw, th, 3, TypeDesc::HALF), OIIO::InitializePixels::Yes);
         const std::vector<float> p = stats.pattern(texels);
         pattern.set_pixels(OIIO::ROI(0, tw, 0, th, 0, 1, 0, 3), TypeDesc::FLOAT, p.data());
-        if (Status st = write_texture(pattern, "ecoat_pattern.exr", true); !st) return st;
+        if (Status st = write_texture(pattern, kPatternFile, true); !st) return st;
     }
     // Each slot's mean, slot s at texel (s % width, s / width): what a tile
     // seen from afar blends into.
@@ -641,7 +637,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
             const float px[3] = {m.r, m.g, m.b};
             means.setpixel(slot % mw, slot / mw, px, 3);
         }
-        if (Status st = write_texture(means, "ecoat_means.exr", false); !st) return st;
+        if (Status st = write_texture(means, kMeansFile, false); !st) return st;
     }
 
     // Cycles' own closures fitted to each image's lower envelope: the
@@ -660,10 +656,10 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     nlohmann::json inputs = nlohmann::json::object();
     for (int p = 0; p < kMaxAtlasPages; ++p)
         inputs["atlas" + std::to_string(p)] = page_names[p < pl.pages ? p : 0];
-    inputs["cells"] = "ecoat_cells.exr";
-    inputs["corners"] = "ecoat_corners.exr";
-    inputs["pattern"] = "ecoat_pattern.exr";
-    inputs["means"] = "ecoat_means.exr";
+    inputs["cells"] = kCellsFile;
+    inputs["corners"] = kCornersFile;
+    inputs["pattern"] = kPatternFile;
+    inputs["means"] = kMeansFile;
     inputs["means_width"] = mw;
     inputs["means_height"] = mh;
     inputs["atlas_gutter_x"] = gx;
@@ -712,7 +708,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         {"tile_size_mm", d.header.tile_size_mm},
         {"max_elevation", d.header.plan.max_elevation},
         {"atlas_pages", page_names},
-        {"cells", "ecoat_cells.exr"},
+        {"cells", kCellsFile},
         {"source", d.header.source},
         {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
         {"shader_inputs", inputs},
@@ -720,7 +716,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         {"native", *native_inputs},
         {"files", files},
     };
-    const fs::path manifest = dir / "ecoat_pack.json";
+    const fs::path manifest = dir / kPackManifestFile;
     if (Status st = write_file_atomically(manifest.string(), j.dump(2) + "\n"); !st) return in_pack(st);
     if (Status st = move_pack_into_place(dir, target, out_dir); !st) return st;
     cleanup.keep = true;

@@ -1,5 +1,7 @@
 #include "ecoat/pack_manifest.h"
 
+#include "ecoat/pack.h"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -134,7 +136,7 @@ Result<PackManifest> parse_pack_manifest(std::string_view text)
 
 Result<PackManifest> read_pack_manifest(const fs::path& folder)
 {
-    const fs::path path = folder / "ecoat_pack.json";
+    const fs::path path = folder / kPackManifestFile;
     const std::string at = "pack manifest '" + path.string() + "': ";
     std::error_code ec;
     const fs::file_status st = fs::symlink_status(path, ec);

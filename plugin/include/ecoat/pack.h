@@ -43,6 +43,20 @@
 
 namespace ecoat {
 
+/// The pack's file names (above), written here only.
+inline constexpr const char* kPackManifestFile = "ecoat_pack.json";
+inline constexpr const char* kCellsFile = "ecoat_cells.exr";
+inline constexpr const char* kCornersFile = "ecoat_corners.exr";
+inline constexpr const char* kPatternFile = "ecoat_pattern.exr";
+inline constexpr const char* kMeansFile = "ecoat_means.exr";
+inline constexpr const char* kFlakeNormalFile = "ecoat_flake_normal.exr";
+inline constexpr const char* kFlakeColorFile = "ecoat_flake_color.exr";
+inline constexpr const char* kFlakeRoughnessFile = "ecoat_flake_roughness.exr";
+inline constexpr const char* kViewColorFile = "ecoat_view_color.exr";
+/// Atlas page N is kAtlasPrefix + N + kAtlasSuffix.
+inline constexpr const char* kAtlasPrefix = "ecoat_atlas_";
+inline constexpr const char* kAtlasSuffix = ".exr";
+
 struct PackOptions {
     /// Edge of a texture page, px: 4096 keeps a page at 100 MB of half-float
     /// RGB and within every GPU's texture limits.
