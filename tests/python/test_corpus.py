@@ -67,13 +67,9 @@ def corpus(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     os.mkfifo(folder / "fifo.exr")
     (folder / "folder.exr").mkdir()
     expect.update({"fifo.exr": "not a regular file", "folder.exr": "is a folder"})
+    # What the tests below stand on (not a test of its own): the minimum of 60 files.
+    assert len(expect) >= 60 and all((folder / name).exists() for name in expect)
     return folder, expect
-
-
-def test_the_corpus_is_large_enough(corpus):
-    folder, expect = corpus
-    assert len(expect) >= 60  # the minimum
-    assert all((folder / name).exists() for name in expect)
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
