@@ -9,8 +9,8 @@ from pathlib import Path
 import bpy
 from bpy.props import IntProperty, StringProperty
 
-from . import batch, jobbundle
-from .errors import EcoatError
+from . import batch_job, batch_render, jobbundle
+from .errors import EcoatError, reported
 
 
 def _split(text: str, sep: str) -> list[str]:
@@ -35,13 +35,14 @@ class ECOAT_OT_export_farm_job(bpy.types.Operator):
     out: StringProperty(
         name="Output Folder", subtype="DIR_PATH", default="//renders", description="Where the farm writes the frames"
     )
-    chunk: IntProperty(name="Frames per Task", default=jobbundle.DEFAULT_CHUNK, min=1, max=batch.MAX_FRAMES)
-    samples: IntProperty(name="Samples", default=0, min=0, max=batch.MAX_SAMPLES, description="0: the scene's")
+    chunk: IntProperty(name="Frames per Task", default=jobbundle.DEFAULT_CHUNK, min=1, max=batch_job.MAX_FRAMES)
+    samples: IntProperty(name="Samples", default=0, min=0, max=batch_job.MAX_SAMPLES, description="0: the scene's")
 
+    @reported
     def invoke(self, context, event):
         scene = context.scene
         if not self.coatings:
-            self.coatings = ";".join(batch.scene_datasets(scene))
+            self.coatings = ";".join(batch_render.scene_datasets(scene))
         if not self.cameras and scene.camera is not None:
             self.cameras = scene.camera.name
         if not self.frames:
@@ -49,10 +50,11 @@ class ECOAT_OT_export_farm_job(bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reported
     def execute(self, context):
         try:
             path = self._export(context.scene)
-        except (batch.BatchError, jobbundle.BundleError, EcoatError) as e:
+        except (batch_job.BatchError, jobbundle.BundleError, EcoatError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         self.report({"INFO"}, f"ecoat: wrote the farm job '{path}'")
@@ -60,9 +62,9 @@ class ECOAT_OT_export_farm_job(bpy.types.Operator):
 
     def _export(self, scene) -> Path:
         if not bpy.data.filepath:
-            raise batch.BatchError("Export Farm Job: save the .blend first (the farm renders the saved file)")
+            raise batch_job.BatchError("Export Farm Job: save the .blend first (the farm renders the saved file)")
         if not self.directory:
-            raise batch.BatchError("Export Farm Job: choose a bundle folder")
+            raise batch_job.BatchError("Export Farm Job: choose a bundle folder")
         if bpy.data.is_dirty:
             self.report({"WARNING"}, f"'{bpy.data.filepath}' has unsaved changes: the farm renders the saved file")
         job = {
@@ -76,13 +78,13 @@ class ECOAT_OT_export_farm_job(bpy.types.Operator):
             job["samples"] = self.samples
         folder = Path(bpy.path.abspath(self.directory))
         jobbundle.check_folder(folder)
-        batch.preflight(job["blend"], job["coatings"], job["cameras"], [])
-        frames = batch.parse_frames(self.frames or None, scene)
+        batch_render.check_inputs(job)
+        frames = batch_job.parse_frames(self.frames or None, scene.frame_current)
         combos = [(c, cam) for c in job["coatings"] or [None] for cam in job["cameras"] or [None]]
-        batch.check_outputs(
-            [(batch.output_stem(job["blend"], *combo), f) for combo in combos for f in frames], Path(job["out"])
+        batch_job.check_outputs(
+            [(batch_job.output_stem(job["blend"], *combo), f) for combo in combos for f in frames], Path(job["out"])
         )
-        return jobbundle.write(folder, job, frames, inputs=batch.scene_datasets(scene))
+        return jobbundle.write(folder, job, frames, inputs=batch_render.scene_datasets(scene))
 
 
 def _menu(self, context):

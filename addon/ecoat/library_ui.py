@@ -11,7 +11,7 @@ import bpy.utils.previews
 from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import captures, library
+from . import captures, library, outputs
 from .errors import EcoatError, reported
 from .modal import ModalJob
 
@@ -132,7 +132,7 @@ def exposed_thumbnail(thumbnail: Path) -> Path:
         preview = bpy.data.images.new(f"ecoat preview {thumbnail.stem}", width, height, alpha=True)
         try:
             preview.pixels.foreach_set(out.ravel())
-            partial = target.with_name(f".partial-{os.getpid()}-{target.name}")
+            partial = outputs.partial_path(target)
             preview.filepath_raw = str(partial)
             preview.file_format = "PNG"
             preview.save()

@@ -615,32 +615,6 @@ def use_cycles_osl(scene: bpy.types.Scene) -> None:
     scene.cycles.shading_system = True
 
 
-def target_slots(obj: bpy.types.Object, which: str, indices: list[int] | None = None) -> list[int]:
-    """The material slots of `obj` an assignment coats: the active one, all,
-    or the listed indices; a mesh without slots gets one."""
-    if indices:
-        bad = [i for i in indices if not 0 <= i < len(obj.material_slots)]
-        if bad:
-            raise packing.EcoatError(
-                f"mesh '{obj.name}' has {len(obj.material_slots)} material slot(s), no slot {bad[0]}"
-            )
-        return sorted(set(indices))
-    if not obj.material_slots:
-        return [0]
-    return list(range(len(obj.material_slots))) if which == "ALL" else [obj.active_material_index]
-
-
-def assign(objects, mat: bpy.types.Material, which: str = "ACTIVE", indices: list[int] | None = None) -> None:
-    """Puts `mat` into the chosen slots of each object, and nowhere else."""
-    for obj in objects:
-        slots = target_slots(obj, which, indices)
-        if not obj.material_slots:
-            obj.data.materials.append(mat)
-            continue
-        for index in slots:
-            obj.material_slots[index].material = mat
-
-
 def revive_drivers() -> int:
     """Drivers that failed while the add-on was not registered (a .blend opened
     before it) are marked invalid and never run again; mark them valid."""

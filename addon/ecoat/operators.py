@@ -7,7 +7,7 @@ from pathlib import Path
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import lights, material, packing
+from . import assignment, lights, material, packing
 from .errors import EcoatError, reported
 from .modal import ModalJob
 
@@ -24,27 +24,6 @@ SLOT_CHOICES = (
     ("ACTIVE", "Active Slot", "Coat each mesh's active material slot only"),
     ("ALL", "All Slots", "Coat every material slot of each mesh"),
 )
-
-
-class _SceneState:
-    """What an assignment may change, recorded before it and put back if it
-    fails: the meshes' material slots and lists. (It changes no engine, no
-    device, no light linking and no material it did not make.)"""
-
-    def __init__(self, objects, scene):
-        self.slots = {o: [s.material for s in o.material_slots] for o in objects}
-        self.mesh_materials = {o.data: list(o.data.materials) for o in objects}
-        self.materials = set(bpy.data.materials)
-
-    def restore(self) -> None:
-        for mesh, mats in self.mesh_materials.items():
-            while len(mesh.materials) > len(mats):
-                mesh.materials.pop()
-        for obj, mats in self.slots.items():
-            for slot, mat in zip(obj.material_slots, mats, strict=False):
-                slot.material = mat
-        for mat in set(bpy.data.materials) - self.materials:
-            bpy.data.materials.remove(mat)
 
 
 class ECOAT_OT_assign_coating(ModalJob, bpy.types.Operator):
@@ -134,31 +113,20 @@ class ECOAT_OT_assign_coating(ModalJob, bpy.types.Operator):
     def _assign(self, context, targets, pack):
         scene = context.scene
         dataset = self._dataset()
-        indices = self._indices()
-        for obj in targets:
-            material.target_slots(obj, self.slots, indices)  # refuses a slot that is not there
-        tiles = self.tiles_per_uv
-        if tiles <= 0 and self.mapping == "UV":
-            tiles = material.physical_tiles_per_uv(targets, pack.manifest["tile_size_mm"])
-        state = _SceneState(targets, scene)
-        try:
-            mat = material.build_material(f"ecoat: {dataset.stem}", pack, str(dataset), share=self.share)
-            if mat in state.materials:  # shared: its settings stay as they are
-                shared = True
-            else:
-                shared = False
-                mat.ecoat.mapping = self.mapping
-                mat.ecoat.quality = self.quality
-                if tiles > 0:
-                    mat.ecoat.tiles_per_uv = tiles
-            material.assign(targets, mat, self.slots, indices)
-            lights.sync(scene)  # the lights and the world's table, for every coating
-        except BaseException:
-            state.restore()
-            raise
-        problems = material.osl_problems(scene)
-        stretched = [material.uv_stretch_warning(o) for o in targets] if mat.ecoat.mapping == "UV" else []
-        for warning in (*lights.warnings(scene), *problems, *filter(None, stretched)):
+        done = assignment.assign_coating(
+            scene,
+            targets,
+            dataset,
+            pack,
+            which=self.slots,
+            indices=self._indices(),
+            mapping=self.mapping,
+            quality=self.quality,
+            tiles_per_uv=self.tiles_per_uv,
+            share=self.share,
+        )
+        mat, shared = done.material, done.shared
+        for warning in done.warnings:
             self.report({"WARNING"}, f"ecoat: {warning}")
         if material.osl_would_help(scene):
             self.report({"WARNING"}, "ecoat: Effect Coating panel > Use Cycles OSL turns it on (the device stays)")

@@ -1,7 +1,7 @@
 """Render helpers shared by the demo, the benchmark and the tests (bpy layer).
 
 Outputs are written under a temporary name in the target folder and renamed
-into place, so an interrupted render never leaves a half-written file.
+into place (outputs.py), so an interrupted render never leaves a half-written file.
 """
 
 from __future__ import annotations
@@ -10,6 +10,8 @@ import os
 from pathlib import Path
 
 import bpy
+
+from . import outputs
 
 
 def node_tree(idblock):
@@ -101,29 +103,37 @@ def add_camera(scene, location, rotation=(0.0, 0.0, 0.0), ortho_scale: float | N
     return cam
 
 
-def _atomic_target(path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return path.with_name(f".partial-{os.getpid()}-{path.name}")
-
-
-def render_still(scene: bpy.types.Scene, exr: Path, png: Path | None = None) -> Path:
-    """Renders the current frame to a linear OpenEXR (and an 8-bit PNG through
-    the scene's view transform, if asked)."""
-    exr = Path(exr)
+def write_still(scene: bpy.types.Scene, exr: Path, png: Path | None = None) -> None:
+    """Renders the current frame into exactly these files, with no temporary
+    names of its own: a linear OpenEXR (and an 8-bit PNG through the scene's
+    view transform, if asked). For a caller that writes its own temporaries
+    (the batch checks a frame's pair before renaming it into place)."""
     settings = scene.render.image_settings
     settings.file_format = "OPEN_EXR"
     settings.color_depth = "32"
     settings.exr_codec = "ZIP"
-    tmp = _atomic_target(exr)
-    scene.render.filepath = str(tmp)
+    scene.render.filepath = str(exr)
     scene.render.use_file_extension = False
     bpy.ops.render.render(write_still=True)
-    os.replace(tmp, exr)
     if png is not None:
-        png = Path(png)
-        tmp_png = _atomic_target(png)
         settings.file_format = "PNG"
         settings.color_depth = "8"
-        bpy.data.images["Render Result"].save_render(str(tmp_png), scene=scene)
-        os.replace(tmp_png, png)
-    return exr
+        bpy.data.images["Render Result"].save_render(str(png), scene=scene)
+
+
+def render_still(scene: bpy.types.Scene, exr: Path, png: Path | None = None) -> Path:
+    """Renders the current frame to a linear OpenEXR (and an 8-bit PNG through
+    the scene's view transform, if asked), each written under its temporary
+    name (outputs.partial_path) and renamed into place."""
+    targets = [Path(exr), *([Path(png)] if png is not None else [])]
+    for target in targets:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    temporaries = [outputs.partial_path(t) for t in targets]
+    try:
+        write_still(scene, *temporaries)
+        for tmp, target in zip(temporaries, targets, strict=True):
+            os.replace(tmp, target)
+    finally:
+        for tmp in temporaries:
+            tmp.unlink(missing_ok=True)
+    return targets[0]

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import bpy
 
-from . import cli_log, packing, paths
+from . import cli_log, outputs, packing, paths
 
 TABLE_RESOLUTION = 256  # rows of the grid `ecoat world` builds the distribution on
 # Blender colour spaces whose pixels are scene-linear Rec.709 already.
@@ -227,7 +227,7 @@ def bake(world, target: Path) -> None:
         scene.view_settings.gamma = 1.0
         scene.render.image_settings.file_format = "OPEN_EXR"
         scene.render.image_settings.color_depth = "32"
-        partial = target.with_name(f".partial-{os.getpid()}-{target.name}")
+        partial = outputs.partial_path(target)
         scene.render.filepath = str(partial)
         bpy.ops.render.render(write_still=True, scene=scene.name)
         os.replace(partial, target)

@@ -3,6 +3,7 @@ shell runs it: what the batch, job and farm tests share."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import signal
 import subprocess
@@ -42,3 +43,10 @@ def signal_at(process: subprocess.Popen, marker: str, sig: int = signal.SIGINT, 
             process.send_signal(sig)
             return line
     return None
+
+
+def coating_label(dataset: Path) -> str:
+    """The coating's part of an output name as docs/farm.md states it, computed
+    here rather than by the batch: the file's stem and the first 8 hex digits
+    of its SHA-256."""
+    return f"{dataset.stem}-{hashlib.sha256(dataset.read_bytes()).hexdigest()[:8]}"

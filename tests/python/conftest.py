@@ -26,10 +26,9 @@ sys.path.insert(0, str(ROOT / "addon"))
 # installed extension) or run a job of renders (the fidelity report): what the
 # byte-code scan below cannot see.
 RENDERS_IN_A_CHILD = {
-    "test_batch",
-    "test_batch_jobs",
     "test_batch_names",
-    "test_batch_safety",
+    "test_batch_render",
+    "test_batch_resume",
     "test_extension",
     "test_flamenco",
     "test_jobbundle",

@@ -59,3 +59,20 @@ def diffuse_white(obj) -> None:
     out = tree.nodes.new("ShaderNodeOutputMaterial")
     tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
     obj.data.materials.append(mat)
+
+
+def coated_shot(scene, dataset, resolution: int = 16, samples: int = 1, **assign) -> bpy.types.Object:
+    """The batch tests' shot: the oblique plane (named 'Plane') coated with
+    DATASET by the Assign operator (its options in ASSIGN), under the point
+    light 'key'; 16 px at 1 sample by default, so a frame renders in a
+    fraction of a second. Returns the light."""
+    oblique_scene(scene, resolution=resolution, samples=samples)
+    light = render.add_point_light(scene, "key", (0.8, 0.0, 1.4), 50.0)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), **assign) == {"FINISHED"}
+    return light
+
+
+def save_blend(path):
+    """The open scene saved as PATH; PATH."""
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from conftest import ECOAT, ROOT
 
 
 def _load(name: str, path: Path, package_dir: Path | None = None):
@@ -58,16 +58,17 @@ def fresh_env(home: Path) -> dict[str, str]:
     return env
 
 
-def run_fresh_bpy(script: str, home: Path, *args: str) -> tuple[dict, str]:
+def run_fresh_bpy(script: str, home: Path, *args: str, env: dict[str, str] | None = None) -> tuple[dict, str]:
     """Runs a script in a fresh process of the venv's Python (bpy), from a folder
-    outside the repository; the JSON it prints last, and everything it printed."""
+    outside the repository, in fresh_env(home) and `env`; the JSON it prints
+    last, and everything it printed."""
     home.mkdir(parents=True, exist_ok=True)
     script_file = home / "script.py"
     script_file.write_text(script)
     result = subprocess.run(
         [sys.executable, "-I", str(script_file), *args],  # -I: no cwd, no user site, no PYTHON* env
         cwd=home,
-        env=fresh_env(home),
+        env={**fresh_env(home), **(env or {})},
         capture_output=True,
         text=True,
         timeout=600,
@@ -299,6 +300,59 @@ def test_a_zip_for_another_platform_is_refused(tmp_path):
     assert refusal in output, output
     assert not any(a.endswith(".ecoat") for a in found["addons"])
     assert not (tmp_path / "home" / "blender" / "extensions" / "user_default" / "ecoat").exists()
+
+
+INSTALLED_BATCH = r"""
+import importlib, json, runpy, sys
+from pathlib import Path
+import bpy
+
+zip_path, dataset, work = sys.argv[1], sys.argv[2], Path(sys.argv[3])
+found = {"ecoat_importable": importlib.util.find_spec("ecoat") is not None}
+found["install"] = sorted(bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                                  enable_on_install=True))
+render = importlib.import_module("bl_ext.user_default.ecoat.render")
+scene = bpy.context.scene
+for obj in list(scene.objects):
+    bpy.data.objects.remove(obj)
+render.configure_cycles(scene, (16, 16), 1)
+render.black_world(scene)
+bpy.ops.mesh.primitive_plane_add(size=2.0)
+render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=1.6)
+render.add_point_light(scene, "key", (0.6, -0.4, 2.5), 300.0)
+found["assign"] = sorted(bpy.ops.ecoat.assign_coating(filepath=dataset))
+bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
+# As a module of the installed package (python -m bl_ext.user_default.ecoat.batch, or --python-expr) ...
+batch = importlib.import_module("bl_ext.user_default.ecoat.batch")
+found["module"] = batch.main(["--blend", str(work / "shot.blend"), "--out", str(work / "a"), "--frames", "1"])
+# ... and as the script inside the extension (blender -b -P .../ecoat/batch.py -- ...).
+script = Path(batch.__file__)
+sys.argv = [str(script), "--", "--blend", str(work / "shot.blend"), "--out", str(work / "b"), "--frames", "1"]
+try:
+    runpy.run_path(str(script), run_name="__main__")
+except SystemExit as e:
+    found["script"] = e.code
+found["script_file"] = str(script)
+found["outputs"] = sorted(str(p.relative_to(work)) for p in work.rglob("*.exr"))
+print("RESULT " + json.dumps(found))
+"""
+
+
+def test_the_batch_runs_from_the_installed_extension(tmp_path, lambert_dataset):
+    """Installed into a fresh user folder, the batch runs as a module of the
+    extension's package and as the script inside it (docs/farm.md's entries)."""
+    source = tmp_path / "src" / "ecoat"
+    shutil.copytree(ROOT / "addon" / "ecoat", source, ignore=shutil.ignore_patterns("__pycache__"))
+    zip_path = package.build_zip(source, tmp_path / "dist", package.this_platform())
+    home, work = tmp_path / "home", tmp_path / "work"
+    work.mkdir()
+    # The Python part alone: the native part from the build (ECOAT_BIN, ECOAT_OSL_DIR).
+    native = {"ECOAT_BIN": str(ECOAT), "ECOAT_OSL_DIR": str(ROOT / "osl")}
+    found, output = run_fresh_bpy(INSTALLED_BATCH, home, str(zip_path), str(lambert_dataset), str(work), env=native)
+    assert not found["ecoat_importable"] and found["install"] == ["FINISHED"] and found["assign"] == ["FINISHED"]
+    assert found["module"] == 0 and found["script"] == 0, output[-3000:]
+    assert Path(found["script_file"]).is_relative_to(home / "blender" / "extensions" / "user_default" / "ecoat")
+    assert found["outputs"] == ["a/shot_0001.exr", "b/shot_0001.exr"]
 
 
 def _copied_addon(tmp_path: Path, name: str, platforms: list[str]):

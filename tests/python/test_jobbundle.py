@@ -17,7 +17,7 @@ import bpy
 import pytest
 
 import ecoat
-from ecoat import batch, packing, render
+from ecoat import batch_job, outputs, packing, render
 
 import scenes
 from batchrun import run_batch, signal_at, start_batch
@@ -71,7 +71,7 @@ def farm(tmp_path_factory, lambert_dataset, metallic_dataset) -> dict:
     assert r.returncode == 0, r.stderr
     outputs = []
     for folder in ("a", "b"):
-        label = batch.coating_label(str(root / folder / "paint.exr"))
+        label = batch_job.coating_label(str(root / folder / "paint.exr"))
         outputs += [root / "renders" / f"shot_{label}_Cam_{f:04d}.exr" for f in (1, 2)]
     return {
         "root": root,
@@ -117,7 +117,7 @@ def test_openjd_packs_once_then_renders_every_coating_and_frame(farm):
     names = sorted(p.name for p in (farm["root"] / "renders").iterdir())
     assert names == sorted([p.name for p in farm["outputs"]] + [p.with_suffix(".png").name for p in farm["outputs"]])
     for exr in farm["outputs"]:
-        assert batch.frame_problem(exr, exr.with_suffix(".png")) is None
+        assert outputs.frame_problem(exr, exr.with_suffix(".png")) is None
     assert run.stdout.count(" rendered, 0 skipped, 0 failed") == 2  # two tasks (a chunk of 2 frames each)
 
     # The whole job again (a re-queued job: Pack, then Render): nothing packed,
@@ -162,7 +162,7 @@ def test_sigterm_on_a_render_task_leaves_nothing_that_looks_done(farm, tmp_path)
     exrs = sorted(out.glob("*.exr"))
     assert 1 <= len(exrs) < 40
     for exr in exrs:
-        assert batch.frame_problem(exr, exr.with_suffix(".png")) is None, exr
+        assert outputs.frame_problem(exr, exr.with_suffix(".png")) is None, exr
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [p.name for p in exrs] + [p.with_suffix(".png").name for p in exrs]
     )
@@ -209,7 +209,7 @@ def test_a_failing_frame_is_named_and_the_others_still_render(farm, tmp_path):
     r = run_batch("--blend", str(farm["root"] / "shot.blend"), "--out", str(out), "--frames", "1-2")
     assert r.returncode == 1, r.stderr
     assert "frame 1:" in r.stderr and "Is a directory" in r.stderr, r.stderr
-    assert batch.frame_problem(out / "shot_0002.exr", out / "shot_0002.png") is None
+    assert outputs.frame_problem(out / "shot_0002.exr", out / "shot_0002.png") is None
     assert "1 rendered, 0 skipped, 1 failed" in r.stdout
 
 

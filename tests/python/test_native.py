@@ -192,7 +192,7 @@ def test_a_batch_coating_override_keeps_each_slots_quality(scene, tmp_path, lamb
     """Two meshes, one set to Native, one left at Measured: the batch's
     coating override (as `--coating` runs it) gives each the new dataset with
     its own Quality, and routes each as it says."""
-    from ecoat import batch
+    from ecoat import batch_render
 
     scenes.oblique_scene(scene, resolution=16, samples=1)
     first = bpy.context.active_object
@@ -201,7 +201,7 @@ def test_a_batch_coating_override_keeps_each_slots_quality(scene, tmp_path, lamb
     bpy.ops.mesh.primitive_cube_add(location=(0.0, 0.0, 1.0))
     second = bpy.context.active_object
     _assign(second, lambert_dataset, tiles_per_uv=3.0)
-    batch.assign_coating(str(metallic_dataset), [])
+    batch_render.override_coating(scene, str(metallic_dataset), [])
     got = {obj.name: obj.material_slots[0].material for obj in (first, second)}
     assert all(Path(m.ecoat.dataset).name == metallic_dataset.name for m in got.values())
     assert got[first.name].ecoat.quality == "NATIVE" and got[second.name].ecoat.quality == "MEASURED"

@@ -1,35 +1,33 @@
-"""Batch renders through `python -m ecoat.batch`, in a process of their own."""
+"""What the batch renders, through `python -m ecoat.batch` in a process of its
+own: frames follow the scene's animation and a frame of a chunk is the frame
+rendered alone, turntables turn, a job renders every coating x frame, a
+coating override (by material, from a job file with paths relative to it)
+renders the new coating. Images are compared by PSNR: < 30 dB is "differs",
+>= 60 dB "the same image"."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-import bpy
 import pytest
 
-from ecoat import batch, render
-
 import scenes
-from batchrun import run_batch
+from batchrun import coating_label, run_batch
 from conftest import psnr, read_exr
 
 
 @pytest.fixture
 def blend(scene, tmp_path, lambert_dataset) -> Path:
-    """A saved scene: a coated plane under a light that moves from frame 1 to 3."""
-    scenes.oblique_scene(scene, resolution=16, samples=1)
-    light = render.add_point_light(scene, "key", (0.8, 0.0, 1.4), 50.0)
+    """The coated shot under a light that moves from frame 1 to 3."""
+    light = scenes.coated_shot(scene, lambert_dataset)
     for frame, x in ((1, 0.8), (3, -0.8)):
         light.location.x = x
         light.keyframe_insert("location", index=0, frame=frame)
-    assert bpy.ops.ecoat.assign_coating(filepath=str(lambert_dataset)) == {"FINISHED"}
-    path = tmp_path / "scene.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    return path
+    return scenes.save_blend(tmp_path / "scene.blend")
 
 
-def test_frames_render_resume_and_differ(blend, tmp_path):
+def test_frames_follow_the_animation_and_match_a_frame_rendered_alone(blend, tmp_path):
     out = tmp_path / "out"
     r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1-3")
     assert r.returncode == 0, r.stderr
@@ -44,10 +42,6 @@ def test_frames_render_resume_and_differ(blend, tmp_path):
     alone = run_batch("--blend", str(blend), "--out", str(tmp_path / "alone"), "--frames", "3")
     assert alone.returncode == 0, alone.stderr
     assert psnr(read_exr(tmp_path / "alone" / "scene_0003.exr"), last) >= 60.0
-    stamps = [p.stat().st_mtime_ns for p in exrs]
-    again = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1-3")
-    assert again.returncode == 0 and again.stdout.count("skipped") == 4  # 3 frames and the summary
-    assert [p.stat().st_mtime_ns for p in exrs] == stamps
 
 
 def test_turntable_turns_the_light_a_full_circle(blend, tmp_path):
@@ -63,14 +57,13 @@ def test_turntable_turns_the_light_a_full_circle(blend, tmp_path):
 def test_job_renders_every_coating_and_frame(blend, tmp_path, lambert_dataset, metallic_dataset):
     job = tmp_path / "job.json"
     out = tmp_path / "job"
-    coatings = [str(lambert_dataset), str(metallic_dataset)]
-    job.write_text(
-        json.dumps({"blend": str(blend), "out": str(out), "frames": "1-2", "objects": ["Plane"], "coatings": coatings})
-    )
+    coatings = [lambert_dataset, metallic_dataset]
+    spec = {"blend": str(blend), "out": str(out), "frames": "1-2", "objects": ["Plane"]}
+    job.write_text(json.dumps({**spec, "coatings": [str(c) for c in coatings]}))
     r = run_batch("--job", str(job))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.glob("*.exr"))
-    labels = [batch.coating_label(c) for c in coatings]
+    labels = [coating_label(c) for c in coatings]
     assert names == sorted(f"scene_{c}_{f:04d}.exr" for c in labels for f in (1, 2))
     assert psnr(read_exr(out / f"scene_{labels[1]}_0001.exr"), read_exr(out / f"scene_{labels[0]}_0001.exr")) < 30.0
 
@@ -87,16 +80,25 @@ def test_override_by_material(blend, tmp_path, metallic_dataset):
     assert bad.returncode == 2 and "no material named nope" in bad.stderr
 
 
-@pytest.mark.parametrize(
-    ("args", "code", "message"),
-    [
-        (["--out", "x", "--blend", "/no/such.blend"], 2, "missing: .blend '/no/such.blend'"),
-        (["--out", "x", "--frames", "3-1"], 2, "--frames"),
-        (["--out", "x", "--turntable", "4"], 2, "go together"),
-        (["--frames", "1"], 2, "--out is required"),
-    ],
-)
-def test_bad_options_exit_non_zero(tmp_path, args, code, message):
-    r = run_batch(*args)
-    assert r.returncode == code, (r.stdout, r.stderr)
-    assert message in r.stderr
+def test_a_job_file_turns_a_turntable_with_paths_relative_to_it(scene, tmp_path, lambert_dataset, metallic_dataset):
+    jobs = tmp_path / "jobs"
+    (jobs / "data").mkdir(parents=True)
+    (jobs / "data" / "paint.exr").write_bytes(metallic_dataset.read_bytes())
+    scenes.coated_shot(scene, lambert_dataset, tiles_per_uv=7.0)
+    scenes.save_blend(jobs / "shot.blend")
+    job = {
+        "blend": "shot.blend",
+        "out": "renders",
+        "coatings": ["data/paint.exr"],
+        "turntable": 4,
+        "turn": "light:key",
+        "samples": 1,
+    }
+    (jobs / "turn.json").write_text(json.dumps(job))
+    r = run_batch("--job", "jobs/turn.json", cwd=tmp_path)  # relative to the job, not to the working folder
+    assert r.returncode == 0, r.stderr
+    frames = sorted((jobs / "renders").glob("*.exr"))
+    label = coating_label(jobs / "data" / "paint.exr")
+    assert [p.name for p in frames] == [f"shot_{label}_{f:04d}.exr" for f in (1, 2, 3, 4)]
+    first, half = read_exr(frames[0]), read_exr(frames[2])
+    assert abs(first.mean() - half.mean()) > 1e-4 or (first != half).any(), "the light did not turn"
