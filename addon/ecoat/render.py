@@ -108,12 +108,12 @@ def write_still(scene: bpy.types.Scene, exr: Path, png: Path | None = None) -> N
     names of its own: a linear OpenEXR (and an 8-bit PNG through the scene's
     view transform, if asked). For a caller that writes its own temporaries
     (the batch checks a frame's pair before renaming it into place)."""
+    scene.render.filepath = str(exr)
+    scene.render.use_file_extension = False  # the name as given, temporary or not
     settings = scene.render.image_settings
     settings.file_format = "OPEN_EXR"
     settings.color_depth = "32"
     settings.exr_codec = "ZIP"
-    scene.render.filepath = str(exr)
-    scene.render.use_file_extension = False
     bpy.ops.render.render(write_still=True)
     if png is not None:
         settings.file_format = "PNG"

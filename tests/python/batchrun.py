@@ -3,7 +3,6 @@ shell runs it: what the batch, job and farm tests share."""
 
 from __future__ import annotations
 
-import hashlib
 import os
 import signal
 import subprocess
@@ -11,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from conftest import ROOT
+from conftest import ROOT, sha256
 
 
 def batch_env() -> dict[str, str]:
@@ -49,4 +48,4 @@ def coating_label(dataset: Path) -> str:
     """The coating's part of an output name as docs/farm.md states it, computed
     here rather than by the batch: the file's stem and the first 8 hex digits
     of its SHA-256."""
-    return f"{dataset.stem}-{hashlib.sha256(dataset.read_bytes()).hexdigest()[:8]}"
+    return f"{dataset.stem}-{sha256(dataset)[:8]}"

@@ -7,6 +7,7 @@ of Blender or Cycles is mocked.
 from __future__ import annotations
 
 import dis
+import hashlib
 import math
 import os
 import subprocess
@@ -89,6 +90,13 @@ def pytest_collection_modifyitems(config, items):
         seen: set = set()
         if item.module.__name__ in RENDERS_IN_A_CHILD or any(_calls_render(f, seen) for f in funcs if f):
             item.add_marker("render")
+
+
+def sha256(path: Path) -> str:
+    """A file's SHA-256 in hex, computed here: what the add-on names a
+    dataset's pack folder and outputs by (docs/blender.md, docs/farm.md),
+    checked against a digest the add-on did not compute."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def run_ecoat(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:

@@ -4,6 +4,8 @@ osl/ecoat_contract.h alone."""
 
 from __future__ import annotations
 
+import itertools
+import json
 import re
 import sys
 
@@ -13,7 +15,7 @@ import pytest
 from ecoat import contract, lights, material, packing, paths, render
 from ecoat.errors import EcoatError
 
-from conftest import ROOT
+from conftest import ROOT, run_ecoat
 
 
 def _script_node():
@@ -77,8 +79,29 @@ def test_the_shaders_unrolled_inputs_match_the_contract(scene):
 def test_pack_and_add_on_read_one_format_version(tmp_path, metallic_dataset):
     pack = packing.ensure_pack(metallic_dataset, tmp_path)
     assert pack.manifest["format_version"] == contract.get("PACK_FORMAT_VERSION")
-    # The BTF rings add up to its directions, as the C++ side asserts at compile time.
-    assert sum(contract.get("BTF_RING_AZIMUTHS")) == contract.get("BTF_DIRECTIONS") == 81
+
+
+def test_the_btf_plan_lists_its_directions_ring_by_ring_as_the_shader_addresses_them():
+    """The shader finds a BTF image at slot light x BTF_DIRECTIONS + camera,
+    each direction counted ring by ring from the pole with BTF_RING_AZIMUTHS
+    evenly spaced azimuths (ecoat_lookup.h): the plan the C++ side captures
+    and packs by lists them in that order. (Before: the header's ring sizes
+    summed, which the C++ side's static_assert already guarantees.)"""
+    r = run_ecoat("plan", "--representation", "btf")
+    assert r.returncode == 0, r.stderr
+    samples = json.loads(r.stdout)["samples"]
+    directions, rings = contract.get("BTF_DIRECTIONS"), list(contract.get("BTF_RING_AZIMUTHS"))
+    assert len(samples) == directions * directions
+    for theta, phi in (("theta_v", "phi_v"), ("theta_i", "phi_i")):
+        step = 1 if theta == "theta_v" else directions  # the camera varies fastest
+        listed = [(s[theta], s[phi]) for s in samples[: directions * step : step]]
+        counts = [len(list(group)) for _, group in itertools.groupby(round(t, 6) for t, _ in listed)]
+        assert counts == rings, (theta, counts)
+        start = 0
+        for count in rings:
+            azimuths = [p for _, p in listed[start : start + count]]
+            assert azimuths == pytest.approx([360.0 * k / count for k in range(count)], abs=1e-6), (theta, count)
+            start += count
 
 
 def test_the_contract_header_is_the_only_place_the_constants_are_written():

@@ -40,6 +40,14 @@ def extension_zip(tmp_path_factory) -> Path:
     return package.package(package.BUILD_DIR, tmp_path_factory.mktemp("dist"))
 
 
+def python_part_zip(tmp_path: Path, platform: str) -> Path:
+    """The add-on's Python part alone (no bin/, lib/, osl/) as an extension zip for `platform`."""
+    source = tmp_path / "src" / "ecoat"
+    shutil.copytree(ROOT / "addon" / "ecoat", source, ignore=shutil.ignore_patterns("__pycache__"))
+    package.set_platforms(source / "blender_manifest.toml", [platform])
+    return package.build_zip(source, tmp_path / "dist", platform)
+
+
 def fresh_env(home: Path) -> dict[str, str]:
     """An environment with an empty user folder (bpy 5.0 honours
     BLENDER_USER_RESOURCES; the others are set too, under it) and nothing
@@ -58,13 +66,41 @@ def fresh_env(home: Path) -> dict[str, str]:
     return env
 
 
+# What every script run_fresh_bpy runs can call: the extension installed
+# from a zip, and the empty scene made a plane under a camera and a light.
+SCRIPT_HELPERS = r"""
+import bpy
+
+# The zip installed into user_default and enabled: the operator's result, or its refusal.
+def install(zip_path):
+    try:
+        return sorted(bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                              enable_on_install=True))
+    except RuntimeError as e:
+        return str(e)
+
+# A 2 m plane filling an orthographic camera, lit by the point light 'key'; the scene and the plane.
+def plane_under_a_light(render, resolution, samples):
+    scene = bpy.context.scene
+    for obj in list(scene.objects):
+        bpy.data.objects.remove(obj)
+    render.configure_cycles(scene, (resolution, resolution), samples)
+    render.black_world(scene)
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=1.6)
+    render.add_point_light(scene, "key", (0.6, -0.4, 2.5), 300.0)
+    return scene, plane
+"""
+
+
 def run_fresh_bpy(script: str, home: Path, *args: str, env: dict[str, str] | None = None) -> tuple[dict, str]:
-    """Runs a script in a fresh process of the venv's Python (bpy), from a folder
-    outside the repository, in fresh_env(home) and `env`; the JSON it prints
-    last, and everything it printed."""
+    """Runs a script (after SCRIPT_HELPERS) in a fresh process of the venv's
+    Python (bpy), from a folder outside the repository, in fresh_env(home)
+    and `env`; the JSON it prints last, and everything it printed."""
     home.mkdir(parents=True, exist_ok=True)
     script_file = home / "script.py"
-    script_file.write_text(script)
+    script_file.write_text(SCRIPT_HELPERS + script)
     result = subprocess.run(
         [sys.executable, "-I", str(script_file), *args],  # -I: no cwd, no user site, no PYTHON* env
         cwd=home,
@@ -96,8 +132,7 @@ found = {
     ],
     "ecoat_importable": importlib.util.find_spec("ecoat") is not None,
 }
-ret = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
-found["install"] = sorted(ret)
+found["install"] = install(zip_path)
 found["enabled"] = "bl_ext.user_default.ecoat" in bpy.context.preferences.addons
 ecoat = importlib.import_module("bl_ext.user_default.ecoat")
 paths = importlib.import_module("bl_ext.user_default.ecoat.paths")
@@ -111,18 +146,10 @@ datasets = library.find_datasets(library.default_folders())
 found["library"] = [str(p) for p in datasets]
 dataset = next(p for p in datasets if p.stem == "utp")
 
-scene = bpy.context.scene
-for obj in list(scene.objects):
-    bpy.data.objects.remove(obj)
-render.configure_cycles(scene, (24, 24), 4)
-render.black_world(scene)
-bpy.ops.mesh.primitive_plane_add(size=2.0)
-plane = bpy.context.active_object
+scene, plane = plane_under_a_light(render, 24, 4)
 bpy.ops.object.select_all(action="DESELECT")
 plane.select_set(True)
 bpy.context.view_layer.objects.active = plane
-render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=1.6)
-render.add_point_light(scene, "key", (0.6, -0.4, 2.5), 300.0)
 found["assign"] = sorted(bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=4.0))
 found["material"] = plane.active_material.name if plane.active_material else None
 exr = render.render_still(scene, Path.cwd() / "render.exr")
@@ -275,13 +302,8 @@ def test_fresh_blender_installs_enables_and_renders_a_library_coating(extension_
 
 REFUSE_OTHER_PLATFORM = r"""
 import json, sys
-import bpy
 
-try:
-    ret = sorted(bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo="user_default",
-                                                          enable_on_install=True))
-except RuntimeError as e:
-    ret = str(e)
+ret = install(sys.argv[1])
 print("RESULT " + json.dumps({"install": ret, "addons": [a.module for a in bpy.context.preferences.addons]}))
 """
 
@@ -289,10 +311,7 @@ print("RESULT " + json.dumps({"install": ret, "addons": [a.module for a in bpy.c
 def test_a_zip_for_another_platform_is_refused(tmp_path):
     # The Python part alone with a manifest naming another platform: Blender
     # refuses it from the manifest, before anything native is looked at.
-    source = tmp_path / "src"
-    shutil.copytree(ROOT / "addon" / "ecoat", source, ignore=shutil.ignore_patterns("__pycache__"))
-    package.set_platforms(source / "blender_manifest.toml", ["windows-x64"])
-    other = package.build_zip(source, tmp_path / "dist", "windows-x64")
+    other = python_part_zip(tmp_path, "windows-x64")
     found, output = run_fresh_bpy(REFUSE_OTHER_PLATFORM, tmp_path / "home", str(other))
     # Blender's installer reports the refusal (in background mode the operator
     # still returns FINISHED, so its printed report is what says so).
@@ -309,17 +328,9 @@ import bpy
 
 zip_path, dataset, work = sys.argv[1], sys.argv[2], Path(sys.argv[3])
 found = {"ecoat_importable": importlib.util.find_spec("ecoat") is not None}
-found["install"] = sorted(bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
-                                                                  enable_on_install=True))
+found["install"] = install(zip_path)
 render = importlib.import_module("bl_ext.user_default.ecoat.render")
-scene = bpy.context.scene
-for obj in list(scene.objects):
-    bpy.data.objects.remove(obj)
-render.configure_cycles(scene, (16, 16), 1)
-render.black_world(scene)
-bpy.ops.mesh.primitive_plane_add(size=2.0)
-render.add_camera(scene, (0.0, 0.0, 3.0), ortho_scale=1.6)
-render.add_point_light(scene, "key", (0.6, -0.4, 2.5), 300.0)
+plane_under_a_light(render, 16, 1)
 found["assign"] = sorted(bpy.ops.ecoat.assign_coating(filepath=dataset))
 bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
 # As a module of the installed package (python -m bl_ext.user_default.ecoat.batch, or --python-expr) ...
@@ -341,9 +352,7 @@ print("RESULT " + json.dumps(found))
 def test_the_batch_runs_from_the_installed_extension(tmp_path, lambert_dataset):
     """Installed into a fresh user folder, the batch runs as a module of the
     extension's package and as the script inside it (docs/farm.md's entries)."""
-    source = tmp_path / "src" / "ecoat"
-    shutil.copytree(ROOT / "addon" / "ecoat", source, ignore=shutil.ignore_patterns("__pycache__"))
-    zip_path = package.build_zip(source, tmp_path / "dist", package.this_platform())
+    zip_path = python_part_zip(tmp_path, package.this_platform())
     home, work = tmp_path / "home", tmp_path / "work"
     work.mkdir()
     # The Python part alone: the native part from the build (ECOAT_BIN, ECOAT_OSL_DIR).

@@ -17,10 +17,11 @@ import bpy
 import pytest
 
 import ecoat
-from ecoat import batch_job, outputs, packing, render
+from ecoat import outputs, packing, render
 
 import scenes
-from batchrun import run_batch, signal_at, start_batch
+from batchrun import coating_label, run_batch, signal_at, start_batch
+from conftest import sha256
 
 OPENJD = Path(sys.executable).with_name("openjd")
 pytestmark = pytest.mark.skipif(not OPENJD.is_file(), reason="openjd-cli is not installed in .venv (./run setup)")
@@ -71,7 +72,7 @@ def farm(tmp_path_factory, lambert_dataset, metallic_dataset) -> dict:
     assert r.returncode == 0, r.stderr
     outputs = []
     for folder in ("a", "b"):
-        label = batch_job.coating_label(str(root / folder / "paint.exr"))
+        label = coating_label(root / folder / "paint.exr")
         outputs += [root / "renders" / f"shot_{label}_Cam_{f:04d}.exr" for f in (1, 2)]
     return {
         "root": root,
@@ -105,7 +106,7 @@ def test_openjd_packs_once_then_renders_every_coating_and_frame(farm):
     assert pack.stdout.count("batch: packed '") == 2, pack.stdout[-3000:]
     assert f"packed '{farm['root'] / 'b' / 'paint.exr'}'" in pack.stdout
     packed = manifests(cache)
-    digests = {packing.file_digest(farm["root"] / f / "paint.exr") for f in ("a", "b")}
+    digests = {sha256(farm["root"] / f / "paint.exr") for f in ("a", "b")}  # the cache's folder names
     assert set(packed) == digests
 
     # The Render step alone: 4 EXR and 4 PNG, whole, named by coating, camera

@@ -9,6 +9,8 @@ import pytest
 from ecoat import contract, packing
 from ecoat.errors import EcoatError
 
+from conftest import sha256
+
 
 def test_pack_is_cached_by_content(tmp_path, metallic_dataset):
     cache = tmp_path / "cache"
@@ -17,7 +19,7 @@ def test_pack_is_cached_by_content(tmp_path, metallic_dataset):
     again = packing.ensure_pack(metallic_dataset, cache)
     assert again.folder == first.folder
     assert again.pages[0].stat().st_mtime_ns == stamp  # reused, not packed again
-    assert first.folder.name == packing.file_digest(metallic_dataset)
+    assert first.folder.name == sha256(metallic_dataset)  # the cache is keyed by the dataset's SHA-256
 
 
 @pytest.mark.parametrize("damage", ["delete_manifest", "corrupt_manifest", "delete_atlas", "old_version"])
