@@ -5,6 +5,8 @@
 //   glossy   ks D G2 / (4 cos_i cos_o)                  (Glossy BSDF, GGX, no Fresnel)
 //   coat     w F(n, wi.h) D G2 / (4 cos_i cos_o)        (a dielectric's reflection)
 // with alpha = roughness^2 and Cycles' height-correlated Smith G2.
+#ifndef ECOAT_FIT_H
+#define ECOAT_FIT_H
 
 // x where it is positive and finite, else 0; c channel by channel. What the
 // shader hands Cycles as a closure weight or emission, and each sample of the
@@ -148,6 +150,29 @@ int ecoat_lobe_sample(EcoatFit f, float share, vector wv, vector t, vector b, no
     return wv_h > 0.0 && dot(n, wi) > 0.0;
 }
 
+// The fitted closures at tile coordinates (u, v), closure weights made
+// never negative or NaN whatever the pack or a filtered read gives (the
+// residual subtracts these same values). The fitted Diffuse follows the
+// tile's texel pattern (`pattern`, its mean 1; "" or missing: none), read
+// over `texels` texels of the tile (one probe, as the atlas) with `interp`.
+// The Glossy does not: Cycles samples one lamp per camera sample for the
+// closures while the emission subtracts every lamp, so the glossy lobe's
+// noise, times a pattern of up to 16, showed as negative specks in
+// highlights.
+void ecoat_fit_pattern(output EcoatFit fit, string pattern, float u, float v, float texels, int tile_width,
+                       int tile_height, string interp)
+{
+    int has_pattern = 0;
+    if (pattern != "")
+        gettextureinfo(pattern, "exists", has_pattern);
+    if (has_pattern)
+        fit.diffuse *= (color)texture(pattern, u, v, texels / tile_width, 0, 0, texels / tile_height, "interp",
+                                      interp, "wrap", "periodic");
+    fit.diffuse = ecoat_nonnegative(fit.diffuse);
+    fit.glossy = ecoat_nonnegative(fit.glossy);
+    fit.coat_weight = ecoat_nonnegative(fit.coat_weight);
+}
+
 // The closures themselves: Cycles samples them under every light, the world
 // and bounce light. `artistic` (exposure, tint) scales the base, not the coat.
 closure color ecoat_fit_closures(EcoatFit f, normal n, color artistic)
@@ -160,3 +185,5 @@ closure color ecoat_fit_closures(EcoatFit f, normal n, color artistic)
                                              f.coat_ior, "ggx");
     return c;
 }
+
+#endif  // ECOAT_FIT_H

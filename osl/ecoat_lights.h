@@ -13,6 +13,8 @@
 // Lights with extent are integrated with a stratified n x n set of samples
 // (one by default), jittered in their strata anew for each camera sample, so
 // that a pixel's samples integrate the light; each casts its own shadow ray.
+#ifndef ECOAT_LIGHTS_H
+#define ECOAT_LIGHTS_H
 
 //
 // Light types (ECOAT_LIGHT_*) and area shapes (ECOAT_SHAPE_*) come from
@@ -231,3 +233,5 @@ int ecoat_light_sample(EcoatLight l, point p, normal n, int count, int s, float 
     weight = l.radiant * (cos_i * cos_l / d2 / (M_PI * count));
     return 1;
 }
+
+#endif  // ECOAT_LIGHTS_H

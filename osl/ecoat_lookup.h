@@ -3,6 +3,8 @@
 // representation. Angles in degrees; directions in world space, turned into
 // the tangent frame (T, B, N) here. Tile coordinates (u, v) wrap; texel
 // (x, y) has its centre at ((x + 0.5) / W, (y + 0.5) / H).
+#ifndef ECOAT_LOOKUP_H
+#define ECOAT_LOOKUP_H
 
 //
 // Every helper treats its arguments as read-only (OSL passes them by
@@ -51,6 +53,17 @@ struct EcoatGrid {
     float dudy;
     float dvdy;
 };
+
+// 1 when the pack's atlas page 0, cell table and corner table exist (a
+// .blend moved without its pack: 0).
+int ecoat_pack_present(string atlas0, string cells, string corners)
+{
+    int atlas_exists = 0, cells_exist = 0, corners_exist = 0;
+    gettextureinfo(atlas0, "exists", atlas_exists);
+    gettextureinfo(cells, "exists", cells_exist);
+    gettextureinfo(corners, "exists", corners_exist);
+    return atlas_exists && cells_exist && corners_exist;
+}
 
 // Integer modulo that stays in [0, n) for negative i.
 int ecoat_wrap(int i, int n)
@@ -543,3 +556,5 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
     }
     return (wsum > 0.0 ? acc / wsum : acc) + lobe;
 }
+
+#endif  // ECOAT_LOOKUP_H
