@@ -61,4 +61,9 @@
 // SIDE .. 2 SIDE-1 the radiance over the pdf of each.
 #define ECOAT_WORLD_TABLE_SIDE 64
 
+// Randomize Tiles: the cells' points lie one in each square of a lattice of
+// this many squares per tile along u and v (cells of about half a tile), in
+// the shader and in the Native nodes alike.
+#define ECOAT_RANDOM_CELLS_PER_TILE 2
+
 #endif  // ECOAT_CONTRACT_H

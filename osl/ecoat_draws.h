@@ -12,8 +12,7 @@ struct EcoatDraws {
     float jitter_a;         // the jitter of the strata of lights with extent (the
     float jitter_b;         // same for every light: a light split in two is sampled as it was)
     float pick_projection;  // triplanar: which projection
-    float pick_u;           // Randomize Tiles: the cell across a border
-    float pick_v;
+    float pick_cell;        // Randomize Tiles: the cell across a border
     float pick_image;       // stochastic lookups: the start of the images' picks
     float pick_lobe;        // the fitted lobes' world draw: which lobe
     float lobe_a;           // and its half vector
@@ -26,8 +25,7 @@ void ecoat_draws(point p, output EcoatDraws d)
     d.jitter_a = hashnoise(p * 7919.0 + point(17.0, 0, 0));
     d.jitter_b = hashnoise(p * 7919.0 + point(0, 31.0, 0));
     d.pick_projection = hashnoise(p * 7919.0 + point(0, 0, 43.0));
-    d.pick_u = hashnoise(p * 7919.0 + point(59.0, 0, 0));
-    d.pick_v = hashnoise(p * 7919.0 + point(0, 67.0, 0));
+    d.pick_cell = hashnoise(p * 7919.0 + point(59.0, 0, 0));
     d.pick_image = hashnoise(p * 7919.0 + point(71.0, 0, 0));
     d.pick_lobe = hashnoise(p * 7919.0 + point(0, 0, 79.0));
     d.lobe_a = hashnoise(p * 7919.0 + point(83.0, 0, 0));

@@ -6,6 +6,7 @@
 // (ecoat_lookup.h). Helpers read their arguments only.
 #ifndef ECOAT_MAPPING_H
 #define ECOAT_MAPPING_H
+#include "ecoat_contract.h"
 
 // The projection of triplanar mapping (`mapping` 1): one of the three
 // object axes, picked by `pick` in [0, 1) with the probability of its
@@ -69,63 +70,106 @@ vector ecoat_surface_tangent(vector t_proj, normal n)
     return normalize(t);
 }
 
-// One of two neighbouring cells along an axis, for a position `f` in [0, 1)
-// of its cell: itself, or within `band` of a border the neighbour across it,
-// with the probability of a smoothstep that is 1/2 on the border (both sides
-// agree there), picked by `r` in [0, 1). Over a pixel's samples the picks
-// blend the cells without a seam; band = 0: itself only. -1, 0 or +1.
-int ecoat_pick_cell(float f, float band, float r)
+// Randomize Tiles' cells: the Voronoi cells of one point jittered in each
+// square of a lattice of ECOAT_RANDOM_CELLS_PER_TILE squares per tile (an
+// irregular layout, cells of about that size, so that no cell lattice shows
+// and no cell holds a whole tile). For the shading point (pu, pv) in tiles:
+// the nearest point c1 and the next nearest c2 (in tiles) with the lattice
+// square each belongs to (id1, id2, for the cell's draws), and the distance
+// from (pu, pv) to the border between the two cells, in tiles. The nearest
+// points are searched among the 3 x 3 squares around, as Blender's Voronoi
+// Texture searches them.
+void ecoat_random_cells(float pu, float pv, output point c1, output point id1, output point c2, output point id2,
+                        output float border)
 {
-    if (band <= 0.0)
-        return 0;
-    if (f < band)
-        return r < smoothstep(-band, band, f) ? 0 : -1;
-    if (f > 1.0 - band)
-        return r < smoothstep(-band, band, f - 1.0) ? 1 : 0;
-    return 0;
+    float k = ECOAT_RANDOM_CELLS_PER_TILE;
+    float x = pu * k, y = pv * k;
+    float ix = floor(x), iy = floor(y);
+    float d1 = 1e30, d2 = 1e30;
+    c1 = point(0);
+    c2 = point(0);
+    id1 = point(0);
+    id2 = point(0);
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            point square = point(ix + dx, iy + dy, 0.0);
+            vector jitter = cellnoise(square);
+            point f = point(square[0] + jitter[0], square[1] + jitter[1], 0.0);
+            float d = (f[0] - x) * (f[0] - x) + (f[1] - y) * (f[1] - y);
+            if (d < d1) {
+                d2 = d1;
+                c2 = c1;
+                id2 = id1;
+                d1 = d;
+                c1 = f;
+                id1 = square;
+            } else if (d < d2) {
+                d2 = d;
+                c2 = f;
+                id2 = square;
+            }
+        }
+    }
+    // The border is the bisector of c1 and c2: (d2 - d1) / (2 |c2 - c1|) from it.
+    border = (d2 - d1) / max(2.0 * distance(c1, c2), 1e-9) / k;
+    c1 /= k;
+    c2 /= k;
 }
 
 // The tile coordinates (tile_u, tile_v) and the lookup's tangent frame
 // (t, b) at the shading point (pu, pv) of surface tangent t_proj (unit,
-// orthogonal to n). One tile per cell; with `randomize`, each cell turns its
-// tile by a random half turn or none (its tangent frame with it) and shifts
-// it, and within `blend_width` tiles of a border the neighbour across it is
-// picked instead (pick_u, pick_v) with a probability rising to 1/2 at the
-// border, so that over a pixel's samples there is no seam.
-void ecoat_tile_cell(float pu, float pv, vector t_proj, normal n, int randomize, float blend_width,
-                     float random_seed, float pick_u, float pick_v, output float tile_u, output float tile_v,
-                     output vector t, output vector b)
+// orthogonal to n). Without `randomize` the tiles repeat as they are. With
+// it, each cell of ecoat_random_cells shows the tile turned about the cell's
+// point and shifted by a random (u, v), so that far away the cells still
+// average to the tile's mean; within `blend_width` tiles of a border the cell
+// across it is picked instead (by `pick` in [0, 1)) with a probability rising
+// to 1/2 at the border, so that over a pixel's samples there is no seam.
+// The turn is what the data allow (docs/measured.md, Randomize Tiles):
+// - data without azimuths (`azimuthal` 0: isotropic, bivariate isotropic,
+//   looked up by theta_h, theta_d and phi_d, which no turn or mirror of the
+//   tangent frame changes): any angle, and a mirror image (v -> -v) in half
+//   the cells, so that the tile's own motifs point every way;
+// - data with azimuths (BTF, anisotropic: phi_h, or the ring directions, in
+//   the tangent frame): a half turn or none, the tangent frame turned with the
+//   tile, which keeps a grain at any angle (a quarter turn crossed it, a mirror
+//   keeps it only along u or v).
+// Drawn from one number r: the mirror from floor(2 r), the angle from the
+// rest of it (2 pi frac(2 r)), or the half turn from floor(2 r).
+void ecoat_tile_cell(float pu, float pv, vector t_proj, normal n, int randomize, int azimuthal, float blend_width,
+                     float random_seed, float pick, output float tile_u, output float tile_v, output vector t,
+                     output vector b)
 {
-    float cu = floor(pu), cv = floor(pv);
     tile_u = pu;
     tile_v = pv;
     t = t_proj;
-    if (randomize) {
-        cu += ecoat_pick_cell(pu - cu, blend_width, pick_u);
-        cv += ecoat_pick_cell(pv - cv, blend_width, pick_v);
-        point cell_id = point(cu, cv, random_seed);
-        float r_turn = cellnoise(cell_id);
-        float ou = cellnoise(cell_id + point(0, 0, 17.0));
-        float ov = cellnoise(cell_id + point(0, 0, 31.0));
-        // Half turns only: a quarter turn shows a tile's directional motifs
-        // (a glint cluster's streak) crosswise to its neighbours', a
-        // herringbone, and turns an anisotropic coating's grain.
-        int turns = 2 * (int)floor(2.0 * r_turn);
-        // Coordinates relative to the cell, turned, shifted.
-        float lu = pu - cu, lv = pv - cv;
-        for (int k = 0; k < turns; ++k) {
-            float tmp = lu;
-            lu = -lv;
-            lv = tmp;
-        }
-        tile_u = lu + ou;
-        tile_v = lv + ov;
-        // A turned tile turns its tangent frame: -90 degrees per turn about
-        // n (t_proj is orthogonal to n), exactly.
-        vector across = cross(n, t_proj);
-        t = turns == 0 ? t_proj : turns == 1 ? -across : turns == 2 ? -t_proj : across;
+    b = cross(n, t_proj);
+    if (!randomize)
+        return;
+    point c1, id1, c2, id2;
+    float border;
+    ecoat_random_cells(pu, pv, c1, id1, c2, id2, border);
+    int across = blend_width > 0.0 && pick >= smoothstep(-blend_width, blend_width, border);
+    point centre = across ? c2 : c1, id = across ? id2 : id1;
+    // The cell's draws (r, shift u, shift v), by its square and the seed.
+    vector draw = cellnoise(point(id[0], id[1], random_seed), 1.0);
+    float half = floor(2.0 * draw[0]);
+    float cos_a = half > 0.0 ? -1.0 : 1.0, sin_a = 0.0;  // a half turn, exactly
+    float mirror = 1.0;
+    if (!azimuthal) {
+        float angle = M_2PI * (2.0 * draw[0] - half);
+        cos_a = cos(angle);
+        sin_a = sin(angle);
+        mirror = half > 0.0 ? -1.0 : 1.0;
     }
-    b = cross(n, t);
+    // (tile_u, tile_v) = M R(angle) (p - centre) + shift, M = diag(1, mirror).
+    float lu = pu - centre[0], lv = pv - centre[1];
+    tile_u = cos_a * lu - sin_a * lv + draw[1];
+    tile_v = mirror * (sin_a * lu + cos_a * lv) + draw[2];
+    // The frame whose components of a direction are its tile components:
+    // dot(w, t) = [M R w]_u, dot(w, b) = [M R w]_v (left-handed where mirrored).
+    vector side = cross(n, t_proj);
+    t = cos_a * t_proj - sin_a * side;
+    b = mirror * (sin_a * t_proj + cos_a * side);
 }
 
 #endif  // ECOAT_MAPPING_H

@@ -51,6 +51,10 @@ NATIVE_BASE = {
     "glossy_color": "ecoat native glossy color",
     "glossy_roughness": "ecoat native glossy roughness",
 }
+# The pack's representation, for Randomize Tiles' turns (a Value node: 1 where
+# the data have no azimuths, 0 where they have, as the shader's `azimuthal`).
+NATIVE_ISOTROPIC = "ecoat native isotropic"
+ISOTROPIC_REPRESENTATIONS = ("isotropic", "bivariate-isotropic")
 # The material's ecoat settings the Native nodes read, each driven into a
 # Value node (an RGB node for the tint) named "ecoat native <setting>".
 NATIVE_SETTINGS = (
@@ -236,9 +240,10 @@ def _build_native(tree) -> None:
     BSDF, GGX, whose colour, roughness and normal are the pack's per-texel
     textures), added. The tiles lie as the OSL shader lays them: the UV map
     times tiles per UV over the flake scale, or triplanar along the object
-    normal's dominant axis with the tile's size in mm; Randomize Tiles turns
-    each cell by a random quarter turn and shifts it, and turns the flake
-    normal with it. Exposure and tint scale the base and the flakes, not the
+    normal's dominant axis with the tile's size in mm; Randomize Tiles lays
+    irregular cells of about half a tile, each turning (and, for isotropic data,
+    mirroring) and shifting the tile at random, and turns the flake normal with
+    it. Exposure and tint scale the base and the flakes, not the
     coat (the shader's `artistic`). EEVEE's output shows the sum."""
     from math import pi
 
@@ -281,21 +286,41 @@ def _build_native(tree) -> None:
     per_metre = b.math("MULTIPLY", b.math("DIVIDE", 1000.0, b.math("MAXIMUM", setting["tile_mm"], 1e-3)), scale)
     p_tri = b.combine(b.math("MULTIPLY", b.math("MULTIPLY", flip, u), per_metre), b.math("MULTIPLY", v, per_metre), 0.0)
     p = b.mix(setting["mapping"], p_uv, p_tri)
-    # Randomize Tiles: cell floor(p) turns its tile by floor(2 r) half turns
-    # (as the shader does: quarter turns show a tile's directional motifs
-    # crosswise, a herringbone) and shifts it by (r_u, r_v) of a tile, r, r_u and r_v three
-    # independent draws of a White Noise of the cell and the seed: its Value,
-    # and its Color's green and blue. (Its Color's red is its Value: a shift
-    # by it tied each cell's u offset to its turn, so that the cells of one
-    # turn showed the same quarter of the tile, a pattern of aligned motifs.)
-    cell = b.vmath("FLOOR", p)
+    # Randomize Tiles, as the shader lays the cells (osl/ecoat_mapping.h,
+    # ecoat_tile_cell): irregular cells (a Voronoi Texture of one point per
+    # square of a lattice of RANDOM_CELLS_PER_TILE squares per tile), each
+    # showing the tile turned about its point and shifted by (r_u, r_v) of a
+    # tile, so that no cell lattice shows and no cell holds a whole tile. r,
+    # r_u and r_v are three independent draws of a White Noise of the cell's
+    # point and the seed: its Value and its Color's green and blue (its red is
+    # its Value). The turn is what the data allow: without azimuths
+    # (isotropic data, whose flake normals' azimuths are drawn anyway) any
+    # angle 2 pi frac(2 r) and a mirror image (v -> -v) where floor(2 r) is 1,
+    # so that the tile's motifs point every way; with azimuths a half turn
+    # where floor(2 r) is 1, which keeps a grain at any angle. No blend band
+    # at the borders (Cycles' nodes draw no random number per sample).
+    cells = b.new("ShaderNodeTexVoronoi", voronoi_dimensions="2D", feature="F1", distance="EUCLIDEAN")
+    b.feed(cells.inputs["Vector"], p)
+    b.feed(cells.inputs["Scale"], float(contract.get("RANDOM_CELLS_PER_TILE")))
+    b.feed(cells.inputs["Randomness"], 1.0)
+    centre = cells.outputs["Position"]
+    centre_u, centre_v, _ = b.separate(centre)
     noise = b.new("ShaderNodeTexWhiteNoise", noise_dimensions="3D")
-    b.feed(noise.inputs["Vector"], b.vmath("ADD", cell, b.combine(0.0, 0.0, setting["random_seed"])))
-    turns = b.math("FLOOR", b.math("MULTIPLY", noise.outputs["Value"], 1.9999))
-    angle = b.math("MULTIPLY", turns, b.math("MULTIPLY", setting["randomize"], pi))
+    b.feed(noise.inputs["Vector"], b.combine(centre_u, centre_v, setting["random_seed"]))
+    twice = b.math("MULTIPLY", noise.outputs["Value"], 2.0)
+    half = b.math("FLOOR", twice)
+    isotropic = b.math("MULTIPLY", setting["randomize"], b.new("ShaderNodeValue", NATIVE_ISOTROPIC).outputs[0])
+    any_angle = b.math("MULTIPLY", b.math("SUBTRACT", twice, half), 2 * pi)
+    half_turn = b.math("MULTIPLY", half, pi)
+    angle = b.math(
+        "MULTIPLY",
+        setting["randomize"],
+        b.math("MULTIPLY_ADD", isotropic, b.math("SUBTRACT", any_angle, half_turn), half_turn),
+    )
+    mirror = b.combine(1.0, b.math("MULTIPLY_ADD", b.math("MULTIPLY", isotropic, half), -2.0, 1.0), 1.0)
     _, r_u, r_v = b.separate(noise.outputs["Color"])
-    shift = b.combine(r_u, r_v, 0.0)
-    shifted = b.vmath("ADD", b.turn(b.vmath("SUBTRACT", p, cell), angle), shift)
+    turned = b.vmath("MULTIPLY", b.turn(b.vmath("SUBTRACT", p, centre), angle), mirror)
+    shifted = b.vmath("ADD", turned, b.combine(r_u, r_v, 0.0))
     tile = b.mix(setting["randomize"], p, shifted)
 
     # The per-texel textures: up close each texel is a flake (Closest), far
@@ -307,12 +332,12 @@ def _build_native(tree) -> None:
     facing.inputs["Blend"].default_value = 0.5
     view = b.image(NATIVE_TEXTURES["view_color"], b.combine(facing.outputs["Facing"], 0.5, 0.0), "Linear", "EXTEND")
 
-    # The flake normal: decoded, turned back as its tile was turned (the
-    # tile's frame turns the other way), then a tangent-space normal map
+    # The flake normal: decoded, mirrored and turned back as its tile was
+    # mirrored and turned (the tile's frame turns the other way), then a tangent-space normal map
     # along the UV map's U, or (triplanar) the projection's frame in world
     # space: t = flip x the object's u axis made orthogonal to N, b = N x t.
     n_tile = b.vmath("MULTIPLY_ADD", flake_normal, (2.0, 2.0, 2.0), (-1.0, -1.0, -1.0))
-    n_surface = b.turn(n_tile, angle, invert=True)
+    n_surface = b.turn(b.vmath("MULTIPLY", n_tile, mirror), angle, invert=True)
     normal_map = b.new("ShaderNodeNormalMap", space="TANGENT")
     normal_map.inputs["Strength"].default_value = 1.0
     b.feed(normal_map.inputs["Color"], b.vmath("MULTIPLY_ADD", n_surface, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5)))
@@ -374,6 +399,8 @@ def _apply_native(tree, pack: packing.Pack) -> None:
         image.colorspace_settings.name = "Non-Color"
         tree.nodes[name].image = image
     nodes = tree.nodes
+    isotropic = pack.manifest.get("representation") in ISOTROPIC_REPRESENTATIONS
+    nodes[NATIVE_ISOTROPIC].outputs[0].default_value = 1.0 if isotropic else 0.0
     nodes[NATIVE_BASE["diffuse_albedo"]].outputs[0].default_value = (*native["diffuse_albedo"], 1.0)
     nodes[NATIVE_BASE["glossy_color"]].outputs[0].default_value = (*native["glossy_color"], 1.0)
     nodes[NATIVE_BASE["glossy_roughness"]].outputs[0].default_value = native["glossy_roughness"]
