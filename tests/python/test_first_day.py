@@ -261,14 +261,120 @@ def test_randomized_tiles_leave_no_lattice_at_any_tile_size(scene, tmp_path, qua
         assert found[True] < 0.08
 
 
-def test_native_randomize_draws_turn_and_shift_independently(scene, tmp_path, lambert_dataset):
-    """The Native nodes' own turn and shift of each cell, rendered by Cycles
-    (an Emission of the nodes' values on the material's output: one point
-    sample per pixel, 8 px per cell, 256 cells): a cell's turn tells nothing
-    of its shift (|correlation| < 0.2, the sampling error of 256 cells is
-    about 0.06) and neighbouring cells' turns are unrelated (< 0.2)."""
+def _stripes(path, cycles: int = 2, size: int = 64):
+    """An image of `cycles` cosine stripes across u (constant along v), 0 to
+    1: a tile of one direction, whose orientation in a render tells how the
+    tiles were turned."""
     import math
 
+    import numpy as np
+
+    image = bpy.data.images.new("stripes", size, size, float_buffer=True)
+    u = (np.arange(size) + 0.5) / size
+    row = 0.5 + 0.5 * np.cos(2.0 * math.pi * cycles * u)
+    rgba = np.ones((size, size, 4), dtype=np.float32)
+    rgba[..., :3] = row[None, :, None]
+    image.pixels.foreach_set(rgba.ravel())
+    image.filepath_raw, image.file_format = str(path), "OPEN_EXR"
+    image.save()
+    bpy.data.images.remove(image)
+    return path
+
+
+def _orientation_coherence(image) -> float:
+    """How much of the image's structure runs one way: |sum P e^(2i theta)| /
+    sum P over its power spectrum P at 1/32 to 1/2 cycles per px (theta the
+    frequency's direction; a 31-px box blur's relative brightness first, as
+    _lattice_correlation). 1: stripes of one direction only, 0: every
+    direction alike (a field of N independent patches of random direction
+    gives about 1/sqrt(N))."""
+    import numpy as np
+
+    g = image.mean(axis=2)
+    k = 15
+    c = np.cumsum(np.cumsum(np.pad(g, k, mode="reflect"), axis=0), axis=1)
+    blur = (c[2 * k :, 2 * k :] - c[: -2 * k, 2 * k :] - c[2 * k :, : -2 * k] + c[: -2 * k, : -2 * k]) / (4 * k * k)
+    h = g / np.maximum(blur[: g.shape[0], : g.shape[1]], 1e-9) - 1.0
+    power = np.abs(np.fft.fft2(h - h.mean())) ** 2
+    fy, fx = np.fft.fftfreq(g.shape[0])[:, None], np.fft.fftfreq(g.shape[1])[None, :]
+    band = (np.hypot(fx, fy) >= 1 / 32) & (np.hypot(fx, fy) <= 0.5)
+    theta = np.arctan2(fy, fx)
+    return float(abs((power * np.exp(2j * theta))[band].sum()) / power[band].sum())
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("quality", ["MEASURED", "NATIVE"])
+@pytest.mark.parametrize("representation", ["bivariate-isotropic", "anisotropic"])
+def test_randomized_tiles_point_every_way_where_the_data_allow(scene, tmp_path, quality, representation):
+    """The tile coordinates each path computes, seen through a tile of
+    stripes along v (2 per tile; 16 px per tile, 128 px, ~256 cells): in
+    Measured the pack's texel pattern, which the fitted Diffuse follows, lit
+    by an emitting plane the shader's own light loop does not see (its
+    emission is then 0); in Native the flake colour's Image Texture node as
+    an Emission. Half turns kept every cell's stripes upright (orientation
+    coherence 0.87 in Measured, 0.83 in Native): the tile's own motifs aligned from
+    cell to cell, the twill of issue 28. Data without azimuths (bivariate
+    isotropic) now turn by any angle and mirror: below 0.25 (measured 0.03 in
+    Measured, 0.05 in Native; about 1/sqrt(256 cells) expected). Data with azimuths (anisotropic)
+    keep their grain: above 0.5 (measured 0.63 to 0.71, the irregular
+    cells' borders taking the rest)."""
+    import numpy as np
+
+    from ecoat import render
+
+    from conftest import read_exr, run_ecoat
+
+    dataset = tmp_path / f"lambert-{representation}.exr"
+    made = run_ecoat(
+        *f"--log-level warning synth --preset lambert --representation {representation} --tile-size 8".split(),
+        *("--out", str(dataset)),
+    )
+    assert made.returncode == 0, made.stderr
+    obj = scenes.top_down_scene(scene, resolution=128, samples=1 if quality == "NATIVE" else 16)
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=8.0) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.quality = quality
+    mat.ecoat.randomize = True
+    mat.ecoat.filter_lookups = False  # point reads of the pattern: its stripes as they are
+    stripes = _stripes(tmp_path / "stripes.exr")
+    tree = mat.node_tree
+    if quality == "MEASURED":
+        tree.nodes[material.SCRIPT_NODE].inputs["pattern"].default_value = str(stripes)
+        bpy.ops.mesh.primitive_plane_add(size=20.0, location=(0.0, 0.0, 4.0))  # behind the camera
+        lamp = bpy.context.active_object
+        lamp.rotation_euler = (np.pi, 0.0, 0.0)  # facing down
+        glow = bpy.data.materials.new("glow")
+        glow_tree = render.node_tree(glow)
+        glow_tree.nodes.clear()
+        emission = glow_tree.nodes.new("ShaderNodeEmission")
+        emission.inputs["Strength"].default_value = 1.0
+        out = glow_tree.nodes.new("ShaderNodeOutputMaterial")
+        glow_tree.links.new(emission.outputs[0], out.inputs["Surface"])
+        lamp.data.materials.append(glow)
+    else:
+        texture = tree.nodes[material.NATIVE_TEXTURES["flake_color"]]
+        texture.image = bpy.data.images.load(str(stripes))
+        texture.image.colorspace_settings.name = "Non-Color"
+        emission = tree.nodes.new("ShaderNodeEmission")
+        tree.links.new(texture.outputs["Color"], emission.inputs["Color"])
+        tree.links.new(emission.outputs[0], tree.nodes[material.OUTPUT_NODE].inputs["Surface"])
+    image = read_exr(render.render_still(scene, tmp_path / "cells.exr"))
+    assert image.mean() > 0.05, "the stripes must be lit"
+    coherence = _orientation_coherence(image)
+    print(f"{quality} {representation}: orientation coherence {coherence:.3f}")
+    if representation == "anisotropic":
+        assert coherence > 0.5, "data with azimuths keep their grain"
+    else:
+        assert coherence < 0.25, "the tile's stripes must point every way"
+
+
+def test_native_randomize_draws_turn_and_shift_independently(scene, tmp_path, lambert_dataset):
+    """The Native nodes' own draws of each cell, rendered by Cycles (an
+    Emission of the cell's White Noise on the material's output: one point
+    sample per pixel, ~1000 cells): a cell's turn tells nothing of its shift
+    (|correlation| < 0.2; the sampling error of 1000 cells is about 0.03),
+    and its draws are uniform in [0, 1) (each mean within 0.05 of 1/2)."""
     import numpy as np
 
     from ecoat import render
@@ -282,41 +388,18 @@ def test_native_randomize_draws_turn_and_shift_independently(scene, tmp_path, la
     mat = obj.material_slots[0].material
     mat.ecoat.quality = "NATIVE"
     tree = mat.node_tree
-    image_node = tree.nodes[material.NATIVE_TEXTURES["flake_color"]]
-    tile = image_node.inputs["Vector"].links[0].from_socket  # the turned, shifted coordinates
-    rotate = next(n for n in tree.nodes if n.type == "VECTOR_ROTATE" and n.inputs["Angle"].links)
-    angle = rotate.inputs["Angle"].links[0].from_socket
+    noise = next(n for n in tree.nodes if n.type == "TEX_WHITE_NOISE")
     emission = tree.nodes.new("ShaderNodeEmission")
-    combine = tree.nodes.new("ShaderNodeCombineXYZ")
-    separate = tree.nodes.new("ShaderNodeSeparateXYZ")
-    tree.links.new(tile, separate.inputs[0])
-    scale = tree.nodes.new("ShaderNodeMath")
-    scale.operation = "DIVIDE"
-    tree.links.new(angle, scale.inputs[0])
-    scale.inputs[1].default_value = 2 * math.pi  # half turns -> 0, .5
-    tree.links.new(scale.outputs[0], combine.inputs[0])
-    tree.links.new(separate.outputs[0], combine.inputs[1])
-    tree.links.new(separate.outputs[1], combine.inputs[2])
-    tree.links.new(combine.outputs[0], emission.inputs["Color"])
+    tree.links.new(noise.outputs["Color"], emission.inputs["Color"])  # (r, r_u, r_v)
     tree.links.new(emission.outputs[0], tree.nodes[material.OUTPUT_NODE].inputs["Surface"])
-    values = read_exr(render.render_still(scene, tmp_path / "cells.exr"))
-    centres = values[4::8, 4::8]  # each cell's centre pixel: (turn / 4, tile u, tile v)
-    turns = np.rint(centres[..., 0] * 4).astype(int) % 4
-    assert set(np.unique(turns)) == {0, 2}  # half turns only, as the shader turns them
-    # The centre (.5, .5) turned by k quarter turns, then shifted: the shift is
-    # the tile coordinate less the turned centre.
-    turned = {0: (0.5, 0.5), 1: (-0.5, 0.5), 2: (-0.5, -0.5), 3: (0.5, -0.5)}
-    shift_u = np.mod(centres[..., 1] - np.vectorize(lambda k: turned[k][0])(turns), 1.0)
-    shift_v = np.mod(centres[..., 2] - np.vectorize(lambda k: turned[k][1])(turns), 1.0)
-    for name, shift in (("u", shift_u), ("v", shift_v)):
-        r = np.corrcoef(turns.ravel(), shift.ravel())[0, 1]
-        print(f"correlation of the turn and the {name} shift: {r:+.3f}")
+    values = read_exr(render.render_still(scene, tmp_path / "cells.exr")).reshape(-1, 3)
+    cells = np.unique(np.round(values, 6), axis=0)  # one row per cell: its draws
+    assert len(cells) > 500, len(cells)
+    for name, column in (("u", 1), ("v", 2)):
+        r = np.corrcoef(cells[:, 0], cells[:, column])[0, 1]
+        print(f"correlation of the turn and the {name} shift over {len(cells)} cells: {r:+.3f}")
         assert abs(r) < 0.2, name
-    for axis in (0, 1):
-        a, b = np.moveaxis(turns, axis, 0)[:-1].ravel(), np.moveaxis(turns, axis, 0)[1:].ravel()
-        r = np.corrcoef(a, b)[0, 1]
-        print(f"neighbouring turns along axis {axis}: {r:+.3f}")
-        assert abs(r) < 0.2
+    assert np.all(np.abs(cells.mean(axis=0) - 0.5) < 0.05), cells.mean(axis=0)
 
 
 @pytest.mark.render
