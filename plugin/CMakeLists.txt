@@ -2,11 +2,16 @@ add_library(ecoat_core STATIC
   src/analysis.cpp
   src/atomic_file.cpp
   src/btf.cpp
+  src/calibrate.cpp
   src/capture_io.cpp
   src/capture_sim.cpp
   src/import_images.cpp
   src/import_merl.cpp
+  src/import_table.cpp
+  src/import_utia.cpp
   src/log.cpp
+  src/markers.cpp
+  src/photo_tiles.cpp
   src/plan.cpp
   src/closure_fit.cpp
   src/coating_model.cpp
@@ -16,6 +21,7 @@ add_library(ecoat_core STATIC
   src/pack.cpp
   src/pack_manifest.cpp
   src/physical_model.cpp
+  src/plan_match.cpp
   src/reference.cpp
   src/synth.cpp
   src/world.cpp

@@ -92,13 +92,6 @@ const std::vector<std::string>& aliases_of(std::string_view canonical)
     return none;
 }
 
-std::string lower(std::string_view s)
-{
-    std::string r(s);
-    for (char& c : r) c = char(std::tolower(static_cast<unsigned char>(c)));
-    return r;
-}
-
 std::string canonical_of(std::string_view name)
 {
     std::string l = lower(name);
@@ -116,6 +109,13 @@ std::string canonical_of(std::string_view name)
 }
 
 }  // namespace
+
+std::string lower(std::string_view s)
+{
+    std::string r(s);
+    for (char& c : r) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return r;
+}
 
 struct ColorConverter::Impl {
     OCIO::ConstConfigRcPtr config;

@@ -14,6 +14,10 @@
 
 namespace ecoat::capture {
 
+/// `s` with ASCII letters in lower case: colour-space names, table columns
+/// and file extensions compare case-insensitively through it.
+std::string lower(std::string_view s);
+
 /// Colour conversions to and from linear Rec.709 in one OCIO config.
 class ColorConverter {
 public:
