@@ -603,6 +603,245 @@ std::string gigabytes(double bytes)
     return m.str();
 }
 
+// The header's attributes, each read by name and type. Every one is
+// required: the names of all that are missing (and of those of the wrong
+// type) are collected, so that one message lists them.
+class HeaderAttributes {
+public:
+    explicit HeaderAttributes(const ImageSpec& spec) : spec_(spec) {}
+
+    bool has(const char* name) const { return spec_.find_attribute(name) != nullptr; }
+    void get_int(const char* name, int& v)
+    {
+        if (auto* p = find(name, TypeDesc::INT)) v = p->get_int();
+    }
+    void get_float(const char* name, double& v)
+    {
+        if (auto* p = find(name, TypeDesc::FLOAT)) v = p->get_float();
+    }
+    void get_string(const char* name, std::string& v)
+    {
+        if (auto* p = find(name, TypeDesc::STRING)) v = p->get_string();
+    }
+    bool any_missing() const { return !missing_.empty(); }
+    bool any_wrong_type() const { return !wrong_type_.empty(); }
+    /// "header lacks A, B; header attribute C is a string, expected an int".
+    std::string faults() const
+    {
+        std::string m;
+        if (!missing_.empty()) m = "header lacks " + missing_;
+        if (!wrong_type_.empty()) m += (m.empty() ? "header attribute " : "; header attribute ") + wrong_type_;
+        return m;
+    }
+
+private:
+    const OIIO::ParamValue* find(const char* name, TypeDesc type)
+    {
+        const OIIO::ParamValue* p = spec_.find_attribute(name);
+        if (!p) {
+            missing_ += (missing_.empty() ? "" : ", ") + std::string(name);
+            return nullptr;
+        }
+        TypeDesc t = p->type();
+        // A float may come as an int (oiiotool writes "5" as one) or a double.
+        bool fits = t == type || (type == TypeDesc::FLOAT && (t == TypeDesc::INT || t == TypeDesc::DOUBLE));
+        if (!fits) {
+            const char* words = type_words(t);
+            wrong_type_ += (wrong_type_.empty() ? "" : ", ") + std::string(name) + " is " +
+                           (words ? words : "of type " + std::string(t.c_str())) + ", expected " +
+                           type_words(type);
+            return nullptr;
+        }
+        return p;
+    }
+
+    const ImageSpec& spec_;
+    std::string missing_, wrong_type_;
+};
+
+// The header as stored, before it is checked against the image.
+struct StoredHeader {
+    DatasetHeader header;
+    std::string representation, colorspace, quantity, units;
+    int slots = 0, columns = 0;
+    bool lobe = false;                       // a BTF's specular lobe is stored
+    double specular_color[3] = {0, 0, 0};  // as stored, before the check
+};
+
+// Each step below returns what is wrong with the file (empty: nothing), in
+// the words of its message after "dataset 'PATH': ".
+
+// An OpenEXR image, flat.
+std::string format_problem(const OIIO::ImageInput& in, const ImageSpec& spec)
+{
+    if (std::string(in.format_name()) != "openexr")
+        return std::string("is a ") + in.format_name() + " image, not OpenEXR";
+    if (spec.deep) return "is a deep OpenEXR image (many samples per pixel); a dataset is a flat RGB image";
+    return "";
+}
+
+// ecoat's own, of the format version this build reads.
+std::string version_problem(HeaderAttributes& attributes)
+{
+    int version = 0;
+    attributes.get_int("ecoat:format_version", version);
+    if (attributes.any_missing()) return "not an ecoat dataset (no ecoat:format_version)";
+    if (attributes.any_wrong_type()) return attributes.faults();
+    if (version != kDatasetFormatVersion)
+        return "format version " + std::to_string(version) + " is not supported (this build reads version " +
+               std::to_string(kDatasetFormatVersion) + ")";
+    return "";
+}
+
+// Every attribute present and of its type.
+std::string read_attributes(HeaderAttributes& a, StoredHeader& s)
+{
+    DatasetHeader& h = s.header;
+    a.get_string("ecoat:representation", s.representation);
+    a.get_float("ecoat:step_theta_h", h.plan.step_theta_h);
+    a.get_float("ecoat:step_theta_d", h.plan.step_theta_d);
+    a.get_float("ecoat:step_phi_d", h.plan.step_phi_d);
+    a.get_float("ecoat:step_phi_h", h.plan.step_phi_h);
+    a.get_float("ecoat:max_elevation", h.plan.max_elevation);
+    a.get_float("ecoat:azimuth_separation", h.plan.azimuth_separation);
+    a.get_int("ecoat:slot_count", s.slots);
+    a.get_int("ecoat:tile_width", h.tile_width);
+    a.get_int("ecoat:tile_height", h.tile_height);
+    a.get_int("ecoat:atlas_columns", s.columns);
+    a.get_float("ecoat:tile_size_mm", h.tile_size_mm);
+    a.get_string("ecoat:colorspace", s.colorspace);
+    a.get_string("ecoat:quantity", s.quantity);
+    a.get_string("ecoat:units", s.units);
+    a.get_string("ecoat:source", h.source);
+    if (a.has("ecoat:phi_d")) a.get_float("ecoat:phi_d", h.plan.phi_d);
+    if (a.has("ecoat:refraction_ior")) a.get_float("ecoat:refraction_ior", h.plan.refraction_ior);
+    s.lobe = a.has("ecoat:specular_k");
+    if (s.lobe) {
+        a.get_float("ecoat:specular_k", h.specular.k);
+        a.get_float("ecoat:specular_color_r", s.specular_color[0]);
+        a.get_float("ecoat:specular_color_g", s.specular_color[1]);
+        a.get_float("ecoat:specular_color_b", s.specular_color[2]);
+        a.get_float("ecoat:specular_alpha", h.specular.alpha);
+    }
+    if (a.any_missing() || a.any_wrong_type()) return a.faults();
+    return "";
+}
+
+// A stored specular lobe finite and non-negative: a NaN, infinite or negative
+// one would look up to nan, inf or a negative BRDF, and reach the pack's
+// manifest as null. Sets the header's lobe.
+std::string specular_problem(StoredHeader& s)
+{
+    if (!s.lobe) return "";
+    SpecularLobe& lobe = s.header.specular;
+    const double* color = s.specular_color;
+    std::string faults;
+    auto check = [&](const char* name, double v, bool ok) {
+        if (ok) return;
+        std::ostringstream m;
+        m << (faults.empty() ? "" : "; ") << "header attribute " << name << " = " << v;
+        faults += m.str();
+    };
+    check("ecoat:specular_k", lobe.k, std::isfinite(lobe.k) && lobe.k >= 0.0);
+    check("ecoat:specular_color_r", color[0], std::isfinite(color[0]) && color[0] >= 0.0);
+    check("ecoat:specular_color_g", color[1], std::isfinite(color[1]) && color[1] >= 0.0);
+    check("ecoat:specular_color_b", color[2], std::isfinite(color[2]) && color[2] >= 0.0);
+    check("ecoat:specular_alpha", lobe.alpha, std::isfinite(lobe.alpha) && lobe.alpha > 0.0 && lobe.alpha <= 1e6);
+    if (!faults.empty())
+        return faults + ": the specular lobe needs finite k >= 0, colour >= 0 and alpha in (0, 1e6]";
+    lobe.color = {float(color[0]), float(color[1]), float(color[2])};
+    lobe.enabled = true;
+    return "";
+}
+
+// A representation this build knows, BRDF in linear Rec.709. Sets the
+// header's representation.
+std::string quantity_problem(StoredHeader& s)
+{
+    auto r = parse_representation(s.representation);
+    if (!r) return "header attribute ecoat:representation: " + r.error();
+    s.header.plan.representation = *r;
+    if (s.colorspace != kDatasetColorspace)
+        return "colour space '" + s.colorspace + "' is not supported (expected " + kDatasetColorspace + ")";
+    if (s.quantity != kDatasetQuantity || s.units != kDatasetUnits)
+        return "stores '" + s.quantity + "' in '" + s.units + "', expected " + kDatasetQuantity + " in " +
+               kDatasetUnits;
+    return "";
+}
+
+// The pixels: R, G, B first (as OpenImageIO orders them), half or float, from (0, 0).
+std::string channel_problem(const ImageSpec& spec)
+{
+    std::string names;
+    for (int c = 0; c < spec.nchannels; ++c) names += (c ? ", " : "") + std::string(spec.channel_name(c));
+    if (spec.nchannels < 3 || spec.channel_name(0) != "R" || spec.channel_name(1) != "G" ||
+        spec.channel_name(2) != "B") {
+        bool xyz = names.find('X') != std::string::npos && names.find('Z') != std::string::npos;
+        return "has channels " + names + ", needs R, G, B (linear Rec.709)" +
+               (xyz ? "; CIE XYZ data must be converted to RGB first" : "");
+    }
+    for (int c = 0; c < 3; ++c) {
+        TypeDesc t = spec.channelformat(c);
+        if (t != TypeDesc::HALF && t != TypeDesc::FLOAT)
+            return "channel " + std::string(spec.channel_name(c)) + " stores " + t.c_str() +
+                   " pixels; a dataset stores half or float BRDF values";
+    }
+    if (spec.x != 0 || spec.y != 0 || spec.z != 0 || spec.depth != 1)
+        return "data window starts at (" + std::to_string(spec.x) + ", " + std::to_string(spec.y) +
+               "), expected (0, 0)";
+    return "";
+}
+
+// The grid's size, checked from the header alone before a plan is built or
+// anything allocated (a tiny header can claim any size): against the image,
+// the file's size and the memory budget.
+std::string size_problem(const StoredHeader& s, const ImageSpec& spec, std::uintmax_t file_size)
+{
+    const DatasetHeader& h = s.header;
+    const int slots = s.slots, cols = s.columns;
+    if (h.tile_width < 1 || h.tile_height < 1 || h.tile_width > 4096 || h.tile_height > 4096)
+        return "header attributes ecoat:tile_width x ecoat:tile_height = " + std::to_string(h.tile_width) +
+               " x " + std::to_string(h.tile_height) + " px must lie in 1..4096";
+    if (slots < 1 || slots > kMaxGridCells)
+        return "header attribute ecoat:slot_count = " + std::to_string(slots) + " must lie in 1.." +
+               std::to_string(kMaxGridCells);
+    if (cols != columns_for(slots))
+        return "header attribute ecoat:atlas_columns = " + std::to_string(cols) + ", expected " +
+               std::to_string(columns_for(slots)) + " for " + std::to_string(slots) + " images";
+    const long long rows = (slots + cols - 1) / cols;
+    const long long want_w = (long long)cols * h.tile_width, want_h = rows * h.tile_height;
+    if (spec.width != want_w || spec.height != want_h)
+        return "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + " px, expected " +
+               std::to_string(want_w) + "x" + std::to_string(want_h) + " for " + std::to_string(slots) +
+               " tiles";
+    const double stored = double(want_w) * double(want_h) * spec.nchannels * double(spec.channel_bytes());
+    if (stored > kMaxCompressionRatio * double(file_size))
+        return "header claims " + std::to_string(slots) + " tiles of " + std::to_string(h.tile_width) + "x" +
+               std::to_string(h.tile_height) + " px (" + gigabytes(stored) + " of pixels) in a file of " +
+               std::to_string(file_size) + " bytes: truncated or corrupt";
+    const double texel_bytes = double(slots) * h.tile_width * h.tile_height * 3 * sizeof(float);
+    if (texel_bytes > memory_budget_bytes())
+        return std::to_string(slots) + " tiles of " + std::to_string(h.tile_width) + "x" +
+               std::to_string(h.tile_height) + " px need " + gigabytes(texel_bytes) + " of memory, more than the " +
+               gigabytes(memory_budget_bytes()) + " this machine allows";
+    if (!(h.tile_size_mm > 0.0) || !std::isfinite(h.tile_size_mm))
+        return "header attribute ecoat:tile_size_mm = " + std::to_string(h.tile_size_mm) +
+               " must be a positive number of millimetres";
+    return "";
+}
+
+// The plan rebuilt from the grid, capturing as many images as the header says.
+std::string layout_problem(const StoredHeader& s, Dataset& d)
+{
+    auto made = make_layout(s.header);
+    if (!made) return as_header_problem(made.error(), s.header.plan);
+    d = made.take();
+    if (s.slots != d.slot_count())
+        return "header attribute ecoat:slot_count = " + std::to_string(s.slots) + " but its grid (" +
+               s.representation + ") captures " + std::to_string(d.slot_count()) + " images";
+    return "";
+}
+
 }  // namespace
 
 Result<DatasetReader> DatasetReader::open_input(const std::string& path, std::unique_ptr<Input> input,
@@ -610,199 +849,24 @@ Result<DatasetReader> DatasetReader::open_input(const std::string& path, std::un
 {
     using R = Result<DatasetReader>;
     try {
-        OIIO::ImageInput& in = *input->image;
-        const ImageSpec spec = in.spec();
-        if (std::string(in.format_name()) != "openexr")
-            return R::failure(bad(path, std::string("is a ") + in.format_name() + " image, not OpenEXR"));
-        if (spec.deep)
-            return R::failure(bad(path,
-                                  "is a deep OpenEXR image (many samples per pixel); a dataset is a flat "
-                                  "RGB image"));
-
-        // Every header attribute is required; the names of all missing ones
-        // (and of those of the wrong type) are collected so that one message
-        // lists them.
-        std::string missing, wrong_type;
-        auto find = [&](const char* name, TypeDesc type) -> const OIIO::ParamValue* {
-            const OIIO::ParamValue* p = spec.find_attribute(name);
-            if (!p) {
-                missing += (missing.empty() ? "" : ", ") + std::string(name);
-                return nullptr;
-            }
-            TypeDesc t = p->type();
-            // A float may come as an int (oiiotool writes "5" as one) or a double.
-            bool fits =
-                t == type || (type == TypeDesc::FLOAT && (t == TypeDesc::INT || t == TypeDesc::DOUBLE));
-            if (!fits) {
-                const char* words = type_words(t);
-                wrong_type += (wrong_type.empty() ? "" : ", ") + std::string(name) + " is " +
-                              (words ? words : "of type " + std::string(t.c_str())) + ", expected " +
-                              type_words(type);
-                return nullptr;
-            }
-            return p;
-        };
-        auto get_int = [&](const char* name, int& v) {
-            if (auto* p = find(name, TypeDesc::INT)) v = p->get_int();
-        };
-        auto get_float = [&](const char* name, double& v) {
-            if (auto* p = find(name, TypeDesc::FLOAT)) v = p->get_float();
-        };
-        auto get_string = [&](const char* name, std::string& v) {
-            if (auto* p = find(name, TypeDesc::STRING)) v = p->get_string();
-        };
-        auto header_faults = [&] {
-            std::string m;
-            if (!missing.empty()) m = "header lacks " + missing;
-            if (!wrong_type.empty())
-                m += (m.empty() ? "header attribute " : "; header attribute ") + wrong_type;
-            return m;
-        };
-
-        int version = 0;
-        get_int("ecoat:format_version", version);
-        if (!missing.empty()) return R::failure(bad(path, "not an ecoat dataset (no ecoat:format_version)"));
-        if (!wrong_type.empty()) return R::failure(bad(path, header_faults()));
-        if (version != kDatasetFormatVersion)
-            return R::failure(bad(path, "format version " + std::to_string(version) +
-                                            " is not supported (this build reads version " +
-                                            std::to_string(kDatasetFormatVersion) + ")"));
-
-        DatasetHeader h;
-        std::string rep, colorspace, quantity, units;
-        int slots = 0, cols = 0;
-        get_string("ecoat:representation", rep);
-        get_float("ecoat:step_theta_h", h.plan.step_theta_h);
-        get_float("ecoat:step_theta_d", h.plan.step_theta_d);
-        get_float("ecoat:step_phi_d", h.plan.step_phi_d);
-        get_float("ecoat:step_phi_h", h.plan.step_phi_h);
-        get_float("ecoat:max_elevation", h.plan.max_elevation);
-        get_float("ecoat:azimuth_separation", h.plan.azimuth_separation);
-        get_int("ecoat:slot_count", slots);
-        get_int("ecoat:tile_width", h.tile_width);
-        get_int("ecoat:tile_height", h.tile_height);
-        get_int("ecoat:atlas_columns", cols);
-        get_float("ecoat:tile_size_mm", h.tile_size_mm);
-        get_string("ecoat:colorspace", colorspace);
-        get_string("ecoat:quantity", quantity);
-        get_string("ecoat:units", units);
-        get_string("ecoat:source", h.source);
-        if (spec.find_attribute("ecoat:phi_d")) get_float("ecoat:phi_d", h.plan.phi_d);
-        if (spec.find_attribute("ecoat:refraction_ior"))
-            get_float("ecoat:refraction_ior", h.plan.refraction_ior);
-        double color[3] = {0, 0, 0};
-        const bool lobe = spec.find_attribute("ecoat:specular_k") != nullptr;
-        if (lobe) {
-            get_float("ecoat:specular_k", h.specular.k);
-            get_float("ecoat:specular_color_r", color[0]);
-            get_float("ecoat:specular_color_g", color[1]);
-            get_float("ecoat:specular_color_b", color[2]);
-            get_float("ecoat:specular_alpha", h.specular.alpha);
-        }
-        if (!missing.empty() || !wrong_type.empty()) return R::failure(bad(path, header_faults()));
-        if (lobe) {
-            // A NaN, infinite or negative lobe would look up to nan, inf or a
-            // negative BRDF, and reach the pack's manifest as null.
-            std::string faults;
-            auto check = [&](const char* name, double v, bool ok) {
-                if (ok) return;
-                std::ostringstream m;
-                m << (faults.empty() ? "" : "; ") << "header attribute " << name << " = " << v;
-                faults += m.str();
-            };
-            check("ecoat:specular_k", h.specular.k, std::isfinite(h.specular.k) && h.specular.k >= 0.0);
-            check("ecoat:specular_color_r", color[0], std::isfinite(color[0]) && color[0] >= 0.0);
-            check("ecoat:specular_color_g", color[1], std::isfinite(color[1]) && color[1] >= 0.0);
-            check("ecoat:specular_color_b", color[2], std::isfinite(color[2]) && color[2] >= 0.0);
-            check("ecoat:specular_alpha", h.specular.alpha,
-                  std::isfinite(h.specular.alpha) && h.specular.alpha > 0.0 && h.specular.alpha <= 1e6);
-            if (!faults.empty())
-                return R::failure(bad(path, faults +
-                                                ": the specular lobe needs finite k >= 0, colour >= 0 and "
-                                                "alpha in (0, 1e6]"));
-            h.specular.color = {float(color[0]), float(color[1]), float(color[2])};
-            h.specular.enabled = true;
-        }
-
-        auto r = parse_representation(rep);
-        if (!r) return R::failure(bad(path, "header attribute ecoat:representation: " + r.error()));
-        h.plan.representation = *r;
-        if (colorspace != kDatasetColorspace)
-            return R::failure(bad(path, "colour space '" + colorspace + "' is not supported (expected " +
-                                            kDatasetColorspace + ")"));
-        if (quantity != kDatasetQuantity || units != kDatasetUnits)
-            return R::failure(bad(path, "stores '" + quantity + "' in '" + units + "', expected " +
-                                            kDatasetQuantity + " in " + kDatasetUnits));
-
-        // The pixels: R, G, B first (as OpenImageIO orders them), half or float.
-        std::string names;
-        for (int c = 0; c < spec.nchannels; ++c) names += (c ? ", " : "") + std::string(spec.channel_name(c));
-        if (spec.nchannels < 3 || spec.channel_name(0) != "R" || spec.channel_name(1) != "G" ||
-            spec.channel_name(2) != "B") {
-            bool xyz = names.find('X') != std::string::npos && names.find('Z') != std::string::npos;
-            return R::failure(bad(path, "has channels " + names + ", needs R, G, B (linear Rec.709)" +
-                                            (xyz ? "; CIE XYZ data must be converted to RGB first" : "")));
-        }
-        for (int c = 0; c < 3; ++c) {
-            TypeDesc t = spec.channelformat(c);
-            if (t != TypeDesc::HALF && t != TypeDesc::FLOAT)
-                return R::failure(bad(path, "channel " + std::string(spec.channel_name(c)) + " stores " +
-                                                t.c_str() +
-                                                " pixels; a dataset stores half or float BRDF values"));
-        }
-        if (spec.x != 0 || spec.y != 0 || spec.z != 0 || spec.depth != 1)
-            return R::failure(bad(path, "data window starts at (" + std::to_string(spec.x) + ", " +
-                                            std::to_string(spec.y) + "), expected (0, 0)"));
-
-        // The grid's size, checked from the header alone before a plan is built
-        // or anything allocated (a tiny header can claim any size).
-        if (h.tile_width < 1 || h.tile_height < 1 || h.tile_width > 4096 || h.tile_height > 4096)
-            return R::failure(bad(path, "header attributes ecoat:tile_width x ecoat:tile_height = " +
-                                            std::to_string(h.tile_width) + " x " +
-                                            std::to_string(h.tile_height) + " px must lie in 1..4096"));
-        if (slots < 1 || slots > kMaxGridCells)
-            return R::failure(bad(path, "header attribute ecoat:slot_count = " + std::to_string(slots) +
-                                            " must lie in 1.." + std::to_string(kMaxGridCells)));
-        if (cols != columns_for(slots))
-            return R::failure(bad(path, "header attribute ecoat:atlas_columns = " + std::to_string(cols) +
-                                            ", expected " + std::to_string(columns_for(slots)) + " for " +
-                                            std::to_string(slots) + " images"));
-        const long long rows = (slots + cols - 1) / cols;
-        const long long want_w = (long long)cols * h.tile_width, want_h = rows * h.tile_height;
-        if (spec.width != want_w || spec.height != want_h)
-            return R::failure(bad(path, "image is " + std::to_string(spec.width) + "x" +
-                                            std::to_string(spec.height) + " px, expected " +
-                                            std::to_string(want_w) + "x" + std::to_string(want_h) + " for " +
-                                            std::to_string(slots) + " tiles"));
-        const double stored = double(want_w) * double(want_h) * spec.nchannels * double(spec.channel_bytes());
-        if (stored > kMaxCompressionRatio * double(file_size))
-            return R::failure(bad(path, "header claims " + std::to_string(slots) + " tiles of " +
-                                            std::to_string(h.tile_width) + "x" +
-                                            std::to_string(h.tile_height) + " px (" + gigabytes(stored) +
-                                            " of pixels) in a file of " + std::to_string(file_size) +
-                                            " bytes: truncated or corrupt"));
-        const double texel_bytes = double(slots) * h.tile_width * h.tile_height * 3 * sizeof(float);
-        if (texel_bytes > memory_budget_bytes())
-            return R::failure(bad(path, std::to_string(slots) + " tiles of " + std::to_string(h.tile_width) +
-                                            "x" + std::to_string(h.tile_height) + " px need " +
-                                            gigabytes(texel_bytes) + " of memory, more than the " +
-                                            gigabytes(memory_budget_bytes()) + " this machine allows"));
-        if (!(h.tile_size_mm > 0.0) || !std::isfinite(h.tile_size_mm))
-            return R::failure(
-                bad(path, "header attribute ecoat:tile_size_mm = " + std::to_string(h.tile_size_mm) +
-                              " must be a positive number of millimetres"));
-
-        auto made = make_layout(h);
-        if (!made) return R::failure(bad(path, as_header_problem(made.error(), h.plan)));
-        Dataset d = made.take();
-        if (slots != d.slot_count())
-            return R::failure(bad(path, "header attribute ecoat:slot_count = " + std::to_string(slots) +
-                                            " but its grid (" + rep + ") captures " +
-                                            std::to_string(d.slot_count()) + " images"));
+        const ImageSpec spec = input->image->spec();
+        HeaderAttributes attributes(spec);
+        StoredHeader stored;
+        Dataset layout;
+        // In this order: of a file with several faults, the first is named.
+        std::string problem = format_problem(*input->image, spec);
+        if (problem.empty()) problem = version_problem(attributes);
+        if (problem.empty()) problem = read_attributes(attributes, stored);
+        if (problem.empty()) problem = specular_problem(stored);
+        if (problem.empty()) problem = quantity_problem(stored);
+        if (problem.empty()) problem = channel_problem(spec);
+        if (problem.empty()) problem = size_problem(stored, spec, file_size);
+        if (problem.empty()) problem = layout_problem(stored, layout);
+        if (!problem.empty()) return R::failure(bad(path, problem));
 
         DatasetReader reader;
         reader.path_ = path;
-        reader.layout_ = std::move(d);
+        reader.layout_ = std::move(layout);
         reader.input_ = std::move(input);
         return reader;
     } catch (const std::bad_alloc&) {
