@@ -630,7 +630,8 @@ public:
     {
         std::string m;
         if (!missing_.empty()) m = "header lacks " + missing_;
-        if (!wrong_type_.empty()) m += (m.empty() ? "header attribute " : "; header attribute ") + wrong_type_;
+        if (!wrong_type_.empty())
+            m += (m.empty() ? "header attribute " : "; header attribute ") + wrong_type_;
         return m;
     }
 
@@ -664,7 +665,7 @@ struct StoredHeader {
     DatasetHeader header;
     std::string representation, colorspace, quantity, units;
     int slots = 0, columns = 0;
-    bool lobe = false;                       // a BTF's specular lobe is stored
+    bool lobe = false;                     // a BTF's specular lobe is stored
     double specular_color[3] = {0, 0, 0};  // as stored, before the check
 };
 
@@ -746,7 +747,8 @@ std::string specular_problem(StoredHeader& s)
     check("ecoat:specular_color_r", color[0], std::isfinite(color[0]) && color[0] >= 0.0);
     check("ecoat:specular_color_g", color[1], std::isfinite(color[1]) && color[1] >= 0.0);
     check("ecoat:specular_color_b", color[2], std::isfinite(color[2]) && color[2] >= 0.0);
-    check("ecoat:specular_alpha", lobe.alpha, std::isfinite(lobe.alpha) && lobe.alpha > 0.0 && lobe.alpha <= 1e6);
+    check("ecoat:specular_alpha", lobe.alpha,
+          std::isfinite(lobe.alpha) && lobe.alpha > 0.0 && lobe.alpha <= 1e6);
     if (!faults.empty())
         return faults + ": the specular lobe needs finite k >= 0, colour >= 0 and alpha in (0, 1e6]";
     lobe.color = {float(color[0]), float(color[1]), float(color[2])};
@@ -811,9 +813,9 @@ std::string size_problem(const StoredHeader& s, const ImageSpec& spec, std::uint
     const long long rows = (slots + cols - 1) / cols;
     const long long want_w = (long long)cols * h.tile_width, want_h = rows * h.tile_height;
     if (spec.width != want_w || spec.height != want_h)
-        return "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) + " px, expected " +
-               std::to_string(want_w) + "x" + std::to_string(want_h) + " for " + std::to_string(slots) +
-               " tiles";
+        return "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+               " px, expected " + std::to_string(want_w) + "x" + std::to_string(want_h) + " for " +
+               std::to_string(slots) + " tiles";
     const double stored = double(want_w) * double(want_h) * spec.nchannels * double(spec.channel_bytes());
     if (stored > kMaxCompressionRatio * double(file_size))
         return "header claims " + std::to_string(slots) + " tiles of " + std::to_string(h.tile_width) + "x" +
@@ -822,8 +824,8 @@ std::string size_problem(const StoredHeader& s, const ImageSpec& spec, std::uint
     const double texel_bytes = double(slots) * h.tile_width * h.tile_height * 3 * sizeof(float);
     if (texel_bytes > memory_budget_bytes())
         return std::to_string(slots) + " tiles of " + std::to_string(h.tile_width) + "x" +
-               std::to_string(h.tile_height) + " px need " + gigabytes(texel_bytes) + " of memory, more than the " +
-               gigabytes(memory_budget_bytes()) + " this machine allows";
+               std::to_string(h.tile_height) + " px need " + gigabytes(texel_bytes) +
+               " of memory, more than the " + gigabytes(memory_budget_bytes()) + " this machine allows";
     if (!(h.tile_size_mm > 0.0) || !std::isfinite(h.tile_size_mm))
         return "header attribute ecoat:tile_size_mm = " + std::to_string(h.tile_size_mm) +
                " must be a positive number of millimetres";

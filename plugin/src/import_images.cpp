@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "calibrate.h"
-#include "ecoat/lookup.h"
 #include "ecoat/log.h"
+#include "ecoat/lookup.h"
 #include "photo_tiles.h"
 #include "plan_match.h"
 
@@ -44,8 +44,8 @@ Status match_white_reference(const std::string& path, const SamplingPlan& plan, 
         int wr = wm.row_of_sample[samples[k]];
         if (wr < 0)
             return Status::failure("white reference '" + path + "': no photo for " +
-                                   describe_sample(plan, samples[k]) + " (" + table.where(table.rows[rows[k]]) +
-                                   ")");
+                                   describe_sample(plan, samples[k]) + " (" +
+                                   table.where(table.rows[rows[k]]) + ")");
         white_rows.push_back(wr);
     }
     return {};
@@ -92,8 +92,8 @@ Result<Dataset> import_photos(const Table& table, const ImportImagesOptions& o, 
     std::vector<int> white_rows;
     if (!o.white_reference.empty()) {
         white.emplace();
-        if (Status st = match_white_reference(o.white_reference, m.plan, table, samples, rows, o.tolerance_deg,
-                                              *white, white_rows);
+        if (Status st = match_white_reference(o.white_reference, m.plan, table, samples, rows,
+                                              o.tolerance_deg, *white, white_rows);
             !st)
             return R::failure(st.error());
     }
@@ -126,8 +126,8 @@ Result<Dataset> import_photos(const Table& table, const ImportImagesOptions& o, 
     if (!d) return R::failure(d.error());
 
     if (white) {
-        if (Status st =
-                calibrate_with_white(*d, m.plan, samples, tiles, *white, white_rows, white_tiles, o.white_albedo);
+        if (Status st = calibrate_with_white(*d, m.plan, samples, tiles, *white, white_rows, white_tiles,
+                                             o.white_albedo);
             !st)
             return R::failure(st.error());
     } else {

@@ -33,7 +33,6 @@ std::string trim(std::string s)
     return s;
 }
 
-
 // Splits one CSV line; double quotes protect commas ("" is a quote).
 std::vector<std::string> split_csv(const std::string& line)
 {

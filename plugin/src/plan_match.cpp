@@ -163,7 +163,6 @@ Matching match(const SamplingPlan& plan, const Table& table, double tolerance_de
     return m;
 }
 
-
 int nearest_photographed(const SamplingPlan& plan, const std::vector<int>& photographed, int s)
 {
     const Representation rep = plan.options.representation;
