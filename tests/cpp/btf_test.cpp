@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -40,28 +41,36 @@ TEST(Btf, WeightsAreAPartitionOfUnity)
     }
 }
 
+// Each light's specular pair (the camera at its mirror direction: the same
+// elevation, the azimuth turned by 180 degrees) shows the same light with the
+// ring direction nearest that mirror, by brute force over the others
+// (angles within 1e-9, so that either of two equally near ones passes);
+// every other pair shows itself.
 TEST(Btf, SpecularPairsShowTheClosestOtherPair)
 {
-    std::vector<int> map = btf_specular_replacement();
-    int replaced = 0;
-    for (int i = 0; i < kBtfDirections; ++i)
-        for (int v = 0; v < kBtfDirections; ++v) {
-            int s = i * kBtfDirections + v;
-            if (v == btf_mirror(i)) {
-                ++replaced;
-                EXPECT_NE(map[s], s);
-                EXPECT_EQ(map[s] / kBtfDirections, i);  // same light
-                EXPECT_NE(map[s] % kBtfDirections, btf_mirror(i));
-            } else {
-                EXPECT_EQ(map[s], s);
-            }
-        }
-    EXPECT_EQ(replaced, kBtfDirections);
-    // Mirror of (30, 60) is (30, 240).
+    const std::vector<int> map = btf_specular_replacement();
+    ASSERT_EQ(map.size(), size_t(kBtfDirections) * kBtfDirections);
     const auto& dirs = btf_ring_directions();
-    int i = 0;
-    while (!(dirs[i].theta == 30.0 && dirs[i].phi == 60.0)) ++i;
-    EXPECT_DOUBLE_EQ(dirs[btf_mirror(i)].phi, 240.0);
+    auto dir = [&](int k) { return direction_deg(dirs[k].theta, dirs[k].phi); };
+    for (int i = 0; i < kBtfDirections; ++i) {
+        const Vec3 wi = dir(i), mirror{-wi.x, -wi.y, wi.z};
+        const int m = btf_mirror(i);
+        EXPECT_GT(dot(dir(m), mirror), 1.0 - 1e-12) << "the mirror of direction " << i;
+        double nearest = -2.0;
+        for (int v = 0; v < kBtfDirections; ++v)
+            if (v != m) nearest = std::max(nearest, dot(dir(v), mirror));
+        for (int v = 0; v < kBtfDirections; ++v) {
+            const int s = i * kBtfDirections + v;
+            if (v != m) {
+                EXPECT_EQ(map[s], s);
+                continue;
+            }
+            EXPECT_EQ(map[s] / kBtfDirections, i) << "same light";
+            const int shown = map[s] % kBtfDirections;
+            EXPECT_NE(shown, m);
+            EXPECT_NEAR(dot(dir(shown), mirror), nearest, 1e-9) << "light " << i << " shows " << shown;
+        }
+    }
 }
 
 TEST(Btf, CapturedPairsReturnTheStoredSampleWithoutTheFix)

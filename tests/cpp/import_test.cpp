@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <optional>
 
 #include "ecoat/btf.h"
 #include "ecoat/capture.h"
@@ -98,6 +99,74 @@ double seconds_since(std::chrono::steady_clock::time_point t0)
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// What the tests photograph: `preset` at the paper's plan of `representation`
+// in 4:3 photos `camera_width` px wide, on two threads (the machine is shared).
+SimulateCaptureOptions capture_of(const std::string& preset, Representation representation,
+                                  SimulateCaptureOptions::Format format, int camera_width)
+{
+    SimulateCaptureOptions sim;
+    sim.preset = preset;
+    sim.plan = PlanOptions::paper_defaults(representation);
+    sim.camera_width = camera_width;
+    sim.camera_height = camera_width * 3 / 4;
+    sim.format = format;
+    sim.threads = 2;
+    return sim;
+}
+
+// The round trips' capture: up to 1 stop of exposure jitter, the camera 20 m
+// and the light 10 m away. At 1 m / 0.6 m (the defaults) the directions vary
+// by +-0.25 degrees over the 5 mm tile and the coat's highlight at 75 degrees
+// loses 20% against the exact directions synth uses.
+SimulateCaptureOptions round_trip_capture_of(const std::string& preset, Representation representation,
+                                             SimulateCaptureOptions::Format format, int camera_width)
+{
+    SimulateCaptureOptions sim = capture_of(preset, representation, format, camera_width);
+    sim.exposure_jitter = 1.0;
+    sim.camera_distance_mm = 20000.0;
+    sim.light_distance_mm = 10000.0;
+    return sim;
+}
+
+// How the tests import a capture folder: its table and white reference, the
+// tile found by `mode`, `tile_size` px tiles, two threads, the plan inferred.
+ImportImagesOptions import_of(const fs::path& dir, TileGeometry::Mode mode, int tile_size)
+{
+    ImportImagesOptions imp;
+    imp.table = (dir / "captures.csv").string();
+    imp.white_reference = (dir / "white.csv").string();
+    imp.geometry.mode = mode;
+    imp.tile_size = tile_size;
+    imp.threads = 2;
+    return imp;
+}
+
+// A capture simulated into a fresh folder and imported from it; empty where
+// either failed (and the test with it). The seconds each took are printed
+// with the figures.
+struct RoundTrip {
+    std::optional<Dataset> dataset;
+    double simulate_s = 0.0, import_s = 0.0;
+};
+
+RoundTrip simulate_and_import(const char* name, const SimulateCaptureOptions& sim, TileGeometry::Mode mode,
+                              int tile_size)
+{
+    RoundTrip r;
+    const fs::path dir = test::temp_dir(name);
+    auto t0 = std::chrono::steady_clock::now();
+    Status simulated = simulate_capture(sim, dir.string());
+    r.simulate_s = seconds_since(t0);
+    EXPECT_TRUE(simulated.ok()) << simulated.error();
+    if (!simulated) return r;
+    t0 = std::chrono::steady_clock::now();
+    auto got = import_images(import_of(dir, mode, tile_size));
+    r.import_s = seconds_since(t0);
+    EXPECT_TRUE(got.ok()) << got.error();
+    if (got) r.dataset = got.take();
+    return r;
+}
+
 // The acceptance test of issue 12: photographs of polychromatic (150 um
 // flakes, rainbow glints) at the bivariate isotropic plan's 83 pairs, linear
 // EXR with up to 1 stop of exposure jitter, the tile found by the fiducial
@@ -109,44 +178,22 @@ double seconds_since(std::chrono::steady_clock::time_point t0)
 // to about 3 camera px per texel, below which the camera's own blur costs
 // the 30 dB (16 px tiles: the worst tile 28-29 dB). 8-bit PNG fails on the
 // glints' dynamic range (docs/captures.md).
-// The camera is 20 m and the light 10 m away: at 1 m / 0.6 m (the defaults)
-// the directions vary by +-0.25 degrees over the 5 mm tile and the coat's
-// highlight at 75 degrees loses 20% against the exact directions synth uses.
 TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
 {
-    auto dir = test::temp_dir("import_roundtrip_bi");
-    SimulateCaptureOptions sim;
-    sim.preset = "polychromatic";
-    sim.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
-    sim.camera_width = 320;
-    sim.camera_height = 240;
-    sim.format = SimulateCaptureOptions::Format::exr;
-    sim.exposure_jitter = 1.0;
-    sim.camera_distance_mm = 20000.0;
-    sim.light_distance_mm = 10000.0;
-    sim.threads = 2;
-    auto t0 = std::chrono::steady_clock::now();
-    ASSERT_TRUE(simulate_capture(sim, dir.string()).ok());
-    double t_sim = seconds_since(t0);
-    ImportImagesOptions imp;
-    imp.table = (dir / "captures.csv").string();
-    imp.white_reference = (dir / "white.csv").string();
-    imp.geometry.mode = TileGeometry::Mode::markers;
-    imp.tile_size = 8;
-    imp.threads = 2;
-    t0 = std::chrono::steady_clock::now();
-    auto got = import_images(imp);
-    double t_imp = seconds_since(t0);
-    ASSERT_TRUE(got.ok()) << got.error();
-    EXPECT_EQ(got->header.plan.representation, Representation::bivariate_isotropic);  // inferred
-    Agreement dense = compare(*got, synth_of(sim.preset, sim.plan, imp.tile_size, kDenseTexels));
-    Agreement plain = compare(*got, synth_of(sim.preset, sim.plan, imp.tile_size));
+    const SimulateCaptureOptions sim = round_trip_capture_of(
+        "polychromatic", Representation::bivariate_isotropic, SimulateCaptureOptions::Format::exr, 320);
+    const int tile_size = 8;
+    RoundTrip r = simulate_and_import("import_roundtrip_bi", sim, TileGeometry::Mode::markers, tile_size);
+    ASSERT_TRUE(r.dataset);
+    EXPECT_EQ(r.dataset->header.plan.representation, Representation::bivariate_isotropic);  // inferred
+    Agreement dense = compare(*r.dataset, synth_of(sim.preset, sim.plan, tile_size, kDenseTexels));
+    Agreement plain = compare(*r.dataset, synth_of(sim.preset, sim.plan, tile_size));
     std::printf(
         "bivariate isotropic round trip: against synth with dense texels, tile PSNR min %.2f median %.2f dB, "
         "mean BRDF error %.3f%%; against synth's default texels min %.2f median %.2f dB, %.3f%%; simulate "
         "%.1f s, import %.1f s\n",
         dense.min_psnr, dense.median_psnr, 100 * dense.mean_error, plain.min_psnr, plain.median_psnr,
-        100 * plain.mean_error, t_sim, t_imp);
+        100 * plain.mean_error, r.simulate_s, r.import_s);
     EXPECT_GE(dense.min_psnr, 30.0);
     EXPECT_LE(dense.mean_error, 0.02);
     EXPECT_LE(plain.mean_error, 0.02);
@@ -159,39 +206,17 @@ TEST(ImportRoundTrip, BivariateIsotropicFromMarkedExrPhotos)
 Agreement btf_round_trip(const char* name, const std::string& preset, SimulateCaptureOptions::Format format,
                          int camera_width, int tile_size)
 {
-    auto dir = test::temp_dir(name);
-    SimulateCaptureOptions sim;
-    sim.preset = preset;
-    sim.plan = PlanOptions::paper_defaults(Representation::btf);
-    sim.camera_width = camera_width;
-    sim.camera_height = camera_width * 3 / 4;
+    SimulateCaptureOptions sim = round_trip_capture_of(preset, Representation::btf, format, camera_width);
     sim.supersampling = 1;
-    sim.format = format;
-    sim.exposure_jitter = 1.0;
-    sim.camera_distance_mm = 20000.0;
-    sim.light_distance_mm = 10000.0;
-    sim.threads = 2;
-    auto t0 = std::chrono::steady_clock::now();
-    EXPECT_TRUE(simulate_capture(sim, dir.string()).ok());
-    double t_sim = seconds_since(t0);
-    ImportImagesOptions imp;
-    imp.table = (dir / "captures.csv").string();
-    imp.white_reference = (dir / "white.csv").string();
-    imp.geometry.mode = TileGeometry::Mode::corners;
-    imp.tile_size = tile_size;
-    imp.threads = 2;
-    t0 = std::chrono::steady_clock::now();
-    auto got = import_images(imp);
-    double t_imp = seconds_since(t0);
-    EXPECT_TRUE(got.ok()) << got.error();
-    if (!got.ok()) return {};
-    EXPECT_EQ(got->header.plan.representation, Representation::btf);  // inferred
-    EXPECT_EQ(got->slot_count(), 6561);
-    Agreement a = compare(*got, synth_of(sim.preset, sim.plan, tile_size));
+    RoundTrip r = simulate_and_import(name, sim, TileGeometry::Mode::corners, tile_size);
+    if (!r.dataset) return {};
+    EXPECT_EQ(r.dataset->header.plan.representation, Representation::btf);  // inferred
+    EXPECT_EQ(r.dataset->slot_count(), 6561);
+    Agreement a = compare(*r.dataset, synth_of(sim.preset, sim.plan, tile_size));
     std::printf(
         "BTF round trip, %s: tile PSNR min %.2f median %.2f dB, mean BRDF error %.3f%%; simulate %.1f s, "
         "import %.1f s\n",
-        preset.c_str(), a.min_psnr, a.median_psnr, 100 * a.mean_error, t_sim, t_imp);
+        preset.c_str(), a.min_psnr, a.median_psnr, 100 * a.mean_error, r.simulate_s, r.import_s);
     return a;
 }
 
@@ -340,21 +365,11 @@ TEST(ImportImages, RefusesToRunWithoutARectification)
 TEST(ImportImages, AnUnreadableWhiteReferenceNamesTheOption)
 {
     auto dir = test::temp_dir("import_no_white");
-    SimulateCaptureOptions sim;
-    sim.preset = "lambert";
-    sim.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
-    sim.camera_width = 48;
-    sim.camera_height = 36;
-    sim.format = SimulateCaptureOptions::Format::exr;
+    SimulateCaptureOptions sim =
+        capture_of("lambert", Representation::bivariate_isotropic, SimulateCaptureOptions::Format::exr, 48);
     sim.white_reference = false;
-    sim.threads = 2;
     ASSERT_TRUE(simulate_capture(sim, dir.string()).ok());
-    ImportImagesOptions o;
-    o.table = (dir / "captures.csv").string();
-    o.white_reference = (dir / "white.csv").string();
-    o.geometry.mode = TileGeometry::Mode::whole;
-    o.tile_size = 1;
-    o.threads = 2;
+    ImportImagesOptions o = import_of(dir, TileGeometry::Mode::whole, 1);
     auto d = import_images(o);
     ASSERT_FALSE(d.ok());
     EXPECT_EQ(d.error(), "--white-reference: cannot read table '" + o.white_reference + "': no such file");

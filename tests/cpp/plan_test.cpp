@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "ecoat/angles.h"
 
 using namespace ecoat;
@@ -79,11 +81,37 @@ TEST(Plan, BivariateAnisotropicCounts)
     }
 }
 
-TEST(Plan, BtfCounts)
+// The paper's 81 ring directions (Sect. 2): rings 15 degrees apart from the
+// pole to 75 degrees with 1, 6, 12, 18, 20 and 24 azimuths, each ring's
+// evenly spaced from 0. (Their count alone is fixed at compile time by
+// contract.h.) The plan takes every light/camera pair of them light-major,
+// sample i * 81 + v, as the BTF lookups index it.
+TEST(Plan, BtfSamplesAreTheRingPairsLightMajor)
 {
-    EXPECT_EQ(btf_ring_directions().size(), 81u);
+    const int azimuths[] = {1, 6, 12, 18, 20, 24};
+    const auto& dirs = btf_ring_directions();
+    size_t k = 0;
+    for (int ring = 0; ring < 6; ++ring)
+        for (int a = 0; a < azimuths[ring]; ++a, ++k) {
+            ASSERT_LT(k, dirs.size());
+            EXPECT_DOUBLE_EQ(dirs[k].theta, 15.0 * ring) << k;
+            EXPECT_NEAR(dirs[k].phi, 360.0 * a / azimuths[ring], 1e-9) << k;
+        }
+    EXPECT_EQ(k, dirs.size());
     SamplingPlan p = plan_for(Representation::btf, 5, 15);
-    EXPECT_EQ(p.samples.size(), 6561u);
+    ASSERT_EQ(p.samples.size(), dirs.size() * dirs.size());
+    for (size_t s = 0; s < p.samples.size(); ++s) {
+        const RingDirection &wi = dirs[s / dirs.size()], &wv = dirs[s % dirs.size()];
+        const Sample& smp = p.samples[s];
+        ASSERT_NEAR(smp.theta_i, wi.theta, 1e-9) << s;
+        ASSERT_NEAR(smp.theta_v, wv.theta, 1e-9) << s;
+        if (wi.theta > 0) {
+            ASSERT_NEAR(std::remainder(smp.phi_i - wi.phi, 360.0), 0.0, 1e-9) << s;
+        }
+        if (wv.theta > 0) {
+            ASSERT_NEAR(std::remainder(smp.phi_v - wv.phi, 360.0), 0.0, 1e-9) << s;
+        }
+    }
 }
 
 TEST(Plan, SquareRootThetaH)
