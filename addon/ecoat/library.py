@@ -143,19 +143,24 @@ def scan(
     folders: Iterable[Path],
     progress: Callable[[int, int], bool] | None = None,
     cache: Path | None = None,
+    cancel: threading.Event | None = None,
 ) -> tuple[list[Coating], list[str]]:
     """Every dataset with its thumbnail, and the problems met. `progress(done,
     total)` is called after each dataset; returning False cancels the scan,
-    as does running past SCAN_SECONDS."""
+    as do `cancel` (which also stops the thumbnail being made) and running
+    past SCAN_SECONDS."""
     datasets = find_datasets(folders)
     coatings, problems = [], []
     deadline = time.monotonic() + SCAN_SECONDS
     for k, dataset in enumerate(datasets):
+        if cancel is not None and cancel.is_set():
+            problems.append("cancelled")
+            break
         if time.monotonic() > deadline:
             problems.append(f"library scan stopped after {SCAN_SECONDS:g} s; {len(datasets) - k} dataset(s) not seen")
             break
         try:
-            thumb = make_thumbnail(dataset, cache)
+            thumb = make_thumbnail(dataset, cache, cancel=cancel)
             coatings.append(Coating(dataset.stem, dataset, thumb))
         except EcoatError as e:
             problems.append(str(e))
@@ -163,6 +168,46 @@ def scan(
             problems.append("cancelled")
             break
     return coatings, problems
+
+
+class ScanJob:
+    """`scan` on a worker thread, so that the thread that starts it (Blender's)
+    never lists, opens, hashes or waits on a dataset: `fraction()` while it
+    runs, `cancel()` to stop it (the thumbnail being made included), `wait()`
+    for the end; then `coatings` and `problems`. A failure of the worker is a
+    problem, never an exception on the caller's thread."""
+
+    def __init__(self, folders: Iterable[Path], cache: Path | None = None):
+        self.coatings: list[Coating] = []
+        self.problems: list[str] = []
+        self._folders, self._cache = list(folders), cache
+        self._done, self._total = 0, 0
+        self._cancel = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="ecoat-library-scan", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        def progress(done: int, total: int) -> bool:
+            self._done, self._total = done, total
+            return not self._cancel.is_set()
+
+        try:
+            self.coatings, self.problems = scan(self._folders, progress, self._cache, self._cancel)
+        except Exception as e:  # never let the worker's surprise vanish unreported
+            self.problems = [f"library scan failed: {type(e).__name__}: {e}"]
+
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def fraction(self) -> float:
+        return self._done / self._total if self._total else 0.0
+
+    def cancel(self, timeout: float = 5.0) -> None:
+        self._cancel.set()
+        self._thread.join(timeout)
+
+    def wait(self) -> None:
+        self._thread.join()
 
 
 def display_names(coatings: Iterable[Coating]) -> list[str]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import threading
 from pathlib import Path
 
 import bpy
@@ -175,81 +174,46 @@ class ECOAT_OT_library_refresh(ModalJob, bpy.types.Operator):
 
     @reported
     def execute(self, context):
-        wm = context.window_manager
-        datasets = library.find_datasets([*library.default_folders(), *user_folders()])
-        wm.progress_begin(0, max(len(datasets), 1))
-        try:
-            coatings, problems = library.scan(
-                [*library.default_folders(), *user_folders()], progress=lambda done, _total: wm.progress_update(done)
-            )
-        finally:
-            wm.progress_end()
-        load_library(coatings)
-        for problem in problems:
-            self.report({"WARNING"}, f"ecoat: {problem}")
-        self.report({"INFO"}, f"ecoat: {len(coatings)} coating(s) in the library")
+        # Scripted: the same job, waited for (Blender's thread does no scan work).
+        job = library.ScanJob([*library.default_folders(), *user_folders()])
+        job.wait()
+        self._job = job
+        self._load()
+        self.report({"INFO"}, f"ecoat: {len(job.coatings)} coating(s) in the library")
         return {"FINISHED"}
 
     @reported
     def invoke(self, context, event):
-        self._pending = library.find_datasets([*library.default_folders(), *user_folders()])
-        self._total = max(len(self._pending), 1)
-        self._done: list[library.Coating] = []
-        self._problems: list[str] = []
-        self._cancel = threading.Event()
-        self._worker = None
-        self._result = None
+        # The scan (listing, checks, hashes, thumbnails) runs on the job's
+        # worker thread, never on Blender's, so Blender stays responsive, a
+        # FIFO or a device in a library folder never blocks it, and Esc
+        # cancels at once (the thumbnail being made included).
+        self._job = library.ScanJob([*library.default_folders(), *user_folders()])
         return self.start_job(context, 0.05)
 
     cancel_message = "ecoat: library refresh cancelled"
 
-    def _start(self, dataset):
-        def work():
-            try:
-                self._result = library.Coating(
-                    dataset.stem, dataset, library.make_thumbnail(dataset, cancel=self._cancel)
-                )
-            except EcoatError as e:
-                self._result = e
-            except Exception as e:  # never let a worker's surprise reach Blender unreported
-                self._result = EcoatError(f"no thumbnail for '{dataset}': {e}")
-
-        self._result = None
-        self._worker = threading.Thread(target=work, daemon=True)
-        self._worker.start()
-
     def job_step(self, context):
-        # Each dataset's thumbnail is made on a worker thread, never on
-        # Blender's, so that Blender stays responsive and Esc cancels at once.
-        if self._worker is not None:
-            if self._worker.is_alive():
-                return (len(self._done) + len(self._problems)) / self._total
-            result, self._worker = self._result, None
-            if isinstance(result, EcoatError):
-                self._problems.append(str(result))
-            elif result is not None:
-                self._done.append(result)
-        if not self._pending:
-            return None
-        self._start(self._pending.pop(0))
-        return (len(self._done) + len(self._problems)) / self._total
+        return self._job.fraction() if self._job.running() else None
 
     def job_finish(self, context):
         self._load()
         return {"FINISHED"}
 
     def job_cancel(self, context):
-        cancel, worker = getattr(self, "_cancel", None), getattr(self, "_worker", None)
-        if cancel is not None:
-            cancel.set()
-        if worker is not None:
-            worker.join(timeout=5)
+        job = getattr(self, "_job", None)
+        if job is not None:
+            job.cancel()
         self._load()  # what was previewed before Esc stays
 
     def _load(self) -> None:
-        load_library(getattr(self, "_done", []))
-        for problem in getattr(self, "_problems", []):
-            self.report({"WARNING"}, f"ecoat: {problem}")
+        job = getattr(self, "_job", None)
+        if job is None:
+            return
+        load_library(job.coatings)
+        for problem in job.problems:
+            if problem != "cancelled":
+                self.report({"WARNING"}, f"ecoat: {problem}")
 
 
 class ECOAT_OT_import_dataset(bpy.types.Operator, ImportHelper):

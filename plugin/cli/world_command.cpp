@@ -2,8 +2,6 @@
 // (ecoat/world.h), from an equirectangular image or a uniform colour.
 #include <OpenImageIO/imageio.h>
 
-#include <unistd.h>
-
 #include <filesystem>
 
 #include "command.h"
@@ -93,51 +91,24 @@ public:
         if (!map_.empty())
             if (int code = check_output_file("--map", map_, inputs, OutputKind::world_map, overwrite_))
                 return code;
-        remove_stale_temporaries(fs::path(out_));
-        if (!map_.empty()) remove_stale_temporaries(fs::path(map_));
         auto light = world_light(o);
         if (!light) return fail(light);
-        // Both written under temporary names first and renamed only when
-        // both are whole, so a failed map leaves no new table beside an old
-        // map (nor the other way round).
-        const fs::path table_tmp = partial(out_), map_tmp = map_.empty() ? fs::path() : partial(map_);
-        register_temporary(table_tmp);  // removed if the process is told to stop
-        if (!map_tmp.empty()) register_temporary(map_tmp);
-        auto drop = [&] {
-            std::error_code rm;
-            fs::remove(table_tmp, rm);
-            if (!map_tmp.empty()) fs::remove(map_tmp, rm);
-        };
-        Status st = write_world_table(light->samples, table_tmp.string());
-        if (st && !map_.empty()) st = write_world_map(light->map, map_tmp.string());
-        if (!st) {
-            drop();
-            // The message names the files given, not their temporaries.
-            std::string why = st.error();
-            for (const auto& [tmp, given] : {std::pair{table_tmp, out_}, std::pair{map_tmp, map_}}) {
-                const std::string name = tmp.filename().string(), shown = fs::path(given).filename().string();
-                for (size_t at; !name.empty() && (at = why.find(name)) != std::string::npos;)
-                    why.replace(at, name.size(), shown);
-            }
-            return fail(why);
-        }
-        std::error_code mv;
-        if (!map_.empty()) fs::rename(map_tmp, map_, mv);
-        if (!mv) fs::rename(table_tmp, out_, mv);
-        if (mv) {
-            drop();
-            return fail("cannot write '" + out_ + "': " + mv.message());
-        }
-        unregister_temporary(table_tmp);
-        if (!map_tmp.empty()) unregister_temporary(map_tmp);
+        // Each file through an AtomicFile, the two renamed over their targets
+        // only when both are whole (the map first), so a failed map leaves no
+        // new table beside an old map (nor the other way round).
+        std::vector<std::string> targets;
+        if (!map_.empty()) targets.push_back(map_);
+        targets.push_back(out_);
+        CommitTogether together(targets);
+        Status st = write_world_table(light->samples, out_);
+        if (st && !map_.empty()) st = write_world_map(light->map, map_);
+        if (st) st = together.commit();
+        if (!st) return fail(st);
         log_info("wrote the world's light table " + out_ + (map_.empty() ? "" : " and its map " + map_));
         return 0;
     }
 
 private:
-    // A unique temporary name beside `path`.
-    static fs::path partial(const std::string& path) { return temporary_name_for(path); }
-
     std::string image_, color_, rotation_, out_, map_, colorspace_, ocio_config_;
     double strength_ = 1.0;
     int resolution_ = 256;

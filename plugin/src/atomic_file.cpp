@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -53,28 +54,102 @@ mode_t file_mode()
 
 }  // namespace
 
-std::string temporary_name_for(const std::string& target)
+namespace {
+
+constexpr const char* kStagingMarker = ".ecoat-staging";
+constexpr const char kAlphabet[] = "abcdefghijklmnopqrstuvwxyz0123456789";
+
+// The four characters that check a temporary's name: FNV-1a over the
+// target's name, the pid and the random part, in base 36. A look-alike
+// somebody typed fails it (1 in 36^4).
+std::string name_check(const std::string& name, const std::string& pid, const std::string& random)
+{
+    std::uint64_t h = 1469598103934665603ull;
+    for (const std::string* part : {&name, &pid, &random}) {
+        for (unsigned char c : *part) h = (h ^ c) * 1099511628211ull;
+        h = (h ^ 0xffu) * 1099511628211ull;
+    }
+    std::string out(4, 'x');
+    for (char& c : out) {
+        c = kAlphabet[h % 36];
+        h /= 36;
+    }
+    return out;
+}
+
+// When the process `pid` started (seconds since the epoch), or -1 where it
+// cannot be told (no /proc).
+double process_start_time(long pid)
+{
+    std::FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+    if (!f) return -1.0;
+    char buf[1024] = {};
+    const size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+    std::fclose(f);
+    const char* p = std::strrchr(buf, ')');  // the command's name may hold spaces
+    if (n == 0 || !p) return -1.0;
+    // Field 22 (starttime) is the 20th after the name's closing bracket.
+    for (int field = 0; field < 20 && p; ++field) p = std::strchr(p + 1, ' ');
+    if (!p) return -1.0;
+    const double ticks = std::strtod(p + 1, nullptr);
+    double boot = -1.0;
+    if (std::FILE* st = std::fopen("/proc/stat", "r")) {
+        char line[256];
+        while (std::fgets(line, sizeof line, st))
+            if (std::strncmp(line, "btime ", 6) == 0) boot = std::strtod(line + 6, nullptr);
+        std::fclose(st);
+    }
+    const long hz = ::sysconf(_SC_CLK_TCK);
+    return boot < 0 || hz <= 0 ? -1.0 : boot + ticks / double(hz);
+}
+
+}  // namespace
+
+std::string temporary_name_for(const std::string& target, long pid)
 {
     const fs::path p(target);
     std::string name = p.filename().string();
     if (name.empty() || name == "." || name == "..") name = "out";
-    return (p.parent_path() / ("." + name + kTempTag + std::to_string(::getpid()) + "-" + random_suffix()))
+    const std::string id = std::to_string(pid < 0 ? long(::getpid()) : pid);
+    const std::string random = random_suffix().substr(0, 4);
+    return (p.parent_path() / ("." + name + kTempTag + id + "-" + random + name_check(name, id, random)))
         .string();
 }
 
-bool is_stale_temporary(const std::string& name)
+bool is_stale_temporary(const fs::path& path)
 {
-    // ".NAME.ecoat-PID-XXXXXXXX"
-    if (name.size() < 2 || name[0] != '.') return false;
-    const size_t tag = name.rfind(kTempTag);
-    if (tag == std::string::npos || tag == 0) return false;
-    const std::string rest = name.substr(tag + std::strlen(kTempTag));
+    // ".NAME.ecoat-PID-RRRRCCCC"
+    const std::string file = path.filename().string();
+    if (file.size() < 2 || file[0] != '.') return false;
+    const size_t tag = file.rfind(kTempTag);
+    if (tag == std::string::npos || tag < 2) return false;
+    const std::string name = file.substr(1, tag - 1);
+    const std::string rest = file.substr(tag + std::strlen(kTempTag));
     const size_t dash = rest.find('-');
     if (dash == std::string::npos || dash == 0 || rest.size() - dash - 1 != 8) return false;
-    const std::string pid = rest.substr(0, dash);
+    const std::string pid = rest.substr(0, dash), random = rest.substr(dash + 1, 4);
     if (pid.find_first_not_of("0123456789") != std::string::npos || pid.size() > 9) return false;
+    if (rest.substr(dash + 5) != name_check(name, pid, random)) return false;
+    // Made by this user, and a regular file or a folder with ecoat's marker.
+    struct stat st {};
+    if (::lstat(path.c_str(), &st) != 0 || st.st_uid != ::geteuid()) return false;
+    double written = double(st.st_mtime);
+    if (S_ISDIR(st.st_mode)) {
+        struct stat marker {};
+        const fs::path m = path / kStagingMarker;
+        if (::lstat(m.c_str(), &marker) != 0 || !S_ISREG(marker.st_mode) || marker.st_uid != ::geteuid())
+            return false;
+        written = double(marker.st_mtime);
+    } else if (!S_ISREG(st.st_mode)) {
+        return false;
+    }
     const long id = std::strtol(pid.c_str(), nullptr, 10);
-    return id != ::getpid() && ::kill(pid_t(id), 0) != 0 && errno == ESRCH;
+    if (id == ::getpid()) return false;
+    if (::kill(pid_t(id), 0) != 0 && errno == ESRCH) return true;
+    // The pid is taken: by the writer, or by a later process (a pid reused)
+    // that started after the temporary was last written.
+    const double started = process_start_time(id);
+    return started > 0 && started > written + 2.0;
 }
 
 namespace {
@@ -105,6 +180,22 @@ void remove_path(const std::string& p)
     std::error_code ec;
     // Several passes: a writer thread may add a file while one runs.
     for (int pass = 0; pass < 3 && fs::exists(fs::symlink_status(p, ec)); ++pass) fs::remove_all(p, ec);
+}
+
+}  // namespace
+
+namespace {
+
+// Runs `step` under the registry's lock unless the process is told to stop,
+// so that a rename into place and the registry's record of it are one step to
+// the signal thread: it sees both or neither. False where stopped.
+template <class F>
+bool unless_stopped(F&& step)
+{
+    std::lock_guard<std::mutex> lock(registry_mutex());
+    if (stopping()) return false;
+    step(registry());
+    return true;
 }
 
 }  // namespace
@@ -159,9 +250,34 @@ void remove_stale_temporaries(const fs::path& target)
     std::vector<fs::path> stale;
     for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string name = it->path().filename().string();
-        if (name.rfind(prefix, 0) == 0 && is_stale_temporary(name)) stale.push_back(it->path());
+        if (name.rfind(prefix, 0) == 0 && is_stale_temporary(it->path())) stale.push_back(it->path());
     }
     for (const auto& p : stale) fs::remove_all(p, ec);
+}
+
+Result<fs::path> make_temporary_folder(const fs::path& target)
+{
+    using R = Result<fs::path>;
+    remove_stale_temporaries(target);
+    std::error_code ec;
+    for (int attempt = 0; attempt < 16; ++attempt) {
+        const fs::path dir = temporary_name_for(target.string());
+        int e = 0;
+        if (!unless_stopped([&](auto& reg) {
+                if (::mkdir(dir.c_str(), 0777) == 0)
+                    reg.insert(dir.string());  // removed if the process is told to stop
+                else
+                    e = errno;
+            }))
+            return R::failure("cannot create a folder beside '" + target.string() + "': stopped");
+        if (e == 0) {
+            if (Status st = write_file_atomically((dir / kStagingMarker).string(), "ecoat staging folder\n"); !st)
+                return R::failure(st.error());
+            return dir;
+        }
+        if (e != EEXIST) return R::failure("cannot create a folder beside '" + target.string() + "': " + errno_text(e));
+    }
+    return R::failure("cannot create a folder beside '" + target.string() + "': no free temporary name");
 }
 
 Status place_folder(const fs::path& built, const fs::path& target, const std::string& last,
@@ -169,29 +285,101 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
 {
     std::error_code ec;
     const std::string failed = "cannot move the result into '" + target.string() + "': ";
+    const std::string stopped = failed + "stopped";
+    fs::remove(built / kStagingMarker, ec);
     const fs::file_status st = fs::symlink_status(target, ec);
     if (!fs::exists(st)) {
-        fs::rename(built, target, ec);
-        if (ec) return Status::failure(failed + ec.message());
+        int e = 0;
+        if (!unless_stopped([&](auto& reg) {
+                if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_NOREPLACE) != 0)
+                    e = errno;
+                else
+                    reg.erase(built.string());
+            }))
+            return Status::failure(stopped);
+        if (e) return Status::failure(failed + errno_text(e));
         return {};
     }
     if (fs::is_directory(st) && fs::is_empty(target, ec)) {
-        std::vector<fs::path> entries;
+        // Each entry moved in is registered until the last is there: a stop
+        // takes them all out again, as a failure does below.
+        std::vector<fs::path> entries, moved;
         for (fs::directory_iterator it(built, ec), end; !ec && it != end; it.increment(ec))
             if (it->path().filename() != last) entries.push_back(it->path());
         if (!last.empty() && fs::exists(built / last, ec)) entries.push_back(built / last);
+        std::string why;
         for (const auto& e : entries) {
-            fs::rename(e, target / e.filename(), ec);
-            if (ec) return Status::failure(failed + ec.message());
+            const fs::path to = target / e.filename();
+            int err = 0;
+            if (!unless_stopped([&](auto& reg) {
+                    if (::renameat2(AT_FDCWD, e.c_str(), AT_FDCWD, to.c_str(), RENAME_NOREPLACE) != 0)
+                        err = errno;
+                    else
+                        reg.insert(to.string());
+                })) {
+                why = "stopped";
+                break;
+            }
+            if (err) {
+                why = errno_text(err);
+                break;
+            }
+            moved.push_back(to);
         }
+        if (!why.empty()) {
+            for (const auto& m : moved) {
+                unregister_temporary(m);
+                remove_path(m.string());
+            }
+            return Status::failure(failed + why);
+        }
+        for (const auto& m : moved) unregister_temporary(m);
         fs::remove(built, ec);
         return {};
     }
-    if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0)
-        return Status::failure(failed + errno_text(errno));
+    int e = 0;
+    if (!unless_stopped([&](auto& reg) {
+            if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0)
+                e = errno;
+            else
+                reg.erase(built.string());  // now the earlier folder: only ecoat's files go
+        }))
+        return Status::failure(stopped);
+    if (e) return Status::failure(failed + errno_text(e));
     remove_old(built);
     return {};
 }
+
+namespace {
+
+// Renames the whole temporary `named` over `target` unless the process is
+// told to stop (then the signal thread removes `named`), and makes the
+// rename durable.
+Status rename_into_place(const std::string& named, const std::string& target)
+{
+    int e = 0;
+    if (!unless_stopped([&](auto& reg) {
+            if (::rename(named.c_str(), target.c_str()) != 0)
+                e = errno;
+            else
+                reg.erase(named);
+        }))
+        return Status::failure("stopped");
+    if (e) {
+        std::error_code ec;
+        if (fs::is_directory(target, ec)) return Status::failure("it is a folder");
+        return Status::failure(errno_text(e));
+    }
+    const fs::path folder = fs::path(target).parent_path().empty() ? fs::path(".") : fs::path(target).parent_path();
+    const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dir >= 0) {
+        ::fsync(dir);
+        ::close(dir);
+    }
+    return {};
+}
+
+}  // namespace
 
 struct AtomicFile::State {
     std::string target, folder, named;  // named: the temporary's name, if it has one
@@ -224,15 +412,25 @@ Result<AtomicFile> AtomicFile::open(const std::string& target)
     if (p.filename().empty() || p.filename() == "." || p.filename() == "..")
         return R::failure("cannot write '" + target + "': not a file name");
     s->folder = p.parent_path().empty() ? std::string(".") : p.parent_path().string();
+    remove_stale_temporaries(p);  // what a killed writer of the same target left
     s->fd = ::open(s->folder.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, file_mode());
     if (s->fd < 0 && (errno == EOPNOTSUPP || errno == EISDIR || errno == EINVAL)) {
         // No unnamed files here: a unique name, removed on failure.
         for (int attempt = 0; attempt < 16 && s->fd < 0; ++attempt) {
             s->named = temporary_name_for(target);
-            register_temporary(s->named);
-            s->fd = ::open(s->named.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, file_mode());
-            if (s->fd < 0) unregister_temporary(s->named);
-            if (s->fd < 0 && errno != EEXIST) break;
+            int e = 0;
+            if (!unless_stopped([&](auto& reg) {
+                    s->fd = ::open(s->named.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, file_mode());
+                    if (s->fd >= 0)
+                        reg.insert(s->named);  // removed if the process is told to stop
+                    else
+                        e = errno;
+                })) {
+                s->named.clear();
+                return R::failure("cannot write '" + target + "': stopped");
+            }
+            errno = e;
+            if (s->fd < 0 && e != EEXIST) break;
         }
         if (s->fd < 0) s->named.clear();
     }
@@ -303,13 +501,18 @@ Status AtomicFile::commit()
         const std::string proc = "/proc/self/fd/" + std::to_string(s.fd);
         for (int attempt = 0; attempt < 16; ++attempt) {
             const std::string name = temporary_name_for(s.target);
-            register_temporary(name);
-            if (::linkat(AT_FDCWD, proc.c_str(), AT_FDCWD, name.c_str(), AT_SYMLINK_FOLLOW) == 0) {
+            int e = 0;
+            if (!unless_stopped([&](auto& reg) {
+                    if (::linkat(AT_FDCWD, proc.c_str(), AT_FDCWD, name.c_str(), AT_SYMLINK_FOLLOW) == 0)
+                        reg.insert(name);  // removed if the process is told to stop
+                    else
+                        e = errno;
+                }))
+                return failed("stopped");
+            if (e == 0) {
                 s.named = name;
                 break;
             }
-            const int e = errno;
-            unregister_temporary(name);
             if (e != EEXIST) return failed(errno_text(e));
         }
         if (s.named.empty()) return failed("no free temporary name");
@@ -317,20 +520,15 @@ Status AtomicFile::commit()
     const int fd = s.fd;
     s.fd = -1;
     if (::close(fd) != 0) return failed(errno_text(errno));
-    if (::rename(s.named.c_str(), s.target.c_str()) != 0) {
-        const int e = errno;
-        std::error_code ec;
-        if (fs::is_directory(s.target, ec)) return failed("it is a folder");
-        return failed(errno_text(e));
+    if (CommitTogether* group = CommitTogether::active(s.target)) {
+        // Whole and durable under its temporary name (still registered): the
+        // group renames it, or removes it.
+        group->ready(s.target, s.named);
+        s.committed = true;
+        return {};
     }
+    if (Status st = rename_into_place(s.named, s.target); !st) return failed(st.error());
     s.committed = true;
-    unregister_temporary(s.named);
-    // The rename itself made durable.
-    const int dir = ::open(s.folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (dir >= 0) {
-        ::fsync(dir);
-        ::close(dir);
-    }
     return {};
 }
 
@@ -340,6 +538,58 @@ Status write_file_atomically(const std::string& target, std::string_view bytes)
     if (!f) return Status::failure(f.error());
     if (Status st = f->write(bytes); !st) return st;
     return f->commit();
+}
+
+
+// ---- CommitTogether -----------------------------------------------------------
+
+namespace {
+thread_local CommitTogether* current_group = nullptr;
+}
+
+CommitTogether::CommitTogether(std::vector<std::string> targets)
+    : targets_(std::move(targets)), ready_(targets_.size()), outer_(current_group)
+{
+    current_group = this;
+}
+
+CommitTogether::~CommitTogether()
+{
+    current_group = outer_;
+    for (const std::string& named : ready_)
+        if (!named.empty()) {
+            ::unlink(named.c_str());
+            unregister_temporary(named);
+        }
+}
+
+CommitTogether* CommitTogether::active(const std::string& target)
+{
+    for (CommitTogether* g = current_group; g; g = g->outer_)
+        if (std::find(g->targets_.begin(), g->targets_.end(), target) != g->targets_.end()) return g;
+    return nullptr;
+}
+
+void CommitTogether::ready(const std::string& target, const std::string& named)
+{
+    const size_t k = size_t(std::find(targets_.begin(), targets_.end(), target) - targets_.begin());
+    if (!ready_[k].empty()) {
+        ::unlink(ready_[k].c_str());
+        unregister_temporary(ready_[k]);
+    }
+    ready_[k] = named;
+}
+
+Status CommitTogether::commit()
+{
+    for (size_t k = 0; k < targets_.size(); ++k)
+        if (ready_[k].empty()) return Status::failure("cannot write '" + targets_[k] + "': not written");
+    for (size_t k = 0; k < targets_.size(); ++k) {
+        if (Status st = rename_into_place(ready_[k], targets_[k]); !st)
+            return Status::failure("cannot write '" + targets_[k] + "': " + st.error());
+        ready_[k].clear();
+    }
+    return {};
 }
 
 }  // namespace ecoat

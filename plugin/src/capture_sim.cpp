@@ -361,8 +361,10 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     fs::path target = fs::absolute(dir, ec).lexically_normal();
     if (target.filename().empty()) target = target.parent_path();
     if (Status st = capture_target(target, dir, o.overwrite); !st) return st;
-    remove_stale_temporaries(target);
-    const fs::path build = temporary_name_for(target.string());
+    fs::create_directories(target.parent_path(), ec);  // as a new capture folder's parents are made
+    auto made = make_temporary_folder(target);  // registered; stale ones of killed runs removed
+    if (!made) return Status::failure(made.error());
+    const fs::path build = *made;
     struct Cleanup {
         fs::path path;
         bool keep = false;
@@ -373,7 +375,6 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
             unregister_temporary(path);
         }
     } cleanup{build};
-    register_temporary(build);  // removed if the process is told to stop
     fs::create_directories(build / "photos", ec);
     if (!ec && o.white_reference) fs::create_directories(build / "white", ec);
     if (ec) return Status::failure("cannot create '" + dir + "': " + ec.message());

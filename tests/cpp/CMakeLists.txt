@@ -4,6 +4,7 @@ include(GoogleTest)
 
 add_executable(ecoat_tests
   angles_test.cpp
+  atomic_file_test.cpp
   btf_test.cpp
   import_test.cpp
   plan_test.cpp

@@ -214,29 +214,160 @@ def test_full_disk_fails_with_a_message_and_keeps_the_old_output(writer, inputs,
 # ---- Signals in the middle of the write -----------------------------------------
 
 
+def writing(pid: int, folder: Path) -> bool:
+    """Whether process `pid` holds open for writing a file under `folder` that
+    already has data in it: an unnamed temporary ("#INODE (deleted)"), a named
+    one, or (a broken writer) the output itself."""
+    try:
+        fds = os.listdir(f"/proc/{pid}/fd")
+    except OSError:
+        return False
+    for fd in fds:
+        try:
+            if not os.readlink(f"/proc/{pid}/fd/{fd}").startswith(str(folder) + "/"):
+                continue
+            info = Path(f"/proc/{pid}/fdinfo/{fd}").read_text()
+            flags = int(info.split("flags:")[1].split()[0], 8)
+            if flags & (os.O_WRONLY | os.O_RDWR) and os.stat(f"/proc/{pid}/fd/{fd}").st_size > 0:
+                return True
+        except (OSError, IndexError, ValueError):
+            continue
+    return False
+
+
+def signal_mid_write(args: list[str], folder: Path, sig: int, tries: int = 8) -> tuple[int, str]:
+    """Runs ecoat with `args` and sends it `sig` while it is provably writing
+    under `folder`: once a file it writes there has grown, the process is
+    stopped (SIGSTOP), seen still to hold it open, signalled, and continued.
+    Retried where the write was missed; fails if it never was. The exit status
+    and standard error."""
+    for _ in range(tries):
+        p = subprocess.Popen([str(ECOAT), *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        caught = False
+        deadline = time.monotonic() + 120
+        while p.poll() is None and time.monotonic() < deadline:
+            if writing(p.pid, folder):
+                p.send_signal(signal.SIGSTOP)
+                if writing(p.pid, folder):  # stopped mid-write: it cannot finish before the signal
+                    p.send_signal(sig)
+                    caught = True
+                p.send_signal(signal.SIGCONT)
+                if caught:
+                    break
+        _, err = p.communicate(timeout=60)
+        if caught:
+            return p.returncode, err.decode(errors="replace")
+    pytest.fail(f"never caught ecoat {' '.join(args)} writing under {folder} in {tries} runs")
+
+
+# Larger outputs than WRITERS', so that the write is long enough to be caught.
+SIGNALLED = {
+    "synth": lambda i, out: ["synth", "--preset", "lambert", "--tile-size", "64", "--out", out],
+    "thumbnail": lambda i, out: ["thumbnail", "synth:lambert", "--size", "512", "--out", out],
+    "world": lambda i, out: ["world", "--color", "0.5,0.6,0.7", "--resolution", "512", "--out", out],
+}
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 @pytest.mark.parametrize("writer", sorted(WRITERS))
 def test_signal_mid_write_keeps_the_old_output_and_leaves_no_temporary(writer, sig, inputs, tmp_path):
-    """The signal half-way through the writer's usual run time: either it
-    finished (exit 0, a whole new output) or the old output is as it was; after
-    SIGTERM nothing of the write is left, after SIGKILL nothing once the next
-    run of the writer has cleaned up (a killed process cannot)."""
-    start = time.monotonic()
-    out, before = make_old(writer, inputs, tmp_path)
-    took = time.monotonic() - start
-    names = entries(tmp_path)
-    p = subprocess.Popen([str(ECOAT), *args_of(writer, inputs, out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(took / 2)
-    p.send_signal(sig)
-    _, err = p.communicate(timeout=60)
-    finished = p.returncode == 0
-    if not finished:
-        assert p.returncode in (-sig, 128 + sig), (p.returncode, err)
-        assert snapshot(out) == before
-    if sig == signal.SIGKILL and not finished:
-        r = run_limited(args_of(writer, inputs, out))
+    """The signal while the writer is writing (signal_mid_write: its file
+    there has grown and is still open): the signal's exit status, the old
+    output byte for byte as it was; after SIGTERM nothing of the write is
+    left, after SIGKILL nothing once the next run of the writer has cleaned
+    up (a killed process cannot)."""
+    args = (
+        ["--log-level", "warning", *SIGNALLED[writer](inputs, str(out_path(tmp_path, writer)))]
+        if writer in SIGNALLED
+        else args_of(writer, inputs, out_path(tmp_path, writer))
+    )
+    assert run_limited(args).returncode == 0
+    out = out_path(tmp_path, writer)
+    before, names = snapshot(out), entries(tmp_path)
+    code, err = signal_mid_write(args, tmp_path, sig)
+    assert code == (-sig if sig == signal.SIGKILL else 128 + sig), (code, err)
+    assert snapshot(out) == before, f"{out} changed: {err}"
+    if sig == signal.SIGKILL:
+        r = run_limited(args)  # the next run removes what the killed one left
         assert r.returncode == 0, r.stderr
     assert entries(tmp_path) == names, f"left behind: {entries(tmp_path) - names}"
+
+
+def test_a_killed_writers_staging_folder_is_removed_by_its_next_run(inputs, tmp_path):
+    """SIGKILL while simulate-capture builds its folder leaves the staging
+    folder (nothing can remove it then); the next run into the same target
+    recognises it as its own (name, marker, dead pid) and removes it, and
+    leaves a stranger's look-alike beside it."""
+    out = tmp_path / "capture"
+    args = args_of("simulate-capture", inputs, out)
+    strangers = tmp_path / ".capture.ecoat-1-abcdefgh"  # ecoat's pattern, not its check, no marker
+    strangers.mkdir()
+    code, _ = signal_mid_write(args, tmp_path, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    left = entries(tmp_path) - {strangers.name}
+    assert len(left) == 1 and next(iter(left)).startswith(".capture.ecoat-"), left
+    assert (tmp_path / next(iter(left)) / ".ecoat-staging").is_file()
+    r = run_limited(args)
+    assert r.returncode == 0, r.stderr
+    assert entries(tmp_path) == {"capture", strangers.name}
+
+
+# An LD_PRELOAD shim that sends the process SIGTERM right after its Nth
+# rename with RENAME_NOREPLACE (an entry moved into an empty --out folder),
+# and gives the signal thread time to act before the next one.
+STOP_AFTER_RENAME = r"""
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <unistd.h>
+int renameat2(int olddirfd, const char *oldpath, int newdirfd, const char *newpath, unsigned int flags) {
+    static int calls = 0;
+    int (*real)(int, const char *, int, const char *, unsigned int) = dlsym(RTLD_NEXT, "renameat2");
+    int r = real(olddirfd, oldpath, newdirfd, newpath, flags);
+    if (flags == 1 && ++calls == atoi(getenv("STOP_AFTER_RENAME"))) {
+        kill(getpid(), SIGTERM);
+        usleep(300000);
+    }
+    return r;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def stop_after_rename(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("shim")
+    (folder / "shim.c").write_text(STOP_AFTER_RENAME)
+    lib = folder / "shim.so"
+    r = subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(folder / "shim.c"), "-ldl"], capture_output=True)
+    assert r.returncode == 0, r.stderr
+    return lib
+
+
+@pytest.mark.parametrize("writer", ["simulate-capture", "pack"])
+def test_sigterm_while_filling_an_empty_folder_leaves_it_empty(writer, inputs, tmp_path, stop_after_rename):
+    """SIGTERM after the first entry has been moved into the empty --out
+    folder: what ecoat moved in is taken out again, the folder stays, empty,
+    with its mode; nothing is left beside it. (Before: half filled.)"""
+    out = tmp_path / "given"
+    out.mkdir()
+    out.chmod(0o750)
+    env = {**os.environ, "LD_PRELOAD": str(stop_after_rename), "STOP_AFTER_RENAME": "1"}
+    r = subprocess.run(
+        [str(ECOAT), *args_of(writer, inputs, out)], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert r.returncode == 128 + signal.SIGTERM, (r.returncode, r.stderr)
+    assert list(out.iterdir()) == [], list(out.iterdir())
+    assert stat.S_IMODE(out.stat().st_mode) == 0o750
+    assert entries(tmp_path) == {"given"}
+    # The shim at a later rename than there are entries: the folder is filled.
+    env["STOP_AFTER_RENAME"] = "1000"
+    r = subprocess.run(
+        [str(ECOAT), *args_of(writer, inputs, out)], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert r.returncode == 0, r.stderr
+    assert len(list(out.iterdir())) >= 2
 
 
 # ---- Two writers to one path --------------------------------------------------------
@@ -462,20 +593,62 @@ def test_a_folder_given_as_a_photo_is_a_folder(tmp_path):
     assert r.returncode == 1 and "p.png" in r.stderr and "is a folder" in r.stderr, r.stderr
 
 
-def test_a_non_utf8_file_name_is_named(inputs, tmp_path):
-    """A dataset whose name is not UTF-8 packs, or fails naming the file; never
-    a JSON library's message. (Before: "unexpected failure: ... invalid UTF-8".)"""
-    odd = Path(os.fsdecode(bytes(tmp_path) + b"/caf\xe9.exr"))
-    odd.write_bytes(inputs["dataset"].read_bytes())
-    r = subprocess.run(
-        [str(ECOAT), "pack", str(odd), "--out", str(tmp_path / "pack")],
-        capture_output=True,
-        text=True,
-        errors="replace",
-        timeout=120,
-    )
-    assert "unexpected failure" not in r.stderr, r.stderr
-    if r.returncode != 0:
-        assert "caf" in r.stderr and "UTF-8" in r.stderr, r.stderr
-    else:
-        json.loads((tmp_path / "pack" / "ecoat_pack.json").read_text())
+# Every command's path options and arguments, each given a name that is not
+# UTF-8 (BAD) while the others are good: (command line, the name shown).
+NON_UTF8 = {
+    "synth --out": ("synth --preset vmp --out BAD", "--out"),
+    "synth --params": ("synth --preset vmp --params BAD --out OK.exr", "--params"),
+    "lookup --dataset": ("lookup --dataset BAD --wi 30,0 --wv 30,180", "--dataset"),
+    "lifetime --dataset": ("lifetime --dataset BAD", "--dataset"),
+    "pack dataset": ("pack BAD --out OK", "dataset"),
+    "pack --out": ("pack DATASET --out BAD", "--out"),
+    "thumbnail dataset": ("thumbnail BAD --out OK.png", "dataset"),
+    "thumbnail --out": ("thumbnail DATASET --out BAD", "--out"),
+    "fit-specular dataset": ("fit-specular BAD --out OK.exr", "dataset"),
+    "fit-specular --out": ("fit-specular BTF --out BAD", "--out"),
+    "import images table": ("import images BAD --corners --out OK.exr", "table"),
+    "import images --out": ("import images TABLE --corners --out BAD", "--out"),
+    "import images --white-reference": ("import images TABLE --corners --white-reference BAD --out OK.exr",
+                                        "--white-reference"),
+    "import merl file": ("import merl BAD --out OK.exr", "file"),
+    "import merl --out": ("import merl MERL --out BAD", "--out"),
+    "import utia dir": ("import utia BAD --out OK.exr", "dir"),
+    "world --image": ("world --image BAD --out OK.exr", "--image"),
+    "world --out": ("world --color 1,1,1 --out BAD", "--out"),
+    "world --map": ("world --color 1,1,1 --out OK.exr --map BAD", "--map"),
+    "world --ocio-config": ("world --image DATASET --ocio-config BAD --out OK.exr", "--ocio-config"),
+    "simulate-capture --out": ("simulate-capture --preset vmp --out BAD", "--out"),
+    "simulate-capture --params": ("simulate-capture --preset vmp --params BAD --out OK", "--params"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(NON_UTF8))
+def test_a_non_utf8_name_is_refused_naming_the_option(case, inputs, tmp_path):
+    """Every command's every path: a name that is not UTF-8 is refused before
+    anything runs, exit 2, naming the option (or argument) and showing the
+    name with its stray byte as \xNN; nothing written. (Before: only pack
+    checked, and the others failed in a JSON library, named nothing, or wrote
+    a manifest no reader takes.)"""
+    line, option = NON_UTF8[case]
+    bad = bytes(tmp_path) + b"/caf\xe9.exr"
+    Path(os.fsdecode(bad)).write_bytes(inputs["dataset"].read_bytes())  # it exists: only its name is wrong
+    given = {
+        "DATASET": inputs["dataset"],
+        "BTF": inputs["btf"],
+        "TABLE": inputs["table"],
+        "MERL": inputs["merl"],
+    }
+    args = []
+    for word in line.split():
+        if word == "BAD":
+            args.append(bad)
+        elif word.startswith("OK"):
+            args.append(os.fsencode(tmp_path / word))
+        else:
+            args.append(os.fsencode(str(given.get(word, word))))
+    before = entries(tmp_path)
+    r = subprocess.run([os.fsencode(ECOAT), *args], capture_output=True, timeout=60)
+    err = r.stderr.decode("utf-8")  # the message itself is UTF-8
+    assert r.returncode == 2, (r.returncode, err)
+    assert option in err and "not UTF-8" in err and "caf\\xe9.exr" in err, err
+    assert entries(tmp_path) == before

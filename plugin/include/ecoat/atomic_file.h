@@ -20,6 +20,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "ecoat/result.h"
 
@@ -61,23 +62,58 @@ private:
 /// Writes `bytes` as the whole of `target` (an AtomicFile).
 Status write_file_atomically(const std::string& target, std::string_view bytes);
 
-/// A unique temporary name in `folder` for something ecoat is about to make
-/// there (a folder built before it is renamed into place):
-/// ".NAME.ecoat-PID-RANDOM". Nothing is created.
-std::string temporary_name_for(const std::string& target);
+/// Files that replace their targets together or not at all (a world table
+/// and its map). While a CommitTogether lives, an AtomicFile of this thread
+/// whose target is one of `targets` commits only as far as a whole, durable
+/// file under a unique temporary name beside its target; commit() then
+/// renames each over its target, in the order given. Destroyed without
+/// commit(), or after a failure, it removes the files not yet renamed.
+class CommitTogether {
+public:
+    explicit CommitTogether(std::vector<std::string> targets);
+    ~CommitTogether();
+    CommitTogether(const CommitTogether&) = delete;
+    CommitTogether& operator=(const CommitTogether&) = delete;
+    /// Fails (naming the file) unless every target was written.
+    Status commit();
 
-/// True where `name` (a file name, no folder) is such a temporary name of
-/// ecoat's whose process is gone: safe to remove.
-bool is_stale_temporary(const std::string& name);
+private:
+    friend class AtomicFile;
+    static CommitTogether* active(const std::string& target);  ///< this thread's group holding `target`
+    void ready(const std::string& target, const std::string& named);
+    std::vector<std::string> targets_, ready_;  // ready_[k]: targets_[k]'s temporary, or empty
+    CommitTogether* outer_;
+};
+
+/// A unique temporary name in `target`'s folder for something ecoat is about
+/// to make there: ".NAME.ecoat-PID-RRRRCCCC", where CCCC checks NAME, PID and
+/// RRRR (ecoat's own naming: a stranger's look-alike fails the check).
+/// Nothing is created. `pid` is the maker's (this process by default).
+std::string temporary_name_for(const std::string& target, long pid = -1);
+
+/// True where `path` is a temporary ecoat made and may now remove: its name
+/// is temporary_name_for's (the check holds), it belongs to this user, it is
+/// a regular file, or a folder holding ecoat's staging marker
+/// (make_temporary_folder), and the process that made it is gone (no such
+/// pid, or one started after the temporary was last written: a pid reused).
+bool is_stale_temporary(const std::filesystem::path& path);
+
+/// Removes `target`'s stale temporaries (is_stale_temporary) in its folder:
+/// what an ecoat process killed while writing `target` (SIGKILL) left there.
+/// Every AtomicFile::open and make_temporary_folder does this for its target.
+void remove_stale_temporaries(const std::filesystem::path& target);
+
+/// A fresh folder, under a temporary name beside `target`, to build a folder
+/// output in before place_folder moves it into place. It holds ecoat's
+/// staging marker (so that, left by a killed process, it is recognised as
+/// ecoat's and removed by the next one) and is registered
+/// (register_temporary). Stale ones of the same target are removed first.
+Result<std::filesystem::path> make_temporary_folder(const std::filesystem::path& target);
 
 /// Why `path` cannot be read as an input file ("no such file", "it is a
 /// folder", "not a regular file" for a FIFO or a device, which would block or
 /// never end), or empty where it is a regular file (links followed).
 std::string input_file_problem(const std::string& path);
-
-/// Removes `target`'s temporaries left by ecoat processes that are gone
-/// (SIGKILL), in its folder.
-void remove_stale_temporaries(const std::filesystem::path& target);
 
 /// Temporaries to remove if the process is told to stop (SIGTERM, SIGINT,
 /// SIGHUP): the CLI's signal thread calls remove_registered_temporaries()
@@ -88,12 +124,16 @@ void remove_registered_temporaries();
 /// Whether remove_registered_temporaries() has run: the process is stopping.
 bool stop_requested();
 
-/// Moves the folder `built` (a temporary beside `target`) into place:
-/// renamed where nothing is; where `target` is an empty folder, its entries
-/// are moved in one by one, `last` (a name in `built`, may be empty) last, so
-/// that the folder given keeps its mode and owner; else exchanged with
-/// `target` atomically, `remove_old` then given the earlier folder (now at
-/// `built`'s name) to remove what ecoat wrote there.
+/// Moves the folder `built` (a temporary beside `target`) into place, whole or
+/// not at all: renamed where nothing is; where `target` is an empty folder,
+/// its entries are moved in one by one, `last` (a name in `built`, may be
+/// empty) last, so that the folder given keeps its mode and owner, and each
+/// entry moved in is registered until the last is there (a stop, or a
+/// failure, takes them out again: the folder is left empty); else exchanged
+/// with `target` atomically, `remove_old` then given the earlier folder (now
+/// at `built`'s name, no longer registered) to remove what ecoat wrote there.
+/// Once the process is told to stop, nothing is moved. The staging marker
+/// (make_temporary_folder) is removed first.
 Status place_folder(const std::filesystem::path& built, const std::filesystem::path& target,
                     const std::string& last,
                     const std::function<void(const std::filesystem::path&)>& remove_old);
