@@ -166,12 +166,13 @@ std::set<std::string>& registry()
     return r;
 }
 
-// Set once the process is told to stop: a temporary registered after that
-// (a writer thread that was between making it and registering it) is
-// removed at once.
-bool& stopping()
+// Set once the process is told to stop, before the signal thread waits for
+// the registry's lock (so that a writer between two steps sees it at its next
+// one): a temporary registered after that (a writer thread that was between
+// making it and registering it) is removed at once.
+std::atomic<bool>& stopping()
 {
-    static bool s = false;
+    static std::atomic<bool> s{false};
     return s;
 }
 
@@ -193,7 +194,7 @@ template <class F>
 bool unless_stopped(F&& step)
 {
     std::lock_guard<std::mutex> lock(registry_mutex());
-    if (stopping()) return false;
+    if (stop_requested()) return false;
     step(registry());
     return true;
 }
@@ -217,14 +218,20 @@ void unregister_temporary(const fs::path& path)
 
 bool stop_requested()
 {
-    std::lock_guard<std::mutex> lock(registry_mutex());
-    return stopping();
+    if (stopping()) return true;
+    // A stop signal sent but not yet taken by the signal thread (the CLI
+    // blocks them in every other thread): it is as good as taken.
+    sigset_t pending;
+    if (sigpending(&pending) != 0) return false;
+    for (int sig : {SIGTERM, SIGINT, SIGHUP})
+        if (sigismember(&pending, sig) == 1) return true;
+    return false;
 }
 
 void remove_registered_temporaries()
 {
-    std::lock_guard<std::mutex> lock(registry_mutex());
     stopping() = true;
+    std::lock_guard<std::mutex> lock(registry_mutex());
     for (const auto& p : registry()) remove_path(p);
     registry().clear();
 }
@@ -271,9 +278,18 @@ Result<fs::path> make_temporary_folder(const fs::path& target)
             }))
             return R::failure("cannot create a folder beside '" + target.string() + "': stopped");
         if (e == 0) {
-            if (Status st = write_file_atomically((dir / kStagingMarker).string(), "ecoat staging folder\n"); !st)
-                return R::failure(st.error());
-            return dir;
+            // The marker: a small file, every step checked; the folder goes on failure.
+            static const std::string_view text = "ecoat staging folder\n";
+            const int fd = ::open((dir / kStagingMarker).c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+            int err = fd < 0 ? errno : 0;
+            if (fd >= 0) {
+                if (::write(fd, text.data(), text.size()) != ssize_t(text.size())) err = errno ? errno : ENOSPC;
+                if (::close(fd) != 0 && !err) err = errno;
+            }
+            if (!err) return dir;
+            unregister_temporary(dir);
+            remove_path(dir.string());
+            return R::failure("cannot write '" + target.string() + "': " + errno_text(err));
         }
         if (e != EEXIST) return R::failure("cannot create a folder beside '" + target.string() + "': " + errno_text(e));
     }
@@ -327,9 +343,9 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
             moved.push_back(to);
         }
         if (!why.empty()) {
-            for (const auto& m : moved) {
-                unregister_temporary(m);
+            for (const auto& m : moved) {  // removed first: registered until gone
                 remove_path(m.string());
+                unregister_temporary(m);
             }
             return Status::failure(failed + why);
         }

@@ -235,13 +235,15 @@ def writing(pid: int, folder: Path) -> bool:
     return False
 
 
-def signal_mid_write(args: list[str], folder: Path, sig: int, tries: int = 8) -> tuple[int, str]:
+def signal_mid_write(args: list[str], folder: Path, sig: int, out: Path, tries: int = 8) -> tuple[int, str, dict]:
     """Runs ecoat with `args` and sends it `sig` while it is provably writing
     under `folder`: once a file it writes there has grown, the process is
     stopped (SIGSTOP), seen still to hold it open, signalled, and continued.
-    Retried where the write was missed; fails if it never was. The exit status
-    and standard error."""
+    Retried where the write was missed (that run replaced `out`); fails if it
+    never was. The exit status, standard error, and the snapshot of `out`
+    just before the signalled run."""
     for _ in range(tries):
+        before = snapshot(out) if out.exists() else {}
         p = subprocess.Popen([str(ECOAT), *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         caught = False
         deadline = time.monotonic() + 120
@@ -256,7 +258,7 @@ def signal_mid_write(args: list[str], folder: Path, sig: int, tries: int = 8) ->
                     break
         _, err = p.communicate(timeout=60)
         if caught:
-            return p.returncode, err.decode(errors="replace")
+            return p.returncode, err.decode(errors="replace"), before
     pytest.fail(f"never caught ecoat {' '.join(args)} writing under {folder} in {tries} runs")
 
 
@@ -283,8 +285,8 @@ def test_signal_mid_write_keeps_the_old_output_and_leaves_no_temporary(writer, s
     )
     assert run_limited(args).returncode == 0
     out = out_path(tmp_path, writer)
-    before, names = snapshot(out), entries(tmp_path)
-    code, err = signal_mid_write(args, tmp_path, sig)
+    names = entries(tmp_path)
+    code, err, before = signal_mid_write(args, tmp_path, sig, out)
     assert code == (-sig if sig == signal.SIGKILL else 128 + sig), (code, err)
     assert snapshot(out) == before, f"{out} changed: {err}"
     if sig == signal.SIGKILL:
@@ -302,9 +304,9 @@ def test_a_killed_writers_staging_folder_is_removed_by_its_next_run(inputs, tmp_
     args = args_of("simulate-capture", inputs, out)
     strangers = tmp_path / ".capture.ecoat-1-abcdefgh"  # ecoat's pattern, not its check, no marker
     strangers.mkdir()
-    code, _ = signal_mid_write(args, tmp_path, signal.SIGKILL)
+    code, _, _ = signal_mid_write(args, tmp_path, signal.SIGKILL, out)
     assert code == -signal.SIGKILL
-    left = entries(tmp_path) - {strangers.name}
+    left = entries(tmp_path) - {strangers.name, "capture"}  # (a missed try may have made it)
     assert len(left) == 1 and next(iter(left)).startswith(".capture.ecoat-"), left
     assert (tmp_path / next(iter(left)) / ".ecoat-staging").is_file()
     r = run_limited(args)
@@ -626,7 +628,7 @@ NON_UTF8 = {
 def test_a_non_utf8_name_is_refused_naming_the_option(case, inputs, tmp_path):
     """Every command's every path: a name that is not UTF-8 is refused before
     anything runs, exit 2, naming the option (or argument) and showing the
-    name with its stray byte as \xNN; nothing written. (Before: only pack
+    name with its stray byte as \\xNN; nothing written. (Before: only pack
     checked, and the others failed in a JSON library, named nothing, or wrote
     a manifest no reader takes.)"""
     line, option = NON_UTF8[case]

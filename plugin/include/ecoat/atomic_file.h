@@ -121,7 +121,9 @@ std::string input_file_problem(const std::string& path);
 void register_temporary(const std::filesystem::path& path);
 void unregister_temporary(const std::filesystem::path& path);
 void remove_registered_temporaries();
-/// Whether remove_registered_temporaries() has run: the process is stopping.
+/// Whether the process is stopping: remove_registered_temporaries() has run,
+/// or a SIGTERM, SIGINT or SIGHUP is pending (blocked, not yet taken). Nothing
+/// is renamed into place once it is.
 bool stop_requested();
 
 /// Moves the folder `built` (a temporary beside `target`) into place, whole or
