@@ -166,8 +166,8 @@ public:
 private:
     int run_one(const Evaluator& ev) const
     {
-        auto i = parse_pair(wi_, "--wi");
-        auto v = parse_pair(wv_, "--wv");
+        auto i = parse_direction(wi_, "--wi");
+        auto v = parse_direction(wv_, "--wv");
         auto t = parse_pair(uv_.empty() ? "0.5,0.5" : uv_, "--uv");
         if (!i) return fail(i);
         if (!v) return fail(v);

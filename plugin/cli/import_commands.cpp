@@ -365,7 +365,7 @@ public:
         o.white_reference = !no_white_;
         o.threads = threads_;
         o.color.fallback_config = blender_ocio_config();
-        if (Status st = simulate_capture(o, out_); !st) return fail(st.error());
+        if (Status st = simulate_capture(o, out_); !st) return fail(st);
         log_info("wrote " + (fs::path(out_) / "captures.csv").string());
         return 0;
     }

@@ -5,6 +5,10 @@
 
 namespace ecoat::cli {
 
+namespace {
+constexpr double kMaxSpecular = 1e6;  // the specular fix's largest k, alpha and colour
+}
+
 std::optional<std::array<double, 3>> parse_triple(const std::string& text)
 {
     std::array<double, 3> v{};
@@ -58,11 +62,12 @@ void SpecularArgs::add_to(CLI::App* cmd)
 {
     cmd->add_option("--specular-fix", fix, "BTF: auto (as the file says), on, off")
         ->check(CLI::IsMember({"auto", "on", "off"}));
+    // Bounded above so that the lobe (k x c_s x cos^alpha) stays a finite number.
     cmd->add_option("--specular-k", k, "BTF: override the lobe's attenuation k")
-        ->check(CLI::NonNegativeNumber);
+        ->check(CLI::Range(0.0, kMaxSpecular));
     cmd->add_option("--specular-color", color, "BTF: override the lobe's colour c_s as R,G,B");
     cmd->add_option("--specular-alpha", alpha, "BTF: override the lobe's shininess alpha")
-        ->check(CLI::PositiveNumber);
+        ->check(CLI::Range(1e-6, kMaxSpecular));
 }
 
 Result<LookupOptions> SpecularArgs::options() const
@@ -76,8 +81,9 @@ Result<LookupOptions> SpecularArgs::options() const
     o.specular_alpha = alpha;
     if (!color.empty()) {
         auto c = parse_triple(color);
-        if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0)
-            return R::invalid("option --specular-color: expected R,G,B >= 0, got '" + color + "'");
+        if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0 || (*c)[0] > kMaxSpecular ||
+            (*c)[1] > kMaxSpecular || (*c)[2] > kMaxSpecular)
+            return R::invalid("option --specular-color: expected R,G,B in 0..1e6, got '" + color + "'");
         o.specular_color = Rgb{float((*c)[0]), float((*c)[1]), float((*c)[2])};
     }
     return o;
@@ -134,6 +140,17 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
     if (!std::isfinite(a) || !std::isfinite(b))
         return R::invalid("option " + option + ": values must be finite");
     return std::make_pair(a, b);
+}
+
+Result<std::pair<double, double>> parse_direction(const std::string& text, const std::string& option)
+{
+    using R = Result<std::pair<double, double>>;
+    auto d = parse_pair(text, option);
+    if (!d) return d;
+    if (!(d->first >= 0.0 && d->first <= 180.0) || !(std::abs(d->second) <= 360.0))
+        return R::invalid("option " + option + ": a direction is THETA in 0..180 and PHI in -360..360 degrees, got '" +
+                          text + "'");
+    return d;
 }
 
 }  // namespace ecoat::cli

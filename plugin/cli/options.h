@@ -65,4 +65,8 @@ struct PitchArgs {
 /// "A,B" as two finite numbers; the message names `option`.
 Result<std::pair<double, double>> parse_pair(const std::string& text, const std::string& option);
 
+/// "THETA,PHI" as a direction's two angles in degrees: THETA in 0..180, PHI in
+/// -360..360; the message names `option`.
+Result<std::pair<double, double>> parse_direction(const std::string& text, const std::string& option);
+
 }  // namespace ecoat::cli

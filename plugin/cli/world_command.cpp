@@ -17,6 +17,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The largest --color component and --strength: their product, times the
+// table's 4 pi, stays far inside a float.
+constexpr double kBrightest = 1e9;
+
 class WorldCommand final : public Command {
 public:
     CLI::App* add_to(CLI::App& app) override
@@ -55,8 +59,9 @@ public:
         if (image_.empty() && color_.empty()) return fail("option --image or --color is required", 2);
         if (!color_.empty()) {
             auto c = parse_triple(color_);
-            if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0)
-                return fail("option --color: expected R,G,B >= 0, got '" + color_ + "'", 2);
+            if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0 || (*c)[0] > kBrightest ||
+                (*c)[1] > kBrightest || (*c)[2] > kBrightest)
+                return fail("option --color: expected R,G,B in 0..1e9, got '" + color_ + "'", 2);
             o.color = Rgb{float((*c)[0]), float((*c)[1]), float((*c)[2])};
         }
         if (!rotation_.empty()) {
@@ -64,8 +69,8 @@ public:
             if (!r) return fail("option --rotation: expected X,Y,Z in radians, got '" + rotation_ + "'", 2);
             o.rotation = {(*r)[0], (*r)[1], (*r)[2]};
         }
-        if (!(strength_ >= 0.0) || !std::isfinite(strength_))
-            return fail("option --strength: expected a finite number >= 0", 2);
+        if (!(strength_ >= 0.0) || !(strength_ <= kBrightest))
+            return fail("option --strength: expected a number in 0..1e9", 2);
         if (fs::path(out_).extension() != ".exr") return fail("option --out: the table is an .exr file", 2);
         if (!map_.empty() && fs::path(map_).extension() != ".exr")
             return fail("option --map: the map is an .exr file", 2);

@@ -338,14 +338,18 @@ Status capture_target(const fs::path& target, const std::string& dir, bool overw
 
 Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
 {
+    // Wrong options (exit 2), each bounded so that the photos' numbers stay
+    // finite: a light 1e300 mm away has an intensity of 1e600.
     if (o.camera_width < 8 || o.camera_height < 8 || o.camera_width > 8192 || o.camera_height > 8192)
-        return Status::failure("camera size " + std::to_string(o.camera_width) + "x" +
+        return Status::invalid("camera size " + std::to_string(o.camera_width) + "x" +
                                std::to_string(o.camera_height) + " must lie in 8..8192 px");
-    if (!(o.camera_distance_mm > 0.0) || !(o.light_distance_mm > 0.0))
-        return Status::failure("camera and light distances must be positive");
-    if (o.supersampling < 1 || o.supersampling > 16)
-        return Status::failure("supersampling must lie in 1..16");
-    if (!(o.exposure_jitter >= 0.0)) return Status::failure("exposure jitter must not be negative");
+    constexpr double kFarthest = 1e7;  // mm: 10 km
+    if (!(o.camera_distance_mm > 0.0) || !(o.light_distance_mm > 0.0) || !(o.camera_distance_mm <= kFarthest) ||
+        !(o.light_distance_mm <= kFarthest))
+        return Status::invalid("camera and light distances must be positive and at most 1e7 mm");
+    if (o.supersampling < 1 || o.supersampling > 16) return Status::invalid("supersampling must lie in 1..16");
+    if (!(o.exposure_jitter >= 0.0) || !(o.exposure_jitter <= 10.0))
+        return Status::invalid("exposure jitter must lie in 0..10 stops");
     auto model = make_coating_model(o.preset, o.seed, o.parameters);
     if (!model) return Status::failure(model.error());
     auto plan = make_sampling_plan(o.plan);

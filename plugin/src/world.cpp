@@ -215,7 +215,16 @@ Result<WorldLight> world_light(const WorldOptions& o)
     auto grid = load_grid(o);
     if (!grid) return R::failure(grid.error());
     const Distribution dist = distribution(*grid);
-    return WorldLight{table(o, *grid, dist), map(*grid, dist)};
+    WorldLight light{table(o, *grid, dist), map(*grid, dist)};
+    // A radiance x strength so large that a weight overflows (--color 1e38,
+    // an image of 1e38s) would hand the shader an infinite light.
+    for (const WorldSample& s : light.samples)
+        if (!std::isfinite(s.weight.r) || !std::isfinite(s.weight.g) || !std::isfinite(s.weight.b))
+            return R::failure("the world's radiance times its strength is too large: a light weight is not finite");
+    for (float v : light.map.rgba)
+        if (!std::isfinite(v))
+            return R::failure("the world's radiance times its strength is too large: a map texel is not finite");
+    return light;
 }
 
 Result<std::vector<WorldSample>> world_samples(const WorldOptions& o)

@@ -545,6 +545,16 @@ def test_pack_refuses_the_current_folder(inputs, tmp_path):
         ("synth --preset vmp --max-elevation nan --out x.exr", "--max-elevation"),
         ("world --color 1,1,1 --strength 1e999 --out w.exr", "--strength"),
         ("world --color nan,1,1 --out w.exr", "--color"),
+        # Finite but out of range (before: each was taken, and wrote or printed inf or NaN).
+        ("lookup --dataset synth:vmp --wi 300,0 --wv 30,180", "--wi"),
+        ("lookup --dataset synth:vmp --wi 30,0 --wv 30,1e300", "--wv"),
+        ("lookup --dataset synth:vmp --wi 30,0 --wv 30,180 --specular-k 1e300", "--specular-k"),
+        ("lookup --dataset synth:vmp --wi 30,0 --wv 30,180 --specular-color 1e300,1,1", "--specular-color"),
+        ("world --color 1e38,1e38,1e38 --out w.exr", "--color"),
+        ("world --color 1,1,1 --strength 1e30 --out w.exr", "--strength"),
+        ("simulate-capture --preset vmp --camera 48x36 --light-distance 1e300 --out c", "distances"),
+        ("simulate-capture --preset vmp --camera 0x0 --out c", "camera size"),
+        ("simulate-capture --preset vmp --camera 48x36 --exposure-jitter 1e9 --out c", "--exposure-jitter"),
     ],
 )
 def test_non_finite_and_out_of_range_numbers_are_refused_by_name(args, option, tmp_path):
