@@ -148,8 +148,9 @@ Result<std::pair<double, double>> parse_direction(const std::string& text, const
     auto d = parse_pair(text, option);
     if (!d) return d;
     if (!(d->first >= 0.0 && d->first <= 180.0) || !(std::abs(d->second) <= 360.0))
-        return R::invalid("option " + option + ": a direction is THETA in 0..180 and PHI in -360..360 degrees, got '" +
-                          text + "'");
+        return R::invalid("option " + option +
+                          ": a direction is THETA in 0..180 and PHI in -360..360 degrees, got '" + text +
+                          "'");
     return d;
 }
 

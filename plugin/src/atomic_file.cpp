@@ -280,10 +280,12 @@ Result<fs::path> make_temporary_folder(const fs::path& target)
         if (e == 0) {
             // The marker: a small file, every step checked; the folder goes on failure.
             static const std::string_view text = "ecoat staging folder\n";
-            const int fd = ::open((dir / kStagingMarker).c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+            const int fd =
+                ::open((dir / kStagingMarker).c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
             int err = fd < 0 ? errno : 0;
             if (fd >= 0) {
-                if (::write(fd, text.data(), text.size()) != ssize_t(text.size())) err = errno ? errno : ENOSPC;
+                if (::write(fd, text.data(), text.size()) != ssize_t(text.size()))
+                    err = errno ? errno : ENOSPC;
                 if (::close(fd) != 0 && !err) err = errno;
             }
             if (!err) return dir;
@@ -291,7 +293,8 @@ Result<fs::path> make_temporary_folder(const fs::path& target)
             remove_path(dir.string());
             return R::failure("cannot write '" + target.string() + "': " + errno_text(err));
         }
-        if (e != EEXIST) return R::failure("cannot create a folder beside '" + target.string() + "': " + errno_text(e));
+        if (e != EEXIST)
+            return R::failure("cannot create a folder beside '" + target.string() + "': " + errno_text(e));
     }
     return R::failure("cannot create a folder beside '" + target.string() + "': no free temporary name");
 }
@@ -386,7 +389,8 @@ Status rename_into_place(const std::string& named, const std::string& target)
         if (fs::is_directory(target, ec)) return Status::failure("it is a folder");
         return Status::failure(errno_text(e));
     }
-    const fs::path folder = fs::path(target).parent_path().empty() ? fs::path(".") : fs::path(target).parent_path();
+    const fs::path folder =
+        fs::path(target).parent_path().empty() ? fs::path(".") : fs::path(target).parent_path();
     const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (dir >= 0) {
         ::fsync(dir);
@@ -555,7 +559,6 @@ Status write_file_atomically(const std::string& target, std::string_view bytes)
     if (Status st = f->write(bytes); !st) return st;
     return f->commit();
 }
-
 
 // ---- CommitTogether -----------------------------------------------------------
 

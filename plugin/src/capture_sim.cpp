@@ -344,10 +344,11 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
         return Status::invalid("camera size " + std::to_string(o.camera_width) + "x" +
                                std::to_string(o.camera_height) + " must lie in 8..8192 px");
     constexpr double kFarthest = 1e7;  // mm: 10 km
-    if (!(o.camera_distance_mm > 0.0) || !(o.light_distance_mm > 0.0) || !(o.camera_distance_mm <= kFarthest) ||
-        !(o.light_distance_mm <= kFarthest))
+    if (!(o.camera_distance_mm > 0.0) || !(o.light_distance_mm > 0.0) ||
+        !(o.camera_distance_mm <= kFarthest) || !(o.light_distance_mm <= kFarthest))
         return Status::invalid("camera and light distances must be positive and at most 1e7 mm");
-    if (o.supersampling < 1 || o.supersampling > 16) return Status::invalid("supersampling must lie in 1..16");
+    if (o.supersampling < 1 || o.supersampling > 16)
+        return Status::invalid("supersampling must lie in 1..16");
     if (!(o.exposure_jitter >= 0.0) || !(o.exposure_jitter <= 10.0))
         return Status::invalid("exposure jitter must lie in 0..10 stops");
     auto model = make_coating_model(o.preset, o.seed, o.parameters);
@@ -366,7 +367,7 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     if (target.filename().empty()) target = target.parent_path();
     if (Status st = capture_target(target, dir, o.overwrite); !st) return st;
     fs::create_directories(target.parent_path(), ec);  // as a new capture folder's parents are made
-    auto made = make_temporary_folder(target);  // registered; stale ones of killed runs removed
+    auto made = make_temporary_folder(target);         // registered; stale ones of killed runs removed
     if (!made) return Status::failure(made.error());
     const fs::path build = *made;
     struct Cleanup {

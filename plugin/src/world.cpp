@@ -220,10 +220,12 @@ Result<WorldLight> world_light(const WorldOptions& o)
     // an image of 1e38s) would hand the shader an infinite light.
     for (const WorldSample& s : light.samples)
         if (!std::isfinite(s.weight.r) || !std::isfinite(s.weight.g) || !std::isfinite(s.weight.b))
-            return R::failure("the world's radiance times its strength is too large: a light weight is not finite");
+            return R::failure(
+                "the world's radiance times its strength is too large: a light weight is not finite");
     for (float v : light.map.rgba)
         if (!std::isfinite(v))
-            return R::failure("the world's radiance times its strength is too large: a map texel is not finite");
+            return R::failure(
+                "the world's radiance times its strength is too large: a map texel is not finite");
     return light;
 }
 

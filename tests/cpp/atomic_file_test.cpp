@@ -58,7 +58,9 @@ TEST(AtomicFile, TheNextWriterRemovesOnlyEcoatsOwnStaleTemporaries)
     // A pid reused: process 1 started long after this temporary was written.
     const fs::path reused = temporary_name_for(target.string(), 1);
     touch(reused);
-    const struct utimbuf long_ago {1000, 1000};
+    const struct utimbuf long_ago {
+        1000, 1000
+    };
     ASSERT_EQ(::utime(reused.c_str(), &long_ago), 0);
     // Not ecoat's, or not stale: all stay.
     std::string lookalike = fs::path(temporary_name_for(target.string(), gone)).filename().string();

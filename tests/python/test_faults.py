@@ -11,7 +11,6 @@ and no temporary left beside it.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import resource
 import signal
@@ -620,8 +619,10 @@ NON_UTF8 = {
     "fit-specular --out": ("fit-specular BTF --out BAD", "--out"),
     "import images table": ("import images BAD --corners --out OK.exr", "table"),
     "import images --out": ("import images TABLE --corners --out BAD", "--out"),
-    "import images --white-reference": ("import images TABLE --corners --white-reference BAD --out OK.exr",
-                                        "--white-reference"),
+    "import images --white-reference": (
+        "import images TABLE --corners --white-reference BAD --out OK.exr",
+        "--white-reference",
+    ),
     "import merl file": ("import merl BAD --out OK.exr", "file"),
     "import merl --out": ("import merl MERL --out BAD", "--out"),
     "import utia dir": ("import utia BAD --out OK.exr", "dir"),
