@@ -2,8 +2,6 @@
 // (ecoat/world.h), from an equirectangular image or a uniform colour.
 #include <OpenImageIO/imageio.h>
 
-#include <unistd.h>
-
 #include <filesystem>
 
 #include "command.h"
@@ -18,6 +16,10 @@ namespace ecoat::cli {
 namespace {
 
 namespace fs = std::filesystem;
+
+// The largest --color component and --strength: their product, times the
+// table's 4 pi, stays far inside a float.
+constexpr double kBrightest = 1e9;
 
 class WorldCommand final : public Command {
 public:
@@ -57,8 +59,9 @@ public:
         if (image_.empty() && color_.empty()) return fail("option --image or --color is required", 2);
         if (!color_.empty()) {
             auto c = parse_triple(color_);
-            if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0)
-                return fail("option --color: expected R,G,B >= 0, got '" + color_ + "'", 2);
+            if (!c || (*c)[0] < 0 || (*c)[1] < 0 || (*c)[2] < 0 || (*c)[0] > kBrightest ||
+                (*c)[1] > kBrightest || (*c)[2] > kBrightest)
+                return fail("option --color: expected R,G,B in 0..1e9, got '" + color_ + "'", 2);
             o.color = Rgb{float((*c)[0]), float((*c)[1]), float((*c)[2])};
         }
         if (!rotation_.empty()) {
@@ -66,8 +69,8 @@ public:
             if (!r) return fail("option --rotation: expected X,Y,Z in radians, got '" + rotation_ + "'", 2);
             o.rotation = {(*r)[0], (*r)[1], (*r)[2]};
         }
-        if (!(strength_ >= 0.0) || !std::isfinite(strength_))
-            return fail("option --strength: expected a finite number >= 0", 2);
+        if (!(strength_ >= 0.0) || !(strength_ <= kBrightest))
+            return fail("option --strength: expected a number in 0..1e9", 2);
         if (fs::path(out_).extension() != ".exr") return fail("option --out: the table is an .exr file", 2);
         if (!map_.empty() && fs::path(map_).extension() != ".exr")
             return fail("option --map: the map is an .exr file", 2);
@@ -93,51 +96,24 @@ public:
         if (!map_.empty())
             if (int code = check_output_file("--map", map_, inputs, OutputKind::world_map, overwrite_))
                 return code;
-        remove_stale_temporaries(fs::path(out_));
-        if (!map_.empty()) remove_stale_temporaries(fs::path(map_));
         auto light = world_light(o);
         if (!light) return fail(light);
-        // Both written under temporary names first and renamed only when
-        // both are whole, so a failed map leaves no new table beside an old
-        // map (nor the other way round).
-        const fs::path table_tmp = partial(out_), map_tmp = map_.empty() ? fs::path() : partial(map_);
-        register_temporary(table_tmp);  // removed if the process is told to stop
-        if (!map_tmp.empty()) register_temporary(map_tmp);
-        auto drop = [&] {
-            std::error_code rm;
-            fs::remove(table_tmp, rm);
-            if (!map_tmp.empty()) fs::remove(map_tmp, rm);
-        };
-        Status st = write_world_table(light->samples, table_tmp.string());
-        if (st && !map_.empty()) st = write_world_map(light->map, map_tmp.string());
-        if (!st) {
-            drop();
-            // The message names the files given, not their temporaries.
-            std::string why = st.error();
-            for (const auto& [tmp, given] : {std::pair{table_tmp, out_}, std::pair{map_tmp, map_}}) {
-                const std::string name = tmp.filename().string(), shown = fs::path(given).filename().string();
-                for (size_t at; !name.empty() && (at = why.find(name)) != std::string::npos;)
-                    why.replace(at, name.size(), shown);
-            }
-            return fail(why);
-        }
-        std::error_code mv;
-        if (!map_.empty()) fs::rename(map_tmp, map_, mv);
-        if (!mv) fs::rename(table_tmp, out_, mv);
-        if (mv) {
-            drop();
-            return fail("cannot write '" + out_ + "': " + mv.message());
-        }
-        unregister_temporary(table_tmp);
-        if (!map_tmp.empty()) unregister_temporary(map_tmp);
+        // Each file through an AtomicFile, the two renamed over their targets
+        // only when both are whole (the map first), so a failed map leaves no
+        // new table beside an old map (nor the other way round).
+        std::vector<std::string> targets;
+        if (!map_.empty()) targets.push_back(map_);
+        targets.push_back(out_);
+        CommitTogether together(targets);
+        Status st = write_world_table(light->samples, out_);
+        if (st && !map_.empty()) st = write_world_map(light->map, map_);
+        if (st) st = together.commit();
+        if (!st) return fail(st);
         log_info("wrote the world's light table " + out_ + (map_.empty() ? "" : " and its map " + map_));
         return 0;
     }
 
 private:
-    // A unique temporary name beside `path`.
-    static fs::path partial(const std::string& path) { return temporary_name_for(path); }
-
     std::string image_, color_, rotation_, out_, map_, colorspace_, ocio_config_;
     double strength_ = 1.0;
     int resolution_ = 256;
