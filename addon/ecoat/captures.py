@@ -12,7 +12,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import cli_log, paths
+from . import cli_log, outputs, paths
 from .errors import EcoatError
 
 
@@ -114,8 +114,8 @@ class ImportJob:
         if self._process.poll() is None:
             self._process.terminate()
             self._process.wait()
-        # write_dataset's temporary file, beside the output.
-        (self.out.parent / f".{self.out.name}.partial.exr").unlink(missing_ok=True)
+        # The import's temporary, where the signal did not reach its cleanup.
+        outputs.remove_stale_partials([self.out])
 
 
 def start_import(table: str | Path, out: str | Path | None = None, options: CaptureOptions | None = None) -> ImportJob:

@@ -16,9 +16,10 @@ a task whose outputs exist and read back whole skips them (re-queue safe).
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
+
+from . import outputs
 
 SPECIFICATION = "jobtemplate-2023-09"
 # Written into every bundle folder ecoat writes: a folder without it that is
@@ -234,11 +235,10 @@ def write(
     try:
         folder.mkdir(parents=True, exist_ok=True)
         marker = folder / MARKER
-        marker.write_text(json.dumps({"written_by": "ecoat", "files": list(FILES)}) + "\n")
+        outputs.write_text(marker, json.dumps({"written_by": "ecoat", "files": list(FILES)}) + "\n")
         for name, content in contents.items():
-            tmp = folder / f".partial-{name}"
-            tmp.write_text(f"# Written by ecoat. JSON, which is YAML.\n{json.dumps(content, indent=2)}\n")
-            os.replace(tmp, folder / name)
+            text = f"# Written by ecoat. JSON, which is YAML.\n{json.dumps(content, indent=2)}\n"
+            outputs.write_text(folder / name, text)
     except OSError as e:
         raise BundleError(f"job bundle '{folder}': cannot write: {e}") from None
     return folder / "template.yaml"

@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import cli_log, packing, paths
+from . import cli_log, outputs, packing, paths
 from .errors import EcoatError
 
 THUMBNAIL_SIZE = 128
@@ -232,12 +232,9 @@ def save_index(coatings: Iterable[Coating], path: Path | None = None) -> None:
     path = path or index_path()
     path.parent.mkdir(parents=True, exist_ok=True)
     entries = [{"name": c.name, "dataset": str(c.dataset), "thumbnail": str(c.thumbnail or "")} for c in coatings]
-    tmp = path.with_name(f".partial-{path.name}-{os.getpid()}")
     try:
-        tmp.write_text(json.dumps({"coatings": entries}, indent=1))
-        os.replace(tmp, path)
+        outputs.write_text(path, json.dumps({"coatings": entries}, indent=1))
     except OSError as e:
-        tmp.unlink(missing_ok=True)
         raise EcoatError(f"cannot remember the library in '{path}': {e.strerror}") from None
 
 

@@ -4,50 +4,149 @@ read back complete.
 
 No bpy here: plain functions, tested with pytest.
 
-A file is written as ``.partial-<pid>-<name>`` in its target's folder and
-renamed into place (a rename within one folder is atomic), so an interrupted
-write never leaves a file that looks done. The process id tells a running
-writer's temporary from one a killed process left behind.
+A file is written under a temporary name in its target's folder and renamed
+into place (a rename within one folder is atomic), so an interrupted write
+never leaves a file that looks done. The name is the command line's
+(plugin/src/atomic_file.cpp, docs/robustness.md): ``.NAME.ecoat-PID-RRRRCCCC``,
+the process id, four random characters and four that check the rest, so that
+a killed writer's temporary is told from a running one's and from a
+stranger's look-alike, and either side removes the other's stale ones.
 """
 
 from __future__ import annotations
 
 import os
+import secrets
 import struct
 import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-PARTIAL_PREFIX = ".partial-"
+TEMP_TAG = ".ecoat-"
+STAGING_MARKER = ".ecoat-staging"
+_ALPHABET = "abcdefghijklmnopqrstuvwxyz0123456789"
+
+
+def _name_check(name: str, pid: str, random: str) -> str:
+    """FNV-1a over the target's name, the pid and the random part (each
+    followed by 0xff), four characters in base 36: atomic_file.cpp's."""
+    h = 1469598103934665603
+    for part in (name, pid, random):
+        for c in part.encode("utf-8", "surrogateescape"):
+            h = ((h ^ c) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+        h = ((h ^ 0xFF) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    out = ""
+    for _ in range(4):
+        out += _ALPHABET[h % 36]
+        h //= 36
+    return out
+
+
+def temporary_name(name: str, pid: int | None = None, random: str | None = None) -> str:
+    """The temporary's file name for a target called `name`."""
+    pid_text = str(os.getpid() if pid is None else pid)
+    random = random or "".join(secrets.choice(_ALPHABET) for _ in range(4))
+    return f".{name}{TEMP_TAG}{pid_text}-{random}{_name_check(name, pid_text, random)}"
+
+
+_own: dict[tuple[int, Path], str] = {}
 
 
 def partial_path(path: Path) -> Path:
     """Where `path` is written before it is renamed into place: this process's
-    own name for it, beside it."""
+    own name for it, beside it (the same name each time it is asked)."""
     path = Path(path)
-    return path.with_name(f"{PARTIAL_PREFIX}{os.getpid()}-{path.name}")
+    key = (os.getpid(), path.absolute())
+    if key not in _own:
+        _own[key] = temporary_name(path.name)
+    return path.with_name(_own[key])
+
+
+def _parse(tmp: Path) -> tuple[str, int] | None:
+    """(the target's name, the writer's pid) of an ecoat temporary's name, or
+    None where the name is not one (its check fails)."""
+    file = tmp.name
+    tag = file.rfind(TEMP_TAG)
+    if not file.startswith(".") or tag < 2:
+        return None
+    name, rest = file[1:tag], file[tag + len(TEMP_TAG) :]
+    pid, _, tail = rest.partition("-")
+    if not pid.isdigit() or len(pid) > 9 or len(tail) != 8 or _name_check(name, pid, tail[:4]) != tail[4:]:
+        return None
+    return name, int(pid)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # alive, another user's
+        return True
+    return True
+
+
+def is_stale(tmp: Path) -> bool:
+    """Whether `tmp` is a temporary ecoat made (its name checks) whose writer
+    is gone, this user's, and a regular file or a folder with ecoat's
+    staging marker: what may be removed. A stranger's file never is."""
+    parsed = _parse(tmp)
+    if parsed is None or parsed[1] == os.getpid() or _alive(parsed[1]):
+        return False
+    try:
+        st = tmp.lstat()
+        if st.st_uid != os.geteuid():
+            return False
+        if tmp.is_dir() and not tmp.is_symlink():
+            marker = (tmp / STAGING_MARKER).lstat()
+            return marker.st_uid == os.geteuid() and (tmp / STAGING_MARKER).is_file()
+        return tmp.is_file() and not tmp.is_symlink()
+    except OSError:
+        return False
 
 
 def own_partials(folder: Path) -> Iterator[Path]:
     """This process's temporaries in `folder` (what a stop removes)."""
-    return Path(folder).glob(f"{PARTIAL_PREFIX}{os.getpid()}-*")
+    pid = os.getpid()
+    return (p for p in Path(folder).glob(f".*{TEMP_TAG}{pid}-*") if (_parse(p) or ("", -1))[1] == pid)
 
 
 def remove_stale_partials(targets: Iterable[Path]) -> None:
     """The temporaries of `targets` that a killed process (SIGKILL, a power
-    cut) left: those whose process is gone. A running process's are kept."""
+    cut) left: ecoat's own (is_stale), whose writer is gone. A running
+    process's, and anything else, are kept."""
+    import shutil
+
     for target in targets:
         target = Path(target)
-        for tmp in target.parent.glob(f"{PARTIAL_PREFIX}*-{target.name}"):
-            pid = tmp.name[len(PARTIAL_PREFIX) :].split("-", 1)[0]
-            if not pid.isdigit() or int(pid) == os.getpid():
-                continue
-            try:
-                os.kill(int(pid), 0)
-            except ProcessLookupError:
-                tmp.unlink(missing_ok=True)
-            except OSError:  # alive, another user's
-                pass
+        for tmp in target.parent.glob(f".{_glob_escape(target.name)}{TEMP_TAG}*"):
+            parsed = _parse(tmp)
+            if parsed and parsed[0] == target.name and is_stale(tmp):
+                if tmp.is_dir():
+                    shutil.rmtree(tmp, ignore_errors=True)
+                else:
+                    tmp.unlink(missing_ok=True)
+
+
+def _glob_escape(name: str) -> str:
+    return "".join(f"[{c}]" if c in "*?[" else c for c in name)
+
+
+def write_text(path: Path, text: str) -> None:
+    """`text` into `path` whole or not at all: written and flushed to disk
+    under this process's temporary name, then renamed; the temporary removed
+    on failure. Raises OSError."""
+    path = Path(path)
+    tmp = partial_path(path)
+    try:
+        with open(tmp, "x", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 # ---- A frame is done only when both its files read back whole.

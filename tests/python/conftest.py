@@ -99,6 +99,19 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def leftovers(folder: Path) -> list[Path]:
+    """What in `folder` looks like a temporary ecoat or the add-on wrote (the
+    writers' `.NAME.ecoat-PID-...` and the pack's `.partial-...` staging):
+    what an interrupted or failed write must not leave."""
+    return [p for p in Path(folder).iterdir() if ".ecoat-" in p.name or p.name.startswith(".partial")]
+
+
+def dead_pid() -> int:
+    """The id of a process that has ended."""
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    return int(gone.stdout)
+
+
 def run_ecoat(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([str(ECOAT), *args], input=stdin, capture_output=True, text=True, check=False, timeout=300)
 

@@ -6,6 +6,7 @@ traceback, nothing written). Nothing here renders."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -15,7 +16,7 @@ from ecoat import batch_job, outputs
 from ecoat.batch_job import OptionError
 
 from batchrun import batch_env, coating_label, run_batch
-from conftest import ROOT
+from conftest import ROOT, dead_pid, run_ecoat
 
 
 def test_the_core_and_the_command_lines_refusals_need_no_bpy():
@@ -117,16 +118,45 @@ def test_a_frame_is_done_only_when_its_png_reads_back_whole(tmp_path):
 def test_a_temporary_is_this_processs_own_and_a_dead_ones_is_removed(tmp_path):
     target = tmp_path / "scene_0001.exr"
     mine = outputs.partial_path(target)
-    assert mine.parent == tmp_path and mine.name.startswith(".partial-") and mine.name.endswith("-scene_0001.exr")
+    assert mine.parent == tmp_path and mine.name.startswith(f".scene_0001.exr.ecoat-{os.getpid()}-")
     assert outputs.partial_path(target) == mine  # one name a process: written once, never nested
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    dead = tmp_path / f".partial-{gone.stdout.strip()}-scene_0001.exr"
-    other = tmp_path / f".partial-{gone.stdout.strip()}-scene_0002.exr"  # another output's
-    for path in (mine, dead, other):
+    gone = dead_pid()
+    dead = tmp_path / outputs.temporary_name("scene_0001.exr", pid=gone)
+    other = tmp_path / outputs.temporary_name("scene_0002.exr", pid=gone)  # another output's
+    # A stranger's look-alike: the same shape, a check that does not hold.
+    good = outputs.temporary_name("scene_0001.exr", pid=gone, random="abcd")
+    lookalike = tmp_path / (good[:-4] + ("zzzz" if not good.endswith("zzzz") else "yyyy"))
+    for path in (mine, dead, other, lookalike):
         path.write_bytes(b"half a frame")
     outputs.remove_stale_partials([target])
-    assert mine.exists() and not dead.exists() and other.exists()
+    assert mine.exists() and not dead.exists() and other.exists() and lookalike.exists()
     assert list(outputs.own_partials(tmp_path)) == [mine]
+
+
+def test_the_add_on_and_the_command_line_name_temporaries_alike(tmp_path):
+    """One naming for every writer (plugin/src/atomic_file.cpp, outputs.py):
+    a temporary the add-on's writer left when killed is removed by the
+    command line's next writer of that file, and the command line's own are
+    told apart from strangers' by the add-on."""
+    target = tmp_path / "paint.exr"
+    stale = tmp_path / outputs.temporary_name(target.name, pid=dead_pid())
+    stale.write_bytes(b"half a dataset")
+    good = outputs.temporary_name(target.name, pid=dead_pid(), random="abcd")
+    stranger = tmp_path / (good[:-4] + ("zzzz" if not good.endswith("zzzz") else "yyyy"))
+    stranger.write_bytes(b"a user's file")
+    r = run_ecoat(
+        "synth",
+        "--preset",
+        "lambert",
+        "--representation",
+        "bivariate-isotropic",
+        "--tile-size",
+        "4",
+        "--out",
+        str(target),
+    )
+    assert r.returncode == 0, r.stderr
+    assert target.is_file() and not stale.exists() and stranger.exists()
 
 
 @pytest.mark.parametrize(

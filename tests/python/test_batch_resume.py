@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -20,6 +18,7 @@ from ecoat import batch_render, outputs
 
 import scenes
 from batchrun import run_batch, signal_at, start_batch
+from conftest import dead_pid, leftovers
 
 
 @pytest.fixture
@@ -68,17 +67,17 @@ def test_a_broken_frame_is_rendered_again(blend, tmp_path):
     for frame in (1, 2):
         exr = out / f"scene_{frame:04d}.exr"
         assert outputs.frame_problem(exr, exr.with_suffix(".png")) is None
-    assert not list(out.glob(".partial-*"))
+    assert not leftovers(out)
 
 
 def test_temporaries_a_killed_run_left_are_removed(blend, tmp_path):
-    """A run killed by SIGKILL leaves .partial-<pid>-<output>; the next run
-    that renders that frame removes it, and keeps a running process's."""
+    """A run killed by SIGKILL leaves its temporary (.OUTPUT.ecoat-PID-...);
+    the next run that renders that frame removes it, and keeps a running
+    process's."""
     out = tmp_path / "out"
     out.mkdir()
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    dead = out / f".partial-{gone.stdout.strip()}-scene_0001.exr"
-    alive = out / f".partial-{os.getpid()}-scene_0001.exr"  # this test's process: running
+    dead = out / outputs.temporary_name("scene_0001.exr", pid=dead_pid())
+    alive = out / outputs.temporary_name("scene_0001.exr")  # this test's process: running
     dead.write_bytes(b"half a frame")
     alive.write_bytes(b"half a frame")
     r = run_batch("--blend", str(blend), "--out", str(out), "--frames", "1")
@@ -89,7 +88,7 @@ def test_temporaries_a_killed_run_left_are_removed(blend, tmp_path):
 
 def test_a_frame_is_rendered_under_one_temporary_name(scene, tmp_path, lambert_dataset):
     """Cycles writes a frame to this process's temporary name for it, with one
-    '.partial-' prefix (before: the batch's and render.render_still's, one
+    temporary name (before: the batch's and render.render_still's, one
     inside the other), and the batch renames it into place."""
     scenes.coated_shot(scene, lambert_dataset)
     written = []
@@ -103,7 +102,8 @@ def test_a_frame_is_rendered_under_one_temporary_name(scene, tmp_path, lambert_d
     finally:
         bpy.app.handlers.render_pre.remove(record)
     assert result == (1, 0, [])
-    assert written == [f".partial-{os.getpid()}-shot_0001.exr"]
+    assert written == [outputs.partial_path(tmp_path / "shot_0001.exr").name]
+    assert written[0].startswith(f".shot_0001.exr.ecoat-{os.getpid()}-")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["shot_0001.exr", "shot_0001.png"]
 
 
@@ -121,7 +121,7 @@ def test_ctrl_c_stops_after_the_current_frame(blend, tmp_path):
     assert seen <= len(frames) <= seen + 1
     for exr in frames:
         assert outputs.frame_problem(exr, exr.with_suffix(".png")) is None
-    assert not list(out.glob(".partial-*"))
+    assert not leftovers(out)
 
 
 def test_a_second_ctrl_c_stops_at_once(scene, tmp_path, lambert_dataset):

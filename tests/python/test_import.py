@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_ecoat
+from conftest import leftovers, run_ecoat
 
 
 def simulate(out: Path, *opts: str) -> Path:
@@ -225,7 +225,7 @@ def test_bad_input_is_refused(lambert_capture, tmp_path, change, says, row):
     r = import_images(table, out, "--markers", "auto", "--tile-size", "4")
     assert r.returncode == 1, r.stderr
     assert says in r.stderr and row in r.stderr and "captures.csv" in r.stderr, r.stderr
-    assert not out.exists() and not list(tmp_path.glob("*.partial*"))
+    assert not out.exists() and not leftovers(tmp_path)
 
 
 def test_white_reference_darker_than_the_sample_is_refused(lambert_capture, tmp_path):
@@ -385,7 +385,7 @@ def test_cancelled_import_job_leaves_nothing(lambert_capture, tmp_path):
     out = tmp_path / "cancelled.exr"
     job = captures.start_import(lambert_capture / "captures.csv", out, captures.CaptureOptions(tile_size=2))
     job.cancel()
-    assert not out.exists() and not list(tmp_path.glob(".*partial*"))
+    assert not out.exists() and not leftovers(tmp_path)
 
 
 def test_import_captures_operator(scene, lambert_capture, tmp_path):
