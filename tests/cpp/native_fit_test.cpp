@@ -92,3 +92,106 @@ TEST(NativeFit, LowerEnvelopeIsTheTwoPercentQuantile)
     EXPECT_FLOAT_EQ(low.g, 2.f);
     EXPECT_FLOAT_EQ(low.b, 3.f);
 }
+
+namespace {
+
+// The panel of tests/python/test_native_vs_measured.py without Cycles: 64 px
+// over tiles of 16 texels (a texel a pixel, each pixel a point sample at a
+// texel's centre), an orthographic camera straight down on the plane
+// [-1, 1]^2, a point light at (0.6, 0.4, 1.6), no world. Measured is the
+// lookup (what the OSL shader's closures and emission add up to), Native
+// native_brdf; each times the light's irradiance.
+struct Panel {
+    double psnr = 0.0;      ///< dB, Measured's maximum as the peak
+    double contrast = 0.0;  ///< Native's flake contrast over Measured's
+    double mean = 0.0;      ///< Native's mean over Measured's
+};
+
+// std of luminance less its 9 x 9 box mean (reflected at the edges, as
+// numpy's "reflect"), over its mean.
+double local_contrast(const std::vector<double>& lum, int n)
+{
+    auto at = [&](int x, int y) {
+        auto reflect = [n](int i) { return i < 0 ? -i : i >= n ? 2 * n - 2 - i : i; };
+        return lum[size_t(reflect(y)) * size_t(n) + size_t(reflect(x))];
+    };
+    double sum = 0.0, sum2 = 0.0, mean = 0.0;
+    for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+            double box = 0.0;
+            for (int dy = -4; dy <= 4; ++dy)
+                for (int dx = -4; dx <= 4; ++dx) box += at(x + dx, y + dy);
+            const double d = at(x, y) - box / 81.0;
+            sum += d;
+            sum2 += d * d;
+            mean += at(x, y);
+        }
+    const double count = double(n) * n;
+    const double var = sum2 / count - (sum / count) * (sum / count);
+    return std::sqrt(std::max(0.0, var)) / std::max(mean / count, 1e-12);
+}
+
+Panel panel(const Dataset& d, const NativeFit& fit)
+{
+    constexpr int kPixels = 64;
+    const int tile = d.header.tile_width;
+    const double tiles = double(kPixels) / tile;
+    DatasetEvaluator measured(std::shared_ptr<const Dataset>(std::shared_ptr<const Dataset>{}, &d), {});
+    const Vec3 light{0.6, 0.4, 1.6}, wv{0.0, 0.0, 1.0};
+    std::vector<double> m(size_t(kPixels) * kPixels * 3), n(m.size()), ml(m.size() / 3), nl(ml.size());
+    for (int j = 0; j < kPixels; ++j)
+        for (int i = 0; i < kPixels; ++i) {
+            const Vec3 p{-1.0 + (i + 0.5) * 2.0 / kPixels, -1.0 + (j + 0.5) * 2.0 / kPixels, 0.0};
+            const Vec3 to = light - p;
+            const double d2 = dot(to, to);
+            const Vec3 wi = normalize(to);
+            const double e = wi.z / (4.0 * kPi * d2);
+            const double u = (i + 0.5) / kPixels * tiles, v = (j + 0.5) / kPixels * tiles;
+            const int x = int(std::floor((u - std::floor(u)) * tile)), y = int(std::floor((v - std::floor(v)) * tile));
+            const Rgb a = measured.evaluate({wi, wv, u, v}), b = native_brdf(fit, x, y, wi, wv);
+            const size_t k = size_t(j) * kPixels + size_t(i);
+            const double av[3] = {a.r, a.g, a.b}, bv[3] = {b.r, b.g, b.b};
+            for (int c = 0; c < 3; ++c) {
+                m[k * 3 + size_t(c)] = e * av[c];
+                n[k * 3 + size_t(c)] = e * bv[c];
+            }
+            ml[k] = e * luminance(a);
+            nl[k] = e * luminance(b);
+        }
+    double peak = 0.0, mse = 0.0, msum = 0.0, nsum = 0.0;
+    for (size_t k = 0; k < m.size(); ++k) {
+        peak = std::max(peak, m[k]);
+        mse += (m[k] - n[k]) * (m[k] - n[k]);
+        msum += m[k];
+        nsum += n[k];
+    }
+    mse /= double(m.size());
+    return {10.0 * std::log10(peak * peak / mse), local_contrast(nl, kPixels) / local_contrast(ml, kPixels),
+            nsum / msum};
+}
+
+}  // namespace
+
+// The render test's panel worked out here, for the coatings of docs/native.md's
+// table "Native against Measured" (printed; the renders are the test of record).
+class NativePanel : public ::testing::TestWithParam<std::pair<const char*, Representation>> {};
+
+TEST_P(NativePanel, PrintsThePanel)
+{
+    SynthOptions o;
+    o.preset = GetParam().first;
+    o.plan = PlanOptions::paper_defaults(GetParam().second);
+    o.tile_size = 16;
+    o.seed = 3;
+    const Dataset d = synthesize_dataset(o).take();
+    const Panel p = panel(d, fit_native(d));
+    std::printf("panel %s %s: %.1f dB, contrast kept %.0f%%, mean %.2f\n", GetParam().first,
+                std::string(representation_name(GetParam().second)).c_str(), p.psnr, 100.0 * p.contrast, p.mean);
+    EXPECT_GT(p.psnr, 20.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Coatings, NativePanel,
+                         ::testing::Values(std::pair{"metallic", Representation::anisotropic},
+                                           std::pair{"utp", Representation::bivariate_isotropic},
+                                           std::pair{"metallic", Representation::bivariate_isotropic},
+                                           std::pair{"metallic", Representation::btf}));
