@@ -70,11 +70,16 @@ SpecularLobe LookupOptions::resolve(const DatasetHeader& header) const
     return lobe;
 }
 
+std::vector<int> btf_shown_slots(const SamplingPlan& plan, const SpecularLobe& lobe)
+{
+    return lobe.enabled ? btf_specular_replacement() : plan.cell_slot;
+}
+
 DatasetEvaluator::DatasetEvaluator(std::shared_ptr<const Dataset> dataset, const LookupOptions& options)
     : dataset_(std::move(dataset)), lobe_(options.resolve(dataset_->header))
 {
     if (dataset_->header.plan.representation == Representation::btf) {
-        shown_slot_ = lobe_.enabled ? btf_specular_replacement() : dataset_->plan.cell_slot;
+        shown_slot_ = btf_shown_slots(dataset_->plan, lobe_);
     }
     const AngularGrid& g = dataset_->plan.grid;
     const Axis* axes[4] = {&g.theta_h, &g.theta_d, &g.phi_d, &g.phi_h};

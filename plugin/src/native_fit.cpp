@@ -249,10 +249,33 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
     return t;
 }
 
-// Per facing bin, what the data's lower envelope asks of the base's diffuse
-// and glossy (the coat's share taken off) over what they give.
+// A BTF with the specular fix: Measured adds the fix's lobe,
+// k mix(c_s, 1, w) (R.v)^alpha, to every texel, and Native's Glossy carries
+// it. At normal incidence the lobe is k c_s cos^alpha about the mirror
+// direction, of albedo k c_s 2 pi / (alpha + 2); a narrow GGX of colour c and
+// alpha a has albedo about c and peak c / (4 pi a^2): both agree at
+// a^2 = 1 / (2 (alpha + 2)). The Glossy's colour is the sum of the base's and
+// the lobe's, its alpha their mean weighted by the colours' luminance.
+ClosureFit with_specular_lobe(ClosureFit base, const SpecularLobe& lobe)
+{
+    if (!lobe.enabled || !(lobe.k > 0.0)) return base;
+    const double albedo = lobe.k * 2.0 * kPi / (lobe.alpha + 2.0);
+    const double a_lobe = std::sqrt(1.0 / (2.0 * (lobe.alpha + 2.0)));
+    const double a_base = base.glossy_roughness * base.glossy_roughness;
+    const double y_base = luminance(base.glossy.r, base.glossy.g, base.glossy.b),
+                 y_lobe = albedo * luminance(lobe.color.r, lobe.color.g, lobe.color.b);
+    if (!(y_base + y_lobe > 0.0)) return base;
+    base.glossy_roughness = std::sqrt((y_base * a_base + y_lobe * a_lobe) / (y_base + y_lobe));
+    base.glossy = {float(base.glossy.r + albedo * lobe.color.r), float(base.glossy.g + albedo * lobe.color.g),
+                   float(base.glossy.b + albedo * lobe.color.b)};
+    return base;
+}
+
+// Per facing bin, what the data's lower envelope (and a BTF's specular lobe:
+// Measured's floor under the flakes) asks of the base's diffuse and glossy
+// (the coat's share taken off) over what they give.
 std::vector<Rgb> view_color_table(const ClosureFit& base, const std::vector<Pair>& pairs,
-                                  std::span<const Rgb> lows)
+                                  std::span<const Rgb> lows, const SpecularLobe& lobe)
 {
     ClosureFit coat_only = base;
     coat_only.diffuse = {};
@@ -262,10 +285,10 @@ std::vector<Rgb> view_color_table(const ClosureFit& base, const std::vector<Pair
     std::vector<std::array<double, 6>> sums(kViewColorBins, std::array<double, 6>{0, 0, 0, 0, 0, 0});
     for (const Pair& p : pairs) {
         const Rgb coat = closure_fit_brdf(coat_only, p.wi, p.wv), model = closure_fit_brdf(lobes, p.wi, p.wv);
-        const Rgb low = lows[size_t(p.slot)];
+        const Rgb low = lows[size_t(p.slot)], l = lobe.evaluate(p.wi, p.wv);
         const double w = p.w;
         const int bin = std::clamp(int((1.0 - p.wv.z) * kViewColorBins), 0, kViewColorBins - 1);
-        const double target[3] = {low.r - coat.r, low.g - coat.g, low.b - coat.b};
+        const double target[3] = {low.r + l.r - coat.r, low.g + l.g - coat.g, low.b + l.b - coat.b};
         const double given[3] = {model.r, model.g, model.b};
         if (!std::isfinite(target[0] + target[1] + target[2])) continue;
         for (int c = 0; c < 3; ++c) {
@@ -317,7 +340,8 @@ Rgb lower_envelope(const float* tile, size_t texels)
     return {out[0], out[1], out[2]};
 }
 
-NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height)
+NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height,
+                                     const SpecularLobe& lobe)
     : plan_(plan),
       width_(tile_width),
       height_(tile_height),
@@ -325,6 +349,13 @@ NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, i
       sums_(size_t(tile_width) * size_t(tile_height)),
       pair_of_slot_(plan.samples.size(), -1)
 {
+    if (plan.options.representation == Representation::btf && lobe.enabled) {
+        lobe_ = lobe;
+        shown_ = btf_shown_slots(plan, lobe);
+        shown_by_.resize(plan.samples.size());
+        for (size_t s = 0; s < shown_.size(); ++s)
+            if (shown_[s] >= 0 && size_t(shown_[s]) < shown_by_.size()) shown_by_[size_t(shown_[s])].push_back(int(s));
+    }
     if (!isotropic_) return;
     for (const Pair& p : captured_pairs(plan, true)) pair_of_slot_[size_t(p.slot)] = int(pairs_++);
     excess_.assign(sums_.size() * pairs_, 0.f);
@@ -333,6 +364,13 @@ NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, i
 void NativeAccumulator::add(int slot, const float* tile, Rgb low)
 {
     if (slot < 0 || slot >= int(plan_.samples.size())) return;
+    if (shown_by_.empty()) return add_pair(slot, tile, low);
+    for (int pair : shown_by_[size_t(slot)]) add_pair(pair, tile, low);
+}
+
+// Pair `slot` showing `tile`.
+void NativeAccumulator::add_pair(int slot, const float* tile, Rgb low)
+{
     const Sample& p = plan_.samples[size_t(slot)];
     if (p.theta_i > kMaxElevation || p.theta_v > kMaxElevation) return;
     const Vec3 wi = direction_deg(p.theta_i, p.phi_i), wv = direction_deg(p.theta_v, p.phi_v);
@@ -365,11 +403,15 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
                                     int threads) const
 {
     NativeFit fit;
-    fit.base = base;
+    fit.base = with_specular_lobe(base, lobe_);
     fit.width = width_;
     fit.height = height_;
     const std::vector<Pair> pairs = captured_pairs(plan_, isotropic_);
-    fit.view_color = view_color_table(base, pairs, lows);
+    // The lower envelope of the image each pair shows.
+    std::vector<Rgb> shown_lows(lows.begin(), lows.end());
+    for (size_t s = 0; s < shown_.size() && s < shown_lows.size(); ++s)
+        if (shown_[s] >= 0 && size_t(shown_[s]) < lows.size()) shown_lows[s] = lows[size_t(shown_[s])];
+    fit.view_color = view_color_table(fit.base, pairs, shown_lows, lobe_);
     fit.flakes.assign(sums_.size(), FlakeTexel{});
     if (pairs.empty()) return fit;
     if (isotropic_) {
@@ -522,15 +564,20 @@ NativeFit statistical_flakes(const NativeFit& direct, std::uint64_t seed)
 NativeError native_fit_error(const Dataset& d, const NativeFit& fit)
 {
     const int tw = d.header.tile_width, th = d.header.tile_height;
+    const SpecularLobe lobe = LookupOptions{}.resolve(d.header);
+    const std::vector<int> shown =
+        d.plan.options.representation == Representation::btf ? btf_shown_slots(d.plan, lobe) : d.plan.cell_slot;
     double err = 0.0, ref = 0.0, mean_err = 0.0, mean_ref = 0.0;
     for (const Pair& p : captured_pairs(d.plan, false)) {
         const double w = p.w;
+        const Rgb l = lobe.evaluate(p.wi, p.wv);
+        const int slot = d.plan.options.representation == Representation::btf ? shown[size_t(p.slot)] : p.slot;
         double data_sum = 0.0, model_sum = 0.0;
         for (int y = 0; y < th; ++y)
             for (int x = 0; x < tw; ++x) {
-                const float* v = d.texel(p.slot, x, y);
+                const float* v = d.texel(slot, x, y);
                 const Rgb m = native_brdf(fit, x, y, p.wi, p.wv);
-                const double dv = luminance(v[0], v[1], v[2]), mv = luminance(m.r, m.g, m.b);
+                const double dv = luminance(v[0] + l.r, v[1] + l.g, v[2] + l.b), mv = luminance(m.r, m.g, m.b);
                 err += w * (dv - mv) * (dv - mv);
                 ref += w * dv * dv;
                 data_sum += dv;
@@ -555,7 +602,7 @@ ClosureFit fit_base(const Dataset& layout, const std::vector<Rgb>& lows, const L
 NativeFit fit_native(const Dataset& d, std::uint64_t seed)
 {
     const size_t texels = size_t(d.header.tile_width) * size_t(d.header.tile_height);
-    NativeAccumulator acc(d.plan, d.header.tile_width, d.header.tile_height);
+    NativeAccumulator acc(d.plan, d.header.tile_width, d.header.tile_height, LookupOptions{}.resolve(d.header));
     std::vector<Rgb> lows(size_t(d.slot_count()));
     for (int s = 0; s < d.slot_count(); ++s) {
         const float* tile = d.texel(s, 0, 0);

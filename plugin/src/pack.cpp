@@ -523,7 +523,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         files[name] = *record;
         return Status{};
     };
-    NativeAccumulator native(d.plan, tw, th);
+    NativeAccumulator native(d.plan, tw, th, lobe);
     std::vector<Rgb> lows(size_t(d.slot_count()));
     std::vector<float> tiles;
     for (int p = 0; p < pl.pages; ++p) {
@@ -561,7 +561,7 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         ImageSpec spec(cw, ch, 3, TypeDesc::FLOAT);
         ImageBuf cells(spec, OIIO::InitializePixels::Yes);
         if (btf) {
-            std::vector<int> shown = lobe.enabled ? btf_specular_replacement() : d.plan.cell_slot;
+            const std::vector<int> shown = btf_shown_slots(d.plan, lobe);
             for (int i = 0; i < kBtfDirections; ++i)
                 for (int v = 0; v < kBtfDirections; ++v) {
                     float px[3] = {float(shown[i * kBtfDirections + v]), float(shown[i * kBtfDirections + v]),

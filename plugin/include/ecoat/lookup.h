@@ -127,6 +127,12 @@ private:
     double pixel_ = 0.0;
 };
 
+/// A BTF's slot whose values each slot (light i, camera v: i * 81 + v) shows:
+/// with the specular fix on (`lobe`, LookupOptions::resolve's),
+/// btf_specular_replacement(); else each its own. The lookup, the pack's cell
+/// table and Native's fit all read it here.
+std::vector<int> btf_shown_slots(const SamplingPlan& plan, const SpecularLobe& lobe);
+
 /// Opens "synth:NAME" (a preset, exact) or a dataset file.
 Result<std::shared_ptr<const Evaluator>> open_evaluator(const std::string& spec, std::uint64_t seed = 1,
                                                         const LookupOptions& options = {});

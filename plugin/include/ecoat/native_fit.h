@@ -67,8 +67,13 @@ Rgb lower_envelope(const float* tile, size_t texels);
 /// a flake from being a rare and very bright glint.
 class NativeAccumulator {
 public:
-    NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height);
-    /// Image `slot`'s tile ([y][x][rgb]) and its lower envelope.
+    /// `lobe`: the BTF specular fix as the lookup resolves it
+    /// (LookupOptions::resolve). Where it is on, each pair is fitted to what
+    /// Measured shows there (btf_shown_slots: a specular pair shows the closest
+    /// other pair's image, the lobe the base's), not to its own image.
+    NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height, const SpecularLobe& lobe = {});
+    /// Image `slot`'s tile ([y][x][rgb]) and its lower envelope, counted for
+    /// every pair that shows it.
     void add(int slot, const float* tile, Rgb low);
     /// The fit: per texel the flake, per coating the view table for `base`
     /// (the closures fitted to `lows`, each image's lower envelope).
@@ -86,9 +91,16 @@ public:
     };
 
 private:
+    void add_pair(int slot, const float* tile, Rgb low);
+
     const SamplingPlan& plan_;
     int width_, height_;
     bool isotropic_;
+    // BTF with the specular fix: the slot whose image each slot shows, and
+    // per slot the slots that show its image. Empty: each shows its own.
+    std::vector<int> shown_;
+    std::vector<std::vector<int>> shown_by_;
+    SpecularLobe lobe_;  // BTF: the fix's lobe, which Native's Glossy carries
     std::vector<Sums> sums_;
     // Isotropic data: each texel's excess (luminance) per captured pair, for
     // the least-squares fit of a flake whose azimuth the data do not give.
@@ -106,9 +118,10 @@ Rgb native_brdf(const NativeFit& fit, int x, int y, Vec3 wi, Vec3 wv);
 /// that the statistics hold but no texel is where the data has it.
 NativeFit statistical_flakes(const NativeFit& direct, std::uint64_t seed = 1);
 
-/// How far a Native fit is from the data over the captured images (both
-/// directions within 87 degrees), each weighted by cos_i cos_v: the RMS of
-/// the luminance's error over the RMS of the data's, per texel and of the
+/// How far a Native fit is from what Measured shows at the captured images
+/// (both directions within 87 degrees; a BTF with the specular fix: the
+/// images it shows and its lobe), each weighted as the fit weighs it: the RMS
+/// of the luminance's error over the RMS of the data's, per texel and of the
 /// tile's mean.
 struct NativeError {
     double texel = 0.0;  ///< per texel
