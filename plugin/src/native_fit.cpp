@@ -354,7 +354,8 @@ NativeAccumulator::NativeAccumulator(const SamplingPlan& plan, int tile_width, i
         shown_ = btf_shown_slots(plan, lobe);
         shown_by_.resize(plan.samples.size());
         for (size_t s = 0; s < shown_.size(); ++s)
-            if (shown_[s] >= 0 && size_t(shown_[s]) < shown_by_.size()) shown_by_[size_t(shown_[s])].push_back(int(s));
+            if (shown_[s] >= 0 && size_t(shown_[s]) < shown_by_.size())
+                shown_by_[size_t(shown_[s])].push_back(int(s));
     }
     if (!isotropic_) return;
     for (const Pair& p : captured_pairs(plan, true)) pair_of_slot_[size_t(p.slot)] = int(pairs_++);
@@ -565,19 +566,22 @@ NativeError native_fit_error(const Dataset& d, const NativeFit& fit)
 {
     const int tw = d.header.tile_width, th = d.header.tile_height;
     const SpecularLobe lobe = LookupOptions{}.resolve(d.header);
-    const std::vector<int> shown =
-        d.plan.options.representation == Representation::btf ? btf_shown_slots(d.plan, lobe) : d.plan.cell_slot;
+    const std::vector<int> shown = d.plan.options.representation == Representation::btf
+                                       ? btf_shown_slots(d.plan, lobe)
+                                       : d.plan.cell_slot;
     double err = 0.0, ref = 0.0, mean_err = 0.0, mean_ref = 0.0;
     for (const Pair& p : captured_pairs(d.plan, false)) {
         const double w = p.w;
         const Rgb l = lobe.evaluate(p.wi, p.wv);
-        const int slot = d.plan.options.representation == Representation::btf ? shown[size_t(p.slot)] : p.slot;
+        const int slot =
+            d.plan.options.representation == Representation::btf ? shown[size_t(p.slot)] : p.slot;
         double data_sum = 0.0, model_sum = 0.0;
         for (int y = 0; y < th; ++y)
             for (int x = 0; x < tw; ++x) {
                 const float* v = d.texel(slot, x, y);
                 const Rgb m = native_brdf(fit, x, y, p.wi, p.wv);
-                const double dv = luminance(v[0] + l.r, v[1] + l.g, v[2] + l.b), mv = luminance(m.r, m.g, m.b);
+                const double dv = luminance(v[0] + l.r, v[1] + l.g, v[2] + l.b),
+                             mv = luminance(m.r, m.g, m.b);
                 err += w * (dv - mv) * (dv - mv);
                 ref += w * dv * dv;
                 data_sum += dv;
@@ -602,7 +606,8 @@ ClosureFit fit_base(const Dataset& layout, const std::vector<Rgb>& lows, const L
 NativeFit fit_native(const Dataset& d, std::uint64_t seed)
 {
     const size_t texels = size_t(d.header.tile_width) * size_t(d.header.tile_height);
-    NativeAccumulator acc(d.plan, d.header.tile_width, d.header.tile_height, LookupOptions{}.resolve(d.header));
+    NativeAccumulator acc(d.plan, d.header.tile_width, d.header.tile_height,
+                          LookupOptions{}.resolve(d.header));
     std::vector<Rgb> lows(size_t(d.slot_count()));
     for (int s = 0; s < d.slot_count(); ++s) {
         const float* tile = d.texel(s, 0, 0);

@@ -147,7 +147,8 @@ Panel panel(const Dataset& d, const NativeFit& fit)
             const Vec3 wi = normalize(to);
             const double e = wi.z / (4.0 * kPi * d2);
             const double u = (i + 0.5) / kPixels * tiles, v = (j + 0.5) / kPixels * tiles;
-            const int x = int(std::floor((u - std::floor(u)) * tile)), y = int(std::floor((v - std::floor(v)) * tile));
+            const int x = int(std::floor((u - std::floor(u)) * tile)),
+                      y = int(std::floor((v - std::floor(v)) * tile));
             const Rgb a = measured.evaluate({wi, wv, u, v}), b = native_brdf(fit, x, y, wi, wv);
             const size_t k = size_t(j) * kPixels + size_t(i);
             const double av[3] = {a.r, a.g, a.b}, bv[3] = {b.r, b.g, b.b};
@@ -188,7 +189,8 @@ TEST_P(NativePanel, PrintsThePanel)
     const NativeFit fit = fit_native(d);
     const Panel p = panel(d, fit);
     std::printf("panel %s %s: %.1f dB, contrast kept %.0f%%, mean %.2f\n", GetParam().first,
-                std::string(representation_name(GetParam().second)).c_str(), p.psnr, 100.0 * p.contrast, p.mean);
+                std::string(representation_name(GetParam().second)).c_str(), p.psnr, 100.0 * p.contrast,
+                p.mean);
     EXPECT_GT(p.psnr, 25.0);  // every coating at least 25 dB (seen: 29.2 to 34.2)
 }
 
@@ -196,7 +198,14 @@ INSTANTIATE_TEST_SUITE_P(Coatings, NativePanel,
                          ::testing::Values(std::pair{"metallic", Representation::anisotropic},
                                            std::pair{"utp", Representation::bivariate_isotropic},
                                            std::pair{"metallic", Representation::bivariate_isotropic},
-                                           std::pair{"metallic", Representation::btf}));
+                                           std::pair{"metallic", Representation::btf}),
+                         [](const auto& param_info) {
+                             std::string n = std::string(param_info.param.first) + "_" +
+                                             std::string(representation_name(param_info.param.second));
+                             for (char& c : n)
+                                 if (c == '-') c = '_';
+                             return n;
+                         });
 
 // A BTF with the specular fix: Measured shows a specular pair's closest other
 // pair and adds the fix's lobe. Native fitted to that (the accumulator given
@@ -226,9 +235,10 @@ TEST(NativeFit, BtfFitsWhatMeasuredShows)
     const NativeFit fit_shown = shown.finish(base, lows), fit_captured = captured.finish(base, lows);
     const Panel a = panel(d, fit_shown), b = panel(d, fit_captured);
     const NativeError ea = native_fit_error(d, fit_shown), eb = native_fit_error(d, fit_captured);
-    std::printf("BTF panel: fitted to what Measured shows %.1f dB, mean %.2f (per texel RMS error %.3f, tile mean "
-                "%.3f); to the captured images %.1f dB, mean %.2f (%.3f, %.3f)\n",
-                a.psnr, a.mean, ea.texel, ea.mean, b.psnr, b.mean, eb.texel, eb.mean);
+    std::printf(
+        "BTF panel: fitted to what Measured shows %.1f dB, mean %.2f (per texel RMS error %.3f, tile mean "
+        "%.3f); to the captured images %.1f dB, mean %.2f (%.3f, %.3f)\n",
+        a.psnr, a.mean, ea.texel, ea.mean, b.psnr, b.mean, eb.texel, eb.mean);
     EXPECT_GT(a.psnr, b.psnr + 1.5);
     EXPECT_NEAR(a.mean, 1.0, 0.1);
 }

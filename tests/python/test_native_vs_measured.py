@@ -47,7 +47,7 @@ def panel(scene, dataset, quality: str):
 
 # Coatings the bound holds for: a flake of data that know azimuths, and an
 # isotropic one. docs/native.md lists where it does not yet (the metallic
-# preset bivariate isotropic: 28.5 dB; as a BTF: 25.5 dB).
+# preset bivariate isotropic: 29.0 dB; as a BTF: 29.3 dB).
 @pytest.mark.parametrize("preset, representation", [("metallic", "anisotropic"), ("utp", "bivariate-isotropic")])
 def test_native_keeps_the_measured_look(scene, tmp_path, preset, representation):
     """Native at least 30 dB PSNR against Measured over the panel (64 samples

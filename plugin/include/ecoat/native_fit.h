@@ -71,7 +71,8 @@ public:
     /// (LookupOptions::resolve). Where it is on, each pair is fitted to what
     /// Measured shows there (btf_shown_slots: a specular pair shows the closest
     /// other pair's image, the lobe the base's), not to its own image.
-    NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height, const SpecularLobe& lobe = {});
+    NativeAccumulator(const SamplingPlan& plan, int tile_width, int tile_height,
+                      const SpecularLobe& lobe = {});
     /// Image `slot`'s tile ([y][x][rgb]) and its lower envelope, counted for
     /// every pair that shows it.
     void add(int slot, const float* tile, Rgb low);
