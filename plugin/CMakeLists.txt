@@ -14,10 +14,14 @@ add_library(ecoat_core STATIC
   src/lookup.cpp
   src/native_fit.cpp
   src/pack.cpp
+  src/pack_atlas.cpp
+  src/pack_folder.cpp
   src/pack_manifest.cpp
+  src/pack_tables.cpp
   src/physical_model.cpp
   src/reference.cpp
   src/synth.cpp
+  src/texture_file.cpp
   src/world.cpp
 )
 # osl/ holds ecoat_contract.h, the constants shared with the shader and the add-on.

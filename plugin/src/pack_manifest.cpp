@@ -10,6 +10,8 @@
 
 #include "ecoat/contract.h"
 #include "ecoat/plan.h"
+#include "ecoat/shader_inputs.h"
+#include "pack_pvt.h"
 
 namespace ecoat {
 
@@ -151,5 +153,106 @@ Result<PackManifest> read_pack_manifest(const fs::path& folder)
     if (!m) return R::failure(at + m.error());
     return m;
 }
+
+// ---- The manifest as the pack writes it (pack_pvt.h) ----------------------
+
+namespace pack {
+
+namespace {
+
+// One axis of the grid as the shader's inputs NAME_kind, NAME_count and
+// NAME_step (a fixed axis has no step; 1 keeps the shader's division defined).
+void add_axis_inputs(nlohmann::json& inputs, const std::string& name, const Axis& a)
+{
+    inputs[name + "_kind"] = static_cast<int>(a.kind);
+    inputs[name + "_count"] = a.count;
+    inputs[name + "_step"] = a.step > 0.0 ? a.step : 1.0;
+}
+
+}  // namespace
+
+Result<nlohmann::json> manifest_json(const PackContents& contents, const nlohmann::json& files)
+{
+    using R = Result<nlohmann::json>;
+    const Dataset& d = contents.layout;
+    const AtlasLayout& atlas = contents.atlas;
+    const std::vector<std::string>& pages = contents.pages;
+    const SpecularLobe& lobe = contents.lobe;
+    const ClosureFit& fit = contents.fit;
+    const nlohmann::json& native = contents.native;
+    const std::string& source_path = contents.source_path;
+    const bool btf = d.header.plan.representation == Representation::btf;
+    const AngularGrid& g = d.plan.grid;
+    const CellsSize cells = cells_size(d);
+    const MeansSize means = means_size(d.slot_count());
+    // The shader's inputs that the pack decides, keyed by the shader's own
+    // parameter names (osl/ecoat_coating.osl): the add-on copies them onto the
+    // Script node as they are, and only makes the file names in
+    // "shader_file_inputs" absolute. Unused atlas inputs repeat page 0.
+    nlohmann::json inputs = nlohmann::json::object();
+    for (int p = 0; p < kMaxAtlasPages; ++p)
+        inputs["atlas" + std::to_string(p)] = pages[p < int(pages.size()) ? size_t(p) : 0];
+    inputs["cells"] = kCellsFile;
+    inputs["corners"] = kCornersFile;
+    inputs["pattern"] = kPatternFile;
+    inputs["means"] = kMeansFile;
+    inputs["means_width"] = means.width;
+    inputs["means_height"] = means.height;
+    inputs["atlas_gutter_x"] = atlas.gutter_x;
+    inputs["atlas_gutter_y"] = atlas.gutter_y;
+    inputs["atlas_mip"] = atlas.mip ? 1 : 0;
+    inputs["slots_per_page"] = atlas.pages.slots_per_page;
+    inputs["tile_width"] = atlas.tile_width;
+    inputs["tile_height"] = atlas.tile_height;
+    inputs["atlas_columns"] = atlas.pages.columns;
+    inputs["atlas_width"] = atlas.page_width();
+    inputs["atlas_height"] = atlas.page_height();
+    inputs["cells_width"] = cells.width;
+    inputs["cells_height"] = cells.height;
+    add_axis_inputs(inputs, "theta_h", g.theta_h);
+    add_axis_inputs(inputs, "theta_d", g.theta_d);
+    add_axis_inputs(inputs, "phi_d", g.phi_d);
+    add_axis_inputs(inputs, "phi_h", g.phi_h);
+    inputs["phi_d_fixed"] = g.phi_d.fixed_value;
+    inputs["refraction_ior"] = d.header.plan.refraction_ior;
+    inputs["btf"] = btf ? 1 : 0;
+    inputs["specular"] = lobe.enabled ? 1 : 0;
+    inputs["specular_k"] = lobe.k;
+    inputs["specular_color"] = {lobe.color.r, lobe.color.g, lobe.color.b};
+    inputs["specular_alpha"] = lobe.alpha;
+    inputs["diffuse_albedo"] = {fit.diffuse.r, fit.diffuse.g, fit.diffuse.b};
+    inputs["glossy_color"] = {fit.glossy.r, fit.glossy.g, fit.glossy.b};
+    inputs["glossy_roughness"] = fit.glossy_roughness;
+    inputs["coat_weight"] = fit.coat_weight;
+    inputs["coat_ior"] = fit.coat_ior;
+    inputs["coat_roughness"] = fit.coat_roughness;
+    // Every input the shader's list gives the pack, and no other.
+    const std::vector<std::string> owned = pack_input_names(false);
+    for (const std::string& name : owned) {
+        if (!inputs.contains(name))
+            return R::failure("pack: the shader input '" + name + "' was not written");
+    }
+    if (inputs.size() != owned.size()) return R::failure("pack: a shader input is not in osl/ecoat_inputs.h");
+    const nlohmann::json file_inputs = pack_input_names(true);
+
+    return nlohmann::json{
+        {"format_version", kPackFormatVersion},
+        {"representation", representation_name(d.header.plan.representation)},
+        {"slot_count", d.slot_count()},
+        {"closure_fit_residual", fit.residual},
+        {"tile_size_mm", d.header.tile_size_mm},
+        {"max_elevation", d.header.plan.max_elevation},
+        {"atlas_pages", pages},
+        {"cells", kCellsFile},
+        {"source", d.header.source},
+        {"source_dataset", source_path.empty() ? "" : fs::absolute(source_path).string()},
+        {"shader_inputs", inputs},
+        {"shader_file_inputs", file_inputs},
+        {"native", native},
+        {"files", files},
+    };
+}
+
+}  // namespace pack
 
 }  // namespace ecoat

@@ -1,5 +1,5 @@
 // Textures for the shader, written the one way every ecoat texture is
-// (pack.cpp): tiled OpenEXR through maketx, under a temporary name, read back,
+// (texture_file.cpp): tiled OpenEXR through maketx, under a temporary name, read back,
 // then renamed into place; refused where the disk cannot hold it. Internal.
 #pragma once
 
