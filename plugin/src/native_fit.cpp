@@ -157,22 +157,21 @@ double view_factor(const std::vector<Rgb>& table, double facing, int channel)
     return at(k0) + (at(k1) - at(k0)) * t;
 }
 
-// The model's sums over the captured pairs for each normal and roughness of
-// the grid: the energy (what a colour of 1 shows in all), and the half
-// vectors weighted by the BRDF (how far the lobe spreads over the pairs).
-// rows(k0, k1) for the tilts [k0, k1), the tilts split over `threads` threads
+// rows(i0, i1) for the items [i0, i1) of [0, n), split over `threads` threads
 // (0: all cores).
 template <typename Rows>
-void over_tilts(const Rows& rows, int threads)
+void over_threads(size_t n, int threads, const Rows& rows)
 {
     if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    threads = std::clamp(threads, 1, kTilts);
+    const size_t workers = std::clamp(size_t(threads), size_t(1), std::max(size_t(1), n));
     std::vector<std::thread> pool;
-    for (int w = 0; w < threads; ++w)
-        pool.emplace_back(rows, kTilts * w / threads, kTilts * (w + 1) / threads);
+    for (size_t w = 0; w < workers; ++w) pool.emplace_back(rows, n * w / workers, n * (w + 1) / workers);
     for (auto& th : pool) th.join();
 }
 
+// The model's sums over the captured pairs for each normal and roughness of
+// the grid: the energy (what a colour of 1 shows in all), and the half
+// vectors weighted by the BRDF (how far the lobe spreads over the pairs).
 struct ModelTable {
     int azimuths = 1;
     std::vector<double> energy, weight;
@@ -183,7 +182,9 @@ struct ModelTable {
     }
 };
 
-ModelTable model_table(const std::vector<Pair>& pairs, int threads)
+// Only the normals some texel takes are worked out (`needed`, per tilt and
+// azimuth): a tile's flakes use a few of the grid's normals.
+ModelTable model_table(const std::vector<Pair>& pairs, const std::vector<char>& needed, int threads)
 {
     ModelTable t;
     t.azimuths = kAzimuths;
@@ -191,23 +192,26 @@ ModelTable model_table(const std::vector<Pair>& pairs, int threads)
     t.energy.assign(n, 0.0);
     t.weight.assign(n, 0.0);
     t.spread.assign(n, Vec3{0, 0, 0});
-    auto rows = [&](int k0, int k1) {
-        for (int k = k0; k < k1; ++k)
-            for (int j = 0; j < t.azimuths; ++j) {
-                const Vec3 normal = direction_deg(k * kTiltStep, j * kAzimuthStep);
-                for (size_t m = 0; m < kRoughness.size(); ++m) {
-                    const double alpha = kRoughness[m] * kRoughness[m];
-                    const size_t at = t.index(k, j, m);
-                    for (const Pair& p : pairs) {
-                        const double g = flake_brdf(normal, alpha, p.wi, p.wv);
-                        t.energy[at] += p.w * g;
-                        t.weight[at] += p.cos_w * g;
-                        t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
-                    }
+    std::vector<int> normals;
+    for (int kj = 0; kj < kTilts * t.azimuths; ++kj)
+        if (needed[size_t(kj)]) normals.push_back(kj);
+    auto rows = [&](size_t q0, size_t q1) {
+        for (size_t q = q0; q < q1; ++q) {
+            const int k = normals[q] / t.azimuths, j = normals[q] % t.azimuths;
+            const Vec3 normal = direction_deg(k * kTiltStep, j * kAzimuthStep);
+            for (size_t m = 0; m < kRoughness.size(); ++m) {
+                const double alpha = kRoughness[m] * kRoughness[m];
+                const size_t at = t.index(k, j, m);
+                for (const Pair& p : pairs) {
+                    const double g = flake_brdf(normal, alpha, p.wi, p.wv);
+                    t.energy[at] += p.w * g;
+                    t.weight[at] += p.cos_w * g;
+                    t.spread[at] = t.spread[at] + (p.cos_w * g) * p.h;
                 }
             }
+        }
     };
-    over_tilts(rows, threads);
+    over_threads(normals.size(), threads, rows);
     return t;
 }
 
@@ -225,8 +229,8 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
     t.pairs = pairs.size();
     t.mean.assign(size_t(kTilts) * kRoughness.size() * t.pairs, 0.f);
     t.square.assign(t.mean.size(), 0.f);
-    auto rows = [&](int k0, int k1) {
-        for (int k = k0; k < k1; ++k) {
+    auto rows = [&](size_t k0, size_t k1) {
+        for (int k = int(k0); k < int(k1); ++k) {
             Vec3 ring[kRingAzimuths];
             for (int q = 0; q < kRingAzimuths; ++q)
                 ring[q] = direction_deg(k * kTiltStep, q * 360.0 / kRingAzimuths);
@@ -245,7 +249,7 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
             }
         }
     };
-    over_tilts(rows, threads);
+    over_threads(size_t(kTilts), threads, rows);
     return t;
 }
 
@@ -376,15 +380,31 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
         fit_isotropic_flakes(fit, sums_, excess_, pairs, seed, threads);
         return fit;
     }
-    const ModelTable table = model_table(pairs, threads);
+    // Each texel's normal on the grid: the excess-squared-weighted mean half vector.
+    struct Normal {
+        double tilt = 0.0, azimuth = 0.0;
+        int ki = -1, ji = 0;
+    };
+    std::vector<Normal> normals(sums_.size());
+    std::vector<char> needed(size_t(kTilts) * size_t(kAzimuths), 0);
+    for (size_t k = 0; k < sums_.size(); ++k) {
+        const Sums& s = sums_[k];
+        if (!(s.weight > 0.0) || !(length(s.h2) > 0.0)) continue;
+        const SphericalDeg a = spherical_angles_deg(s.h2);
+        Normal& n = normals[k];
+        n.tilt = std::clamp(a.theta, 0.0, kMaxTilt);
+        n.azimuth = a.phi;
+        n.ki = std::clamp(int(std::lround(n.tilt / kTiltStep)), 0, kTilts - 1);
+        n.ji = int(std::lround(n.azimuth / kAzimuthStep)) % kAzimuths;
+        needed[size_t(n.ki) * size_t(kAzimuths) + size_t(n.ji)] = 1;
+    }
+    const ModelTable table = model_table(pairs, needed, threads);
     for (size_t k = 0; k < sums_.size(); ++k) {
         const Sums& s = sums_[k];
         FlakeTexel& f = fit.flakes[k];
-        if (!(s.weight > 0.0) || !(length(s.h2) > 0.0)) continue;
-        const SphericalDeg a = spherical_angles_deg(s.h2);
-        const double tilt = std::clamp(a.theta, 0.0, kMaxTilt), azimuth = a.phi;
-        const int ki = std::clamp(int(std::lround(tilt / kTiltStep)), 0, kTilts - 1);
-        const int ji = int(std::lround(azimuth / kAzimuthStep)) % kAzimuths;
+        if (normals[k].ki < 0) continue;
+        const double tilt = normals[k].tilt, azimuth = normals[k].azimuth;
+        const int ki = normals[k].ki, ji = normals[k].ji;
         // The roughness whose lobe spreads over the pairs as the texel's
         // excess does (the mean resultant length of its half vectors).
         const double data_spread = length(s.h1) / s.spread_weight;
@@ -471,11 +491,7 @@ void fit_isotropic_flakes(NativeFit& fit, const std::vector<NativeAccumulator::S
             f.color = Rgb{colour(0), colour(1), colour(2)};
         }
     };
-    if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    const size_t n = sums_.size(), workers = size_t(std::clamp(threads, 1, 64));
-    std::vector<std::thread> pool;
-    for (size_t w = 0; w < workers; ++w) pool.emplace_back(texels, n * w / workers, n * (w + 1) / workers);
-    for (auto& th : pool) th.join();
+    over_threads(sums_.size(), threads, texels);
 }
 
 }  // namespace

@@ -137,6 +137,44 @@ TEST(Pack, WritesTexturesTheShaderCanAddress)
 // The closures the pack fits (closure_fit.h): a white Lambertian dataset is
 // Cycles' Diffuse BSDF of albedo 1 and nothing else (tolerance 1e-3), and a
 // metallic paint's clear coat is found.
+// The pack makes the atlas's MIP levels itself: every level must hold the
+// texels maketx's box filter gives for the same top level. 83 tiles of 16 px
+// (pitch 32) lie 10 x 9 on the page, so the levels below the one where a
+// pitch is a texel (10 x 9) have odd sides (5 x 4): maketx's other rule.
+// Tolerance: none (the same float steps, then the same half rounding).
+TEST(Pack, TheAtlasMipLevelsAreMaketxs)
+{
+    fs::path dir = test::temp_dir("pack_mip_levels");
+    Dataset d = test::synth_dataset("utp", 3, 16);
+    ASSERT_TRUE(pack_dataset(d, (dir / "pack").string(), "").ok());
+    const std::string ours = (dir / "pack" / "ecoat_atlas_0.exr").string();
+    OIIO::ImageBuf top(ours, 0, 0);
+    ASSERT_TRUE(top.read(0, 0, true, OIIO::TypeDesc::HALF));
+    ASSERT_EQ(top.spec().width, 320);
+    ASSERT_EQ(top.spec().height, 288);
+    OIIO::ImageSpec config;
+    config.attribute("maketx:filtername", "box");
+    config.attribute("compression", "zip");
+    const std::string theirs = (dir / "maketx.exr").string();
+    ASSERT_TRUE(OIIO::ImageBufAlgo::make_texture(OIIO::ImageBufAlgo::MakeTxTexture, top, theirs, config));
+    auto a = OIIO::ImageInput::open(ours), b = OIIO::ImageInput::open(theirs);
+    ASSERT_TRUE(a && b);
+    int level = 0;
+    for (; a->seek_subimage(0, level) && b->seek_subimage(0, level); ++level) {
+        const OIIO::ImageSpec& sa = a->spec();
+        ASSERT_EQ(sa.width, b->spec().width) << "level " << level;
+        ASSERT_EQ(sa.height, b->spec().height) << "level " << level;
+        std::vector<float> pa(size_t(sa.width) * sa.height * 3), pb(pa.size());
+        ASSERT_TRUE(a->read_image(0, level, 0, 3, OIIO::TypeDesc::FLOAT, pa.data()));
+        ASSERT_TRUE(b->read_image(0, level, 0, 3, OIIO::TypeDesc::FLOAT, pb.data()));
+        size_t off = 0;
+        for (size_t k = 0; k < pa.size(); ++k) off += pa[k] != pb[k];
+        EXPECT_EQ(off, 0u) << "level " << level << " (" << sa.width << " x " << sa.height << ")";
+    }
+    EXPECT_EQ(level, 9);  // 320 x 288 down to 1 x 1
+    EXPECT_FALSE(b->seek_subimage(0, level));
+}
+
 TEST(Pack, LambertIsADiffuseBsdfAndNothingElse)
 {
     fs::path dir = test::temp_dir("pack_lambert");
