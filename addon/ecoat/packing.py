@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import cli_log, contract, manifest_check, paths
+from . import cli_log, contract, manifest_check, outputs, paths
 from .errors import EcoatError
 
 try:
@@ -223,21 +223,9 @@ def _tied_to_this_process(command: list) -> list:
     util-linux's setpriv can arrange it (Linux); no Python runs in the child.
     SIGKILL, because Blender's threads may block SIGTERM and a child inherits
     the mask; the temporary folder a killed pack leaves is removed by the next
-    pack of the same dataset (_remove_stale_partials)."""
+    pack of the same dataset (outputs.remove_stale_partials)."""
     setpriv = shutil.which("setpriv") if sys.platform.startswith("linux") else None
     return [setpriv, "--pdeathsig", "KILL", "--", *command] if setpriv else command
-
-
-def _remove_stale_partials(folder: Path) -> None:
-    """ecoat pack's own temporary folders for `folder` (.partial-NAME-PID)
-    whose process is gone: a pack killed with Blender leaves one. Only where
-    /proc tells which processes live (Linux); elsewhere they stay."""
-    if not Path("/proc/self").exists():
-        return
-    for partial in folder.parent.glob(f".partial-{folder.name}-*"):
-        pid = partial.name.rsplit("-", 1)[-1]
-        if pid.isdigit() and not Path(f"/proc/{pid}").exists() and partial.is_dir():
-            shutil.rmtree(partial, ignore_errors=True)
 
 
 _running: set[subprocess.Popen] = set()
@@ -303,7 +291,7 @@ class PackJob:
         if self._pack is not None:
             self._lock.release()
             return
-        _remove_stale_partials(self.folder)
+        outputs.remove_stale_partials([self.folder])
         # Info level: ecoat reports its progress in JSON lines (cli_log), read
         # by a thread so that the pipe never fills and progress() can show them.
         command = [paths.ecoat_binary(), "--log-level", "info", "pack", self.dataset, "--out", self.folder]
@@ -392,8 +380,8 @@ class PackJob:
                     self._process.kill()
                     self._process.wait()
             _running.discard(self._process)
-            partial = self.folder.parent / f".partial-{self.folder.name}-{self._process.pid}"
-            shutil.rmtree(partial, ignore_errors=True)
+            # The staging folder, where the stop did not reach the pack's own cleanup (a kill).
+            outputs.remove_stale_partials([self.folder])
         self._lock.release()
 
 

@@ -56,7 +56,6 @@ mode_t file_mode()
 
 namespace {
 
-constexpr const char* kStagingMarker = ".ecoat-staging";
 constexpr const char kAlphabet[] = "abcdefghijklmnopqrstuvwxyz0123456789";
 
 // The four characters that check a temporary's name: FNV-1a over the

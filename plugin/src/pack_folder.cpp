@@ -130,9 +130,9 @@ Result<fs::path> pack_target(const std::string& out_dir)
     return target;
 }
 
-// A fresh temporary folder beside the target, named as the add-on expects
-// (.partial-NAME-PID, removed when it cancels a job). Left-overs of packs
-// into the same target whose process is gone are removed first.
+// A fresh staging folder beside the target (make_temporary_folder: ecoat's
+// checked name and marker, so that the add-on and the next pack remove a
+// killed pack's and never a stranger's), its parent made first.
 Result<fs::path> make_partial_folder(const fs::path& target, const std::string& out_dir)
 {
     std::error_code ec;
@@ -140,23 +140,8 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
     fs::create_directories(parent, ec);
     if (ec)
         return Result<fs::path>::failure("cannot create folder '" + parent.string() + "': " + ec.message());
-    const std::string prefix = ".partial-" + target.filename().string() + "-";
-    std::vector<fs::path> stale;
-    for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
-        const std::string name = it->path().filename().string();
-        if (name.rfind(prefix, 0) != 0) continue;
-        const std::string pid = name.substr(prefix.size());
-        if (pid.empty() || pid.find_first_not_of("0123456789") != std::string::npos) continue;
-        const long id = std::strtol(pid.c_str(), nullptr, 10);
-        if (id == ::getpid() || (::kill(pid_t(id), 0) != 0 && errno == ESRCH)) stale.push_back(it->path());
-    }
-    for (const auto& p : stale) remove_pack_folder(p);
-    fs::path dir = parent / (prefix + std::to_string(::getpid()));
-    if (!fs::create_directory(dir, ec) || ec)
-        return Result<fs::path>::failure(
-            "cannot pack into '" + out_dir + "': cannot create folder '" + dir.string() +
-            "': " + (ec ? ec.message() : "it exists and holds files ecoat did not write"));
-    register_temporary(dir);  // removed if the process is told to stop
+    auto dir = make_temporary_folder(target);
+    if (!dir) return Result<fs::path>::failure("cannot pack into '" + out_dir + "': " + dir.error());
     return dir;
 }
 
@@ -195,7 +180,11 @@ Result<nlohmann::json> file_record(const fs::path& path)
 PackFolder::~PackFolder()
 {
     if (dir_.empty()) return;
-    if (!finished_) remove_pack_folder(dir_);
+    if (!finished_) {
+        std::error_code ec;
+        fs::remove(dir_ / kStagingMarker, ec);  // then only ecoat's files are left
+        remove_pack_folder(dir_);
+    }
     unregister_temporary(dir_);
 }
 

@@ -100,9 +100,9 @@ def sha256(path: Path) -> str:
 
 
 def leftovers(folder: Path) -> list[Path]:
-    """What in `folder` looks like a temporary ecoat or the add-on wrote (the
-    writers' `.NAME.ecoat-PID-...` and the pack's `.partial-...` staging):
-    what an interrupted or failed write must not leave."""
+    """What in `folder` looks like a temporary ecoat or the add-on wrote (a
+    file or staging folder named `.NAME.ecoat-PID-...`, or the older
+    `.partial-...`): what an interrupted or failed write must not leave."""
     return [p for p in Path(folder).iterdir() if ".ecoat-" in p.name or p.name.startswith(".partial")]
 
 

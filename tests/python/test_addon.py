@@ -11,7 +11,7 @@ import pytest
 from ecoat import lights, packing, render
 
 import scenes
-from conftest import select_only
+from conftest import leftovers, select_only
 
 
 def _state(scene):
@@ -99,7 +99,7 @@ def test_bad_datasets_are_reported_and_change_nothing(scene, tmp_path, metallic_
             continue
         manifest = folder / "ecoat_pack.json"
         assert manifest.is_file(), f"partial pack left in {folder}"
-        assert not [p for p in folder.iterdir() if p.name.startswith(".partial")]
+        assert not leftovers(folder)
 
 
 def test_no_selected_mesh_is_reported(scene, metallic_dataset):

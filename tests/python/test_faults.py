@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ecoat import outputs
+
 from conftest import ECOAT, run_ecoat
 
 # ---- Inputs shared by the writers ---------------------------------------------
@@ -294,23 +296,30 @@ def test_signal_mid_write_keeps_the_old_output_and_leaves_no_temporary(writer, s
     assert entries(tmp_path) == names, f"left behind: {entries(tmp_path) - names}"
 
 
-def test_a_killed_writers_staging_folder_is_removed_by_its_next_run(inputs, tmp_path):
-    """SIGKILL while simulate-capture builds its folder leaves the staging
-    folder (nothing can remove it then); the next run into the same target
-    recognises it as its own (name, marker, dead pid) and removes it, and
-    leaves a stranger's look-alike beside it."""
-    out = tmp_path / "capture"
-    args = args_of("simulate-capture", inputs, out)
-    strangers = tmp_path / ".capture.ecoat-1-abcdefgh"  # ecoat's pattern, not its check, no marker
+@pytest.mark.parametrize("writer", ["simulate-capture", "pack"])
+@pytest.mark.parametrize("cleaner", ["next run", "add-on"])
+def test_a_killed_writers_staging_folder_is_removed_by_its_next_run(writer, cleaner, inputs, tmp_path):
+    """SIGKILL while a folder writer builds its folder leaves the staging
+    folder (nothing can remove it then); the next run into the same target,
+    or the add-on (outputs.remove_stale_partials, what its pack cache and
+    cancel call), recognises it as ecoat's (name, marker, dead pid) and
+    removes it, and leaves a stranger's look-alike beside it."""
+    out = out_path(tmp_path, writer)
+    args = args_of(writer, inputs, out)
+    strangers = tmp_path / f".{out.name}.ecoat-1-abcdefgh"  # ecoat's pattern, not its check, no marker
     strangers.mkdir()
     code, _, _ = signal_mid_write(args, tmp_path, signal.SIGKILL, out)
     assert code == -signal.SIGKILL
-    left = entries(tmp_path) - {strangers.name, "capture"}  # (a missed try may have made it)
-    assert len(left) == 1 and next(iter(left)).startswith(".capture.ecoat-"), left
+    left = entries(tmp_path) - {strangers.name, out.name}  # (a missed try may have made it)
+    assert len(left) == 1 and next(iter(left)).startswith(f".{out.name}.ecoat-"), left
     assert (tmp_path / next(iter(left)) / ".ecoat-staging").is_file()
-    r = run_limited(args)
-    assert r.returncode == 0, r.stderr
-    assert entries(tmp_path) == {"capture", strangers.name}
+    if cleaner == "add-on":
+        outputs.remove_stale_partials([out])
+        assert entries(tmp_path) - {out.name} == {strangers.name}
+    else:
+        r = run_limited(args)
+        assert r.returncode == 0, r.stderr
+        assert entries(tmp_path) == {out.name, strangers.name}
 
 
 # An LD_PRELOAD shim that sends the process SIGTERM right after its Nth

@@ -103,6 +103,10 @@ bool is_stale_temporary(const std::filesystem::path& path);
 /// Every AtomicFile::open and make_temporary_folder does this for its target.
 void remove_stale_temporaries(const std::filesystem::path& target);
 
+/// The staging marker's file name inside a make_temporary_folder folder
+/// (the add-on's outputs.py knows it too).
+inline constexpr const char* kStagingMarker = ".ecoat-staging";
+
 /// A fresh folder, under a temporary name beside `target`, to build a folder
 /// output in before place_folder moves it into place. It holds ecoat's
 /// staging marker (so that, left by a killed process, it is recognised as
