@@ -38,14 +38,14 @@ else()
   pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
   add_library(ecoat::oiio ALIAS PkgConfig::OIIO)
 endif()
-# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
+# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture/capture_io.cpp).
 pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(plugin)
-# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture_io.cpp).
+# OpenColorIO converts captured photographs to linear Rec.709 (plugin/src/capture/capture_io.cpp).
 target_link_libraries(ecoat_core PRIVATE PkgConfig::OCIO)
 
 if(ECOAT_BUILD_TESTS)

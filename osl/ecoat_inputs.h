@@ -1,7 +1,7 @@
 // ecoat_inputs.h — the Measured shader's inputs, the one list of them.
 //
 // The shader's parameter list and the structs it fills (osl/ecoat_coating.osl),
-// the pack's manifest writer (plugin/src/pack.cpp, through
+// the pack's manifest writer (plugin/src/pack/pack.cpp, through
 // ecoat/shader_inputs.h) and the add-on's owner table (addon/ecoat/contract.py)
 // all come from here. Plain preprocessor lines, so that OSL and C++ include
 // it and Python reads it line by line.

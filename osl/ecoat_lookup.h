@@ -1,5 +1,5 @@
 // ecoat_lookup.h — the paper's interpolation in OSL, mirroring
-// plugin/src/lookup.cpp (DatasetEvaluator) for every half-difference
+// plugin/src/lookup/lookup.cpp (DatasetEvaluator) for every half-difference
 // representation. Angles in degrees; directions in world space, turned into
 // the tangent frame (T, B, N) here. Tile coordinates (u, v) wrap; texel
 // (x, y) has its centre at ((x + 0.5) / W, (y + 0.5) / H).
@@ -230,7 +230,7 @@ void ecoat_half_diff(vector wi, vector wv, vector t, vector b, normal n, output 
     theta_h = degrees(theta_h);
 }
 
-// --- BTF (plugin/src/btf.cpp) ---------------------------------------------
+// --- BTF (plugin/src/lookup/btf.cpp) ---------------------------------------------
 
 // 1 when ring direction k at squared distance d2 ranks before direction j at
 // e2: nearer, or as near with the lower index (the C++ search's order).
@@ -242,7 +242,7 @@ int ecoat_btf_before(float d2, int k, float e2, int j)
 // The 3 ring directions closest to a local direction and their barycentric
 // weights, negative ones clamped and the rest renormalised; closeness is
 // measured in the azimuthal equidistant plane (theta (cos phi, sin phi),
-// degrees), ties to the lower index, as plugin/src/btf.cpp's search over
+// degrees), ties to the lower index, as plugin/src/lookup/btf.cpp's search over
 // all 81. Here rings are visited from the query's radius outwards and each
 // from the query's azimuth outwards, and a ring or a side of one stops where
 // it cannot come nearer than the third found: a dozen points instead of 81.
@@ -419,7 +419,7 @@ color ecoat_lookup(vector wi_world, vector wv_world, vector t, vector b, normal 
                 float w = r >= 0.0 ? 1.0 : wi3[j] * wv3[k];
                 if (w <= 0.0)
                     continue;
-                // A BTF's slot is light x 81 + camera (plugin/src/plan.cpp);
+                // A BTF's slot is light x 81 + camera (plugin/src/dataset/plan.cpp);
                 // only the specular fix shows another image, at each light's
                 // mirror direction, and the cell table says which.
                 int slot = li[j] * ECOAT_BTF_DIRECTIONS + lv[k];

@@ -7,7 +7,7 @@ No bpy here: plain functions, tested with pytest.
 A file is written under a temporary name in its target's folder and renamed
 into place (a rename within one folder is atomic), so an interrupted write
 never leaves a file that looks done. The name is the command line's
-(plugin/src/atomic_file.cpp, docs/robustness.md): ``.NAME.ecoat-PID-RRRRCCCC``,
+(plugin/src/core/atomic_file.cpp, docs/robustness.md): ``.NAME.ecoat-PID-RRRRCCCC``,
 the process id, four random characters and four that check the rest, so that
 a killed writer's temporary is told from a running one's and from a
 stranger's look-alike, and either side removes the other's stale ones.

@@ -134,7 +134,7 @@ def test_a_temporary_is_this_processs_own_and_a_dead_ones_is_removed(tmp_path):
 
 
 def test_the_add_on_and_the_command_line_name_temporaries_alike(tmp_path):
-    """One naming for every writer (plugin/src/atomic_file.cpp, outputs.py):
+    """One naming for every writer (plugin/src/core/atomic_file.cpp, outputs.py):
     a temporary the add-on's writer left when killed is removed by the
     command line's next writer of that file, and the command line's own are
     told apart from strangers' by the add-on."""
