@@ -229,8 +229,12 @@ def bake(world, target: Path) -> None:
         scene.render.image_settings.color_depth = "32"
         partial = outputs.partial_path(target)
         scene.render.filepath = str(partial)
-        bpy.ops.render.render(write_still=True, scene=scene.name)
-        os.replace(partial, target)
+        scene.render.use_file_extension = False  # the temporary's name as it is
+        try:
+            bpy.ops.render.render(write_still=True, scene=scene.name)
+            os.replace(partial, target)
+        finally:
+            partial.unlink(missing_ok=True)
     finally:
         _baking = False
         bpy.data.objects.remove(cam)

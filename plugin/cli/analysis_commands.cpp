@@ -23,7 +23,7 @@ public:
         auto* cmd = app.add_subcommand(
             "lifetime", "the pixel-lifetime experiment: camera at 45 deg, light sweeping the plane (JSON)");
         cmd->add_option("--dataset", spec_, "dataset file, or synth:NAME")->required();
-        cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
+        add_seed_option(cmd, seed_, "seed for synth:NAME (default 1)");
         model_.add_to(cmd);
         pitch_.add_to(cmd, " (default 350 DPI, the paper's)");
         cmd->add_option("--patch", patch_, "patch edge in pixels (default 24)")->check(CLI::Range(1, 512));

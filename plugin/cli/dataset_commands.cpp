@@ -83,7 +83,7 @@ public:
         plan_.add_to(cmd, false);
         cmd->add_option("--tile-size", options_.tile_size, "tile edge in pixels (default 64)")
             ->check(CLI::Range(1, 4096));
-        cmd->add_option("--seed", options_.seed, "random seed (default 1)");
+        add_seed_option(cmd, options_.seed, "random seed (default 1)");
         cmd->add_option("--out", out_, "dataset file to write (.exr)")->required();
         cmd->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         pitch_.add_to(cmd, " (sets the tile's size to tile px x pitch)");
@@ -129,7 +129,7 @@ public:
         auto* wv = cmd->add_option("--wv", wv_, "camera direction THETA,PHI (degrees)")->needs(wi);
         wi->needs(wv);
         cmd->add_option("--uv", uv_, "tile position U,V in [0,1), wrapping (default 0.5,0.5)");
-        cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
+        add_seed_option(cmd, seed_, "seed for synth:NAME (default 1)");
         cmd->add_option("--threads", threads_, "threads for batch queries (0: all cores)")
             ->check(CLI::Range(0, 4096));
         specular_.add_to(cmd);
@@ -204,6 +204,8 @@ private:
                 if (!std::isfinite(x))
                     return fail(
                         "standard input: query " + std::to_string(k + 1) + " holds a non-finite value", 2);
+            if (!direction_in_range(q[0], q[1]) || !direction_in_range(q[2], q[3]))
+                return fail("standard input: query " + std::to_string(k + 1) + ": " + kDirectionRange, 2);
             queries[k] = {direction_deg(q[0], q[1]), direction_deg(q[2], q[3]), q[4], q[5]};
         }
         return 0;
@@ -222,6 +224,10 @@ private:
             if (!(in >> ti >> pi >> tv >> pv >> u >> v) || (in >> extra))
                 return fail("standard input line " + std::to_string(number) +
                                 ": expected 'theta_i phi_i theta_v phi_v u v', got '" + line + "'",
+                            2);
+            if (!direction_in_range(ti, pi) || !direction_in_range(tv, pv))
+                return fail("standard input line " + std::to_string(number) + ": " + kDirectionRange +
+                                ", got '" + line + "'",
                             2);
             queries.push_back({direction_deg(ti, pi), direction_deg(tv, pv), u, v});
         }
@@ -303,7 +309,7 @@ public:
             app.add_subcommand("fit-specular", "fit the BTF specular fix's lobe and store it in a copy");
         cmd->add_option("dataset", dataset_, "BTF dataset file")->required();
         cmd->add_option("--against", against_, "synth:NAME: fit against the exact model (default: the data)");
-        cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
+        add_seed_option(cmd, seed_, "seed for synth:NAME (default 1)");
         cmd->add_option("--out", out_, "dataset file to write")->required();
         cmd->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat dataset");
         return cmd;
@@ -349,7 +355,7 @@ public:
         cmd->add_option("dataset", dataset_, "dataset file, or synth:NAME")->required();
         cmd->add_option("--out", out_, "PNG file to write")->required();
         cmd->add_option("--size", size_, "edge in pixels (default 128)")->check(CLI::Range(8, 2048));
-        cmd->add_option("--seed", seed_, "seed for synth:NAME (default 1)");
+        add_seed_option(cmd, seed_, "seed for synth:NAME (default 1)");
         cmd->add_flag("--overwrite", overwrite_, "replace --out even where it is not an ecoat thumbnail");
         return cmd;
     }

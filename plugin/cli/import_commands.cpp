@@ -318,7 +318,7 @@ public:
             "simulate-capture", "a virtual gonioreflectometer: photographs of a preset and captures.csv");
         c->add_option("--preset", preset_, OIIO::Strutil::join(coating_preset_names(), ", "))->required();
         model_.add_to(c);
-        c->add_option("--seed", seed_, "random seed of the model and the noise (default 1)");
+        add_seed_option(c, seed_, "random seed of the model and the noise (default 1)");
         plan_.add_to(c, false, " (default bivariate-isotropic)");
         c->add_option("--camera", camera_, "camera size WxH, px (default 256x192)");
         c->add_option("--format", format_, "png or jpg (8-bit sRGB with noise) or exr (linear half float)")

@@ -142,15 +142,23 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
     return std::make_pair(a, b);
 }
 
+CLI::Option* add_seed_option(CLI::App* cmd, std::uint64_t& seed, const std::string& help)
+{
+    return cmd->add_option("--seed", seed, help)->check(CLI::NonNegativeNumber);
+}
+
+bool direction_in_range(double theta, double phi)
+{
+    return theta >= 0.0 && theta <= 180.0 && std::abs(phi) <= 360.0;
+}
+
 Result<std::pair<double, double>> parse_direction(const std::string& text, const std::string& option)
 {
     using R = Result<std::pair<double, double>>;
     auto d = parse_pair(text, option);
     if (!d) return d;
-    if (!(d->first >= 0.0 && d->first <= 180.0) || !(std::abs(d->second) <= 360.0))
-        return R::invalid("option " + option +
-                          ": a direction is THETA in 0..180 and PHI in -360..360 degrees, got '" + text +
-                          "'");
+    if (!direction_in_range(d->first, d->second))
+        return R::invalid("option " + option + ": " + kDirectionRange + ", got '" + text + "'");
     return d;
 }
 

@@ -69,4 +69,12 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
 /// -360..360; the message names `option`.
 Result<std::pair<double, double>> parse_direction(const std::string& text, const std::string& option);
 
+/// `--seed`, an unsigned integer (a negative one refused, not wrapped round).
+CLI::Option* add_seed_option(CLI::App* cmd, std::uint64_t& seed, const std::string& help);
+
+/// Whether THETA, PHI (degrees) is a direction lookup takes (THETA in 0..180,
+/// PHI in -360..360), for the options and the queries on standard input alike.
+bool direction_in_range(double theta, double phi);
+inline constexpr const char* kDirectionRange = "a direction is THETA in 0..180 and PHI in -360..360 degrees";
+
 }  // namespace ecoat::cli

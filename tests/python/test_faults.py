@@ -563,6 +563,10 @@ def test_pack_refuses_the_current_folder(inputs, tmp_path):
         ("simulate-capture --preset vmp --camera 48x36 --light-distance 1e300 --out c", "distances"),
         ("simulate-capture --preset vmp --camera 0x0 --out c", "camera size"),
         ("simulate-capture --preset vmp --camera 48x36 --exposure-jitter 1e9 --out c", "--exposure-jitter"),
+        # A negative seed (before: wrapped round to 2^64 - 1 and taken).
+        ("lookup --dataset synth:vmp --wi 30,0 --wv 30,180 --seed -1", "--seed"),
+        ("synth --preset vmp --seed -1 --out x.exr", "--seed"),
+        ("simulate-capture --preset vmp --camera 48x36 --seed -1 --out c", "--seed"),
     ],
 )
 def test_non_finite_and_out_of_range_numbers_are_refused_by_name(args, option, tmp_path):
@@ -581,6 +585,17 @@ def test_an_empty_wi_is_refused(tmp_path):
         timeout=60,
     )
     assert r.returncode == 2 and "--wi" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["text", "binary"])
+@pytest.mark.parametrize("query", [(300, 0, 30, 180), (30, 0, 30, 1e300), (-5, 0, 30, 0)])
+def test_lookup_queries_on_stdin_are_held_to_the_options_range(binary, query):
+    """A query on standard input is a direction as --wi and --wv are (before:
+    300 degrees or 1e300 printed 0 0 0 and exit 0)."""
+    args = [str(ECOAT), "lookup", "--dataset", "synth:vmp", *(["--binary"] if binary else [])]
+    data = struct.pack("<6d", *query, 0.5, 0.5) if binary else " ".join(map(str, (*query, 0.5, 0.5))) + "\n"
+    r = subprocess.run(args, input=data if binary else data.encode(), capture_output=True, timeout=60)
+    assert r.returncode == 2 and b"THETA in 0..180" in r.stderr, r.stderr
 
 
 # ---- Inputs that are not files ----------------------------------------------------------
