@@ -121,6 +121,35 @@ def test_a_coated_file_opens_right_in_any_order(scene, tmp_path, monkeypatch, me
     assert np.array_equal(before, after), "the reopened file renders otherwise (magenta?)"
 
 
+def test_a_missing_packs_rebuild_shows_its_progress(scene, tmp_path, monkeypatch, metallic_dataset):
+    """While a reopened file's missing pack is made in the background, the
+    timer puts its progress in the status bar (the dataset's name and a
+    percentage) and keeps polling; once it is done it says so and stops. (The
+    status bar itself needs a window: the text is caught where it is set.)"""
+    import re
+    import shutil
+    from pathlib import Path
+
+    from ecoat import handlers
+
+    _, mat = _coated_plane(scene, metallic_dataset)
+    blend = tmp_path / "handed-off.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    old_pack = Path(mat.node_tree.nodes["ecoat_coating"].inputs["atlas0"].default_value).parent
+    shutil.move(str(old_pack), str(tmp_path / "pack-gone"))
+    monkeypatch.setenv("ECOAT_CACHE_DIR", str(tmp_path / "other-machine-cache"))
+    shown: list[str | None] = []
+    monkeypatch.setattr(handlers, "_status", shown.append)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    assert material.rebuilding()
+    assert handlers._poll() == handlers.POLL_SECONDS
+    said = rf"ecoat: packing the coatings again: {re.escape(metallic_dataset.name)} \d+%"
+    assert shown and re.fullmatch(said, shown[-1]), shown
+    material.finish_rebuilds(wait=True)
+    assert handlers._poll() is None  # nothing left: the timer stops
+    assert shown[-1] is None and not material.rebuilding()  # and the status bar is cleared
+
+
 @pytest.mark.parametrize(
     ("shape", "warned"),
     [("square plane", False), ("plane scaled 2:1", True), ("uv sphere", True), ("default cube", False)],
