@@ -159,6 +159,34 @@ std::mutex& registry_mutex()
     return m;
 }
 
+// The staging folders this process is building (make_temporary_folder), by
+// absolute path: a file written inside one is made durable with the whole
+// folder (one syncfs in place_folder), not one fsync of it and its folder
+// each (simulate-capture writes 6,561 photos).
+std::set<std::string>& staging()
+{
+    static std::set<std::string> s;
+    return s;
+}
+
+std::string absolute_of(const fs::path& p)
+{
+    std::error_code ec;
+    const fs::path a = fs::absolute(p, ec);
+    return (ec ? p : a).lexically_normal().string();
+}
+
+bool in_staging_folder(const std::string& folder)
+{
+    std::lock_guard<std::mutex> lock(registry_mutex());
+    if (staging().empty()) return false;
+    for (fs::path p = absolute_of(folder); !p.empty(); p = p.parent_path()) {
+        if (staging().count(p.string())) return true;
+        if (p == p.parent_path()) break;
+    }
+    return false;
+}
+
 std::set<std::string>& registry()
 {
     static std::set<std::string> r;
@@ -213,6 +241,7 @@ void unregister_temporary(const fs::path& path)
 {
     std::lock_guard<std::mutex> lock(registry_mutex());
     registry().erase(path.string());
+    staging().erase(absolute_of(path));
 }
 
 bool stop_requested()
@@ -287,7 +316,11 @@ Result<fs::path> make_temporary_folder(const fs::path& target)
                     err = errno ? errno : ENOSPC;
                 if (::close(fd) != 0 && !err) err = errno;
             }
-            if (!err) return dir;
+            if (!err) {
+                std::lock_guard<std::mutex> lock(registry_mutex());
+                staging().insert(absolute_of(dir));
+                return dir;
+            }
             unregister_temporary(dir);
             remove_path(dir.string());
             return R::failure("cannot write '" + target.string() + "': " + errno_text(err));
@@ -304,6 +337,14 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
     std::error_code ec;
     const std::string failed = "cannot move the result into '" + target.string() + "': ";
     const std::string stopped = failed + "stopped";
+    // Everything written inside the staging folder, durable at once (its
+    // files skipped their own fsyncs); a late write error shows here.
+    if (const int fd = ::open(built.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); fd >= 0) {
+        const int synced = ::syncfs(fd);
+        const int e = errno;
+        ::close(fd);
+        if (synced != 0) return Status::failure(failed + errno_text(e));
+    }
     fs::remove(built / kStagingMarker, ec);
     const fs::file_status st = fs::symlink_status(target, ec);
     if (!fs::exists(st)) {
@@ -372,8 +413,9 @@ namespace {
 
 // Renames the whole temporary `named` over `target` unless the process is
 // told to stop (then the signal thread removes `named`), and makes the
-// rename durable.
-Status rename_into_place(const std::string& named, const std::string& target)
+// rename durable (unless `durable` is false: inside a staging folder, which
+// place_folder makes durable as a whole).
+Status rename_into_place(const std::string& named, const std::string& target, bool durable)
 {
     int e = 0;
     if (!unless_stopped([&](auto& reg) {
@@ -388,6 +430,7 @@ Status rename_into_place(const std::string& named, const std::string& target)
         if (fs::is_directory(target, ec)) return Status::failure("it is a folder");
         return Status::failure(errno_text(e));
     }
+    if (!durable) return {};
     const fs::path folder =
         fs::path(target).parent_path().empty() ? fs::path(".") : fs::path(target).parent_path();
     const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
@@ -431,7 +474,10 @@ Result<AtomicFile> AtomicFile::open(const std::string& target)
     if (p.filename().empty() || p.filename() == "." || p.filename() == "..")
         return R::failure("cannot write '" + target + "': not a file name");
     s->folder = p.parent_path().empty() ? std::string(".") : p.parent_path().string();
-    remove_stale_temporaries(p);  // what a killed writer of the same target left
+    // What a killed writer of the same target left (not in a staging folder
+    // of this process, which is new: listing it for each of its files made
+    // simulate-capture quadratic in its photos).
+    if (!in_staging_folder(s->folder)) remove_stale_temporaries(p);
     s->fd = ::open(s->folder.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, file_mode());
     if (s->fd < 0 && (errno == EOPNOTSUPP || errno == EISDIR || errno == EINVAL)) {
         // No unnamed files here: a unique name, removed on failure.
@@ -513,7 +559,8 @@ Status AtomicFile::commit()
         fail(why);
         return Status::failure(s.error);
     };
-    if (::fsync(s.fd) != 0) return failed(errno_text(errno));
+    const bool staged = in_staging_folder(s.folder);
+    if (!staged && ::fsync(s.fd) != 0) return failed(errno_text(errno));
     if (s.named.empty()) {
         // Name the unnamed file, under a unique temporary name first: linkat
         // cannot replace the target.
@@ -546,7 +593,7 @@ Status AtomicFile::commit()
         s.committed = true;
         return {};
     }
-    if (Status st = rename_into_place(s.named, s.target); !st) return failed(st.error());
+    if (Status st = rename_into_place(s.named, s.target, !staged); !st) return failed(st.error());
     s.committed = true;
     return {};
 }
@@ -603,7 +650,7 @@ Status CommitTogether::commit()
     for (size_t k = 0; k < targets_.size(); ++k)
         if (ready_[k].empty()) return Status::failure("cannot write '" + targets_[k] + "': not written");
     for (size_t k = 0; k < targets_.size(); ++k) {
-        if (Status st = rename_into_place(ready_[k], targets_[k]); !st)
+        if (Status st = rename_into_place(ready_[k], targets_[k], true); !st)
             return Status::failure("cannot write '" + targets_[k] + "': " + st.error());
         ready_[k].clear();
     }
