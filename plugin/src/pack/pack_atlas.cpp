@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "core/texture_file.h"
@@ -264,6 +265,34 @@ void finish_levels(PageLevels& page, float average[3])
 
 }  // namespace
 
+namespace {
+
+// A task on a thread of its own, joined before the next one starts and at the
+// latest when it goes out of scope, so that a failure returns only once it
+// has ended.
+class Background {
+public:
+    Background() = default;
+    Background(const Background&) = delete;
+    Background& operator=(const Background&) = delete;
+    ~Background() { wait(); }
+    template <typename F>
+    void start(F&& task)
+    {
+        wait();
+        thread_ = std::thread(std::forward<F>(task));
+    }
+    void wait()
+    {
+        if (thread_.joinable()) thread_.join();
+    }
+
+private:
+    std::thread thread_;
+};
+
+}  // namespace
+
 Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots, const TileSource& load,
                                              const TileVisitor& visit, PackFolder& folder)
 {
@@ -272,10 +301,24 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
     const size_t values = size_t(atlas.tile_width) * size_t(atlas.tile_height) * 3;
     Progress progress("packing", pl.pages);
     std::vector<std::string> names;
-    std::vector<float> tiles;
+    auto first_of = [&](int p) { return p * pl.slots_per_page; };
+    auto count_of = [&](int p) { return std::min(pl.slots_per_page, slots - first_of(p)); };
+    // Page p is made and written while, each on a thread of its own, the
+    // next page's tiles are read and the file of the page before is read
+    // back for its record: the reading and the hashing, one core's work
+    // each, overlap the rest instead of keeping the other core idle. Two
+    // pages of tiles are held at most.
+    std::vector<float> tiles, next;
+    Status loaded, recorded;
+    Background reader, recorder;  // after what they use: they end first
+    auto read = [&](int p) { reader.start([&, p] { loaded = load(first_of(p), count_of(p), next); }); };
+    if (pl.pages > 0) read(0);
     for (int p = 0; p < pl.pages; ++p) {
-        const int first = p * pl.slots_per_page, count = std::min(pl.slots_per_page, slots - first);
-        if (Status st = load(first, count, tiles); !st) return R::failure(st.error());
+        reader.wait();
+        if (!loaded) return R::failure(loaded.error());
+        tiles.swap(next);
+        if (p + 1 < pl.pages) read(p + 1);
+        const int first = first_of(p), count = count_of(p);
         PageLevels page = page_levels(atlas);
         OIIO::parallel_for(0, count,
                            [&](int k) { place_tile(atlas, k, tiles.data() + size_t(k) * values, page); });
@@ -290,10 +333,14 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
         const Status written = write_texture_levels(page.levels, average, folder.path(name));
         gather.join();
         if (!written) return R::failure(folder.failed(written).error());
-        if (Status st = folder.record(name); !st) return R::failure(st.error());
+        recorder.wait();
+        if (!recorded) return R::failure(recorded.error());
+        recorder.start([&, name] { recorded = folder.record(name); });
         names.push_back(name);
         progress.step(p + 1);
     }
+    recorder.wait();
+    if (!recorded) return R::failure(recorded.error());
     return names;
 }
 
