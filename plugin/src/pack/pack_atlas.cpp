@@ -303,44 +303,58 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
     std::vector<std::string> names;
     auto first_of = [&](int p) { return p * pl.slots_per_page; };
     auto count_of = [&](int p) { return std::min(pl.slots_per_page, slots - first_of(p)); };
-    // Page p is made and written while, each on a thread of its own, the
-    // next page's tiles are read and the file of the page before is read
-    // back for its record: the reading and the hashing, one core's work
-    // each, overlap the rest instead of keeping the other core idle. Two
-    // pages of tiles are held at most.
+    // A pipeline of pages, each stage on a thread of its own: while page p's
+    // tiles are framed into its levels, page p+1's tiles are read, page p-1's
+    // statistics are gathered (in slot order) and page p-1 is compressed,
+    // written and read back for its record. The reading, the gathering and
+    // the hashing are one core's work each, and the writing leaves a core
+    // idle between its levels: overlapped, both cores stay busy. Two pages
+    // of tiles and two pages of levels are held, each reused for every other
+    // page rather than made afresh.
     std::vector<float> tiles, next;
-    Status loaded, recorded;
-    Background reader, recorder;  // after what they use: they end first
+    PageLevels page, writing;
+    Status loaded, written;
+    Background reader, gatherer, writer;  // after what they use: they end first
     auto read = [&](int p) { reader.start([&, p] { loaded = load(first_of(p), count_of(p), next); }); };
     if (pl.pages > 0) read(0);
     for (int p = 0; p < pl.pages; ++p) {
         reader.wait();
-        if (!loaded) return R::failure(loaded.error());
+        if (!loaded) {
+            writer.wait();  // the earlier page's failure first, as in page order
+            return R::failure(!written ? written.error() : loaded.error());
+        }
+        gatherer.wait();  // page p-1's tiles are free for page p+1's
         tiles.swap(next);
         if (p + 1 < pl.pages) read(p + 1);
         const int first = first_of(p), count = count_of(p);
-        PageLevels page = page_levels(atlas);
+        if (page.levels.empty()) {
+            page = page_levels(atlas);
+        } else if (count < pl.slots_per_page) {  // the empty cells of a last page are black
+            for (HalfImage& level : page.levels) std::fill(level.texels.begin(), level.texels.end(), std::uint16_t{0});
+            std::fill(page.last_tiled.texels.begin(), page.last_tiled.texels.end(), 0.f);
+        }
         OIIO::parallel_for(0, count,
                            [&](int k) { place_tile(atlas, k, tiles.data() + size_t(k) * values, page); });
-        // The statistics gather from the tiles, in slot order, while the
-        // page is compressed and written.
-        std::thread gather([&] {
+        gatherer.start([&, first, count] {
             for (int k = 0; k < count; ++k) visit(first + k, tiles.data() + size_t(k) * values);
         });
-        float average[3];
-        finish_levels(page, average);
+        writer.wait();
+        if (!written) return R::failure(written.error());
+        if (p > 0) progress.step(p);
+        std::swap(page, writing);
         std::string name = kAtlasPrefix + std::to_string(p) + kAtlasSuffix;
-        const Status written = write_texture_levels(page.levels, average, folder.path(name));
-        gather.join();
-        if (!written) return R::failure(folder.failed(written).error());
-        recorder.wait();
-        if (!recorded) return R::failure(recorded.error());
-        recorder.start([&, name] { recorded = folder.record(name); });
         names.push_back(name);
-        progress.step(p + 1);
+        writer.start([&, name] {
+            float average[3];
+            finish_levels(writing, average);
+            written = write_texture_levels(writing.levels, average, folder.path(name));
+            written = !written ? folder.failed(written) : folder.record(name);
+        });
     }
-    recorder.wait();
-    if (!recorded) return R::failure(recorded.error());
+    gatherer.wait();
+    writer.wait();
+    if (!written) return R::failure(written.error());
+    progress.step(pl.pages);
     return names;
 }
 
