@@ -47,7 +47,11 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     auto pages = write_atlas(*atlas, slots, load, gather, folder);
     if (!pages) return Status::failure(pages.error());
 
-    if (Status st = write_tables(layout, lobe, means, folder); !st) return st;
+    // The tables are written on a thread of their own while the closures and
+    // the flakes are fitted, which do not touch the folder.
+    Status tables;
+    Background tabler;
+    tabler.start([&] { tables = write_tables(layout, lobe, means, folder); });
 
     // Cycles' own closures fitted to each image's lower envelope: the
     // shader's emission adds what they miss (never negative where the data is
@@ -55,6 +59,8 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
     const ClosureFit fit = fit_base(layout, lows, options);
     log_info(closure_fit_summary(fit));
     const NativeFit flakes = native.finish(fit, lows);
+    tabler.wait();
+    if (!tables) return tables;
     auto native_inputs = write_native(flakes, folder);
     if (!native_inputs) return Status::failure(native_inputs.error());
 

@@ -265,34 +265,6 @@ void finish_levels(PageLevels& page, float average[3])
 
 }  // namespace
 
-namespace {
-
-// A task on a thread of its own, joined before the next one starts and at the
-// latest when it goes out of scope, so that a failure returns only once it
-// has ended.
-class Background {
-public:
-    Background() = default;
-    Background(const Background&) = delete;
-    Background& operator=(const Background&) = delete;
-    ~Background() { wait(); }
-    template <typename F>
-    void start(F&& task)
-    {
-        wait();
-        thread_ = std::thread(std::forward<F>(task));
-    }
-    void wait()
-    {
-        if (thread_.joinable()) thread_.join();
-    }
-
-private:
-    std::thread thread_;
-};
-
-}  // namespace
-
 Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots, const TileSource& load,
                                              const TileVisitor& visit, PackFolder& folder)
 {

@@ -16,6 +16,8 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include "ecoat/closure_fit.h"
@@ -25,6 +27,32 @@
 #include "ecoat/result.h"
 
 namespace ecoat::pack {
+
+// ---- Threads --------------------------------------------------------------
+
+// A task on a thread of its own, joined before the next one starts and at the
+// latest when it goes out of scope, so that a failure returns only once it
+// has ended.
+class Background {
+public:
+    Background() = default;
+    Background(const Background&) = delete;
+    Background& operator=(const Background&) = delete;
+    ~Background() { wait(); }
+    template <typename F>
+    void start(F&& task)
+    {
+        wait();
+        thread_ = std::thread(std::forward<F>(task));
+    }
+    void wait()
+    {
+        if (thread_.joinable()) thread_.join();
+    }
+
+private:
+    std::thread thread_;
+};
 
 // ---- The folder (pack_folder.cpp) ------------------------------------------
 
