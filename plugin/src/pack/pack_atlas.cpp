@@ -302,7 +302,8 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
         if (page.levels.empty()) {
             page = page_levels(atlas);
         } else if (count < pl.slots_per_page) {  // the empty cells of a last page are black
-            for (HalfImage& level : page.levels) std::fill(level.texels.begin(), level.texels.end(), std::uint16_t{0});
+            for (HalfImage& level : page.levels)
+                std::fill(level.texels.begin(), level.texels.end(), std::uint16_t{0});
             std::fill(page.last_tiled.texels.begin(), page.last_tiled.texels.end(), 0.f);
         }
         OIIO::parallel_for(0, count,
