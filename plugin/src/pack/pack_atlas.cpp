@@ -279,8 +279,8 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
     // tiles are framed into its levels, page p+1's tiles are read, page p-1's
     // statistics are gathered (in slot order) and page p-1 is compressed,
     // written and read back for its record. The reading, the gathering and
-    // the hashing are one core's work each, and the writing leaves a core
-    // idle between its levels: overlapped, both cores stay busy. Two pages
+    // the hashing each run on one core: overlapped with the framing and the
+    // writing instead of in turn with them, they keep every core busy. Two pages
     // of tiles and two pages of levels are held, each reused for every other
     // page rather than made afresh.
     std::vector<float> tiles, next;
