@@ -276,13 +276,14 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
     auto first_of = [&](int p) { return p * pl.slots_per_page; };
     auto count_of = [&](int p) { return std::min(pl.slots_per_page, slots - first_of(p)); };
     // A pipeline of pages, each stage on a thread of its own: while page p's
-    // tiles are framed into its levels, page p+1's tiles are read, page p-1's
-    // statistics are gathered (in slot order) and page p-1 is compressed,
-    // written and read back for its record. The reading, the gathering and
-    // the hashing each run on one core: overlapped with the framing and the
-    // writing instead of in turn with them, they keep every core busy. Two pages
-    // of tiles and two pages of levels are held, each reused for every other
-    // page rather than made afresh.
+    // tiles are framed into its levels, page p+1's tiles are read and page
+    // p-1 is compressed, written and read back for its record; then page p's
+    // statistics are gathered (in slot order) while it goes to the writer.
+    // The reading, the gathering and the hashing each run on one core:
+    // overlapped with the framing and the writing instead of in turn with
+    // them, they keep every core busy. Two pages of tiles and two pages of
+    // levels are held, each reused for every other page rather than made
+    // afresh.
     std::vector<float> tiles, next;
     PageLevels page, writing;
     Status loaded, written;
