@@ -15,6 +15,7 @@ stranger's look-alike, and either side removes the other's stale ones.
 
 from __future__ import annotations
 
+import glob
 import os
 import secrets
 import struct
@@ -119,17 +120,13 @@ def remove_stale_partials(targets: Iterable[Path]) -> None:
 
     for target in targets:
         target = Path(target)
-        for tmp in target.parent.glob(f".{_glob_escape(target.name)}{TEMP_TAG}*"):
+        for tmp in target.parent.glob(f".{glob.escape(target.name)}{TEMP_TAG}*"):
             parsed = _parse(tmp)
             if parsed and parsed[0] == target.name and is_stale(tmp):
                 if tmp.is_dir():
                     shutil.rmtree(tmp, ignore_errors=True)
                 else:
                     tmp.unlink(missing_ok=True)
-
-
-def _glob_escape(name: str) -> str:
-    return "".join(f"[{c}]" if c in "*?[" else c for c in name)
 
 
 def write_text(path: Path, text: str) -> None:

@@ -31,6 +31,9 @@ std::string errno_text(int e)
     return std::strerror(e);
 }
 
+// The characters of a temporary's random part and its check.
+constexpr const char kAlphabet[] = "abcdefghijklmnopqrstuvwxyz0123456789";
+
 // A random suffix: unique enough with the pid beside it, and retried on a clash.
 std::string random_suffix()
 {
@@ -39,9 +42,8 @@ std::string random_suffix()
     std::mt19937_64 rng((std::uint64_t(rd()) << 32) ^ std::uint64_t(rd()) ^
                         std::uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()) ^
                         (std::uint64_t(counter.fetch_add(1)) << 48));
-    static const char alphabet[] = "abcdefghijklmnopqrstuvwxyz0123456789";
-    std::string s(8, 'x');
-    for (char& c : s) c = alphabet[rng() % (sizeof alphabet - 1)];
+    std::string s(4, 'x');
+    for (char& c : s) c = kAlphabet[rng() % (sizeof kAlphabet - 1)];
     return s;
 }
 
@@ -55,8 +57,6 @@ mode_t file_mode()
 }  // namespace
 
 namespace {
-
-constexpr const char kAlphabet[] = "abcdefghijklmnopqrstuvwxyz0123456789";
 
 // The four characters that check a temporary's name: FNV-1a over the
 // target's name, the pid and the random part, in base 36. A look-alike
@@ -110,7 +110,7 @@ std::string temporary_name_for(const std::string& target, long pid)
     std::string name = p.filename().string();
     if (name.empty() || name == "." || name == "..") name = "out";
     const std::string id = std::to_string(pid < 0 ? long(::getpid()) : pid);
-    const std::string random = random_suffix().substr(0, 4);
+    const std::string random = random_suffix();
     return (p.parent_path() / ("." + name + kTempTag + id + "-" + random + name_check(name, id, random)))
         .string();
 }
