@@ -2,6 +2,7 @@ add_library(ecoat_core STATIC
   # core/: files written whole, logging, textures
   src/core/atomic_file.cpp
   src/core/log.cpp
+  src/core/text.cpp
   src/core/texture_file.cpp
   # capture/: photographs in: tables, markers, tiles, calibration, simulated captures, MERL and UTIA
   src/capture/calibrate.cpp

@@ -18,6 +18,7 @@ from __future__ import annotations
 import glob
 import os
 import secrets
+import stat
 import struct
 import zlib
 from collections.abc import Iterable, Iterator
@@ -87,23 +88,45 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _started(pid: int) -> float | None:
+    """When process `pid` started (seconds since the epoch), or None where
+    /proc cannot tell: field 22 of /proc/PID/stat (clock ticks after boot)
+    plus /proc/stat's btime."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text(errors="replace")
+        ticks = float(fields[fields.rindex(")") + 1 :].split()[19])  # the name may hold spaces
+        lines = Path("/proc/stat").read_text().splitlines()
+        boot = next(float(line.split()[1]) for line in lines if line.startswith("btime "))
+        return boot + ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, StopIteration):
+        return None
+
+
 def is_stale(tmp: Path) -> bool:
     """Whether `tmp` is a temporary ecoat made (its name checks) whose writer
     is gone, this user's, and a regular file or a folder with ecoat's
-    staging marker: what may be removed. A stranger's file never is."""
+    staging marker: what may be removed. A stranger's file never is. A
+    writer's pid taken by a process that started after the temporary was
+    last written (a pid reused) counts as gone, as in atomic_file.cpp."""
     parsed = _parse(tmp)
-    if parsed is None or parsed[1] == os.getpid() or _alive(parsed[1]):
+    if parsed is None or parsed[1] == os.getpid():
         return False
     try:
         st = tmp.lstat()
         if st.st_uid != os.geteuid():
             return False
-        if tmp.is_dir() and not tmp.is_symlink():
-            marker = (tmp / STAGING_MARKER).lstat()
-            return marker.st_uid == os.geteuid() and (tmp / STAGING_MARKER).is_file()
-        return tmp.is_file() and not tmp.is_symlink()
+        if stat.S_ISDIR(st.st_mode):
+            st = (tmp / STAGING_MARKER).lstat()
+            if st.st_uid != os.geteuid() or not stat.S_ISREG(st.st_mode):
+                return False
+        elif not stat.S_ISREG(st.st_mode):
+            return False
     except OSError:
         return False
+    if not _alive(parsed[1]):
+        return True
+    started = _started(parsed[1])
+    return started is not None and started > st.st_mtime + 2.0
 
 
 def own_partials(folder: Path) -> Iterator[Path]:

@@ -19,6 +19,7 @@
 #include "command.h"
 #include "ecoat/atomic_file.h"
 #include "ecoat/log.h"
+#include "ecoat/text.h"
 
 namespace {
 
@@ -47,37 +48,6 @@ void handle_signals()
     }).detach();
 }
 
-// Where `text` is not UTF-8: the text with each stray byte shown as \xNN
-// (so that the message itself can be printed and logged); else empty.
-std::string not_utf8(const std::string& text)
-{
-    std::string shown;
-    bool bad = false;
-    for (size_t k = 0; k < text.size();) {
-        const auto c = static_cast<unsigned char>(text[k]);
-        const size_t n = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
-        bool ok = n > 0 && k + n <= text.size() && !(n == 2 && c < 0xc2) && c <= 0xf4;
-        for (size_t j = 1; ok && j < n; ++j) ok = (static_cast<unsigned char>(text[k + j]) & 0xc0) == 0x80;
-        if (ok && n > 2) {  // no overlong forms, no surrogates, nothing past U+10FFFF
-            const auto d = static_cast<unsigned char>(text[k + 1]);
-            ok = !(c == 0xe0 && d < 0xa0) && !(c == 0xed && d >= 0xa0) && !(c == 0xf0 && d < 0x90) &&
-                 !(c == 0xf4 && d > 0x8f);
-        }
-        if (ok) {
-            shown.append(text, k, n);
-            k += n;
-            continue;
-        }
-        static const char hex[] = "0123456789abcdef";
-        shown += "\\x";
-        shown += hex[c >> 4];
-        shown += hex[c & 15];
-        bad = true;
-        ++k;
-    }
-    return bad ? shown : std::string();
-}
-
 // Every value of every option and argument, once for all (numbers are parsed
 // by CLI11 or by the commands from text): never empty, UTF-8 (a file name
 // that is not would reach a manifest, a table or a message as bytes no
@@ -88,7 +58,7 @@ void check_values(CLI::App* app)
     static const CLI::Validator finite(
         [](std::string& value) -> std::string {
             if (value.empty()) return "an empty value";
-            if (const std::string shown = not_utf8(value); !shown.empty())
+            if (const std::string shown = ecoat::not_utf8(value); !shown.empty())
                 return "the name '" + shown + "' is not UTF-8 text; rename the file or folder";
             size_t start = 0;
             while (start <= value.size()) {

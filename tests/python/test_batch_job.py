@@ -9,6 +9,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -131,6 +132,28 @@ def test_a_temporary_is_this_processs_own_and_a_dead_ones_is_removed(tmp_path):
     outputs.remove_stale_partials([target])
     assert mine.exists() and not dead.exists() and other.exists() and lookalike.exists()
     assert list(outputs.own_partials(tmp_path)) == [mine]
+
+
+def test_a_temporary_whose_pid_was_reused_is_stale_and_a_live_writers_is_not(tmp_path):
+    """A pid taken again by a process that started after the temporary was
+    last written (a reboot, a wrapped pid counter) is not its writer: the
+    temporary is removed. A process older than the temporary may be its
+    writer: kept. atomic_file.cpp judges the same way."""
+    target = tmp_path / "scene_0001.exr"
+    later = subprocess.Popen(["sleep", "30"])
+    try:
+        reused = tmp_path / outputs.temporary_name(target.name, pid=later.pid)
+        reused.write_bytes(b"half a frame")
+        os.utime(reused, (time.time() - 60, time.time() - 60))  # written before `later` started
+        writing = tmp_path / outputs.temporary_name("scene_0002.exr", pid=later.pid)
+        writing.write_bytes(b"being written")  # written now, by a process 0 s old: maybe its own
+        os.utime(writing, (time.time() + 5, time.time() + 5))
+        assert outputs.is_stale(reused) and not outputs.is_stale(writing)
+        outputs.remove_stale_partials([target, tmp_path / "scene_0002.exr"])
+        assert not reused.exists() and writing.exists()
+    finally:
+        later.kill()
+        later.wait()
 
 
 def test_the_add_on_and_the_command_line_name_temporaries_alike(tmp_path):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import struct
 from pathlib import Path
@@ -56,7 +57,7 @@ def read_rows(table: Path) -> list[dict]:
 
 
 def write_rows(table: Path, rows: list[dict]) -> Path:
-    with table.open("w", newline="") as f:
+    with table.open("w", newline="", encoding="utf-8", errors="surrogateescape") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
         w.writeheader()
         w.writerows(rows)
@@ -183,6 +184,14 @@ def fits_no_plan(rows, folder):
         row["theta_v"], row["phi_v"] = str(3.1 + 0.43 * k % 70), str(29.3 * k % 360)
 
 
+def not_utf8_name(rows, folder):
+    """A photo whose name is not UTF-8 (Latin-1's é), named so in the table
+    too: it would reach the dataset's provenance and the messages as bytes."""
+    name = b"photos/caf\xe9.png"
+    os.rename(folder / rows[1]["file"], os.path.join(os.fsencode(folder), name))
+    rows[1]["file"] = os.fsdecode(name)
+
+
 def no_markers(rows, folder):
     r = run_ecoat(
         "synth", "--preset", "lambert", "--representation", "btf", "--tile-size", "1", "--out", str(folder / "x.exr")
@@ -215,6 +224,7 @@ BAD = [
     (same_pair_twice, "again.png", "row 84"),
     (fits_no_plan, "fit no plan", "the first photo off it is row"),
     (no_markers, "markers cannot be found", "row 7"),
+    (not_utf8_name, "'photos/caf\\xe9.png' is not UTF-8 text", "row 2"),
 ]
 
 

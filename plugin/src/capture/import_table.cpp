@@ -17,6 +17,7 @@
 #include "ecoat/angles.h"
 #include "ecoat/atomic_file.h"
 #include "ecoat/capture.h"
+#include "ecoat/text.h"
 
 namespace ecoat {
 namespace capture {
@@ -82,6 +83,9 @@ Status make_row(const Table& table, const Fields& f, Row& row)
     };
     const std::string* file = get("file");
     if (!file || trim(*file).empty()) return Status::failure(at + ": no file");
+    if (const std::string shown = not_utf8(trim(*file)); !shown.empty())
+        return Status::failure(at + ": the photo's name '" + shown +
+                               "' is not UTF-8 text; rename the photo and its row");
     fs::path p(trim(*file));
     if (p.is_relative()) p = fs::path(table.path).parent_path() / p;
     row.file = p.lexically_normal().string();

@@ -7,6 +7,7 @@
 #include "ecoat/closure_fit.h"
 #include "ecoat/log.h"
 #include "ecoat/native_fit.h"
+#include "ecoat/text.h"
 #include "pack/pack_pvt.h"
 
 namespace ecoat {
@@ -80,12 +81,9 @@ namespace {
 // by name, before any work.
 Status check_utf8(const std::string& path, const std::string& what)
 {
-    try {
-        (void)nlohmann::json(path).dump();
-    } catch (const nlohmann::json::exception&) {
-        return Status::failure("cannot pack " + what + " '" + path +
+    if (const std::string shown = not_utf8(path); !shown.empty())
+        return Status::failure("cannot pack " + what + " '" + shown +
                                "': the name is not valid UTF-8 (the manifest records it); rename it");
-    }
     return {};
 }
 
