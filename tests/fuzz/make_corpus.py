@@ -77,8 +77,15 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     )
     expect: dict[str, str] = {}
 
+    # Every edited copy is made by one oiiotool run (each copy read anew onto
+    # its stack, edited, written): about 70 processes' start-up (0.3 s each
+    # with Debian's OpenImageIO) became one. `-d` holds for every later
+    # output, so the copies of another pixel type go last; no file carries
+    # the whole command line (--nosoftwareattrib).
+    edits_queued: list[str] = []
+
     def attr(name: str, words: str, *edits: str, source: Path = base) -> None:
-        oiiotool(str(source), *edits, "-o", str(out / name))
+        edits_queued.extend(["-i", str(source), *edits, "-o", str(out / name)])
         expect[name] = words
 
     def setf(key: str, value: str) -> tuple[str, ...]:
@@ -160,7 +167,6 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     attr("btf-specular-k-negative.exr", "ecoat:specular_k", *setf("specular_k", "-1"), source=btf)
     attr("btf-specular-lacks-alpha.exr", "ecoat:specular_alpha", "--eraseattrib", "ecoat:specular_alpha", source=btf)
     # Pixels of the wrong kind.
-    attr("pixels-uint.exr", "uint", "-d", "uint32")
     attr("pixels-deep.exr", "deep", "--ch", "R,G,B,Z=0.5", "--deepen")
     attr("pixels-xyz.exr", "xyz", "--chnames", "X,Y,Z")
     attr("pixels-grey.exr", "channels", "--ch", "R")
@@ -169,6 +175,16 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     attr("pixels-negative.exr", "-", "--mulc", "-1")
     attr("pixels-inf.exr", "inf", "--mulc", "inf")
     attr("data-window-offset.exr", "data window", "--origin", "+5+5")
+    # Other formats under an .exr name, and another pixel type.
+    edits_queued.extend(["-i", str(base), "-o", str(out / "renamed.tif")])
+    edits_queued.extend(["-i", str(base), "-d", "uint32", "-o", str(out / "pixels-uint.exr")])
+    expect["pixels-uint.exr"] = "uint"
+    edits_queued.extend(["-i", str(base), "-d", "uint8", "-o", str(out / "renamed.png")])
+    oiiotool("--nosoftwareattrib", *edits_queued)
+    (out / "renamed.png").rename(out / "renamed-png.exr")
+    expect["renamed-png.exr"] = "png"
+    (out / "renamed.tif").rename(out / "renamed-tiff.exr")
+    expect["renamed-tiff.exr"] = "tiff"
 
     # Bytes: truncated, corrupt, replaced, renamed.
     data = base.read_bytes()
@@ -194,12 +210,6 @@ def make(ecoat: str, out: Path, fuzz_seeds: bool = False) -> dict[str, str]:
     for at in range(header_end, header_end + 8 * 5):  # the line offset table, pointed off the end
         offsets[at] = 0x7F
     raw("offset-table-off-end.exr", "", bytes(offsets))
-    oiiotool(str(base), "-d", "uint8", "-o", str(out / "renamed.png"))
-    (out / "renamed.png").rename(out / "renamed-png.exr")
-    expect["renamed-png.exr"] = "png"
-    oiiotool(str(base), "-o", str(out / "renamed.tif"))
-    (out / "renamed.tif").rename(out / "renamed-tiff.exr")
-    expect["renamed-tiff.exr"] = "tiff"
 
     # Headers that claim far more than the file holds: 83 tiles of 4096^2 px
     # in a few kilobytes (the data window and the tile size patched together).

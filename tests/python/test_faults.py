@@ -322,7 +322,7 @@ def test_a_killed_writers_staging_folder_is_removed_by_its_next_run(writer, clea
         assert entries(tmp_path) == {out.name, strangers.name}
 
 
-# An LD_PRELOAD shim that sends the process SIGTERM right after its Nth
+# An LD_PRELOAD shim that sends the process SIGTERM (or STOP_SIGNAL) right after its Nth
 # rename with RENAME_NOREPLACE (an entry moved into an empty --out folder),
 # and gives the signal thread time to act before the next one.
 STOP_AFTER_RENAME = r"""
@@ -337,7 +337,7 @@ int renameat2(int olddirfd, const char *oldpath, int newdirfd, const char *newpa
     int (*real)(int, const char *, int, const char *, unsigned int) = dlsym(RTLD_NEXT, "renameat2");
     int r = real(olddirfd, oldpath, newdirfd, newpath, flags);
     if (flags == 1 && ++calls == atoi(getenv("STOP_AFTER_RENAME"))) {
-        kill(getpid(), SIGTERM);
+        kill(getpid(), getenv("STOP_SIGNAL") ? atoi(getenv("STOP_SIGNAL")) : SIGTERM);
         usleep(300000);
     }
     return r;
@@ -353,6 +353,29 @@ def stop_after_rename(tmp_path_factory) -> Path:
     r = subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(folder / "shim.c"), "-ldl"], capture_output=True)
     assert r.returncode == 0, r.stderr
     return lib
+
+
+@pytest.mark.parametrize("writer", ["simulate-capture", "pack"])
+def test_a_folder_part_filled_by_a_sigkill_is_replaced_by_the_next_run(writer, inputs, tmp_path, stop_after_rename):
+    """SIGKILL after the second entry has been moved into the empty --out
+    folder: nothing can take them out again, but what is there is known as
+    ecoat's (the capture's marker goes in first; a pack's file names are
+    its own), so the next run replaces it, with no --overwrite, and leaves
+    nothing beside it. (Before: the capture folder was refused as a
+    stranger's.)"""
+    out = tmp_path / "given"
+    out.mkdir()
+    env = {**os.environ, "LD_PRELOAD": str(stop_after_rename), "STOP_AFTER_RENAME": "2", "STOP_SIGNAL": "9"}
+    r = subprocess.run(
+        [str(ECOAT), *args_of(writer, inputs, out)], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert r.returncode == -signal.SIGKILL, (r.returncode, r.stderr)
+    assert len(list(out.iterdir())) == 2, list(out.iterdir())  # part filled
+    r = subprocess.run([str(ECOAT), *args_of(writer, inputs, out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert entries(tmp_path) == {"given"}, entries(tmp_path)  # the killed run's staging folder removed
+    whole = "captures.csv" if writer == "simulate-capture" else "ecoat_pack.json"
+    assert (out / whole).is_file() and len(list(out.iterdir())) >= 3
 
 
 @pytest.mark.parametrize("writer", ["simulate-capture", "pack"])

@@ -95,8 +95,9 @@ def test_round_trip_of_a_flaky_coating_keeps_the_mean(tmp_path):
     """polychromatic through 320 x 240 linear EXR photos, the camera 20 m and
     the light 10 m away, the tile found by its markers and resampled to 8 px,
     against synth of the same preset with texels integrated as
-    densely as a camera's footprint (32 x 32 sub-points a tenth of a flake
-    apart), both read back by `ecoat lookup` at the texel centres. The
+    densely as a camera's footprint (24 x 24 sub-points 0.133 of a flake
+    apart: 3.2 flakes across, as 32 x 32 a tenth apart gave, at 0.44 of its
+    time and within 0.6 dB of it), both read back by `ecoat lookup` at the texel centres. The
     issue's bounds: each tile at >= 30 dB PSNR (its own peak), the mean BRDF
     within 2%."""
     cap = simulate(
@@ -116,7 +117,7 @@ def test_round_trip_of_a_flaky_coating_keeps_the_mean(tmp_path):
     ref = tmp_path / "ref.exr"
     r = run_ecoat(
         *"synth --preset polychromatic --representation bivariate-isotropic --tile-size 8".split(),
-        *"--param pixel_samples=32 --param sample_spacing=0.1 --out".split(),
+        *"--param pixel_samples=24 --param sample_spacing=0.1333 --out".split(),
         str(ref),
     )
     assert r.returncode == 0, r.stderr

@@ -139,9 +139,14 @@ bool stop_requested();
 /// with `target` atomically, `remove_old` then given the earlier folder (now
 /// at `built`'s name, no longer registered) to remove what ecoat wrote there.
 /// Once the process is told to stop, nothing is moved. The staging marker
-/// (make_temporary_folder) is removed first.
+/// (make_temporary_folder) is removed before anything is moved, or when
+/// filling, after the last. `first` (a name in `built`, may
+/// be empty) is moved in before the others: the output's own marker, so that
+/// a folder left part filled by a SIGKILL, which nothing can take out again,
+/// is still known as ecoat's and replaced by the next run.
 Status place_folder(const std::filesystem::path& built, const std::filesystem::path& target,
                     const std::string& last,
-                    const std::function<void(const std::filesystem::path&)>& remove_old);
+                    const std::function<void(const std::filesystem::path&)>& remove_old,
+                    const std::string& first = {});
 
 }  // namespace ecoat

@@ -463,7 +463,8 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     if (Status st = write_file_atomically((build / kCaptureMarker).string(), "ecoat simulate-capture\n"); !st)
         return named(st.error());
     if (Status st = capture_target(target, dir, o.overwrite); !st) return st;  // again: time has passed
-    if (Status st = place_folder(build, target, "captures.csv", remove_capture); !st) return st;
+    if (Status st = place_folder(build, target, "captures.csv", remove_capture, kCaptureMarker); !st)
+        return st;
     cleanup.keep = true;
     return {};
 }

@@ -332,7 +332,7 @@ Result<fs::path> make_temporary_folder(const fs::path& target)
 }
 
 Status place_folder(const fs::path& built, const fs::path& target, const std::string& last,
-                    const std::function<void(const fs::path&)>& remove_old)
+                    const std::function<void(const fs::path&)>& remove_old, const std::string& first)
 {
     std::error_code ec;
     const std::string failed = "cannot move the result into '" + target.string() + "': ";
@@ -345,9 +345,9 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
         ::close(fd);
         if (synced != 0) return Status::failure(failed + errno_text(e));
     }
-    fs::remove(built / kStagingMarker, ec);
     const fs::file_status st = fs::symlink_status(target, ec);
     if (!fs::exists(st)) {
+        fs::remove(built / kStagingMarker, ec);
         int e = 0;
         if (!unless_stopped([&](auto& reg) {
                 if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_NOREPLACE) != 0)
@@ -363,8 +363,13 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
         // Each entry moved in is registered until the last is there: a stop
         // takes them all out again, as a failure does below.
         std::vector<fs::path> entries, moved;
-        for (fs::directory_iterator it(built, ec), end; !ec && it != end; it.increment(ec))
-            if (it->path().filename() != last) entries.push_back(it->path());
+        if (!first.empty() && fs::exists(built / first, ec)) entries.push_back(built / first);
+        // The staging marker stays until the end: a SIGKILL meanwhile leaves
+        // the rest in a folder the next run knows as a stale one of ecoat's.
+        for (fs::directory_iterator it(built, ec), end; !ec && it != end; it.increment(ec)) {
+            const fs::path name = it->path().filename();
+            if (name != last && name != first && name != kStagingMarker) entries.push_back(it->path());
+        }
         if (!last.empty() && fs::exists(built / last, ec)) entries.push_back(built / last);
         std::string why;
         for (const auto& e : entries) {
@@ -393,9 +398,11 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
             return Status::failure(failed + why);
         }
         for (const auto& m : moved) unregister_temporary(m);
+        fs::remove(built / kStagingMarker, ec);
         fs::remove(built, ec);
         return {};
     }
+    fs::remove(built / kStagingMarker, ec);
     int e = 0;
     if (!unless_stopped([&](auto& reg) {
             if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0)
