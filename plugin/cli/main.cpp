@@ -38,12 +38,24 @@ void handle_signals()
     std::thread([] {
         int sig = 0;
         if (sigwait(&stops, &sig) != 0) return;
-        ecoat::remove_registered_temporaries();
-        ecoat::log_error(std::string("stopped by ") +
-                         (sig == SIGTERM  ? "SIGTERM"
-                          : sig == SIGINT ? "SIGINT"
-                                          : "SIGHUP") +
-                         "; the files being written were removed, the earlier ones left as they were");
+        const ecoat::StopReport report = ecoat::remove_registered_temporaries();
+        std::string said = std::string("stopped by ") + (sig == SIGTERM  ? "SIGTERM"
+                                                         : sig == SIGINT ? "SIGINT"
+                                                                         : "SIGHUP");
+        // What a stop leaves: each output is the new one (placed whole
+        // before it) or as it was, never half of either.
+        for (size_t k = 0; k < report.placed.size(); ++k)
+            said += (k ? ", '" : " after '") + report.placed[k] + "'";
+        if (!report.placed.empty())
+            said += report.placed.size() == 1 ? " had been written whole (it is the new one)"
+                                              : " had been written whole (they are the new ones)";
+        if (report.removed > 0 && !report.placed.empty())
+            said += "; what was being written or taken out of the earlier output was removed";
+        else if (report.removed > 0)
+            said += "; the files being written were removed, the earlier ones left as they were";
+        else if (report.placed.empty())
+            said += "; no file had been written";
+        ecoat::log_error(said);
         ::_exit(128 + sig);
     }).detach();
 }
@@ -130,7 +142,7 @@ int main(int argc, char** argv)
                 return code;
             }
     } catch (const std::exception& e) {
-        return cli::fail(std::string("unexpected failure: ") + e.what());
+        return cli::fail("unexpected failure: " + ecoat::error_text(e));
     }
     return 2;
 }

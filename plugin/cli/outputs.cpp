@@ -79,6 +79,8 @@ int check_output_file(const std::string& option, const std::string& out,
                         2);
     }
     if (S_ISDIR(o.st_mode)) return fail("cannot write '" + out + "': it is a folder");
+    if (!S_ISREG(o.st_mode))  // a device, a FIFO, a socket: never replaced by a file, even when told
+        return fail("cannot write '" + out + "': it is not a regular file (a device, a FIFO or a socket)");
     if (overwrite) return 0;
     if (!S_ISREG(o.st_mode) || !is_ours(out, kind))
         return fail("cannot write '" + out + "': it exists and is not " + std::string(name_of(kind)) +

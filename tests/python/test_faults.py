@@ -11,6 +11,7 @@ and no temporary left beside it.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import resource
 import signal
@@ -25,7 +26,7 @@ import pytest
 
 from ecoat import outputs
 
-from conftest import ECOAT, run_ecoat
+from conftest import ECOAT, ROOT, run_ecoat
 
 # ---- Inputs shared by the writers ---------------------------------------------
 
@@ -323,7 +324,8 @@ def test_a_killed_writers_staging_folder_is_removed_by_its_next_run(writer, clea
 
 
 # An LD_PRELOAD shim that sends the process SIGTERM (or STOP_SIGNAL) right after its Nth
-# rename with RENAME_NOREPLACE (an entry moved into an empty --out folder),
+# rename with RENAME_NOREPLACE (an entry moved into an empty --out folder; or
+# STOP_RENAME_FLAGS=2, RENAME_EXCHANGE: an earlier output swapped out),
 # and gives the signal thread time to act before the next one.
 STOP_AFTER_RENAME = r"""
 #define _GNU_SOURCE
@@ -336,7 +338,8 @@ int renameat2(int olddirfd, const char *oldpath, int newdirfd, const char *newpa
     static int calls = 0;
     int (*real)(int, const char *, int, const char *, unsigned int) = dlsym(RTLD_NEXT, "renameat2");
     int r = real(olddirfd, oldpath, newdirfd, newpath, flags);
-    if (flags == 1 && ++calls == atoi(getenv("STOP_AFTER_RENAME"))) {
+    unsigned want = getenv("STOP_RENAME_FLAGS") ? atoi(getenv("STOP_RENAME_FLAGS")) : 1;
+    if (flags == want && ++calls == atoi(getenv("STOP_AFTER_RENAME"))) {
         kill(getpid(), getenv("STOP_SIGNAL") ? atoi(getenv("STOP_SIGNAL")) : SIGTERM);
         usleep(300000);
     }
@@ -353,6 +356,50 @@ def stop_after_rename(tmp_path_factory) -> Path:
     r = subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(folder / "shim.c"), "-ldl"], capture_output=True)
     assert r.returncode == 0, r.stderr
     return lib
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+@pytest.mark.parametrize("writer", ["simulate-capture", "pack"])
+def test_a_stop_right_after_the_earlier_output_is_swapped_out(writer, sig, inputs, tmp_path, stop_after_rename):
+    """The signal comes right after the new folder has been exchanged with the
+    earlier one, while ecoat's files are taken out of the earlier one. SIGTERM:
+    exit 143 saying the output had been written whole (it is the new one, not
+    "left as it was"), the earlier folder removed, nothing beside it. SIGKILL:
+    the earlier folder is left, still marked as ecoat's, and the next run
+    removes it. (Before: "the earlier ones left as they were" while the new
+    one was in place, and the earlier folder, unmarked, left for ever.)"""
+    out, _ = make_old(writer, inputs, tmp_path)
+    env = {**os.environ, "LD_PRELOAD": str(stop_after_rename), "STOP_AFTER_RENAME": "1"}
+    env.update({"STOP_RENAME_FLAGS": "2", "STOP_SIGNAL": str(int(sig))})
+    r = subprocess.run(
+        [str(ECOAT), *args_of(writer, inputs, out)], capture_output=True, text=True, env=env, timeout=120
+    )
+    whole = "captures.csv" if writer == "simulate-capture" else "ecoat_pack.json"
+    assert (out / whole).is_file(), r.stderr
+    if sig == signal.SIGTERM:
+        assert r.returncode == 128 + signal.SIGTERM, (r.returncode, r.stderr)
+        assert f"'{out}' had been written whole" in r.stderr and "left as they were" not in r.stderr, r.stderr
+        assert entries(tmp_path) == {out.name}, entries(tmp_path)
+        return
+    assert r.returncode == -signal.SIGKILL, (r.returncode, r.stderr)
+    assert len(entries(tmp_path)) == 2, entries(tmp_path)  # the earlier folder, part emptied
+    r = run_limited(args_of(writer, inputs, out))
+    assert r.returncode == 0, r.stderr
+    assert entries(tmp_path) == {out.name}, entries(tmp_path)
+
+
+def test_a_manifest_listing_a_users_file_does_not_make_it_ecoats(inputs, tmp_path):
+    """A pack's manifest edited to list a user's README.md among its files:
+    the manifest is data, so the name, not ecoat's, makes the folder not a
+    pack, and the README stays. (Before: pack exited 0 and deleted it.)"""
+    out, _ = make_old("pack", inputs, tmp_path)
+    (out / "README.md").write_text("precious")
+    manifest = json.loads((out / "ecoat_pack.json").read_text())
+    manifest["files"]["README.md"] = {"bytes": 8, "sha1": "0" * 40}
+    (out / "ecoat_pack.json").write_text(json.dumps(manifest))
+    r = run_limited(args_of("pack", inputs, out))
+    assert r.returncode != 0 and "README.md" in r.stderr, r.stderr
+    assert (out / "README.md").read_text() == "precious"
 
 
 @pytest.mark.parametrize("writer", ["simulate-capture", "pack"])
@@ -712,3 +759,52 @@ def test_a_non_utf8_name_is_refused_naming_the_option(case, inputs, tmp_path):
     assert r.returncode == 2, (r.returncode, err)
     assert option in err and "not UTF-8" in err and "caf\\xe9.exr" in err, err
     assert entries(tmp_path) == before
+
+
+# ---- Inputs that are not files, outputs that are not files, texts from a library ----
+
+
+def test_a_fifo_given_as_a_world_image_or_an_ocio_config_is_refused_at_once(tmp_path):
+    """OpenImageIO and OpenColorIO would block on a FIFO for ever (before: a
+    hang until killed; the image was "no such file")."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    picture = ROOT / "docs" / "images" / "product-shot.png"
+    for args in (
+        ["world", "--image", str(fifo), "--out", str(tmp_path / "w.exr")],
+        ["world", "--image", str(picture), "--colorspace", "srgb", "--ocio-config", str(fifo)],
+    ):
+        if "--out" not in args:
+            args += ["--out", str(tmp_path / "w.exr")]
+        r = run_limited(args, timeout=30)
+        assert r.returncode == 1 and f"'{fifo}': not a regular file" in r.stderr, r.stderr
+    assert entries(tmp_path) == {"fifo"}
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="making a device node needs root")
+def test_a_device_given_as_out_is_never_replaced_even_when_told(tmp_path):
+    """`--out` naming a device node (a copy of /dev/null's) with --overwrite:
+    refused, the node left a node. (Before: replaced by a regular file; as
+    root on /dev/null itself, the system's.)"""
+    node = tmp_path / "null"
+    os.mknod(node, 0o666 | stat.S_IFCHR, os.makedev(1, 3))
+    r = run_limited(["synth", "--preset", "lambert", "--tile-size", "2", "--out", str(node), "--overwrite"])
+    assert r.returncode == 1 and "not a regular file" in r.stderr, r.stderr
+    assert stat.S_ISCHR(node.lstat().st_mode)
+
+
+def test_values_that_a_header_or_a_table_cannot_hold_are_refused_by_name(tmp_path):
+    # --max-elevation 1e-300 is 0 as the header's 32-bit float: every reader refused the file it made.
+    r = run_limited(["synth", "--preset", "lambert", "--max-elevation", "1e-300", "--out", str(tmp_path / "a.exr")])
+    assert r.returncode == 2 and "max-elevation" in r.stderr, r.stderr
+    # A photo named by a number in a JSON table (before: read as the photo '5').
+    table = tmp_path / "t.json"
+    table.write_text(json.dumps([{"file": 5, "theta_i": 10, "phi_i": 0, "theta_v": 10, "phi_v": 180}]))
+    r = run_limited(["import", "images", str(table), "--whole-photo", "--out", str(tmp_path / "b.exr")])
+    assert r.returncode == 1 and "'file' is 5, not a photo's name" in r.stderr, r.stderr
+    # A JSON library's own tags stay out of the messages.
+    params = tmp_path / "p.json"
+    params.write_text('{"a": NaN}')
+    r = run_limited(["synth", "--preset", "vmp", "--params", str(params), "--out", str(tmp_path / "c.exr")])
+    assert r.returncode != 0 and "p.json" in r.stderr and "json.exception" not in r.stderr, r.stderr
+    assert entries(tmp_path) == {"t.json", "p.json"}

@@ -96,12 +96,16 @@ std::string temporary_name_for(const std::string& target, long pid = -1);
 /// a regular file, or a folder holding ecoat's staging marker
 /// (make_temporary_folder), and the process that made it is gone (no such
 /// pid, or one started after the temporary was last written: a pid reused).
-bool is_stale_temporary(const std::filesystem::path& path);
+/// A folder holding `output_marker` instead (the output's own marker, e.g. a
+/// pack's manifest: an earlier output place_folder swapped out, its writer
+/// killed before it could mark it) counts too, but only once no process has
+/// the pid.
+bool is_stale_temporary(const std::filesystem::path& path, const std::string& output_marker = {});
 
 /// Removes `target`'s stale temporaries (is_stale_temporary) in its folder:
 /// what an ecoat process killed while writing `target` (SIGKILL) left there.
 /// Every AtomicFile::open and make_temporary_folder does this for its target.
-void remove_stale_temporaries(const std::filesystem::path& target);
+void remove_stale_temporaries(const std::filesystem::path& target, const std::string& output_marker = {});
 
 /// The staging marker's file name inside a make_temporary_folder folder
 /// (the add-on's outputs.py knows it too).
@@ -111,8 +115,10 @@ inline constexpr const char* kStagingMarker = ".ecoat-staging";
 /// output in before place_folder moves it into place. It holds ecoat's
 /// staging marker (so that, left by a killed process, it is recognised as
 /// ecoat's and removed by the next one) and is registered
-/// (register_temporary). Stale ones of the same target are removed first.
-Result<std::filesystem::path> make_temporary_folder(const std::filesystem::path& target);
+/// (register_temporary). Stale ones of the same target are removed first
+/// (with `output_marker`: see is_stale_temporary).
+Result<std::filesystem::path> make_temporary_folder(const std::filesystem::path& target,
+                                                    const std::string& output_marker = {});
 
 /// Why `path` cannot be read as an input file ("no such file", "it is a
 /// folder", "not a regular file" for a FIFO or a device, which would block or
@@ -124,7 +130,11 @@ std::string input_file_problem(const std::string& path);
 /// before it exits. A folder is removed with what it holds.
 void register_temporary(const std::filesystem::path& path);
 void unregister_temporary(const std::filesystem::path& path);
-void remove_registered_temporaries();
+struct StopReport {
+    size_t removed = 0;               ///< temporaries that were being written
+    std::vector<std::string> placed;  ///< outputs already renamed into place, whole
+};
+StopReport remove_registered_temporaries();
 /// Whether the process is stopping: remove_registered_temporaries() has run,
 /// or a SIGTERM, SIGINT or SIGHUP is pending (blocked, not yet taken). Nothing
 /// is renamed into place once it is.

@@ -137,6 +137,9 @@ Result<ColorConverter> ColorConverter::open(const ColorOptions& options)
 {
     ColorConverter c;
     auto load_file = [&](const std::string& path) -> Status {
+        // A FIFO would block OpenColorIO's read for ever; a folder gives a stream error.
+        if (std::string why = input_file_problem(path); !why.empty())
+            return Status::failure("OCIO config '" + path + "': " + why);
         try {
             c.impl_->config = OCIO::Config::CreateFromFile(path.c_str());
             c.impl_->source = path;

@@ -366,8 +366,8 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
     fs::path target = fs::absolute(dir, ec).lexically_normal();
     if (target.filename().empty()) target = target.parent_path();
     if (Status st = capture_target(target, dir, o.overwrite); !st) return st;
-    fs::create_directories(target.parent_path(), ec);  // as a new capture folder's parents are made
-    auto made = make_temporary_folder(target);         // registered; stale ones of killed runs removed
+    fs::create_directories(target.parent_path(), ec);           // as a new capture folder's parents are made
+    auto made = make_temporary_folder(target, kCaptureMarker);  // registered; killed runs' stale ones removed
     if (!made) return Status::failure(made.error());
     const fs::path build = *made;
     struct Cleanup {

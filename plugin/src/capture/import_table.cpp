@@ -174,7 +174,7 @@ Result<Table> read_table(const std::string& path)
         try {
             j = nlohmann::json::parse(text);
         } catch (const std::exception& e) {
-            return R::failure("table '" + path + "': not valid JSON: " + e.what());
+            return R::failure("table '" + path + "': not valid JSON: " + error_text(e));
         }
         const nlohmann::json* rows = &j;
         if (j.is_object()) {
@@ -189,7 +189,12 @@ Result<Table> read_table(const std::string& path)
             row.number = ++number;
             if (!r.is_object()) return R::failure(t.where(row) + ": not an object");
             Fields f;
-            for (auto it = r.begin(); it != r.end(); ++it) f[lower(it.key())] = json_text(it.value());
+            for (auto it = r.begin(); it != r.end(); ++it) {
+                if (lower(it.key()) == "file" && !it.value().is_string())
+                    return R::failure(t.where(row) + ": 'file' is " + it.value().dump() +
+                                      ", not a photo's name (a string)");
+                f[lower(it.key())] = json_text(it.value());
+            }
             if (Status st = make_row(t, f, row); !st) return R::failure(st.error());
             t.rows.push_back(row);
         }

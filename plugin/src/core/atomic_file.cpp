@@ -115,7 +115,7 @@ std::string temporary_name_for(const std::string& target, long pid)
         .string();
 }
 
-bool is_stale_temporary(const fs::path& path)
+bool is_stale_temporary(const fs::path& path, const std::string& output_marker)
 {
     // ".NAME.ecoat-PID-RRRRCCCC"
     const std::string file = path.filename().string();
@@ -133,18 +133,28 @@ bool is_stale_temporary(const fs::path& path)
     struct stat st {};
     if (::lstat(path.c_str(), &st) != 0 || st.st_uid != ::geteuid()) return false;
     double written = double(st.st_mtime);
+    bool by_output_marker = false;
     if (S_ISDIR(st.st_mode)) {
-        struct stat marker {};
-        const fs::path m = path / kStagingMarker;
-        if (::lstat(m.c_str(), &marker) != 0 || !S_ISREG(marker.st_mode) || marker.st_uid != ::geteuid())
-            return false;
-        written = double(marker.st_mtime);
+        auto marked = [&](const std::string& file_name) {
+            struct stat marker {};
+            const fs::path m = path / file_name;
+            if (file_name.empty() || ::lstat(m.c_str(), &marker) != 0 || !S_ISREG(marker.st_mode) ||
+                marker.st_uid != ::geteuid())
+                return false;
+            written = double(marker.st_mtime);
+            return true;
+        };
+        if (!marked(kStagingMarker)) {
+            if (!marked(output_marker)) return false;
+            by_output_marker = true;
+        }
     } else if (!S_ISREG(st.st_mode)) {
         return false;
     }
     const long id = std::strtol(pid.c_str(), nullptr, 10);
     if (id == ::getpid()) return false;
     if (::kill(pid_t(id), 0) != 0 && errno == ESRCH) return true;
+    if (by_output_marker) return false;  // its writer may be emptying it
     // The pid is taken: by the writer, or by a later process (a pid reused)
     // that started after the temporary was last written.
     const double started = process_start_time(id);
@@ -191,6 +201,14 @@ std::set<std::string>& registry()
 {
     static std::set<std::string> r;
     return r;
+}
+
+// The outputs renamed into place so far (a file, or a folder placed whole):
+// what a stop afterwards must not call "left as it was".
+std::vector<std::string>& placed()
+{
+    static std::vector<std::string> p;
+    return p;
 }
 
 // Set once the process is told to stop, before the signal thread waits for
@@ -240,6 +258,7 @@ void register_temporary(const fs::path& path)
 void unregister_temporary(const fs::path& path)
 {
     std::lock_guard<std::mutex> lock(registry_mutex());
+    if (stopping()) return;  // the signal thread, waiting for the lock, removes what is still there
     registry().erase(path.string());
     staging().erase(absolute_of(path));
 }
@@ -256,12 +275,14 @@ bool stop_requested()
     return false;
 }
 
-void remove_registered_temporaries()
+StopReport remove_registered_temporaries()
 {
     stopping() = true;
     std::lock_guard<std::mutex> lock(registry_mutex());
+    StopReport report{registry().size(), placed()};
     for (const auto& p : registry()) remove_path(p);
     registry().clear();
+    return report;
 }
 
 std::string input_file_problem(const std::string& path)
@@ -272,10 +293,11 @@ std::string input_file_problem(const std::string& path)
     if (!fs::exists(st))
         return ec && ec != std::errc::no_such_file_or_directory ? ec.message() : "no such file";
     if (!fs::is_regular_file(st)) return "not a regular file";
+    if (::access(path.c_str(), R_OK) != 0) return errno_text(errno);  // "Permission denied"
     return {};
 }
 
-void remove_stale_temporaries(const fs::path& target)
+void remove_stale_temporaries(const fs::path& target, const std::string& output_marker)
 {
     const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
     std::string prefix = ".";  // (not "." + string: GCC 12 warns falsely, -Wrestrict)
@@ -285,15 +307,16 @@ void remove_stale_temporaries(const fs::path& target)
     std::vector<fs::path> stale;
     for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string name = it->path().filename().string();
-        if (name.rfind(prefix, 0) == 0 && is_stale_temporary(it->path())) stale.push_back(it->path());
+        if (name.rfind(prefix, 0) == 0 && is_stale_temporary(it->path(), output_marker))
+            stale.push_back(it->path());
     }
     for (const auto& p : stale) fs::remove_all(p, ec);
 }
 
-Result<fs::path> make_temporary_folder(const fs::path& target)
+Result<fs::path> make_temporary_folder(const fs::path& target, const std::string& output_marker)
 {
     using R = Result<fs::path>;
-    remove_stale_temporaries(target);
+    remove_stale_temporaries(target, output_marker);
     std::error_code ec;
     for (int attempt = 0; attempt < 16; ++attempt) {
         const fs::path dir = temporary_name_for(target.string());
@@ -350,10 +373,12 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
         fs::remove(built / kStagingMarker, ec);
         int e = 0;
         if (!unless_stopped([&](auto& reg) {
-                if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_NOREPLACE) != 0)
+                if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_NOREPLACE) != 0) {
                     e = errno;
-                else
+                } else {
                     reg.erase(built.string());
+                    placed().push_back(target.string());
+                }
             }))
             return Status::failure(stopped);
         if (e) return Status::failure(failed + errno_text(e));
@@ -397,22 +422,45 @@ Status place_folder(const fs::path& built, const fs::path& target, const std::st
             }
             return Status::failure(failed + why);
         }
-        for (const auto& m : moved) unregister_temporary(m);
+        {
+            std::lock_guard<std::mutex> lock(registry_mutex());
+            for (const auto& m : moved) registry().erase(m.string());
+            placed().push_back(target.string());
+        }
         fs::remove(built / kStagingMarker, ec);
         fs::remove(built, ec);
         return {};
     }
+    // The staging marker goes out of the new folder before the exchange and
+    // into the earlier one (now at `built`'s name) in the same step, which
+    // stays registered until ecoat's files are taken out of it: stopped
+    // before that, the signal thread removes it; killed, it is still known as
+    // a stale one of ecoat's and the next run removes it.
     fs::remove(built / kStagingMarker, ec);
     int e = 0;
     if (!unless_stopped([&](auto& reg) {
-            if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0)
+            if (::renameat2(AT_FDCWD, built.c_str(), AT_FDCWD, target.c_str(), RENAME_EXCHANGE) != 0) {
                 e = errno;
-            else
-                reg.erase(built.string());  // now the earlier folder: only ecoat's files go
+                return;
+            }
+            placed().push_back(target.string());
+            reg.insert(built.string());  // now the earlier folder
+            const int fd =
+                ::open((built / kStagingMarker).c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+            if (fd >= 0) ::close(fd);
         }))
         return Status::failure(stopped);
     if (e) return Status::failure(failed + errno_text(e));
-    remove_old(built);
+    // ecoat's files taken out of the earlier folder as one step to the
+    // signal thread (it is short): a stop before it removes the folder whole,
+    // one during it waits for it.
+    unless_stopped([&](auto& reg) {
+        remove_old(built);
+        reg.erase(built.string());
+        staging().erase(absolute_of(built));
+        fs::remove(built / kStagingMarker, ec);
+        fs::remove(built, ec);  // only if remove_old left it empty
+    });
     return {};
 }
 
@@ -426,10 +474,12 @@ Status rename_into_place(const std::string& named, const std::string& target, bo
 {
     int e = 0;
     if (!unless_stopped([&](auto& reg) {
-            if (::rename(named.c_str(), target.c_str()) != 0)
+            if (::rename(named.c_str(), target.c_str()) != 0) {
                 e = errno;
-            else
+            } else {
                 reg.erase(named);
+                if (durable) placed().push_back(target);  // not a file inside a staging folder
+            }
         }))
         return Status::failure("stopped");
     if (e) {

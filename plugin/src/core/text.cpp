@@ -1,6 +1,8 @@
 // text.cpp — see ecoat/text.h.
 #include "ecoat/text.h"
 
+#include <new>
+
 namespace ecoat {
 
 std::string not_utf8(const std::string& text)
@@ -30,6 +32,15 @@ std::string not_utf8(const std::string& text)
         ++k;
     }
     return bad ? shown : std::string();
+}
+
+std::string error_text(const std::exception& e)
+{
+    if (dynamic_cast<const std::bad_alloc*>(&e)) return "out of memory";
+    std::string what = e.what();
+    if (what.rfind("[json.exception.", 0) == 0)
+        if (const size_t end = what.find("] "); end != std::string::npos) what.erase(0, end + 2);
+    return what;
 }
 
 }  // namespace ecoat

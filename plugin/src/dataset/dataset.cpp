@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include "core/exr_header.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/log.h"
 
 namespace ecoat {
@@ -501,6 +502,7 @@ Result<DatasetReader> DatasetReader::open(const std::string& path)
         return R::failure(bad(path, std::string("is ") +
                                         (fs::is_directory(status) ? "a folder" : "not a regular file") +
                                         " (a FIFO, socket or device): a dataset is an OpenEXR file"));
+    if (std::string why = input_file_problem(path); !why.empty()) return R::failure(bad(path, why));
     const std::uintmax_t size = fs::file_size(path, ec);
     if (ec) return R::failure(bad(path, "cannot read its size: " + ec.message()));
     {

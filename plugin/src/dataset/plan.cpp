@@ -334,7 +334,8 @@ const std::vector<RingDirection>& btf_ring_directions()
 Result<SamplingPlan> make_sampling_plan(const PlanOptions& o)
 {
     auto fail = [](const std::string& m) { return Result<SamplingPlan>::failure(m); };
-    if (!(o.max_elevation > 0.0 && o.max_elevation <= 90.0))
+    // Above zero as the header's 32-bit float too (1e-300 is 0 there).
+    if (!(static_cast<float>(o.max_elevation) > 0.0f && o.max_elevation <= 90.0))
         return fail("max_elevation: " + number(o.max_elevation) + " degrees must lie in (0, 90]");
     if (o.refraction_ior != 0.0 &&
         (!(o.refraction_ior > 1.0 && o.refraction_ior < 4.0) || o.representation == Representation::btf))

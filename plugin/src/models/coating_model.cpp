@@ -7,6 +7,7 @@
 #include "ecoat/coating_model.h"
 
 #include "ecoat/atomic_file.h"
+#include "ecoat/text.h"
 
 #include "core/shading.h"
 
@@ -229,7 +230,7 @@ Result<ModelParameters> read_model_parameters(const std::string& path)
     try {
         j = nlohmann::json::parse(f);
     } catch (const nlohmann::json::exception& e) {
-        return R::failure("model parameters '" + path + "': not valid JSON: " + e.what());
+        return R::failure("model parameters '" + path + "': not valid JSON: " + error_text(e));
     }
     if (!j.is_object()) return R::failure("model parameters '" + path + "': expected a JSON object");
     ModelParameters out;

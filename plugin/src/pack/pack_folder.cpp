@@ -44,8 +44,8 @@ bool is_pack_file_name(const std::string& name)
 
 // Entries of `dir` that ecoat did not write. An ecoat pack is recognised by
 // its manifest (read_pack_manifest: a regular file, every value checked):
-// the names its "files" lists (and the
-// manifest) are ecoat's, nothing else; where the manifest does not parse (a
+// the names its "files" lists (and the manifest) that are ecoat's own file
+// names are ecoat's, nothing else; where the manifest does not parse (a
 // damaged pack, or one whose manifest is gone: the add-on's cache remakes
 // such packs) ecoat's own file names. Symbolic links are never ecoat's.
 // Fails when the folder cannot be listed.
@@ -67,8 +67,11 @@ Result<std::vector<std::string>> foreign_entries(const fs::path& dir)
         std::error_code st_ec;
         const bool regular = fs::is_regular_file(it->symlink_status(st_ec));
         const std::string& name = names.back();
-        const bool ours =
-            parsed ? std::find(listed.begin(), listed.end(), name) != listed.end() : is_pack_file_name(name);
+        // A name the manifest lists is ecoat's only if it is also one ecoat
+        // writes: the manifest is data, and may have been edited to list a
+        // user's file.
+        const bool ours = is_pack_file_name(name) &&
+                          (!parsed || std::find(listed.begin(), listed.end(), name) != listed.end());
         if (!regular || !ours) foreign.push_back(name);
     }
     if (ec) return R::failure(ec.message());
@@ -81,6 +84,7 @@ void remove_pack_folder(const fs::path& dir)
 {
     std::error_code ec;
     auto foreign = foreign_entries(dir);
+    if (foreign) std::erase(*foreign, std::string(kStagingMarker));  // place_folder's, in the earlier pack
     if (!foreign || !foreign->empty()) return;
     std::vector<fs::path> files;
     for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
@@ -140,7 +144,7 @@ Result<fs::path> make_partial_folder(const fs::path& target, const std::string& 
     fs::create_directories(parent, ec);
     if (ec)
         return Result<fs::path>::failure("cannot create folder '" + parent.string() + "': " + ec.message());
-    auto dir = make_temporary_folder(target);
+    auto dir = make_temporary_folder(target, kPackManifestFile);
     if (!dir) return Result<fs::path>::failure("cannot pack into '" + out_dir + "': " + dir.error());
     return dir;
 }

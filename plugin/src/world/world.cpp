@@ -13,6 +13,7 @@
 #include "core/exr_header.h"
 #include "core/shading.h"
 #include "core/texture_file.h"
+#include "ecoat/atomic_file.h"
 #include "ecoat/contract.h"
 
 namespace ecoat {
@@ -51,7 +52,7 @@ Result<Grid> load_grid(const WorldOptions& o)
     } else {
         const std::string what = "world image '" + o.image + "'";
         std::error_code ec;
-        if (!fs::is_regular_file(o.image, ec)) return R::failure(what + ": no such file");
+        if (std::string why = input_file_problem(o.image); !why.empty()) return R::failure(what + ": " + why);
         if (std::string problem = exr_file_problem(o.image); !problem.empty())
             return R::failure(what + ": " + problem);
         OIIO::ImageBuf src(o.image);
@@ -67,6 +68,9 @@ Result<Grid> load_grid(const WorldOptions& o)
             rgb = OIIO::ImageBufAlgo::channels(src, 3, grey);
         }
         if (!o.colorspace.empty()) {
+            if (!o.ocio_config.empty())  // a FIFO would block OpenColorIO's read for ever
+                if (std::string why = input_file_problem(o.ocio_config); !why.empty())
+                    return R::failure("OCIO config '" + o.ocio_config + "': " + why);
             // Blender's own config where this OpenColorIO reads it (2.1 reads
             // no config newer than 2.1); else OpenImageIO's built-in spaces,
             // which know sRGB, Rec709 and linear by those names.
