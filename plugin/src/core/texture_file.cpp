@@ -35,14 +35,15 @@ double free_bytes(const fs::path& dir)
 constexpr const char* kCompression = "zip:1";
 constexpr const char* kWrapModes = "clamp,clamp";
 
-// The most a texture of `spec` in tiles of `tile` px can take on disk: OpenEXR stores a tile
+// The most a tiled texture of `spec` can take on disk: OpenEXR stores a tile
 // uncompressed when compression would not shrink it, so the raw size of every
 // MIP level, plus each tile's header and offset, bounds the file.
-double texture_bytes_bound(const ImageSpec& spec, bool mipmap, int tile)
+double texture_bytes_bound(const ImageSpec& spec, bool mipmap)
 {
-    double bytes = 65536.0;  // header
+    constexpr int kTile = 64;  // maketx's default tile size
+    double bytes = 65536.0;    // header
     for (int w = spec.width, h = spec.height;; w = std::max(1, w / 2), h = std::max(1, h / 2)) {
-        const double tiles = std::ceil(w / double(tile)) * std::ceil(h / double(tile));
+        const double tiles = std::ceil(w / double(kTile)) * std::ceil(h / double(kTile));
         bytes +=
             double(w) * h * double(spec.pixel_bytes()) + tiles * 28.0;  // edge tiles hold their part only
         if (!mipmap || (w == 1 && h == 1)) break;
@@ -53,10 +54,10 @@ double texture_bytes_bound(const ImageSpec& spec, bool mipmap, int tile)
 // A clear message before the work where the disk surely cannot hold the
 // texture; a disk that fills during the write (another process, a file-size
 // limit) is caught by the AtomicFile (atomic_image.h).
-Status check_room(const ImageSpec& spec, bool mipmap, int tile, const fs::path& target)
+Status check_room(const ImageSpec& spec, bool mipmap, const fs::path& target)
 {
     const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
-    const double need = texture_bytes_bound(spec, mipmap, tile), free = free_bytes(folder);
+    const double need = texture_bytes_bound(spec, mipmap), free = free_bytes(folder);
     if (free >= 0.0 && free < need) {
         std::ostringstream m;
         m.precision(3);
@@ -71,7 +72,7 @@ Status check_room(const ImageSpec& spec, bool mipmap, int tile, const fs::path& 
 
 Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
 {
-    if (Status st = check_room(image.spec(), mipmap, kTextureTile, target); !st) return st;
+    if (Status st = check_room(image.spec(), mipmap, target); !st) return st;
     auto file = AtomicFile::open(target.string());
     if (!file) return Status::failure(file.error());
     AtomicFileProxy proxy(*file);
@@ -96,12 +97,12 @@ Status make_tx(const ImageBuf& image, const fs::path& target, bool mipmap)
 }
 
 Status write_texture_levels(const std::vector<HalfImage>& levels, const float average[3],
-                            const fs::path& target, int tile)
+                            const fs::path& target)
 {
     if (levels.empty()) return Status::failure("cannot write texture '" + target.string() + "': no pixels");
     const bool mipmap = levels.size() > 1;
     ImageSpec spec(levels[0].width, levels[0].height, 3, OIIO::TypeDesc::HALF);
-    spec.tile_width = spec.tile_height = tile;
+    spec.tile_width = spec.tile_height = 64;  // maketx's
     spec.attribute("compression", kCompression);
     spec.attribute("wrapmodes", kWrapModes);
     spec.attribute("textureformat", "Plain Texture");
@@ -110,16 +111,15 @@ Status write_texture_levels(const std::vector<HalfImage>& levels, const float av
                    OIIO::Strutil::fmt::format("{:g},{:g},{:g}", average[0], average[1], average[2]));
     spec.attribute("openexr:roundingmode", 0);            // ROUND_DOWN, as maketx
     if (!mipmap) spec.attribute("openexr:levelmode", 0);  // ONE_LEVEL
-    if (Status st = check_room(spec, mipmap, tile, target); !st) return st;
+    if (Status st = check_room(spec, mipmap, target); !st) return st;
     auto file = AtomicFile::open(target.string());
     if (!file) return Status::failure(file.error());
     AtomicFileProxy proxy(*file);
     auto out = OIIO::ImageOutput::create("openexr");
     if (!out) return Status::failure("cannot write texture '" + target.string() + "': " + OIIO::geterror());
     out->set_ioproxy(&proxy);
-    // Each level's tiles go to OpenEXR in one call, which compresses them on
-    // every core: write_image would hand it one row of tiles at a time and
-    // wait for each row's last tile before the next row starts.
+    // Each level's tiles go to OpenEXR at once, which compresses them on
+    // every core.
     bool ok = out->open(target.string(), spec, OIIO::ImageOutput::Create);
     for (size_t level = 0; ok && level < levels.size(); ++level) {
         const HalfImage& image = levels[level];
@@ -127,8 +127,7 @@ Status write_texture_levels(const std::vector<HalfImage>& levels, const float av
         level_spec.width = level_spec.full_width = image.width;
         level_spec.height = level_spec.full_height = image.height;
         if (level > 0) ok = out->open(target.string(), level_spec, OIIO::ImageOutput::AppendMIPLevel);
-        ok = ok && out->write_tiles(0, image.width, 0, image.height, 0, 1, OIIO::TypeDesc::HALF,
-                                    image.texels.data());
+        ok = ok && out->write_image(OIIO::TypeDesc::HALF, image.texels.data());
     }
     ok = out->close() && ok;
     if (!ok) file->fail(out->geterror());

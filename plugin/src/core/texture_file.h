@@ -1,7 +1,7 @@
 // Textures for the shader, written the one way every ecoat texture is
 // (texture_file.cpp): tiled OpenEXR as maketx writes it (64 x 64 tiles, the
-// same metadata; the atlas pages' tiles may be larger), under a temporary name, then renamed into place;
-// refused where the disk cannot hold it. Internal.
+// same metadata), under a temporary name, then renamed into place; refused
+// where the disk cannot hold it. Internal.
 #pragma once
 
 #include <OpenImageIO/imagebuf.h>
@@ -25,14 +25,11 @@ struct HalfImage {
     std::vector<std::uint16_t> texels;
 };
 
-/// maketx's tile size, and every ecoat texture's but the atlas pages'.
-constexpr int kTextureTile = 64;
-
 /// A texture whose levels the caller made: level 0 alone, or every MIP level
 /// down to 1 x 1, each the one before halved and rounded down (OpenEXR's
-/// ROUND_DOWN, as maketx makes them), in tiles of `tile` x `tile` px.
-/// `average` is the mean of level 0 (maketx's oiio:AverageColor).
+/// ROUND_DOWN, as maketx makes them). `average` is the mean of level 0
+/// (maketx's oiio:AverageColor).
 Status write_texture_levels(const std::vector<HalfImage>& levels, const float average[3],
-                            const std::filesystem::path& target, int tile = kTextureTile);
+                            const std::filesystem::path& target);
 
 }  // namespace ecoat

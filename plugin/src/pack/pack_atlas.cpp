@@ -263,19 +263,6 @@ void finish_levels(PageLevels& page, float average[3])
     }
 }
 
-// The pages' OpenEXR tiles: 128 px where the cells' pitch is a power of two
-// (MIP-filtered pages), so that each tile holds whole cells or a part of one.
-// A 64 px tile's pitch of 128 px is then one OpenEXR tile, its gutter's
-// repeats of the tile inside the 32 KB that deflate looks back: the BTF's
-// pages take 90 MB rather than 139 MB, for a little less work
-// (docs/benchmarks.md). Other pages keep maketx's 64 px.
-constexpr int kMipPageTile = 128;
-
-int page_tile(const AtlasLayout& atlas)
-{
-    return atlas.mip ? kMipPageTile : kTextureTile;
-}
-
 }  // namespace
 
 Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots, const TileSource& load,
@@ -334,7 +321,7 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
         writer.start([&, name] {
             float average[3];
             finish_levels(writing, average);
-            written = write_texture_levels(writing.levels, average, folder.path(name), page_tile(atlas));
+            written = write_texture_levels(writing.levels, average, folder.path(name));
             written = !written ? folder.failed(written) : folder.record(name);
         });
     }
