@@ -4,14 +4,17 @@
 #include "ecoat/lookup.h"
 #include "ecoat/shader_inputs.h"
 
+#include <OpenImageIO/hash.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
+#include <OpenImageIO/strutil.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -303,6 +306,33 @@ TEST(Pack, ManyImagesGoToSeveralPagesReadPageByPage)
     ASSERT_TRUE(page->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, px.data()));
     int x = 5, y = 2, ax = 2 * 10 + kAtlasGutter + x, ay = 1 * 10 + kAtlasGutter + y;
     EXPECT_EQ(px[(size_t(ay) * 40 + ax) * 3], r.texel(70, x, y)[0]);
+}
+
+// The pages are read back for their records on a thread of their own, while
+// the next page is written: each record must still be its own file's, whole.
+TEST(Pack, EveryPagesRecordIsItsWholeFile)
+{
+    fs::path dir = test::temp_dir("pack_records");
+    Dataset d = test::numbered_dataset(Representation::bivariate_isotropic, 8);
+    ASSERT_TRUE(write_dataset(d, (dir / "d.exr").string()).ok());
+    PackOptions small;
+    small.page_size = 40;  // 6 pages (ManyImagesGoToSeveralPagesReadPageByPage)
+    ASSERT_TRUE(pack_dataset_file((dir / "d.exr").string(), (dir / "pack").string(), {}, small).ok());
+    std::ifstream f(dir / "pack" / "ecoat_pack.json");
+    nlohmann::json j = nlohmann::json::parse(f);
+    ASSERT_EQ(j["atlas_pages"].size(), 6u);
+    for (const auto& page : j["atlas_pages"]) {
+        const std::string name = page.get<std::string>();
+        // The file read in one piece and hashed at once, not block by block
+        // as the pack reads it back.
+        std::ifstream in(dir / "pack" / name, std::ios::binary);
+        const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        OIIO::SHA1 sha;
+        sha.append(bytes.data(), bytes.size());
+        const auto& record = j["files"][name];
+        EXPECT_EQ(record["bytes"], bytes.size()) << name;
+        EXPECT_EQ(record["sha1"], OIIO::Strutil::lower(sha.digest())) << name;
+    }
 }
 
 TEST(Pack, TooManyPagesAreRefusedWithTheReason)

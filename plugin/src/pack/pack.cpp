@@ -1,6 +1,7 @@
 #include "ecoat/pack.h"
 
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -44,33 +45,57 @@ Status pack_pages(const Dataset& layout, const TileSource& load, const std::stri
         lows[size_t(slot)] = lower_envelope(tile, texels);
         native.add(slot, tile, lows[size_t(slot)]);
     };
-    auto pages = write_atlas(*atlas, slots, load, gather, folder);
+    double paging = 0, tabling = 0, closures = 0, flaking = 0, waiting = 0, nativing = 0, finishing = 0;
+    Result<std::vector<std::string>> pages = Result<std::vector<std::string>>::failure("no pages written");
+    timed(paging, [&] { pages = write_atlas(*atlas, slots, load, gather, folder); });
     if (!pages) return Status::failure(pages.error());
 
     // The tables are written on a thread of their own while the closures and
     // the flakes are fitted, which do not touch the folder.
     Status tables;
     Background tabler;
-    tabler.start([&] { tables = write_tables(layout, lobe, means, folder); });
+    tabler.start([&] { timed(tabling, [&] { tables = write_tables(layout, lobe, means, folder); }); });
 
     // Cycles' own closures fitted to each image's lower envelope: the
     // shader's emission adds what they miss (never negative where the data is
     // above the envelope), Native's flakes add it per texel.
-    const ClosureFit fit = fit_base(layout, lows, options);
+    ClosureFit fit;
+    timed(closures, [&] { fit = fit_base(layout, lows, options); });
     log_info(closure_fit_summary(fit));
-    const NativeFit flakes = native.finish(fit, lows);
-    tabler.wait();
+    NativeFit flakes;
+    timed(flaking, [&] { flakes = native.finish(fit, lows); });
+    timed(waiting, [&] { tabler.wait(); });
     if (!tables) return tables;
-    auto native_inputs = write_native(flakes, folder);
+    Result<nlohmann::json> native_inputs = Result<nlohmann::json>::failure("no Native textures written");
+    timed(nativing, [&] { native_inputs = write_native(flakes, folder); });
     if (!native_inputs) return Status::failure(native_inputs.error());
 
     auto manifest =
         manifest_json({layout, *atlas, *pages, lobe, fit, *native_inputs, source_path}, folder.files());
     if (!manifest) return Status::failure(manifest.error());
-    return folder.finish(*manifest);
+    Status finished;
+    timed(finishing, [&] { finished = folder.finish(*manifest); });
+    log_debug("packed: " + stage_times({{"the pages", paging},
+                                        {"the tables (beside the fits)", tabling},
+                                        {"the closure fit", closures},
+                                        {"the per-texel fit", flaking},
+                                        {"waiting for the tables", waiting},
+                                        {"Native's textures", nativing},
+                                        {"the manifest and the move into place", finishing}}));
+    return finished;
 }
 
 }  // namespace
+
+std::string stage_times(const std::vector<std::pair<std::string, double>>& stages)
+{
+    std::ostringstream m;
+    m.setf(std::ios::fixed);
+    m.precision(2);
+    for (size_t k = 0; k < stages.size(); ++k)
+        m << (k ? ", " : "") << stages[k].first << " " << stages[k].second << " s";
+    return m.str();
+}
 
 }  // namespace pack
 

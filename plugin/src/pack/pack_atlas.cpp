@@ -287,16 +287,21 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
     std::vector<float> tiles, next;
     PageLevels page, writing;
     Status loaded, written;
+    // Each stage's wall seconds over the pages, each summed by its own thread
+    // and read once they are joined.
+    double reading = 0, waiting = 0, framing = 0, gathering = 0, filtering = 0, compressing = 0, hashing = 0;
     Background reader, gatherer, writer;  // after what they use: they end first
-    auto read = [&](int p) { reader.start([&, p] { loaded = load(first_of(p), count_of(p), next); }); };
+    auto read = [&](int p) {
+        reader.start([&, p] { timed(reading, [&] { loaded = load(first_of(p), count_of(p), next); }); });
+    };
     if (pl.pages > 0) read(0);
     for (int p = 0; p < pl.pages; ++p) {
-        reader.wait();
+        timed(waiting, [&] { reader.wait(); });
         if (!loaded) {
             writer.wait();  // the earlier page's failure first, as in page order
             return R::failure(!written ? written.error() : loaded.error());
         }
-        gatherer.wait();  // page p-1's tiles are free for page p+1's
+        timed(waiting, [&] { gatherer.wait(); });  // page p-1's tiles are free for page p+1's
         tiles.swap(next);
         if (p + 1 < pl.pages) read(p + 1);
         const int first = first_of(p), count = count_of(p);
@@ -307,12 +312,16 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
                 std::fill(level.texels.begin(), level.texels.end(), std::uint16_t{0});
             std::fill(page.last_tiled.texels.begin(), page.last_tiled.texels.end(), 0.f);
         }
-        OIIO::parallel_for(0, count,
-                           [&](int k) { place_tile(atlas, k, tiles.data() + size_t(k) * values, page); });
-        gatherer.start([&, first, count] {
-            for (int k = 0; k < count; ++k) visit(first + k, tiles.data() + size_t(k) * values);
+        timed(framing, [&] {
+            OIIO::parallel_for(0, count,
+                               [&](int k) { place_tile(atlas, k, tiles.data() + size_t(k) * values, page); });
         });
-        writer.wait();
+        gatherer.start([&, first, count] {
+            timed(gathering, [&] {
+                for (int k = 0; k < count; ++k) visit(first + k, tiles.data() + size_t(k) * values);
+            });
+        });
+        timed(waiting, [&] { writer.wait(); });
         if (!written) return R::failure(written.error());
         if (p > 0) progress.step(p);
         std::swap(page, writing);
@@ -320,15 +329,29 @@ Result<std::vector<std::string>> write_atlas(const AtlasLayout& atlas, int slots
         names.push_back(name);
         writer.start([&, name] {
             float average[3];
-            finish_levels(writing, average);
-            written = write_texture_levels(writing.levels, average, folder.path(name));
-            written = !written ? folder.failed(written) : folder.record(name);
+            timed(filtering, [&] { finish_levels(writing, average); });
+            timed(compressing,
+                  [&] { written = write_texture_levels(writing.levels, average, folder.path(name)); });
+            if (!written) {
+                written = folder.failed(written);
+                return;
+            }
+            timed(hashing, [&] { written = folder.record(name); });
         });
     }
     gatherer.wait();
     writer.wait();
     if (!written) return R::failure(written.error());
     progress.step(pl.pages);
+    // The main thread's own time is the framing and its waits; the other
+    // stages overlap it, the writer the longest of them.
+    log_debug("packed the pages: " + stage_times({{"reading the tiles", reading},
+                                                  {"framing the levels (every core)", framing},
+                                                  {"waiting for the other stages", waiting},
+                                                  {"gathering statistics and fit sums", gathering},
+                                                  {"the small MIP levels", filtering},
+                                                  {"compressing and writing (every core)", compressing},
+                                                  {"the SHA-1 read-back", hashing}}));
     return names;
 }
 

@@ -12,6 +12,7 @@
 #include <OpenImageIO/imagebuf.h>
 
 #include <array>
+#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -53,6 +54,21 @@ public:
 private:
     std::thread thread_;
 };
+
+// ---- Stage timings ---------------------------------------------------------
+
+/// Runs `task` and adds the wall seconds it took to `seconds`: the stages'
+/// times that `--log-level debug` prints, to tell where a pack's time goes.
+template <typename F>
+void timed(double& seconds, F&& task)
+{
+    const auto start = std::chrono::steady_clock::now();
+    task();
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+/// "name 1.23 s, name 0.45 s, ...", for the debug log.
+std::string stage_times(const std::vector<std::pair<std::string, double>>& stages);
 
 // ---- The folder (pack_folder.cpp) ------------------------------------------
 
