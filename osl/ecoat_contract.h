@@ -10,7 +10,7 @@
 
 // The pack's format: ecoat_pack.json's "format_version". A pack of another
 // version is made again.
-#define ECOAT_PACK_FORMAT_VERSION 8
+#define ECOAT_PACK_FORMAT_VERSION 9
 
 // Atlas pages the shader addresses (its inputs atlas0 .. atlas15), and the
 // default edge of a page in px (a page of half-float RGB stays at 100 MB and

@@ -401,6 +401,8 @@ def _apply_native(tree, pack: packing.Pack) -> None:
     nodes = tree.nodes
     isotropic = pack.manifest.get("representation") in ISOTROPIC_REPRESENTATIONS
     nodes[NATIVE_ISOTROPIC].outputs[0].default_value = 1.0 if isotropic else 0.0
+    # The flakes' distribution the pack fitted them with (Beckmann for isotropic data).
+    nodes[NATIVE_FLAKES].distribution = "BECKMANN" if native["flake_beckmann"] else "GGX"
     nodes[NATIVE_BASE["diffuse_albedo"]].outputs[0].default_value = (*native["diffuse_albedo"], 1.0)
     nodes[NATIVE_BASE["glossy_color"]].outputs[0].default_value = (*native["glossy_color"], 1.0)
     nodes[NATIVE_BASE["glossy_roughness"]].outputs[0].default_value = native["glossy_roughness"]

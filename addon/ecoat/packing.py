@@ -79,7 +79,7 @@ MANIFEST_KEYS = (
 # docs/native.md): its texture files and its numbers.
 NATIVE_FILES = ("flake_normal", "flake_color", "flake_roughness", "view_color")
 NATIVE_COLOURS = ("diffuse_albedo", "glossy_color")
-NATIVE_NUMBERS = ("view_color_width", "glossy_roughness", "coat_weight", "coat_ior", "coat_roughness")
+NATIVE_NUMBERS = ("view_color_width", "flake_beckmann", "glossy_roughness", "coat_weight", "coat_ior", "coat_roughness")
 _verified: dict[tuple[str, int, int], str] = {}  # (path, size, mtime_ns) -> sha1, checked this session
 
 

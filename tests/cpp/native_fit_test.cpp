@@ -5,6 +5,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
+#include <string>
+#include <utility>
 
 #include "ecoat/synth.h"
 
@@ -191,7 +194,7 @@ TEST_P(NativePanel, PrintsThePanel)
     std::printf("panel %s %s: %.1f dB, contrast kept %.0f%%, mean %.2f\n", GetParam().first,
                 std::string(representation_name(GetParam().second)).c_str(), p.psnr, 100.0 * p.contrast,
                 p.mean);
-    EXPECT_GT(p.psnr, 25.0);  // every coating at least 25 dB (seen: 29.2 to 34.2)
+    EXPECT_GT(p.psnr, 25.0);  // every coating at least 25 dB (seen: 29.1 to 34.9)
 }
 
 INSTANTIATE_TEST_SUITE_P(Coatings, NativePanel,
@@ -241,4 +244,73 @@ TEST(NativeFit, BtfFitsWhatMeasuredShows)
         a.psnr, a.mean, ea.texel, ea.mean, b.psnr, b.mean, eb.texel, eb.mean);
     EXPECT_GT(a.psnr, b.psnr + 1.5);
     EXPECT_NEAR(a.mean, 1.0, 0.1);
+}
+
+namespace {
+
+// The grazing sweep of docs/native.md ("Where Native is off") without Cycles:
+// the tile seen straight down under a distant light at theta_i, its mean
+// luminance over the texels (each at its centre) and 12 light azimuths,
+// Native's native_brdf over Measured's lookup (what the OSL shader adds up to).
+double grazing_ratio(const Dataset& d, const NativeFit& fit, double theta_i, double theta_v = 0.0,
+                     int azimuths = 12)
+{
+    DatasetEvaluator measured(std::shared_ptr<const Dataset>(std::shared_ptr<const Dataset>{}, &d), {});
+    const int tw = d.header.tile_width, th = d.header.tile_height;
+    const Vec3 wv = direction_deg(theta_v, 0.0);
+    double m = 0.0, n = 0.0;
+    for (int q = 0; q < azimuths; ++q) {
+        // 12 azimuths: every 30 degrees; 1: the light 90 degrees across the view
+        const Vec3 wi = direction_deg(theta_i, azimuths == 1 ? 90.0 : q * 30.0);
+        for (int y = 0; y < th; ++y)
+            for (int x = 0; x < tw; ++x) {
+                m += luminance(measured.evaluate({wi, wv, (x + 0.5) / tw, (y + 0.5) / th}));
+                n += luminance(native_brdf(fit, x, y, wi, wv));
+            }
+    }
+    return n / m;
+}
+
+}  // namespace
+
+// Light from grazing angles: utp (bivariate isotropic) under a distant light
+// at theta_i from 10 to 82 degrees, seen straight down and at 60 degrees,
+// Native's mean luminance over Measured's (printed for docs/native.md, with
+// the share the base and coat alone give; tests/python/test_native_vs_measured.py
+// renders the first and the last row). Straight down within 0.7 to 1.4 from
+// 10 to 75 degrees (seen: 0.79 to 0.91); at 60 degrees with the light 90
+// degrees across the view within 0.5 to 2 (seen: 0.69 to 1.68; with GGX
+// flakes 10.7 at 75 degrees).
+TEST(NativeFit, GrazingLightSweep)
+{
+    SynthOptions o;
+    o.preset = "utp";
+    o.plan = PlanOptions::paper_defaults(Representation::bivariate_isotropic);
+    o.tile_size = 16;
+    o.seed = 3;
+    const Dataset d = synthesize_dataset(o).take();
+    const NativeFit fit = fit_native(d);
+    NativeFit base = fit;
+    for (FlakeTexel& f : base.flakes) f.color = {};
+    for (const auto& [theta_v, azimuths] : {std::pair{0.0, 12}, {60.0, 12}, {60.0, 1}}) {
+        std::string line = "grazing sweep utp, theta_v " + std::to_string(int(theta_v)) +
+                           (azimuths == 1 ? ", the light 90 deg across" : ", 12 light azimuths") +
+                           ", Native over Measured (base and coat alone):";
+        for (double theta : {10.0, 30.0, 50.0, 65.0, 75.0, 82.0}) {
+            const double ratio = grazing_ratio(d, fit, theta, theta_v, azimuths);
+            char part[64];
+            std::snprintf(part, sizeof(part), " %.0f deg %.2f (%.2f)", theta, ratio,
+                          grazing_ratio(d, base, theta, theta_v, azimuths));
+            line += part;
+            if (theta_v == 0.0 && theta <= 75.0) {
+                EXPECT_GT(ratio, 0.7) << "straight down, theta_i " << theta;
+                EXPECT_LT(ratio, 1.4) << "straight down, theta_i " << theta;
+            }
+            if (azimuths == 1 && theta <= 75.0) {
+                EXPECT_GT(ratio, 0.5) << "at 60 degrees, theta_i " << theta;
+                EXPECT_LT(ratio, 2.0) << "at 60 degrees, theta_i " << theta;
+            }
+        }
+        std::printf("%s\n", line.c_str());
+    }
 }

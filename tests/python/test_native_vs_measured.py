@@ -101,6 +101,25 @@ def _ggx(alpha, wi, wv):
     return np.where((ci > 0) & (co > 0), out, 0.0)
 
 
+def _beckmann(alpha, wi, wv):
+    """Cycles' Glossy BSDF D G2 / (4 cos_i cos_o) with the Beckmann
+    distribution (height-correlated Smith with Cycles' rational Lambda, no
+    Fresnel) for unit directions in a frame whose normal is +z."""
+    a2 = alpha * alpha
+    h = wi + wv
+    h = h / np.linalg.norm(h, axis=-1, keepdims=True)
+    ci, co, c2 = wi[..., 2], wv[..., 2], h[..., 2] ** 2
+    d = np.exp(-(1 - c2) / (c2 * a2)) / (np.pi * a2 * c2 * c2)
+
+    def lam(c):
+        c = np.clip(c, 1e-9, 1.0)
+        a = 1.0 / np.sqrt(np.maximum(a2 * (1 - c * c) / (c * c), 1e-30))
+        return np.where(a > 1.6, 0.0, ((0.396 * a - 1.259) * a + 1.0) / ((2.181 * a + 3.535) * a))
+
+    out = d / (1 + lam(ci) + lam(co)) / (4 * np.clip(ci, 1e-9, None) * np.clip(co, 1e-9, None))
+    return np.where((ci > 0) & (co > 0), out, 0.0)
+
+
 def _pixels(image) -> np.ndarray:
     w, h = image.size
     px = np.empty(w * h * 4, dtype=np.float32)
@@ -112,7 +131,8 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
     """Native under a point light, the world black, seen straight down: each
     pixel is what the pack's textures say, worked out here in numpy from the
     texture files (the flake: c D_n G2_n / (4 (n.wv) wi.z), n the texel's
-    normal; the base lobes times the view table; no coat: its weight is
+    normal, D and G2 those of the distribution the pack names: Beckmann for
+    these bivariate isotropic data; the base lobes times the view table; no coat: its weight is
     zeroed): at least 35 dB PSNR over the panel (seen: 100.8 dB, the same
     numbers in float)."""
     from ecoat import material
@@ -156,7 +176,8 @@ def test_native_renders_its_formula(scene, tmp_path, metallic_dataset):
         return np.stack([(w * t).sum(1), (w * b).sum(1), (w * n).sum(1)], axis=1)
 
     li, lv = local(wi), local(wv)
-    flake = np.array([_ggx(a[k], li[k], lv[k]) for k in range(len(a))]) * li[:, 2] / wi[:, 2]
+    lobe = _beckmann if nodes[material.NATIVE_FLAKES].distribution == "BECKMANN" else _ggx
+    flake = np.array([lobe(a[k], li[k], lv[k]) for k in range(len(a))]) * li[:, 2] / wi[:, 2]
     base = kd / np.pi + ks * _ggx(rough * rough, wi, wv)[:, None]
     f = base * view + c * flake[:, None]
     expected = (f * (60.0 / (4 * np.pi * d2) * wi[:, 2])[:, None]).reshape(RESOLUTION, RESOLUTION, 3)
@@ -193,3 +214,61 @@ def test_denoiser_keeps_the_native_flakes(scene, tmp_path):
         f"64 undenoised {local_contrast(reference):.3f} ({kept:.0%})"
     )
     assert kept >= 0.9
+
+
+GRAZING = (10.0, 30.0, 50.0, 65.0, 75.0)
+
+
+def _grazing_sweep(scene, mat, light, weights, tmp_path, tag: str) -> list[float]:
+    """Native's mean luminance over Measured's with the light at each of GRAZING."""
+    import math
+
+    ratios = []
+    for theta in GRAZING:
+        t = math.radians(theta)
+        light.location = (4.0 * math.sin(t), 0.0, 4.0 * math.cos(t))
+        means = []
+        for quality, osl in (("MEASURED", True), ("NATIVE", False)):
+            mat.ecoat.quality = quality
+            scene.cycles.shading_system = osl
+            image = read_exr(render.render_still(scene, tmp_path / f"{tag}-{quality}-{theta:.0f}.exr"))
+            means.append(float((image @ weights).mean()))
+        ratios.append(means[1] / means[0])
+    print(
+        f"grazing sweep utp, {tag}, Native over Measured:",
+        ", ".join(f"{t:.0f} deg {r:.2f}" for t, r in zip(GRAZING, ratios, strict=True)),
+    )
+    return ratios
+
+
+def test_native_under_grazing_light(scene, tmp_path):
+    """utp (bivariate isotropic) under a point light at theta_i (4 m from the
+    panel's centre, azimuth 0), Native's mean luminance over Measured's at
+    each of 10 to 75 degrees (16 samples, a mean over 64 x 64 px), seen
+    straight down and at 60 degrees by an orthographic camera on -y (the
+    light's azimuth 90 degrees from the view's): within 0.6 to 1.6 at every
+    angle (seen: 0.82 to 0.89 straight down, 0.81 to 1.16 at 60 degrees;
+    with GGX flakes, before they were Beckmann for isotropic data, 0.75 to
+    0.81 and 0.80 to 7.01: docs/native.md, "Where Native is off"). The C++
+    proxy is NativeFit.GrazingLightSweep."""
+    import math
+
+    from conftest import run_ecoat
+
+    dataset = tmp_path / "utp.exr"
+    args = f"--log-level warning synth --preset utp --representation bivariate-isotropic --tile-size {TILE} --seed 3"
+    assert run_ecoat(*args.split(), "--out", str(dataset)).returncode == 0
+    obj = scenes.top_down_scene(scene, resolution=RESOLUTION, samples=16)
+    select_only(obj)
+    assert bpy.ops.ecoat.assign_coating(filepath=str(dataset), tiles_per_uv=RESOLUTION / TILE) == {"FINISHED"}
+    mat = obj.material_slots[0].material
+    mat.ecoat.randomize = False
+    light = render.add_point_light(scene, "light", (0.0, 0.0, 4.0), 400.0)
+    weights = np.array([0.2126, 0.7152, 0.0722])
+    ratios = _grazing_sweep(scene, mat, light, weights, tmp_path, "straight down")
+    t = math.radians(60.0)
+    render.add_camera(scene, (0.0, -3.0 * math.sin(t), 3.0 * math.cos(t)), rotation=(t, 0.0, 0.0), ortho_scale=1.0)
+    oblique = _grazing_sweep(scene, mat, light, weights, tmp_path, "seen at 60 deg")
+    for view, values in (("straight down", ratios), ("at 60 degrees", oblique)):
+        for theta, ratio in zip(GRAZING, values, strict=True):
+            assert 0.6 <= ratio <= 1.6, f"{view}, theta_i {theta}: {ratio:.2f}"

@@ -7,7 +7,8 @@
 //           envelope), their diffuse and glossy colours times a table by the
 //           view angle (view_color, indexed by Layer Weight's Facing,
 //           1 - cos theta_v)
-//   flakes  per texel of the tile, a Glossy BSDF (GGX) of its own colour and
+//   flakes  per texel of the tile, a Glossy BSDF (GGX; Beckmann for
+//           isotropic data, beckmann_flakes) of its own colour and
 //           roughness about its own normal (tangent space): what the texel
 //           shows above the lower envelope
 // The flake's BRDF as the data sees it (the data's cosine is the surface's,
@@ -44,6 +45,10 @@ struct NativeFit {
     std::vector<Rgb> view_color;     ///< kViewColorBins entries; bin k centred at (k + 0.5) / bins
     int width = 0, height = 0;       ///< the tile's
     std::vector<FlakeTexel> flakes;  ///< [y][x], y as the tile's rows (angles.h's +y)
+    /// The flakes' Glossy BSDFs take the Beckmann distribution, not GGX:
+    /// isotropic data, whose flakes are broad lobes at tilt 0 and whose GGX
+    /// tails lit grazing light far from the mirror direction (docs/native.md).
+    bool beckmann_flakes = false;
 };
 
 /// Each image's lower envelope, per channel: the value 2% of the tile's

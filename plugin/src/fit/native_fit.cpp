@@ -29,15 +29,40 @@ double luminance(double r, double g, double b)
     return 0.2126 * r + 0.7152 * g + 0.0722 * b;
 }
 
-// What a Glossy BSDF about normal n shows as the data's BRDF (the header's
-// formula); 0 where either direction is below the surface or the flake.
-double flake_brdf(Vec3 n, double alpha, Vec3 wi, Vec3 wv)
+// Cycles' Glossy BSDF with the Beckmann distribution (no Fresnel) for unit
+// wi, wv in the local frame: D G2 / (4 cos_i cos_o), D = exp(-tan^2 theta_h /
+// alpha^2) / (pi alpha^2 cos^4 theta_h), the height-correlated Smith G2 =
+// 1 / (1 + Lambda_i + Lambda_o) with Cycles' rational Lambda in
+// a = 1 / (alpha tan theta) (0 from a = 1.6 on).
+double cycles_beckmann_reflection(double alpha, Vec3 wi, Vec3 wv)
+{
+    if (wi.z <= 0.0 || wv.z <= 0.0) return 0.0;
+    const double alpha2 = alpha * alpha;
+    auto lambda = [alpha2](double c) {
+        const double tan2 = std::fmax(0.0, 1.0 - c * c) / std::fmax(c * c, 1e-300);
+        if (!(tan2 > 0.0)) return 0.0;
+        const double a = 1.0 / std::sqrt(alpha2 * tan2);
+        return a > 1.6 ? 0.0 : ((0.396 * a - 1.259) * a + 1.0) / ((2.181 * a + 3.535) * a);
+    };
+    const Vec3 h = normalize(wi + wv);
+    const double c2 = h.z * h.z;
+    if (!(c2 > 0.0)) return 0.0;
+    const double d = std::exp(-(1.0 - c2) / (c2 * alpha2)) / (kPi * alpha2 * c2 * c2);
+    return d / (1.0 + lambda(wi.z) + lambda(wv.z)) / (4.0 * wi.z * wv.z);
+}
+
+// What a Glossy BSDF (GGX, or Beckmann) about normal n shows as the data's
+// BRDF (the header's formula); 0 where either direction is below the surface
+// or the flake.
+double flake_brdf(Vec3 n, double alpha, Vec3 wi, Vec3 wv, bool beckmann = false)
 {
     const double ci = dot(n, wi), co = dot(n, wv);
     if (ci <= 0.0 || co <= 0.0 || wi.z <= 0.0 || wv.z <= 0.0) return 0.0;
     const Vec3 t = normalize(cross(std::fabs(n.x) > 0.9 ? Vec3{0, 1, 0} : Vec3{1, 0, 0}, n));
     const Vec3 b = cross(n, t);
-    return shading::cycles_ggx_reflection(alpha, {dot(wi, t), dot(wi, b), ci}, {dot(wv, t), dot(wv, b), co}) *
+    const Vec3 li{dot(wi, t), dot(wi, b), ci}, lv{dot(wv, t), dot(wv, b), co};
+    return (beckmann ? cycles_beckmann_reflection(alpha, li, lv)
+                     : shading::cycles_ggx_reflection(alpha, li, lv)) *
            ci / wi.z;
 }
 
@@ -239,7 +264,8 @@ RingTable ring_table(const std::vector<Pair>& pairs, int threads)
                 for (size_t p = 0; p < t.pairs; ++p) {
                     double sum = 0.0, sum2 = 0.0;
                     for (int q = 0; q < kRingAzimuths; ++q) {
-                        const double g = flake_brdf(ring[q], alpha, pairs[p].wi, pairs[p].wv);
+                        const double g =
+                            flake_brdf(ring[q], alpha, pairs[p].wi, pairs[p].wv, /*beckmann=*/true);
                         sum += g;
                         sum2 += g * g;
                     }
@@ -420,6 +446,7 @@ NativeFit NativeAccumulator::finish(const ClosureFit& base, std::span<const Rgb>
     fit.flakes.assign(sums_.size(), FlakeTexel{});
     if (pairs.empty()) return fit;
     if (isotropic_) {
+        fit.beckmann_flakes = true;
         fit_isotropic_flakes(fit, sums_, excess_, pairs, seed, threads);
         return fit;
     }
@@ -550,7 +577,7 @@ Rgb native_brdf(const NativeFit& fit, int x, int y, Vec3 wi, Vec3 wv)
     const double facing = 1.0 - wv.z;
     const FlakeTexel& f = fit.flakes[size_t(y) * size_t(fit.width) + size_t(x)];
     const double g = (f.color.r > 0.f || f.color.g > 0.f || f.color.b > 0.f)
-                         ? flake_brdf(f.normal, f.roughness * f.roughness, wi, wv)
+                         ? flake_brdf(f.normal, f.roughness * f.roughness, wi, wv, fit.beckmann_flakes)
                          : 0.0;
     auto channel = [&](double lobe, double co, double flake, int k) {
         return float(lobe * view_factor(fit.view_color, facing, k) + co + flake * g);

@@ -216,6 +216,7 @@ Result<nlohmann::json> write_native(const NativeFit& fit, PackFolder& folder)
         {"flake_roughness", kFlakeRoughnessFile},
         {"view_color", kViewColorFile},
         {"view_color_width", int(fit.view_color.size())},
+        {"flake_beckmann", fit.beckmann_flakes ? 1 : 0},
         {"tile_width", w},
         {"tile_height", h},
         {"diffuse_albedo", {b.diffuse.r, b.diffuse.g, b.diffuse.b}},
