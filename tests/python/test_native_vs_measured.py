@@ -47,12 +47,12 @@ def panel(scene, dataset, quality: str):
 
 # Coatings the bound holds for: a flake of data that know azimuths, and an
 # isotropic one. docs/native.md lists where it does not yet (the metallic
-# preset bivariate isotropic: 29.0 dB; as a BTF: 29.3 dB).
+# preset bivariate isotropic: 29.1 dB; as a BTF: 29.3 dB).
 @pytest.mark.parametrize("preset, representation", [("metallic", "anisotropic"), ("utp", "bivariate-isotropic")])
 def test_native_keeps_the_measured_look(scene, tmp_path, preset, representation):
     """Native at least 30 dB PSNR against Measured over the panel (64 samples
     each, no denoising), keeping at least 70% of Measured's flake contrast
-    (seen: 32.8 dB and 83% for the anisotropic metallic, 34.2 dB and 101% for
+    (seen: 32.8 dB and 83% for the anisotropic metallic, 34.9 dB and 102% for
     utp)."""
     from conftest import run_ecoat
 
