@@ -186,12 +186,14 @@ private:
                       "the binary lookup format is little-endian");
         // Read in blocks: an istreambuf_iterator over std::cin (synchronised
         // with stdio) reads a byte per call, 12 MB/s.
+        constexpr size_t kQueryBytes = 6 * sizeof(double);
         std::vector<char> in;
         std::vector<char> block(size_t(1) << 20);
-        for (size_t got; (got = std::fread(block.data(), 1, block.size(), stdin)) > 0;)
+        for (size_t got; (got = std::fread(block.data(), 1, block.size(), stdin)) > 0;) {
             in.insert(in.end(), block.begin(), block.begin() + std::ptrdiff_t(got));
+            if (in.size() > kMaxQueries * kQueryBytes) return too_many_queries();
+        }
         if (std::ferror(stdin)) return fail("standard input: read failed");
-        constexpr size_t kQueryBytes = 6 * sizeof(double);
         if (in.size() % kQueryBytes != 0)
             return fail("standard input: " + std::to_string(in.size()) + " bytes is not a whole number of " +
                             std::to_string(kQueryBytes) + "-byte queries (6 float64 each)",
@@ -230,8 +232,21 @@ private:
                                 ", got '" + line + "'",
                             2);
             queries.push_back({direction_deg(ti, pi), direction_deg(tv, pv), u, v});
+            if (queries.size() > kMaxQueries) return too_many_queries();
         }
         return 0;
+    }
+
+    // All queries are read before any is answered (a bad one fails the run
+    // with nothing printed), so their number is bounded: standard input that
+    // never ends (/dev/zero, a stuck pipe) is refused, not read until memory
+    // runs out.
+    static constexpr size_t kMaxQueries = size_t(1) << 24;
+    static int too_many_queries()
+    {
+        return fail("standard input: more than " + std::to_string(kMaxQueries) +
+                        " queries; give them in several runs",
+                    2);
     }
 
     // Three float32 per result out.

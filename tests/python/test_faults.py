@@ -808,3 +808,23 @@ def test_values_that_a_header_or_a_table_cannot_hold_are_refused_by_name(tmp_pat
     r = run_limited(["synth", "--preset", "vmp", "--params", str(params), "--out", str(tmp_path / "c.exr")])
     assert r.returncode != 0 and "p.json" in r.stderr and "json.exception" not in r.stderr, r.stderr
     assert entries(tmp_path) == {"t.json", "p.json"}
+
+
+def test_inputs_without_end_are_bounded(tmp_path):
+    """Standard input that never ends (/dev/zero: every 48 bytes a valid
+    query) and a table of a million rows were read until memory or patience
+    ran out (2.9 GB after 8 s; 265 s and 700 MB): both are refused by count."""
+    dataset = tmp_path / "a.exr"
+    assert run_limited(["synth", "--preset", "lambert", "--tile-size", "2", "--out", str(dataset)]).returncode == 0
+    with open("/dev/zero", "rb") as zero:
+        r = subprocess.run(
+            [str(ECOAT), "lookup", "--dataset", str(dataset), "--binary"],
+            stdin=zero,
+            capture_output=True,
+            timeout=120,
+        )
+    assert r.returncode == 2 and b"more than 16777216 queries" in r.stderr and not r.stdout, r.stderr
+    table = tmp_path / "big.csv"
+    table.write_text("file,theta_i,phi_i,theta_v,phi_v\n" + "p.png,10,0,10,180\n" * 100001)
+    r = run_limited(["import", "images", str(table), "--whole-photo", "--out", str(tmp_path / "b.exr")])
+    assert r.returncode == 1 and "more than 100000 rows" in r.stderr and "big.csv" in r.stderr, r.stderr

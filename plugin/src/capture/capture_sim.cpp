@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "capture/capture_io.h"
+#include "core/workers.h"
 #include "ecoat/angles.h"
 #include "ecoat/atomic_file.h"
 #include "ecoat/capture.h"
@@ -448,10 +449,8 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
         }
     };
     int threads = o.threads > 0 ? o.threads : int(std::max(1u, std::thread::hardware_concurrency()));
-    std::vector<std::thread> pool;
-    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-    worker();
-    for (auto& t : pool) t.join();
+    if (std::string failed = run_workers(threads, worker); !failed.empty() && error.empty())
+        error = "cannot write the capture into '" + dir + "': " + failed;
     if (!error.empty()) return named(error);
     if (o.white_reference)
         if (Status st =

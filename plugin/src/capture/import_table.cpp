@@ -71,6 +71,16 @@ bool parse_number(const std::string& text, double& out)
     return ec == std::errc() && p == b + t.size() && std::isfinite(out);
 }
 
+// A table is bounded: a BTF is 6,561 photos, and every row is matched
+// against the plans (a million rows took 265 s and 700 MB to be refused).
+constexpr size_t kMaxTableRows = 100000;
+
+Result<Table> too_many_rows(const std::string& path)
+{
+    return Result<Table>::failure("table '" + path + "': more than " + std::to_string(kMaxTableRows) +
+                                  " rows; a capture has at most a few thousand photos");
+}
+
 // Fields of one row by column name, then checked into a Row.
 using Fields = std::map<std::string, std::string>;
 
@@ -197,6 +207,7 @@ Result<Table> read_table(const std::string& path)
             }
             if (Status st = make_row(t, f, row); !st) return R::failure(st.error());
             t.rows.push_back(row);
+            if (t.rows.size() > kMaxTableRows) return too_many_rows(path);
         }
     } else {
         std::istringstream lines(text);
@@ -223,6 +234,7 @@ Result<Table> read_table(const std::string& path)
             for (size_t k = 0; k < header.size(); ++k) f[header[k]] = cells[k];
             if (Status st = make_row(t, f, row); !st) return R::failure(st.error());
             t.rows.push_back(row);
+            if (t.rows.size() > kMaxTableRows) return too_many_rows(path);
         }
     }
     if (t.rows.empty()) return R::failure("table '" + path + "': no rows");

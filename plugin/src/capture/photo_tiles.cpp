@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "capture/markers.h"
+#include "core/workers.h"
 #include "ecoat/log.h"
 
 namespace ecoat::capture {
@@ -96,10 +97,8 @@ Status tiles_of(const Table& table, const std::vector<int>& rows, const ImportIm
             progress.step(++done);
         }
     };
-    std::vector<std::thread> pool;
-    for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-    worker();
-    for (auto& t : pool) t.join();
+    if (std::string failed = run_workers(threads, worker); !failed.empty() && error.empty())
+        error = "cannot read the photos of '" + table.path + "': " + failed;
     if (!error.empty()) return Status::failure(error);
     return {};
 }

@@ -115,7 +115,7 @@ Status fill_from_model(Dataset& d, const CoatingModel& model, int threads)
             progress.step(n);
         }
     };
-    std::vector<std::thread> pool;
+    std::vector<std::jthread> pool;  // joined on unwind too: a failed start (EAGAIN) is no terminate()
     for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
     worker();
     for (auto& t : pool) t.join();

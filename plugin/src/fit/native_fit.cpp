@@ -189,7 +189,7 @@ void over_threads(size_t n, int threads, const Rows& rows)
 {
     if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
     const size_t workers = std::clamp(size_t(threads), size_t(1), std::max(size_t(1), n));
-    std::vector<std::thread> pool;
+    std::vector<std::jthread> pool;  // joined on unwind too: a failed start (EAGAIN) is no terminate()
     for (size_t w = 0; w < workers; ++w) pool.emplace_back(rows, n * w / workers, n * (w + 1) / workers);
     for (auto& th : pool) th.join();
 }

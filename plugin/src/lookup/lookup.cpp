@@ -316,7 +316,7 @@ void evaluate_batch(const Evaluator& evaluator, std::span<const LookupQuery> que
         run(0, n);
         return;
     }
-    std::vector<std::thread> pool;
+    std::vector<std::jthread> pool;  // joined on unwind too: a failed start (EAGAIN) is no terminate()
     size_t chunk = (n + threads - 1) / threads;
     for (int t = 1; t < threads; ++t)
         pool.emplace_back(run, std::min(n, t * chunk), std::min(n, (t + 1) * chunk));
