@@ -44,8 +44,22 @@ def _name_check(name: str, pid: str, random: str) -> str:
     return out
 
 
+def _stem(name: str) -> str:
+    """The target's name as its temporaries carry it: at most 200 bytes of
+    UTF-8, cut at a character, so the temporary's name stays within 255
+    (atomic_file.cpp's temporary_stem)."""
+    raw = os.fsencode(name)
+    if len(raw) <= 200:
+        return name
+    cut = 200
+    while cut > 0 and raw[cut] & 0xC0 == 0x80:
+        cut -= 1
+    return os.fsdecode(raw[:cut])
+
+
 def temporary_name(name: str, pid: int | None = None, random: str | None = None) -> str:
     """The temporary's file name for a target called `name`."""
+    name = _stem(name)
     pid_text = str(os.getpid() if pid is None else pid)
     random = random or "".join(secrets.choice(_ALPHABET) for _ in range(4))
     return f".{name}{TEMP_TAG}{pid_text}-{random}{_name_check(name, pid_text, random)}"
@@ -143,9 +157,10 @@ def remove_stale_partials(targets: Iterable[Path]) -> None:
 
     for target in targets:
         target = Path(target)
-        for tmp in target.parent.glob(f".{glob.escape(target.name)}{TEMP_TAG}*"):
+        stem = _stem(target.name)
+        for tmp in target.parent.glob(f".{glob.escape(stem)}{TEMP_TAG}*"):
             parsed = _parse(tmp)
-            if parsed and parsed[0] == target.name and is_stale(tmp):
+            if parsed and parsed[0] == stem and is_stale(tmp):
                 if tmp.is_dir():
                     shutil.rmtree(tmp, ignore_errors=True)
                 else:

@@ -26,7 +26,7 @@ import pytest
 
 from ecoat import outputs
 
-from conftest import ECOAT, ROOT, run_ecoat
+from conftest import ECOAT, ROOT, dead_pid, run_ecoat
 
 # ---- Inputs shared by the writers ---------------------------------------------
 
@@ -828,3 +828,20 @@ def test_inputs_without_end_are_bounded(tmp_path):
     table.write_text("file,theta_i,phi_i,theta_v,phi_v\n" + "p.png,10,0,10,180\n" * 100001)
     r = run_limited(["import", "images", str(table), "--whole-photo", "--out", str(tmp_path / "b.exr")])
     assert r.returncode == 1 and "more than 100000 rows" in r.stderr and "big.csv" in r.stderr, r.stderr
+
+
+def test_a_long_legal_name_is_written_and_its_temporaries_fit(tmp_path):
+    """A 249-byte name (the limit is 255): the temporary, 25 bytes longer,
+    carries the name cut to 200 bytes, in both namings (before: "File name
+    too long" for every name of 235 to 255 bytes)."""
+    from ecoat import outputs
+
+    name = "é" * 100 + "g" * 45 + ".exr"  # 249 bytes of UTF-8, é cut nowhere
+    assert len(os.fsencode(name)) == 249
+    out = tmp_path / name
+    assert len(os.fsencode(outputs.temporary_name(name))) <= 255
+    stale = tmp_path / outputs.temporary_name(name, pid=dead_pid())
+    stale.write_bytes(b"half")
+    r = run_limited(["synth", "--preset", "lambert", "--tile-size", "2", "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    assert entries(tmp_path) == {name}  # the add-on's stale temporary of it removed by the command line

@@ -104,11 +104,31 @@ double process_start_time(long pid)
 
 }  // namespace
 
+namespace {
+
+// The target's name as its temporaries carry it: cut to 200 bytes (at a
+// UTF-8 character's start) so that the temporary's own name, 25 bytes
+// longer, stays within a file name's 255 (a legal 240-byte name was "File
+// name too long"). outputs.py cuts the same.
+std::string temporary_stem(const fs::path& target)
+{
+    std::string name = target.filename().string();
+    if (name.empty() || name == "." || name == "..") return "out";
+    constexpr size_t kStemBytes = 200;
+    if (name.size() > kStemBytes) {
+        size_t cut = kStemBytes;
+        while (cut > 0 && (static_cast<unsigned char>(name[cut]) & 0xc0) == 0x80) --cut;
+        name.resize(cut);
+    }
+    return name;
+}
+
+}  // namespace
+
 std::string temporary_name_for(const std::string& target, long pid)
 {
     const fs::path p(target);
-    std::string name = p.filename().string();
-    if (name.empty() || name == "." || name == "..") name = "out";
+    const std::string name = temporary_stem(p);
     const std::string id = std::to_string(pid < 0 ? long(::getpid()) : pid);
     const std::string random = random_suffix();
     return (p.parent_path() / ("." + name + kTempTag + id + "-" + random + name_check(name, id, random)))
@@ -301,7 +321,7 @@ void remove_stale_temporaries(const fs::path& target, const std::string& output_
 {
     const fs::path folder = target.parent_path().empty() ? fs::path(".") : target.parent_path();
     std::string prefix = ".";  // (not "." + string: GCC 12 warns falsely, -Wrestrict)
-    prefix += target.filename().string();
+    prefix += temporary_stem(target);
     prefix += kTempTag;
     std::error_code ec;
     std::vector<fs::path> stale;
