@@ -133,7 +133,7 @@ public:
             ->check(CLI::Range(1e-3, 1.0));
         c->add_option("--calibration", calibration_,
                       "BRDF = pixel / exposure x this, without a white reference")
-            ->check(CLI::PositiveNumber)
+            ->check(positive_number())
             ->excludes(white);
         c->add_option("--threads", threads_, "threads (0: all cores)")->check(CLI::Range(0, 4096));
         return c;
@@ -251,7 +251,7 @@ public:
             ->check(CLI::Range(1e-6, 45.0));
         c->add_option("--tile-mm", tile_mm_, "tile edge on the sample, mm (default 10)")
             ->check(CLI::Range(1e-3, 1e4));
-        c->add_option("--scale", scale_, "multiply every value (default 1)")->check(CLI::PositiveNumber);
+        c->add_option("--scale", scale_, "multiply every value (default 1)")->check(positive_number());
         c->add_option("--threads", threads_, "threads (0: all cores)")->check(CLI::Range(0, 4096));
         return c;
     }
@@ -329,9 +329,9 @@ public:
                       "noise, fraction of full scale (default 0.002 for png/jpg, 0 for exr)")
             ->check(CLI::Range(0.0, 1.0));
         c->add_option("--camera-distance", camera_mm_, "camera to sample, mm (default 1000)")
-            ->check(CLI::PositiveNumber);
+            ->check(positive_number());
         c->add_option("--light-distance", light_mm_, "point light to sample, mm (default 600)")
-            ->check(CLI::PositiveNumber);
+            ->check(positive_number());
         c->add_flag("--no-white-reference", no_white_, "do not photograph the white reference (white.csv)");
         c->add_option("--threads", threads_, "threads (0: all cores)")->check(CLI::Range(0, 4096));
         c->add_option("--out", out_, "folder for photos/, white/, captures.csv and white.csv")->required();

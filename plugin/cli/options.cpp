@@ -1,6 +1,7 @@
 #include "options.h"
 
 #include <cmath>
+#include <cstdlib>
 #include <sstream>
 
 namespace ecoat::cli {
@@ -144,7 +145,7 @@ Result<std::pair<double, double>> parse_pair(const std::string& text, const std:
 
 CLI::Option* add_seed_option(CLI::App* cmd, std::uint64_t& seed, const std::string& help)
 {
-    return cmd->add_option("--seed", seed, help)->check(CLI::NonNegativeNumber);
+    return cmd->add_option("--seed", seed, help)->check(non_negative_number());
 }
 
 bool direction_in_range(double theta, double phi)
@@ -160,6 +161,34 @@ Result<std::pair<double, double>> parse_direction(const std::string& text, const
     if (!direction_in_range(d->first, d->second))
         return R::invalid("option " + option + ": " + kDirectionRange + ", got '" + text + "'");
     return d;
+}
+
+namespace {
+
+CLI::Validator number_at_least_zero(bool zero_too)
+{
+    return CLI::Validator(
+        [zero_too](std::string& value) -> std::string {
+            char* end = nullptr;
+            const double x = std::strtod(value.c_str(), &end);
+            if (end && *end == '\0' && !value.empty() && (x > 0.0 || (zero_too && x == 0.0))) return {};
+            return "'" + value + "' must be a number " + (zero_too ? "0 or above" : "above 0");
+        },
+        zero_too ? "NONNEGATIVE" : "POSITIVE");
+}
+
+}  // namespace
+
+const CLI::Validator& positive_number()
+{
+    static const CLI::Validator v = number_at_least_zero(false);
+    return v;
+}
+
+const CLI::Validator& non_negative_number()
+{
+    static const CLI::Validator v = number_at_least_zero(true);
+    return v;
 }
 
 }  // namespace ecoat::cli

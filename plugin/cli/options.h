@@ -77,4 +77,10 @@ CLI::Option* add_seed_option(CLI::App* cmd, std::uint64_t& seed, const std::stri
 bool direction_in_range(double theta, double phi);
 inline constexpr const char* kDirectionRange = "a direction is THETA in 0..180 and PHI in -360..360 degrees";
 
+/// A number above zero, or zero and above: CLI11's PositiveNumber and
+/// NonNegativeNumber, whose messages print the largest double in full (309
+/// digits).
+const CLI::Validator& positive_number();
+const CLI::Validator& non_negative_number();
+
 }  // namespace ecoat::cli

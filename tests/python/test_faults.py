@@ -645,6 +645,14 @@ def test_non_finite_and_out_of_range_numbers_are_refused_by_name(args, option, t
     assert not any(tmp_path.iterdir())
 
 
+def test_a_number_below_its_bound_is_said_in_a_line(tmp_path):
+    """(Before: "not in range 0.000000 to 179769313486231570814527..." with
+    all 309 digits of the largest double.)"""
+    r = run_limited(["simulate-capture", "--preset", "vmp", "--camera-distance", "-1", "--out", str(tmp_path / "c")])
+    assert r.returncode == 2 and "--camera-distance: '-1' must be a number above 0" in r.stderr, r.stderr
+    assert len(r.stderr) < 200, r.stderr
+
+
 def test_an_empty_wi_is_refused(tmp_path):
     """(Before: `--wi ''` fell through to reading queries from stdin.)"""
     r = subprocess.run(
