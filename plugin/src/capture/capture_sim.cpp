@@ -377,7 +377,7 @@ Status simulate_capture(const SimulateCaptureOptions& o, const std::string& dir)
         ~Cleanup()
         {
             std::error_code rm;
-            if (!keep) fs::remove_all(path, rm);
+            if (!keep && !stop_requested()) fs::remove_all(path, rm);  // else the signal thread does
             unregister_temporary(path);
         }
     } cleanup{build};

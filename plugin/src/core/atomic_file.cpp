@@ -244,8 +244,9 @@ std::atomic<bool>& stopping()
 void remove_path(const std::string& p)
 {
     std::error_code ec;
-    // Several passes: a writer thread may add a file while one runs.
-    for (int pass = 0; pass < 3 && fs::exists(fs::symlink_status(p, ec)); ++pass) fs::remove_all(p, ec);
+    // Several passes: a writer thread may add a file while one runs, and a
+    // pass ends at an entry another thread removed under it.
+    for (int pass = 0; pass < 20 && fs::exists(fs::symlink_status(p, ec)); ++pass) fs::remove_all(p, ec);
 }
 
 }  // namespace

@@ -184,7 +184,9 @@ Result<nlohmann::json> file_record(const fs::path& path)
 PackFolder::~PackFolder()
 {
     if (dir_.empty()) return;
-    if (!finished_) {
+    // Told to stop: the signal thread removes the folder (registered) whole;
+    // two threads deleting one folder at once could leave it half there.
+    if (!finished_ && !stop_requested()) {
         std::error_code ec;
         fs::remove(dir_ / kStagingMarker, ec);  // then only ecoat's files are left
         remove_pack_folder(dir_);
